@@ -1,0 +1,5 @@
+import sys
+
+from uavnav.cli import main
+
+sys.exit(main())

@@ -1,0 +1,96 @@
+"""The one exception tree of uavnav.
+
+Every error a user can cause or meet derives from :class:`UavnavError`. ``exit_code`` is what the CLI
+returns for it: 2 for bad input (the user can fix the file or the arguments), 1 for a failure at run time.
+"""
+
+from __future__ import annotations
+
+
+class UavnavError(Exception):
+    """Base of every uavnav error."""
+
+    exit_code = 1
+
+
+class ConfigError(UavnavError):
+    """Bad input: a scenario, a mission file or an argument that is not what was expected.
+
+    ``source`` names the file (or ``"<args>"``), ``field`` the key, line or argument, ``expected`` what
+    would have been accepted. The message always names all that is known.
+    """
+
+    exit_code = 2
+
+    def __init__(self, message: str, *, source: str | None = None, field: str | None = None,
+                 expected: str | None = None) -> None:
+        self.source = source
+        self.field = field
+        self.expected = expected
+        where = ": ".join(p for p in (source, field) if p)
+        text = f"{where}: {message}" if where else message
+        if expected:
+            text += f" (expected {expected})"
+        super().__init__(text)
+
+
+class WorldError(UavnavError):
+    """The world cannot be built or queried as asked (e.g. no map can have the requested density)."""
+
+    exit_code = 2
+
+
+class PlanningError(UavnavError):
+    """Invalid input to a planner. Not reaching the goal is a result (``reached=False``), not this."""
+
+    exit_code = 2
+
+
+class MissionError(UavnavError):
+    """A mission could not be built, read, written or transferred."""
+
+
+class MissionFileError(MissionError, ConfigError):
+    """A malformed .plan or WPL file; names the file and the line or field."""
+
+    exit_code = 2
+
+
+class MissionRejected(MissionError):
+    """The vehicle answered a mission transfer with a non-zero MAV_MISSION_RESULT."""
+
+    def __init__(self, result: int, seq: int | None = None, message: str | None = None) -> None:
+        self.result = result
+        self.seq = seq
+        name = mission_result_name(result)
+        text = message or f"vehicle rejected the mission: {name} ({result})"
+        if seq is not None:
+            text += f" at seq {seq}"
+        super().__init__(text)
+
+
+class LinkError(UavnavError):
+    """The MAVLink link failed: cannot connect, no heartbeat, the peer went away, a command was refused."""
+
+
+class LinkTimeout(LinkError):
+    """No answer within the configured timeout and retries."""
+
+
+class TrackingError(UavnavError):
+    """Invalid input to the tracker."""
+
+    exit_code = 2
+
+
+_MISSION_RESULTS = {
+    0: "ACCEPTED", 1: "ERROR", 2: "UNSUPPORTED_FRAME", 3: "UNSUPPORTED", 4: "NO_SPACE", 5: "INVALID",
+    6: "INVALID_PARAM1", 7: "INVALID_PARAM2", 8: "INVALID_PARAM3", 9: "INVALID_PARAM4",
+    10: "INVALID_PARAM5_X", 11: "INVALID_PARAM6_Y", 12: "INVALID_PARAM7", 13: "INVALID_SEQUENCE",
+    14: "DENIED", 15: "OPERATION_CANCELLED",
+}
+
+
+def mission_result_name(result: int) -> str:
+    """MAV_MISSION_RESULT name for a code, e.g. 4 -> 'MAV_MISSION_NO_SPACE'."""
+    return "MAV_MISSION_" + _MISSION_RESULTS.get(result, f"UNKNOWN_{result}")
