@@ -28,3 +28,57 @@ def build_pyramid(occ: np.ndarray, min_size: int = 4, max_levels: int | None = N
             break
         levels.append(coarsen(levels[-1]))
     return levels
+
+
+# The 8 child offsets of a coarse cell, (8, 3).
+_CHILD_OFFSETS = np.array([[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)], dtype=np.intp)
+
+
+class IncrementalPyramid:
+    """A resolution pyramid kept in step with its level-0 grid at the cost of the changed cells only.
+
+    ``levels[0]`` is the fine grid (owned by the pyramid: change it through :meth:`set_cells` or call
+    :meth:`update` with the cells you changed in place). A change at fine cell ``c`` can only affect coarse
+    cell ``c >> k`` at level ``k``, so each level recomputes just the parents of the changed cells from
+    their (up to 8) children: O(changed cells × levels), not O(grid).
+    """
+
+    def __init__(self, occ: np.ndarray, min_size: int = 4, max_levels: int | None = None) -> None:
+        self.levels: list[np.ndarray] = [np.array(lvl, dtype=bool) for lvl in
+                                         build_pyramid(occ, min_size=min_size, max_levels=max_levels)]
+
+    def __len__(self) -> int:
+        return len(self.levels)
+
+    def __getitem__(self, level: int) -> np.ndarray:
+        return self.levels[level]
+
+    @property
+    def fine(self) -> np.ndarray:
+        return self.levels[0]
+
+    def set_cells(self, cells: np.ndarray, value: bool | np.ndarray) -> None:
+        """Set level-0 ``cells`` ((N, 3) int) to ``value`` (scalar or (N,) bool); update the coarse levels."""
+        cells = np.asarray(cells, dtype=np.intp).reshape(-1, 3)
+        if len(cells) == 0:
+            return
+        self.levels[0][cells[:, 0], cells[:, 1], cells[:, 2]] = value
+        self.update(cells)
+
+    def update(self, cells: np.ndarray) -> None:
+        """Recompute the coarse cells above the given changed level-0 ``cells`` ((N, 3) int)."""
+        changed = np.asarray(cells, dtype=np.intp).reshape(-1, 3)
+        for k in range(1, len(self.levels)):
+            if len(changed) == 0:
+                return
+            parents = np.unique(changed >> 1, axis=0)
+            child = self.levels[k - 1]
+            kids = parents[:, None, :] * 2 + _CHILD_OFFSETS[None, :, :]          # (P, 8, 3)
+            inside = np.all(kids < np.array(child.shape), axis=2)                # odd sizes: no child
+            kids = np.minimum(kids, np.array(child.shape) - 1)
+            vals = child[kids[..., 0], kids[..., 1], kids[..., 2]] & inside
+            new = vals.any(axis=1)
+            lvl = self.levels[k]
+            old = lvl[parents[:, 0], parents[:, 1], parents[:, 2]]
+            lvl[parents[:, 0], parents[:, 1], parents[:, 2]] = new
+            changed = parents[old != new]                                         # stop where nothing moved
