@@ -1,0 +1,480 @@
+"""Scenario files (``missions/*.toml``, documented field by field in ``missions/README.md``).
+
+:func:`load_scenario` reads a file with :mod:`tomllib` and checks every field: an unknown key, a wrong
+type, NaN/inf, a value out of range, a start or target outside the grid or inside a fixed obstacle
+raises :class:`~uavnav.errors.ConfigError` naming the file, the field and what was expected. A
+:class:`Scenario` can also be built in code (the benchmark varies density and seed with
+:meth:`Scenario.with_changes`); :meth:`Scenario.build_world` makes the mutable :class:`World`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import re
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from uavnav.errors import ConfigError
+from uavnav.geo import GeoOrigin
+from uavnav.world.grid import GridSpec
+from uavnav.world.obstacles import (
+    FRO_CAP,
+    MAX_DENSITY,
+    CuboidSpec,
+    DensitySpec,
+    DynamicSpec,
+    FroSpec,
+    ObstacleSpec,
+)
+from uavnav.world.targets import MOTIONS, TARGET_KINDS, JumpSpec, TargetSpec
+
+if TYPE_CHECKING:
+    from uavnav.world.state import World
+
+
+@dataclass(frozen=True)
+class UavSpec:
+    """The UAV: where it starts and what it can do."""
+
+    start_cell: tuple[int, int, int]
+    speed_m_s: float = 8.0
+    sensor_radius_m: float = 30.0
+    sensor_noise_sigma_m: float = 0.0
+    p_detect: float = 1.0
+    capture_radius_m: float = 3.0
+    safety_margin_m: float = 1.0
+    takeoff_alt_m: float = 10.0
+
+
+@dataclass(frozen=True)
+class PlannerSpec:
+    """Which planner, its parameters (free-form, checked by the planner) and the cost constants.
+
+    Cost (paper): C = k1 * C_length + k2 * C_turns + k3 * C_left.
+    """
+
+    algorithm: str = "hgso"
+    params: dict[str, Any] = field(default_factory=dict, hash=False, compare=True)
+    k1: float = 1.0
+    k2: float = 1.0
+    k3: float = 100.0
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A whole scenario, immutable. ``source`` is the file it came from (or ``"<scenario>"``)."""
+
+    name: str
+    grid: GridSpec
+    uav: UavSpec
+    obstacles: ObstacleSpec = field(default_factory=ObstacleSpec)
+    targets: tuple[TargetSpec, ...] = ()
+    planner: PlannerSpec = field(default_factory=PlannerSpec)
+    seed: int = 0
+    time_budget_s: float = 600.0
+    description: str = ""
+    source: str = "<scenario>"
+
+    # Convenience views of the grid.
+    @property
+    def size_cells(self) -> tuple[int, int, int]:
+        return self.grid.size_cells
+
+    @property
+    def cell_size_m(self) -> float:
+        return self.grid.cell_size_m
+
+    @property
+    def origin(self) -> GeoOrigin:
+        return self.grid.origin
+
+    @property
+    def goal_cell(self) -> tuple[int, int, int]:
+        """The planning goal of the paper's map experiments: the first static target (else the first)."""
+        for t in self.targets:
+            if t.kind == "static":
+                return t.cell
+        if not self.targets:
+            raise ConfigError("the scenario has no target to plan to", source=self.source, field="targets",
+                              expected="at least one [[targets]] entry")
+        return self.targets[0].cell
+
+    def with_changes(self, *, density: float | None = None, seed: int | None = None,
+                     **fields: Any) -> Scenario:
+        """A copy with other fields; ``density`` sets (or with 0, removes) the density fill."""
+        s = dataclasses.replace(self, **fields)
+        if seed is not None:
+            s = dataclasses.replace(s, seed=int(seed))
+        if density is not None:
+            fill = None if density == 0 else dataclasses.replace(s.obstacles.density or DensitySpec(),
+                                                                 occupied_fraction=float(density))
+            s = dataclasses.replace(s, obstacles=dataclasses.replace(s.obstacles, density=fill))
+        validate(s)
+        return s
+
+    def build_world(self, seed: int | None = None) -> World:
+        """Generate the run-time world (FRO, fill, dynamic obstacles, target tracks) from ``seed``
+        (default: the scenario's). Raises WorldError/ConfigError if it cannot be built."""
+        from uavnav.world.state import World
+
+        return World.build(self, self.seed if seed is None else seed)
+
+
+# ---------------------------------------------------------------------------------------------------
+# Reading and checking
+
+
+class _Table:
+    """One TOML table being read: typed getters that name ``source`` and the dotted field path, and an
+    unknown-key check at the end."""
+
+    def __init__(self, data: Any, source: str, path: str) -> None:
+        self.source, self.path = source, path
+        if not isinstance(data, dict):
+            raise self.error(path, f"is a {type(data).__name__}", "a table")
+        self.data = data
+        self.used: set[str] = set()
+
+    def f(self, key: str) -> str:
+        return f"{self.path}.{key}" if self.path else key
+
+    def error(self, fld: str, message: str, expected: str) -> ConfigError:
+        return ConfigError(message, source=self.source, field=fld or "<top level>", expected=expected)
+
+    def has(self, key: str) -> bool:
+        return key in self.data
+
+    def raw(self, key: str, default: Any = ..., expected: str = "a value") -> Any:
+        self.used.add(key)
+        if key not in self.data:
+            if default is ...:
+                raise self.error(self.f(key), "missing", expected)
+            return default
+        return self.data[key]
+
+    def number(self, key: str, default: Any = ..., *, lo: float | None = None, hi: float | None = None,
+               lo_open: bool = False, hi_open: bool = False, integer: bool = False) -> Any:
+        kind = "an integer" if integer else "a number"
+        rng = _range_text(lo, hi, lo_open, hi_open)
+        expected = f"{kind}{rng}"
+        v = self.raw(key, default, expected)
+        if v is default and default is not ...:
+            return v
+        return _check_number(v, self.f(key), expected, self, lo, hi, lo_open, hi_open, integer)
+
+    def string(self, key: str, default: Any = ..., choices: tuple[str, ...] | None = None,
+               pattern: str | None = None) -> Any:
+        expected = f"one of {', '.join(choices)}" if choices else "a string"
+        v = self.raw(key, default, expected)
+        if v is default and default is not ...:
+            return v
+        if not isinstance(v, str):
+            raise self.error(self.f(key), f"is {v!r}", expected)
+        if choices and v not in choices:
+            raise self.error(self.f(key), f"is {v!r}", expected)
+        if pattern and not re.fullmatch(pattern, v):
+            raise self.error(self.f(key), f"is {v!r}", f"a name matching {pattern}")
+        return v
+
+    def boolean(self, key: str, default: Any = ...) -> Any:
+        v = self.raw(key, default, "true or false")
+        if not isinstance(v, bool):
+            raise self.error(self.f(key), f"is {v!r}", "true or false")
+        return v
+
+    def vector(self, key: str, n: int, default: Any = ..., *, integer: bool = False,
+               lo: float | None = None, hi: float | None = None) -> Any:
+        kind = "integers" if integer else "numbers"
+        expected = f"an array of {n} {kind}{_range_text(lo, hi, False, False)}"
+        v = self.raw(key, default, expected)
+        if v is default and default is not ...:
+            return v
+        return _vector(v, n, self.f(key), expected, self, integer, lo, hi)
+
+    def table(self, key: str, required: bool = False) -> _Table | None:
+        v = self.raw(key, ... if required else None, "a table")
+        if v is None:
+            return None
+        return _Table(v, self.source, self.f(key))
+
+    def tables(self, key: str) -> list[_Table]:
+        v = self.raw(key, [], "an array of tables ([[...]])")
+        if not isinstance(v, list):
+            raise self.error(self.f(key), f"is a {type(v).__name__}", "an array of tables ([[...]])")
+        return [_Table(item, self.source, f"{self.f(key)}[{i}]") for i, item in enumerate(v)]
+
+    def done(self) -> None:
+        unknown = sorted(set(self.data) - self.used)
+        if unknown:
+            known = ", ".join(sorted(self.used))
+            raise self.error(self.f(unknown[0]), "unknown key", f"one of: {known}")
+
+
+def _range_text(lo: float | None, hi: float | None, lo_open: bool, hi_open: bool) -> str:
+    if lo is None and hi is None:
+        return ""
+    if hi is None:
+        return f" {'>' if lo_open else '>='} {lo}"
+    if lo is None:
+        return f" {'<' if hi_open else '<='} {hi}"
+    return f" in {'(' if lo_open else '['}{lo}, {hi}{')' if hi_open else ']'}"
+
+
+def _check_number(v: Any, fld: str, expected: str, t: _Table, lo: float | None, hi: float | None,
+                  lo_open: bool, hi_open: bool, integer: bool) -> Any:
+    if isinstance(v, bool) or not isinstance(v, int | float) or (integer and not isinstance(v, int)):
+        raise t.error(fld, f"is {v!r} ({type(v).__name__})", expected)
+    if isinstance(v, float) and not math.isfinite(v):
+        raise t.error(fld, f"is {v!r}, not a finite number", expected)
+    if ((lo is not None and (v < lo or (lo_open and v == lo)))
+            or (hi is not None and (v > hi or (hi_open and v == hi)))):
+        raise t.error(fld, f"{v!r} is out of range", expected)
+    return v
+
+
+def _vector(v: Any, n: int, fld: str, expected: str, t: _Table, integer: bool,
+            lo: float | None = None, hi: float | None = None) -> tuple:
+    if not isinstance(v, list) or len(v) != n:
+        raise t.error(fld, f"is {v!r}", expected)
+    return tuple(_check_number(x, fld, expected, t, lo, hi, False, False, integer) for x in v)
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and check a scenario file; ConfigError (naming file, field, expected) on any bad input."""
+    p = Path(path)
+    source = str(path)
+    try:
+        raw = p.read_bytes()
+    except OSError as exc:
+        raise ConfigError(f"cannot read: {exc.strerror or exc}", source=source, field="<file>",
+                          expected="a readable scenario .toml file") from None
+    try:
+        data = tomllib.loads(raw.decode("utf-8"))
+    except UnicodeDecodeError:
+        raise ConfigError("not UTF-8 text", source=source, field="<file>", expected="a TOML file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"not valid TOML: {exc}", source=source, field="<syntax>",
+                          expected="TOML (https://toml.io)") from None
+    scenario = parse_scenario(data, source=source, default_name=p.stem)
+    return scenario
+
+
+def parse_scenario(data: dict[str, Any], *, source: str = "<scenario>",
+                   default_name: str = "scenario") -> Scenario:
+    """Build and check a Scenario from an already-parsed TOML document."""
+    top = _Table(data, source, "")
+    name = top.string("name", default_name)
+    description = top.string("description", "")
+    seed = top.number("seed", 0, lo=0, integer=True)
+    budget = top.number("time_budget_s", 600.0, lo=0, lo_open=True)
+
+    g = top.table("grid", required=True)
+    assert g is not None
+    size = g.vector("size_cells", 3, integer=True, lo=4, hi=1024)
+    cell = float(g.number("cell_size_m", lo=0, lo_open=True, hi=1000))
+    o = g.table("origin", required=True)
+    assert o is not None
+    origin = GeoOrigin(float(o.number("lat_deg", lo=-90, hi=90)), float(o.number("lon_deg", lo=-180, hi=180)),
+                       float(o.number("alt_m", 0.0, lo=-500, hi=9000)))
+    o.done()
+    g.done()
+    grid = GridSpec(tuple(int(v) for v in size), cell, origin)  # type: ignore[arg-type]
+    hi_cell = max(size) - 1
+
+    u = top.table("uav", required=True)
+    assert u is not None
+    uav = UavSpec(
+        start_cell=tuple(int(v) for v in u.vector("start_cell", 3, integer=True)),  # type: ignore[arg-type]
+        speed_m_s=float(u.number("speed_m_s", 8.0, lo=0, lo_open=True, hi=100)),
+        sensor_radius_m=float(u.number("sensor_radius_m", 30.0, lo=0, lo_open=True, hi=10_000)),
+        sensor_noise_sigma_m=float(u.number("sensor_noise_sigma_m", 0.0, lo=0, hi=1000)),
+        p_detect=float(u.number("p_detect", 1.0, lo=0, lo_open=True, hi=1)),
+        capture_radius_m=float(u.number("capture_radius_m", 3.0, lo=0, lo_open=True, hi=10_000)),
+        safety_margin_m=float(u.number("safety_margin_m", 1.0, lo=0, hi=1000)),
+        takeoff_alt_m=float(u.number("takeoff_alt_m", 10.0, lo=0, lo_open=True, hi=10_000)),
+    )
+    u.done()
+
+    ob = top.table("obstacles")
+    obstacles = ObstacleSpec()
+    if ob is not None:
+        fio = []
+        for t in ob.tables("fio"):
+            fio.append(CuboidSpec(tuple(int(v) for v in t.vector("min_cell", 3, integer=True, lo=0)),  # type: ignore[arg-type]
+                                  tuple(int(v) for v in t.vector("size_cells", 3, integer=True, lo=1))))  # type: ignore[arg-type]
+            t.done()
+        density = None
+        if (d := ob.table("density")) is not None:
+            lo_b, hi_b = d.vector("block_size_cells", 2, (2, 8), integer=True, lo=1, hi=hi_cell + 1)
+            if lo_b > hi_b:
+                raise d.error(d.f("block_size_cells"), f"[{lo_b}, {hi_b}]", "[min, max] with min <= max")
+            density = DensitySpec(float(d.number("occupied_fraction", lo=0, hi=MAX_DENSITY)), (lo_b, hi_b))
+            d.done()
+        fro = None
+        if (f := ob.table("fro")) is not None:
+            lo_s, hi_s = f.vector("size_cells", 2, (1, 3), integer=True, lo=1, hi=hi_cell + 1)
+            if lo_s > hi_s:
+                raise f.error(f.f("size_cells"), f"[{lo_s}, {hi_s}]", "[min, max] with min <= max")
+            w0, w1 = f.vector("appear_window_s", 2, (10.0, 120.0), lo=0)
+            if w0 > w1:
+                raise f.error(f.f("appear_window_s"), f"[{w0}, {w1}]", "[start, end] with start <= end")
+            fro = FroSpec(float(f.number("fraction", 0.04, lo=0, hi=FRO_CAP)),
+                          float(f.number("initial_share", 0.5, lo=0, hi=1)),
+                          (float(w0), float(w1)), (lo_s, hi_s))
+            f.done()
+        dyn = None
+        if (dy := ob.table("dynamic")) is not None:
+            dyn = DynamicSpec(int(dy.number("count", 6, lo=0, hi=1000, integer=True)),
+                              float(dy.number("speed_m_s", 2.0, lo=0, lo_open=True, hi=100)),
+                              float(dy.number("turn_sigma_rad_s", 0.6, lo=0, hi=10)))
+            dy.done()
+        ob.done()
+        obstacles = ObstacleSpec(tuple(fio), density, fro, dyn)
+
+    targets = []
+    for t in top.tables("targets"):
+        targets.append(_parse_target(t, hi_cell))
+        t.done()
+
+    pl = top.table("planner")
+    planner = PlannerSpec()
+    if pl is not None:
+        params = pl.raw("params", {}, "a table")
+        if not isinstance(params, dict):
+            raise pl.error(pl.f("params"), f"is {params!r}", "a table of planner parameters")
+        planner = PlannerSpec(
+            algorithm=pl.string("algorithm", "hgso", pattern=r"[a-z][a-z0-9_]*"),
+            params=dict(params),
+            k1=float(pl.number("k1", 1.0, lo=0)),
+            k2=float(pl.number("k2", 1.0, lo=0)),
+            k3=float(pl.number("k3", 100.0, lo=0)),
+        )
+        pl.done()
+    top.done()
+
+    scenario = Scenario(name=name, grid=grid, uav=uav, obstacles=obstacles, targets=tuple(targets),
+                        planner=planner, seed=int(seed), time_budget_s=float(budget),
+                        description=description, source=source)
+    validate(scenario)
+    return scenario
+
+
+def _parse_target(t: _Table, hi_cell: int) -> TargetSpec:
+    tid = t.string("id", pattern=r"[A-Za-z0-9_.-]+")
+    kind = t.string("kind", choices=TARGET_KINDS)
+    cell = tuple(int(v) for v in t.vector("cell", 3, integer=True))
+    kw: dict[str, Any] = {}
+    if kind == "moving":
+        motion = t.string("motion", choices=MOTIONS)
+        kw["motion"] = motion
+        if motion == "constant_velocity":
+            kw["velocity_m_s"] = tuple(float(v) for v in t.vector("velocity_m_s", 3, lo=-100, hi=100))
+            if not any(kw["velocity_m_s"]):
+                raise t.error(t.f("velocity_m_s"), "is zero", "a non-zero velocity (use kind = \"static\")")
+        else:
+            kw["speed_m_s"] = float(t.number("speed_m_s", lo=0, lo_open=True, hi=100))
+        if motion == "random_walk":
+            kw["turn_sigma_rad_s"] = float(t.number("turn_sigma_rad_s", 0.5, lo=0, hi=10))
+        if motion == "waypoints":
+            wps = t.raw("waypoints_cells", expected="an array of [x, y, z] cells")
+            if not isinstance(wps, list) or not wps:
+                raise t.error(t.f("waypoints_cells"), f"is {wps!r}", "a non-empty array of [x, y, z] cells")
+            kw["waypoints_cells"] = tuple(
+                tuple(int(v) for v in _vector(w, 3, f"{t.f('waypoints_cells')}[{i}]",
+                                              "an array of 3 integers", t, True))
+                for i, w in enumerate(wps))
+            kw["loop"] = t.boolean("loop", True)
+    if kind == "time_varying":
+        wins = t.raw("windows_s", [], "an array of [start_s, end_s] pairs")
+        if not isinstance(wins, list):
+            raise t.error(t.f("windows_s"), f"is {wins!r}", "an array of [start_s, end_s] pairs")
+        windows = []
+        for i, w in enumerate(wins):
+            fld = f"{t.f('windows_s')}[{i}]"
+            a, b = _vector(w, 2, fld, "[start_s, end_s] with 0 <= start_s < end_s", t, False, 0)
+            if not a < b:
+                raise t.error(fld, f"is {w!r}", "[start_s, end_s] with 0 <= start_s < end_s")
+            windows.append((float(a), float(b)))
+        kw["windows_s"] = tuple(windows)
+        jumps = []
+        for i, j in enumerate(t.tables("jumps")):
+            jumps.append(JumpSpec(float(j.number("t_s", lo=0)),
+                                  tuple(int(v) for v in j.vector("cell", 3, integer=True))))  # type: ignore[arg-type]
+            j.done()
+            del i
+        kw["jumps"] = tuple(jumps)
+    return TargetSpec(id=tid, kind=kind, cell=cell, **kw)  # type: ignore[arg-type]
+
+
+def validate(s: Scenario) -> None:
+    """Checks across fields: cells inside the grid and not in a fixed obstacle, speeds below the UAV's,
+    unique target ids. Raises ConfigError naming the field."""
+    src = s.source
+    grid = s.grid
+
+    def err(fld: str, msg: str, expected: str) -> ConfigError:
+        return ConfigError(msg, source=src, field=fld, expected=expected)
+
+    inside = f"a cell inside the grid 0..{tuple(n - 1 for n in grid.size_cells)}"
+    for i, c in enumerate(s.obstacles.fio):
+        if not (grid.in_bounds(np.array(c.min_cell)) and np.all(np.array(c.max_cell) <= grid.size_cells)):
+            raise err(f"obstacles.fio[{i}]", f"cuboid {c.min_cell}+{c.size_cells} leaves the grid",
+                      f"min_cell + size_cells <= {grid.size_cells}")
+    from uavnav.world.obstacles import rasterize
+
+    fio = rasterize(grid, s.obstacles.fio)
+
+    def check_cell(fld: str, cell: tuple[int, ...]) -> None:
+        if not grid.in_bounds(np.array(cell)):
+            raise err(fld, f"{list(cell)} is outside the grid", inside)
+        if fio[cell]:
+            k = next(k for k, c in enumerate(s.obstacles.fio) if c.contains(np.array(cell)))
+            raise err(fld, f"{list(cell)} is inside obstacle obstacles.fio[{k}]", "a free cell")
+
+    check_cell("uav.start_cell", s.uav.start_cell)
+    seen: set[str] = set()
+    for i, t in enumerate(s.targets):
+        base = f"targets[{i}]"
+        if t.id in seen:
+            raise err(f"{base}.id", f"{t.id!r} is used twice", "unique target ids")
+        seen.add(t.id)
+        check_cell(f"{base}.cell", t.cell)
+        for k, w in enumerate(t.waypoints_cells):
+            check_cell(f"{base}.waypoints_cells[{k}]", w)
+        for k, j in enumerate(t.jumps):
+            check_cell(f"{base}.jumps[{k}].cell", j.cell)
+        if t.max_speed_m_s() >= s.uav.speed_m_s:
+            fld = f"{base}.velocity_m_s" if t.motion == "constant_velocity" else f"{base}.speed_m_s"
+            raise err(fld, f"speed {t.max_speed_m_s():.3g} m/s is not below the UAV's {s.uav.speed_m_s} m/s",
+                      "a target slower than the UAV (paper's assumption)")
+        if t.motion == "waypoints":
+            pts = grid.cell_to_enu(np.array([t.cell, *t.waypoints_cells]))
+            for k in range(len(pts) - 1):
+                n = max(2, int(np.linalg.norm(pts[k + 1] - pts[k]) / (0.25 * grid.cell_size_m)) + 2)
+                seg = grid.enu_to_cell(pts[k] + np.linspace(0, 1, n)[:, None] * (pts[k + 1] - pts[k]))
+                if fio[seg[:, 0], seg[:, 1], seg[:, 2]].any():
+                    raise err(f"{base}.waypoints_cells[{k}]",
+                              "the track to this waypoint crosses a fixed obstacle",
+                              "a track through free cells")
+    dyn = s.obstacles.dynamic
+    if dyn is not None and dyn.speed_m_s >= s.uav.speed_m_s:
+        raise err("obstacles.dynamic.speed_m_s",
+                  f"{dyn.speed_m_s} m/s is not below the UAV's {s.uav.speed_m_s} m/s",
+                  "dynamic obstacles slower than the UAV (paper's assumption)")
+    if s.obstacles.fro is not None and s.obstacles.fro.fraction > FRO_CAP:
+        raise err("obstacles.fro.fraction", f"{s.obstacles.fro.fraction} exceeds the cap", f"<= {FRO_CAP}")
+    if s.obstacles.density is not None:
+        frac = s.obstacles.density.occupied_fraction
+        if not 0 <= frac <= MAX_DENSITY:
+            raise err("obstacles.density.occupied_fraction", f"{frac} is out of range",
+                      f"in [0, {MAX_DENSITY}]")
+        have = fio.sum() / grid.n_cells
+        if have > frac + 1e-9:
+            raise err("obstacles.density.occupied_fraction",
+                      f"{frac} is impossible: the fixed obstacles alone cover {have:.3f}",
+                      f"a fraction >= {have:.3f} (FIO) and <= {MAX_DENSITY}")
