@@ -52,9 +52,9 @@ def median_best(make: Callable[[], Optimizer], f: Callable[[np.ndarray], np.ndar
 
 
 # The optimizer's median must be below this fraction of random search's median at the same budget.
-# Random search against itself gives ~1.0; every optimizer here is far below 0.5 (see
-# benchmarks/optimizers.py), so the margin cannot be met by luck.
-MARGIN = {"sphere": 0.2, "rastrigin": 0.8}
+# Random search against itself gives ~1.0 and a maximiser far more; at the suite's budgets every
+# optimizer here is at <= 0.08 (sphere) and <= 0.2 (Rastrigin), so the margin is not met by luck.
+MARGIN = {"sphere": 0.2, "rastrigin": 0.5}
 
 
 def beats_random_search(make: Callable[[], Optimizer], problem: str, dim: int, max_evals: int,

@@ -11,10 +11,12 @@ from typing import Any
 
 from uavnav.errors import PlanningError
 from uavnav.planning.optim.base import Callback, IterState, Objective, Optimizer, OptimizeResult
+from uavnav.planning.optim.bbo import BBO
 from uavnav.planning.optim.gso import GSO
+from uavnav.planning.optim.iwo import IWO
 from uavnav.planning.optim.random_search import RandomSearch
 
-OPTIMIZERS: dict[str, type] = {"gso": GSO}
+OPTIMIZERS: dict[str, type] = {"gso": GSO, "iwo": IWO, "bbo": BBO}
 
 
 def make_optimizer(name: str, **params: Any) -> Optimizer:
@@ -31,6 +33,6 @@ def make_optimizer(name: str, **params: Any) -> Optimizer:
 
 
 __all__ = [
-    "GSO", "OPTIMIZERS", "Callback", "IterState", "Objective", "OptimizeResult", "Optimizer",
+    "BBO", "GSO", "IWO", "OPTIMIZERS", "Callback", "IterState", "Objective", "OptimizeResult", "Optimizer",
     "RandomSearch", "make_optimizer",
 ]
