@@ -10,8 +10,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
+from pymavlink.dialects.v20 import common as _mavlink
+
 # MAV_MISSION_TYPE
-MISSION_TYPE_MISSION, MISSION_TYPE_FENCE, MISSION_TYPE_RALLY, MISSION_TYPE_ALL = 0, 1, 2, 255
+MISSION_TYPE_MISSION = _mavlink.MAV_MISSION_TYPE_MISSION
+MISSION_TYPE_FENCE = _mavlink.MAV_MISSION_TYPE_FENCE
+MISSION_TYPE_RALLY = _mavlink.MAV_MISSION_TYPE_RALLY
+MISSION_TYPE_ALL = _mavlink.MAV_MISSION_TYPE_ALL
 
 
 @dataclass(frozen=True)
@@ -52,3 +57,65 @@ def deg_to_e7(deg: float) -> int:
     if not math.isfinite(deg):
         raise ValueError(f"latitude/longitude must be finite, got {deg}")
     return round(deg * 1e7)
+
+
+# --- wire helpers -------------------------------------------------------------------------------------
+# pymavlink's generated constants, never bare numbers (MAV_FRAME, MAV_CMD).
+_m = _mavlink
+
+# The *_INT frames are the same reference as their plain twins: MISSION_ITEM_INT always carries degE7
+# integers, whatever the frame says. MAVLink deprecates the *_INT frames, QGroundControl only recognises
+# the plain ones (MissionItem::relativeAltitude() checks frame == MAV_FRAME_GLOBAL_RELATIVE_ALT) and
+# ArduPilot answers a download with the plain ones, so files store and comparisons use the plain frame.
+_CANONICAL_FRAME = {
+    _m.MAV_FRAME_GLOBAL_INT: _m.MAV_FRAME_GLOBAL,
+    _m.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT: _m.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+    _m.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT: _m.MAV_FRAME_GLOBAL_TERRAIN_ALT,
+}
+
+#: Frames whose z is an altitude: plain and *_INT, (absolute, relative to home, above terrain).
+ALTITUDE_FRAMES = frozenset({
+    _m.MAV_FRAME_GLOBAL, _m.MAV_FRAME_GLOBAL_INT,
+    _m.MAV_FRAME_GLOBAL_RELATIVE_ALT, _m.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+    _m.MAV_FRAME_GLOBAL_TERRAIN_ALT, _m.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT,
+})
+
+#: Commands whose x/y/z are a location (the rest carry no position: RTL, DO_*, CONDITION_*).
+POSITIONAL_COMMANDS = frozenset({
+    _m.MAV_CMD_NAV_WAYPOINT, _m.MAV_CMD_NAV_LOITER_UNLIM, _m.MAV_CMD_NAV_LOITER_TURNS,
+    _m.MAV_CMD_NAV_LOITER_TIME, _m.MAV_CMD_NAV_LAND, _m.MAV_CMD_NAV_TAKEOFF,
+    _m.MAV_CMD_NAV_LOITER_TO_ALT, _m.MAV_CMD_NAV_SPLINE_WAYPOINT, _m.MAV_CMD_NAV_VTOL_TAKEOFF,
+    _m.MAV_CMD_NAV_VTOL_LAND, _m.MAV_CMD_NAV_PAYLOAD_PLACE, _m.MAV_CMD_DO_SET_ROI_LOCATION,
+    _m.MAV_CMD_DO_LAND_START, _m.MAV_CMD_DO_REPOSITION,
+    _m.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, _m.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION,
+    _m.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION, _m.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION,
+    _m.MAV_CMD_NAV_RALLY_POINT,
+})
+
+
+def canonical_frame(frame: int) -> int:
+    """The plain frame equivalent to ``frame`` (GLOBAL_RELATIVE_ALT_INT -> GLOBAL_RELATIVE_ALT, ...)."""
+    return _CANONICAL_FRAME.get(frame, frame)
+
+
+def has_position(command: int) -> bool:
+    """True when ``command``'s x/y/z is a location."""
+    return command in POSITIONAL_COMMANDS
+
+
+def to_message(item: MissionItem, target_system: int, target_component: int
+               ) -> _mavlink.MAVLink_mission_item_int_message:
+    """The pymavlink MISSION_ITEM_INT message for ``item``."""
+    return _mavlink.MAVLink_mission_item_int_message(
+        target_system, target_component, item.seq, item.frame, item.command, item.current,
+        item.autocontinue, item.param1, item.param2, item.param3, item.param4, item.x, item.y, item.z,
+        item.mission_type)
+
+
+def from_message(msg: object) -> MissionItem:
+    """A MissionItem from a received MISSION_ITEM_INT (any object with its fields)."""
+    return MissionItem(
+        seq=int(msg.seq), frame=int(msg.frame), command=int(msg.command), current=int(msg.current),
+        autocontinue=int(msg.autocontinue), param1=float(msg.param1), param2=float(msg.param2),
+        param3=float(msg.param3), param4=float(msg.param4), x=int(msg.x), y=int(msg.y), z=float(msg.z),
+        mission_type=int(getattr(msg, "mission_type", MISSION_TYPE_MISSION)))
