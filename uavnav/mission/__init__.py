@@ -2,6 +2,7 @@
 (builder.py), .plan / WPL files (formats/), and readback comparison (compare.py)."""
 
 from uavnav.mission.builder import MissionBuilder, MissionEnd, mission_from_path
+from uavnav.mission.compare import Difference, compare_missions
 from uavnav.mission.formats import load_mission, save_mission
 from uavnav.mission.items import MissionItem
 from uavnav.mission.mission import (
@@ -15,6 +16,19 @@ from uavnav.mission.mission import (
 )
 
 __all__ = [
-    "FenceCircle", "FencePolygon", "Flavour", "HomePosition", "Mission", "MissionBuilder", "MissionEnd",
-    "MissionItem", "RallyPoint", "convert_flavour", "load_mission", "mission_from_path", "save_mission",
+    "Difference",
+    "FenceCircle",
+    "FencePolygon",
+    "Flavour",
+    "HomePosition",
+    "Mission",
+    "MissionBuilder",
+    "MissionEnd",
+    "MissionItem",
+    "RallyPoint",
+    "compare_missions",
+    "convert_flavour",
+    "load_mission",
+    "mission_from_path",
+    "save_mission",
 ]

@@ -1,0 +1,199 @@
+"""Readback comparison: each known autopilot normalisation is accepted, every real change is caught."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from pymavlink.dialects.v20 import common as mavlink
+
+from uavnav.mission import Flavour, RallyPoint, mission_from_path
+from uavnav.mission.compare import Difference, compare_missions
+from uavnav.mission.items import (
+    MISSION_TYPE_RALLY,
+    MissionItem,
+    canonical_frame,
+    from_message,
+    has_position,
+    to_message,
+)
+
+from .conftest import ORIGIN
+
+C = mavlink
+AP, PX4 = Flavour.ARDUPILOT, Flavour.PX4
+
+
+def _wp(seq=1, **kw) -> MissionItem:
+    base = dict(seq=seq, frame=C.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, command=C.MAV_CMD_NAV_WAYPOINT,
+                param1=2.0, param2=1.5, param3=0.0, param4=math.nan, x=473977420, y=85455940, z=20.0)
+    base.update(kw)
+    return MissionItem(**base)
+
+
+def _home() -> MissionItem:
+    return MissionItem(seq=0, frame=C.MAV_FRAME_GLOBAL, command=C.MAV_CMD_NAV_WAYPOINT, x=1, y=2, z=400.0)
+
+
+def _over_the_wire(items):
+    """What a faithful vehicle returns: every field through MISSION_ITEM_INT encoding (float32)."""
+    mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    return [from_message(mav.decode(bytearray(to_message(it, 255, 190).pack(mav)))) for it in items]
+
+
+def _fields(diffs: list[Difference]) -> list[tuple[int | None, str]]:
+    return [(d.seq, d.field) for d in diffs]
+
+
+@pytest.mark.parametrize("flavour", list(Flavour))
+def test_a_faithful_readback_verifies(flavour, path_enu_m):
+    m = mission_from_path(path_enu_m, ORIGIN, flavour=flavour, hold_time_s=0.1, speed_m_s=4.3,
+                          rally_points=[RallyPoint(47.4, 8.5, 30.0)])
+    assert compare_missions(m.items, _over_the_wire(m.items), flavour) == []
+    assert compare_missions(m, m, flavour, mission_type=MISSION_TYPE_RALLY) == []
+
+
+def test_int_and_plain_frames_are_the_same():
+    sent = [_wp(seq=0)]
+    assert compare_missions(sent, [replace(sent[0], frame=C.MAV_FRAME_GLOBAL_RELATIVE_ALT)], PX4) == []
+    absolute = [replace(sent[0], frame=C.MAV_FRAME_GLOBAL)]
+    assert _fields(compare_missions(sent, absolute, PX4)) == [(0, "frame")]
+
+
+def test_current_is_state_not_content():
+    assert compare_missions([_wp(seq=0)], [_wp(seq=0, current=1)], PX4) == []
+
+
+# --- ArduPilot normalisations, each accepted for ArduPilot and caught for PX4 -------------------------
+def test_ardupilot_seq0_is_its_own_home():
+    sent = [_home(), _wp()]
+    received = [replace(_home(), x=-353632621, y=1491652374, z=584.1), _wp()]
+    assert compare_missions(sent, received, AP) == []
+    assert (0, "x") in _fields(compare_missions(sent, received, PX4))
+
+
+def test_ardupilot_rtl_frame_becomes_0_and_location_is_not_stored():
+    rtl = MissionItem(seq=1, frame=C.MAV_FRAME_MISSION, command=C.MAV_CMD_NAV_RETURN_TO_LAUNCH)
+    speed = MissionItem(seq=2, frame=C.MAV_FRAME_MISSION, command=C.MAV_CMD_DO_CHANGE_SPEED, param1=1,
+                        param2=5, param3=-1, x=5, y=6, z=7.0)
+    received = [replace(rtl, frame=C.MAV_FRAME_GLOBAL),
+                replace(speed, frame=C.MAV_FRAME_GLOBAL, x=0, y=0, z=0)]
+    assert compare_missions([_home(), rtl, speed], [_home(), *received], AP) == []
+    px4_sent = [replace(rtl, seq=0), replace(speed, seq=1)]
+    px4_recv = [replace(received[0], seq=0), replace(received[1], seq=1)]
+    assert set(_fields(compare_missions(px4_sent, px4_recv, PX4))) == {(0, "frame"), (1, "frame"), (1, "x"),
+                                                                        (1, "y"), (1, "z")}
+
+
+def test_ardupilot_positional_item_frame_change_is_caught():
+    sent = [_home(), _wp()]
+    received = [_home(), _wp(frame=C.MAV_FRAME_GLOBAL)]
+    assert _fields(compare_missions(sent, received, AP)) == [(1, "frame")]
+
+
+def test_ardupilot_drops_waypoint_acceptance_radius_and_yaw():
+    sent = [_home(), _wp(param2=1.5, param4=45.0)]
+    received = [_home(), _wp(param2=0.0, param4=0.0)]
+    assert compare_missions(sent, received, AP) == []
+    assert _fields(compare_missions(sent, received, PX4)) == [(1, "param2"), (1, "param4")]
+    # ... but only by dropping them: a different radius is a difference
+    assert _fields(compare_missions(sent, [_home(), _wp(param2=3.0, param4=45.0)], AP)) == [(1, "param2")]
+
+
+@pytest.mark.parametrize(("command", "sent_s", "received_s", "ok"), [
+    (C.MAV_CMD_NAV_WAYPOINT, 2.7, 2.0, True),
+    (C.MAV_CMD_NAV_WAYPOINT, 2.7, 3.0, True),
+    (C.MAV_CMD_NAV_WAYPOINT, 2.7, 1.0, False),
+    (C.MAV_CMD_NAV_WAYPOINT, 2.7, 2.5, False),
+    (C.MAV_CMD_NAV_LOITER_TIME, 10.4, 10.0, True),
+    (C.MAV_CMD_NAV_TAKEOFF, 2.7, 2.0, False),  # param1 is pitch there, not a time
+])
+def test_ardupilot_whole_seconds_for_hold_and_loiter(command, sent_s, received_s, ok):
+    sent = [_home(), _wp(command=command, param1=sent_s, param2=0.0, param4=0.0)]
+    received = [_home(), _wp(command=command, param1=received_s, param2=0.0, param4=0.0)]
+    assert (compare_missions(sent, received, AP) == []) is ok
+    assert compare_missions(sent, received, PX4) != []
+
+
+def test_altitude_to_one_centimetre_and_ardupilot_whole_centimetres():
+    sent = [_home(), _wp(z=12.3456)]
+    assert compare_missions(sent, [_home(), _wp(z=12.34)], AP) == []  # int32 cm, truncated
+    assert compare_missions(sent, [_home(), _wp(z=12.35)], AP) == []  # ... or rounded
+    assert _fields(compare_missions(sent, [_home(), _wp(z=12.36)], AP)) == [(1, "z")]
+    assert _fields(compare_missions(sent, [_home(), _wp(z=12.33)], PX4)) == [(1, "z")]
+
+
+def test_ardupilot_nan_params_read_back_as_zero():
+    sent = [_home(), _wp(command=C.MAV_CMD_NAV_LAND, param4=math.nan, z=0.0)]
+    received = [_home(), _wp(command=C.MAV_CMD_NAV_LAND, param4=0.0, z=0.0)]
+    assert compare_missions(sent, received, AP) == []
+    assert _fields(compare_missions(sent, received, PX4)) == [(1, "param4")]
+    # NaN == NaN always; NaN vs a number other than 0 never
+    assert compare_missions(sent, sent, PX4) == []
+    assert _fields(compare_missions(sent, [_home(), replace(received[1], param4=5.0)], AP)) == [(1, "param4")]
+
+
+def test_ardupilot_rally_altitude_is_whole_metres():
+    sent = [MissionItem(seq=0, frame=C.MAV_FRAME_GLOBAL_RELATIVE_ALT, command=C.MAV_CMD_NAV_RALLY_POINT,
+                        x=1, y=2, z=30.6, mission_type=MISSION_TYPE_RALLY)]
+    received = [replace(sent[0], z=30.0)]
+    assert compare_missions(sent, received, AP) == []  # seq 0 of rally is not a home slot
+    assert _fields(compare_missions(sent, received, PX4)) == [(0, "z")]
+    assert _fields(compare_missions(sent, [replace(sent[0], x=2)], AP)) == [(0, "x")]
+
+
+# --- real differences are always caught ---------------------------------------------------------------
+def test_count_and_command_and_autocontinue_differences():
+    sent = [_home(), _wp(), _wp(seq=2)]
+    assert _fields(compare_missions(sent, sent[:2], AP)) == [(None, "count")]
+    assert _fields(compare_missions(sent, [_home(), _wp(command=C.MAV_CMD_NAV_LAND), sent[2]], AP)) == [
+        (1, "command")]
+    assert _fields(compare_missions(sent, [_home(), _wp(autocontinue=0), sent[2]], AP)) == [
+        (1, "autocontinue")]
+    assert "seq 1: command sent 16, received 21" in str(
+        compare_missions(sent, [_home(), _wp(command=C.MAV_CMD_NAV_LAND), sent[2]], AP)[0])
+
+
+def _ardupilot_readback(items):
+    """Apply every ArduPilot normalisation to a mission, as ArduCopter does on download."""
+    out = [replace(items[0], x=-353632621, y=1491652374, z=584.09)]
+    for it in items[1:]:
+        p = [0.0 if math.isnan(v) else v for v in it.params()]
+        if it.command == C.MAV_CMD_NAV_WAYPOINT:
+            p[1] = p[3] = 0.0
+        if it.command in (C.MAV_CMD_NAV_WAYPOINT, C.MAV_CMD_NAV_LOITER_TIME):
+            p[0] = float(int(p[0]))
+        frame = it.frame if has_position(it.command) else C.MAV_FRAME_GLOBAL
+        x, y, z = (it.x, it.y, math.trunc(it.z * 100) / 100) if has_position(it.command) else (0, 0, 0.0)
+        out.append(replace(it, frame=canonical_frame(frame), param1=p[0], param2=p[1], param3=p[2],
+                           param4=p[3], x=x, y=y, z=z))
+    return _over_the_wire(out)
+
+
+_paths = st.lists(st.tuples(st.floats(-500, 500), st.floats(-500, 500), st.floats(2, 120)),
+                  min_size=1, max_size=15).map(np.array)
+
+
+@settings(max_examples=40, deadline=None)
+@given(_paths, st.floats(0, 30), st.sampled_from(["rtl", "land", "loiter"]))
+def test_ardupilot_normalised_readback_of_any_built_mission_verifies(path, hold_s, end):
+    m = mission_from_path(path, ORIGIN, flavour=AP, hold_time_s=hold_s, end=end, loiter_time_s=hold_s)
+    assert compare_missions(m, _ardupilot_readback(m.items), AP) == []
+
+
+@settings(max_examples=60, deadline=None)
+@given(_paths, st.sampled_from(list(Flavour)), st.data())
+def test_any_single_corruption_of_a_positioned_item_is_caught(path, flavour, data):
+    m = mission_from_path(path, ORIGIN, flavour=flavour)
+    positioned = [it for it in m.nav_items if has_position(it.command) and it.command != C.MAV_CMD_NAV_LAND]
+    target = data.draw(st.sampled_from(positioned))
+    corruption = data.draw(st.sampled_from([
+        {"x": target.x + 1}, {"y": target.y - 1}, {"z": target.z + 0.02},
+        {"command": C.MAV_CMD_NAV_LOITER_UNLIM}, {"autocontinue": 0}]))
+    received = [replace(it, **corruption) if it.seq == target.seq else it for it in m.items]
+    diffs = compare_missions(m.items, received, flavour)
+    assert [d.seq for d in diffs] == [target.seq]
