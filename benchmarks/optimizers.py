@@ -1,5 +1,5 @@
-"""Optimizer quality and overhead: GSO, IWO, BBO (and the random-search baseline) on sphere,
-Rastrigin and Rosenbrock.
+"""Optimizer quality and overhead: GSO, IWO, BBO (plus canonical GSO without its improvements, and the
+random-search baseline) on sphere, Rastrigin and Rosenbrock.
 
 For each function and dimension every optimizer gets the same budget (``--evals-per-dim`` × D
 evaluations) on every seed; the table shows the median best value over seeds (and the min–max
@@ -21,7 +21,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from uavnav.planning.optim import OPTIMIZERS, RandomSearch
+from uavnav.planning.optim import GSO, OPTIMIZERS, RandomSearch
 
 
 def sphere(x: np.ndarray) -> np.ndarray:
@@ -46,7 +46,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--evals-per-dim", type=int, default=1000)
     args = ap.parse_args(argv)
 
-    makers = {name: cls for name, cls in OPTIMIZERS.items()} | {"random": RandomSearch}
+    makers = ({name: cls for name, cls in OPTIMIZERS.items()}
+              | {"gso canonical": GSO.canonical, "random search": RandomSearch})
     print(f"budget {args.evals_per_dim}·D evaluations, median over {args.seeds} seeds "
           f"[min–max]; time = median s per 10k evaluations")
     print()

@@ -19,7 +19,7 @@ OPTIMIZER_FACTORIES: dict[str, Callable[[], Optimizer]] = {
 }
 
 
-@pytest.fixture(params=sorted(OPTIMIZER_FACTORIES))
+@pytest.fixture(params=sorted(OPTIMIZER_FACTORIES), scope="session")
 def make_opt(request: pytest.FixtureRequest) -> Callable[[], Optimizer]:
-    """A factory for the optimizer under test (a fresh instance per call)."""
+    """A factory for the optimizer under test (a fresh instance per call; stateless, so one per session)."""
     return OPTIMIZER_FACTORIES[request.param]

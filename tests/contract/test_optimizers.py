@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from tests.contract.problems import Recorder, beats_random_search, rastrigin, sphere
 from uavnav.planning.optim import IterState, OptimizeResult, RandomSearch
@@ -39,7 +41,7 @@ def test_different_seeds_give_different_runs(make_opt) -> None:
 
 def test_every_evaluated_point_is_inside_the_bounds(make_opt) -> None:
     # The Recorder asserts on every row; also check the reported best point and final population.
-    res, rec = _run(make_opt, 3, max_evals=1500)
+    res, rec = _run(make_opt, 3, max_evals=3000)
     assert rec.rows == res.nfev
     assert np.all(res.x >= BOUNDS[:, 0]) and np.all(res.x <= BOUNDS[:, 1])
     assert res.x[3] == 0.25
@@ -129,3 +131,32 @@ class _Maximiser:
 def test_the_random_search_judge_rejects_broken_optimizers(make_opt, problem: str) -> None:
     assert not beats_random_search(lambda: _Maximiser(make_opt()), problem, 5, max_evals=1500)[0]
     assert not beats_random_search(RandomSearch, problem, 5, max_evals=1500)[0]
+
+
+@st.composite
+def _problems(draw):
+    dim = draw(st.integers(1, 6))
+    low = np.array(draw(st.lists(st.floats(-1e3, 1e3), min_size=dim, max_size=dim)))
+    width = np.array(draw(st.lists(st.floats(0.0, 1e3), min_size=dim, max_size=dim)))
+    bounds = np.column_stack([low, low + width])
+    n0 = draw(st.integers(0, 70))
+    seed = draw(st.integers(0, 2**32 - 1))
+    x0 = None
+    if n0:
+        x0 = bounds[:, 0] + np.random.default_rng(seed).random((n0, dim)) * width
+        x0 = np.clip(x0, bounds[:, 0], bounds[:, 1])
+    return bounds, x0, draw(st.integers(1, 400)), seed
+
+
+@settings(max_examples=15, deadline=None)
+@given(problem=_problems())
+def test_property_budget_bounds_and_x0_on_random_problems(make_opt, problem) -> None:
+    bounds, x0, max_evals, seed = problem
+    rec = Recorder(lambda x: np.sum(np.sin(x) + 1e-3 * x * x, axis=1), bounds)  # asserts bounds
+    res = make_opt().minimize(rec, bounds, rng=np.random.default_rng(seed), max_evals=max_evals, x0=x0)
+    assert res.nfev == rec.rows == max_evals
+    if x0 is not None:
+        first = rec.calls[0]
+        k = min(first.shape[0], x0.shape[0])
+        np.testing.assert_array_equal(first[:k], x0[:k])
+    assert np.all((res.x >= bounds[:, 0]) & (res.x <= bounds[:, 1]))

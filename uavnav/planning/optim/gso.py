@@ -16,12 +16,12 @@ Each glowworm i has a position x_i, a luciferin level l_i and a decision range r
 GSO maximises J; we minimise f and use the monotone transform **J = −f** (non-finite f are replaced
 by the worst finite f of the current swarm so luciferin stays finite).
 
-Scaling to the bounds: the swarm lives in the unit cube u = (x − low)/(high − low), so every distance
-(s, r_s, r_0, β) is in units of the range width of each coordinate; r_s is given as a fraction of the
-cube's diagonal √D so that the sensing range means the same in any dimension. The literature values
-(Krishnanand & Ghose 2009, on [−3, 3]²: ρ = 0.4, γ = 0.6, β = 0.08, n_t = 5, s = 0.03, l_0 = 5,
-r_s = r_0 = 3) are reproduced by :meth:`GSO.canonical`, with s, β and r_s divided by the reference
-width 6 (r_s = 3 is 0.35 of that square's diagonal).
+Scaling to the bounds: the swarm lives in the unit cube u = (x − low)/(high − low), and the literature
+values (Krishnanand & Ghose 2009: ρ = 0.4, γ = 0.6, β = 0.08, n_t = 5, s = 0.03, l_0 = 5) are used
+as printed, so every length (s, β) is a fraction of each coordinate's range width. The sensing range
+r_s (and r_0 = r_s) is 0.35 of the cube's diagonal √D: the paper's r_s = 3 on [−3, 3]² is 0.35 of that
+square's diagonal, and scaling by √D keeps its meaning in any dimension. :meth:`GSO.canonical` is
+this algorithm with none of the improvements below.
 
 Plain GSO is a multimodal peak finder, not a good minimiser (the best glowworm never moves; a fixed s
 overshoots). Three well-known improvements are options, so the canonical rules stay visible and
@@ -48,16 +48,14 @@ import numpy as np
 from uavnav.errors import PlanningError
 from uavnav.planning.optim.base import Callback, Objective, OptimizeResult, Run, initial_population
 
-_REF_WIDTH = 6.0  # Krishnanand & Ghose 2009 test domain [-3, 3]: literature distances are in its units
-
 
 @dataclass(frozen=True)
 class GSO:
     """Glowworm Swarm Optimization; see the module docstring for the equations.
 
-    Defaults: popsize 50, ρ = 0.4, γ = 0.6, β = 0.08, n_t = 5, l_0 = 5 (literature); s = 0.05 decaying
-    to 0.002 (unit-cube units), r_s = r_0 = 0.35·√D (unit cube), random steps of isolated glowworms
-    on, greedy acceptance off (it made Rastrigin worse in benchmarks/optimizers.py).
+    Defaults: popsize 50, ρ = 0.4, γ = 0.6, β = 0.08, n_t = 5, l_0 = 5, s = 0.03 (literature; lengths
+    in unit-cube units), r_s = r_0 = 0.35·√D; improvements: s decays to 0.002 over the budget and
+    isolated glowworms take random steps; greedy acceptance is off (it made Rastrigin worse).
     ``GSO.canonical()`` gives the unmodified algorithm.
     """
 
@@ -69,7 +67,7 @@ class GSO:
     beta: float = 0.08        # range-update gain β (unit-cube length per neighbour)
     n_t: int = 5              # desired number of neighbours
     l0: float = 5.0           # initial luciferin
-    step: float = 0.05        # s at the start (unit-cube length)
+    step: float = 0.03        # s at the start (unit-cube length)
     step_final: float | None = 0.002  # s at the end of the budget; None = constant step (canonical)
     sensor_range: float = 0.35  # r_s as a fraction of the unit cube's diagonal √D
     initial_range: float | None = None  # r_0 as a fraction of √D; None = r_s
@@ -91,12 +89,9 @@ class GSO:
 
     @classmethod
     def canonical(cls, **overrides: object) -> GSO:
-        """Krishnanand & Ghose's GSO with the literature parameters scaled from [−3, 3] to the unit
-        cube (s = 0.03/6, β = 0.08/6, r_s = r_0 = 3/(6·√2) of the diagonal), no improvements."""
-        params: dict[str, object] = dict(
-            step=0.03 / _REF_WIDTH, step_final=None, beta=0.08 / _REF_WIDTH,
-            sensor_range=3.0 / (_REF_WIDTH * np.sqrt(2.0)), greedy=False, explore_isolated=False,
-        )
+        """Krishnanand & Ghose's GSO with the literature parameters and none of the improvements
+        (constant step s, isolated glowworms stand still, every step accepted)."""
+        params: dict[str, object] = dict(step_final=None, greedy=False, explore_isolated=False)
         params.update(overrides)
         return cls(**params)  # type: ignore[arg-type]
 

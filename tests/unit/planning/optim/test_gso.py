@@ -53,14 +53,14 @@ def test_canonical_gso_moves_a_fixed_step_toward_brighter_neighbours() -> None:
     bounds = np.array([[-3.0, 3.0], [-3.0, 3.0]])
     gso = GSO.canonical(popsize=10)
     rec = Recorder(sphere, bounds)
-    x0 = np.random.default_rng(1).uniform(-3, 3, (10, 2))
+    x0 = np.random.default_rng(1).uniform(-2.5, 2.5, (10, 2))
     gso.minimize(rec, bounds, rng=np.random.default_rng(2), max_evals=10 + 9, x0=x0,
                  callback=lambda s: s.nit == 1)
     moved = rec.calls[1]
-    # Every moved glowworm is exactly s (= 0.03 in the literature's [-3, 3] units) from where it was,
+    # Every moved glowworm is exactly s = 0.03 of the range width (6 · 0.03 = 0.18) from where it was,
     # and the brightest (lowest f) one stays put (it has no brighter neighbour).
-    step = np.linalg.norm(moved[:, None, :] - x0[None, :, :], axis=2).min(axis=1)
-    np.testing.assert_allclose(step, 0.03, rtol=1e-9)
+    dist = np.linalg.norm(moved[:, None, :] - x0[None, :, :], axis=2)
+    assert np.isclose(dist, 0.18, rtol=1e-9, atol=0.0).any(axis=1).all()
     assert moved.shape[0] <= 9
     assert not np.any(np.all(np.isclose(moved, x0[np.argmin(sphere(x0))]), axis=1))
 
