@@ -244,6 +244,29 @@ def _vector(v: Any, n: int, fld: str, expected: str, t: _Table, integer: bool,
     return tuple(_check_number(x, fld, expected, t, lo, hi, False, False, integer) for x in v)
 
 
+# Shipped scenarios: <repo>/missions/ next to the package (source checkout / editable install).
+MISSIONS_DIR = Path(__file__).resolve().parents[2] / "missions"
+
+
+def shipped_scenarios() -> list[Path]:
+    """The scenario files shipped in ``missions/`` (empty if the package was installed without them)."""
+    return sorted(MISSIONS_DIR.glob("*.toml"))
+
+
+def resolve_scenario_path(name_or_path: str | Path) -> Path:
+    """A path as given if it exists, else a shipped scenario by name (``map5`` or ``map5.toml``)."""
+    p = Path(name_or_path)
+    if p.exists():
+        return p
+    stem = p.name[:-5] if p.name.endswith(".toml") else p.name
+    shipped = MISSIONS_DIR / f"{stem}.toml"
+    if p.parent == Path(".") and shipped.exists():
+        return shipped
+    names = ", ".join(q.stem for q in shipped_scenarios()) or "none found"
+    raise ConfigError("no such file", source=str(name_or_path), field="<file>",
+                      expected=f"a scenario .toml file or a shipped name ({names})")
+
+
 def load_scenario(path: str | Path) -> Scenario:
     """Read and check a scenario file; ConfigError (naming file, field, expected) on any bad input."""
     p = Path(path)

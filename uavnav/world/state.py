@@ -115,6 +115,15 @@ class World:
     # ------------------------------------------------------------------ construction
     @classmethod
     def build(cls, scenario: Scenario, seed: int) -> World:
+        try:
+            return cls._build(scenario, seed)
+        except WorldError as exc:
+            if str(exc).startswith(scenario.source):
+                raise
+            raise WorldError(f"{scenario.source}: {exc}") from None
+
+    @classmethod
+    def _build(cls, scenario: Scenario, seed: int) -> World:
         grid = scenario.grid
         obs = scenario.obstacles
         fio = rasterize(grid, obs.fio)
