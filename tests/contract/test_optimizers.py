@@ -160,3 +160,15 @@ def test_property_budget_bounds_and_x0_on_random_problems(make_opt, problem) -> 
         k = min(first.shape[0], x0.shape[0])
         np.testing.assert_array_equal(first[:k], x0[:k])
     assert np.all((res.x >= bounds[:, 0]) & (res.x <= bounds[:, 1]))
+
+
+def test_initial_population_outside_the_bounds_is_clipped_into_them(make_opt) -> None:
+    x0 = np.array([[9.0, -9.0, 0.0, 0.0, 0.0]])
+    _, rec = _run(make_opt, 10, x0=x0)
+    np.testing.assert_array_equal(rec.calls[0][0], [4.0, -2.0, 0.0, 0.25, 0.0])
+
+
+def test_an_objective_that_is_infinite_everywhere_is_not_a_success(make_opt) -> None:
+    res, rec = _run(make_opt, 11, max_evals=200, f=lambda x: np.full(x.shape[0], np.inf))
+    assert not res.success and res.fun == np.inf and res.nfev == rec.rows == 200
+    assert np.all((res.x >= BOUNDS[:, 0]) & (res.x <= BOUNDS[:, 1]))

@@ -138,6 +138,7 @@ class Run:
         self.nit = 0
         self.best_x = np.full(self.low.size, np.nan)
         self.best_f = np.inf
+        self._has_best = False
         self.stopped_by_callback = False
         self._t0 = time.perf_counter()
 
@@ -172,9 +173,10 @@ class Run:
         self.nfev += n
         f = np.where(np.isnan(f), np.inf, f)
         i = int(np.argmin(f))
-        if f[i] < self.best_f or not np.isfinite(self.best_x[0]):
+        if f[i] < self.best_f or not self._has_best:  # the first point counts even if f = inf
             self.best_f = float(f[i])
             self.best_x = pop[i].copy()
+            self._has_best = True
         return f
 
     def end_iteration(self) -> bool:

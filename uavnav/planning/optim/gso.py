@@ -148,7 +148,8 @@ class GSO:
 
             idx = rows[move][: run.remaining]
             if idx.size == 0:  # canonical GSO with every glowworm at a local peak: nothing moves
-                return run.result(low + u * width, f, "converged: no glowworm has a brighter neighbour")
+                return run.result(run.clip(low + u * width), f,
+                                  "converged: no glowworm has a brighter neighbour")
             u_new = np.clip(u[idx] + s * direction[idx], 0.0, 1.0)
             f_new = run.evaluate(low + u_new * width)
             keep = f_new < f[idx] if self.greedy else np.ones(idx.size, dtype=bool)
@@ -156,7 +157,7 @@ class GSO:
             f[idx[keep]] = f_new[keep]
 
             if run.end_iteration():
-                return run.result(low + u * width, f)
+                return run.result(run.clip(low + u * width), f)
 
 
 def luciferin_update(lum: np.ndarray, f: np.ndarray, rho: float, gamma: float) -> np.ndarray:
