@@ -1,0 +1,148 @@
+"""``python -m sitl_mock``: run the mock vehicle until SIGINT / SIGTERM.
+
+Once every endpoint is bound it prints one line on stdout, ``sitl_mock ready URL [URL ...]`` with the
+actual addresses (so ``udpin:127.0.0.1:0`` tells you the port it got), and on exit one line
+``sitl_mock stats {json}`` (per-link traffic, fault counters, mission transfer counters).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import signal
+import sys
+
+from .faults import FaultConfig
+from .flavors import FLAVORS
+from .links import signing_key_from
+from .server import MockConfig, MockServer, print_ready
+
+
+def _home(text: str) -> tuple[float, float, float]:
+    parts = text.split(",")
+    if len(parts) != 3:
+        raise argparse.ArgumentTypeError(
+            f"--home {text!r}: expected LAT,LON,ALT (degrees, degrees, metres AMSL)"
+        )
+    try:
+        lat, lon, alt = (float(x) for x in parts)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--home {text!r}: LAT,LON,ALT must be numbers") from None
+    if not (-90 <= lat <= 90 and -180 <= lon <= 180):
+        raise argparse.ArgumentTypeError(f"--home {text!r}: latitude/longitude out of range")
+    return lat, lon, alt
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(
+        prog="python -m sitl_mock", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    ap.add_argument("--flavor", "--flavour", choices=sorted(FLAVORS), default="ardupilot")
+    ap.add_argument(
+        "--endpoint",
+        action="append",
+        default=[],
+        metavar="URL",
+        help="udpin:HOST:PORT | udpout:HOST:PORT | tcpin:HOST:PORT (repeatable; default: the "
+        "flavour's SITL: ArduPilot tcpin:127.0.0.1:5760, PX4 udpout to 14550 and 14540)",
+    )
+    ap.add_argument("--speedup", type=float, default=1.0, help="simulated seconds per wall second")
+    ap.add_argument("--home", type=_home, default=MockConfig.home, metavar="LAT,LON,ALT")
+    ap.add_argument("--sysid", type=int, default=1)
+    ap.add_argument(
+        "--gps-delay",
+        type=float,
+        default=2.0,
+        metavar="S",
+        help="simulated seconds until GPS fix and home (arming refused before)",
+    )
+    ap.add_argument("--capacity", type=int, default=650, help="mission items the vehicle can store")
+    ap.add_argument("--fence-capacity", type=int, default=100)
+    ap.add_argument("--rally-capacity", type=int, default=20)
+    ap.add_argument(
+        "--upload-timeout",
+        type=float,
+        default=None,
+        metavar="S",
+        help="wall seconds without an item before an upload is cancelled (flavour default)",
+    )
+    ap.add_argument(
+        "--upload-retry",
+        type=float,
+        default=None,
+        metavar="S",
+        help="wall seconds before the expected item is requested again (flavour default)",
+    )
+    ap.add_argument(
+        "--fault",
+        action="append",
+        default=[],
+        metavar="SPEC",
+        help="e.g. out.drop=0.1 in.dup=0.05 both.delay=0.2 out.delay_ms=300 in.reorder=0.1 "
+        "seed=7 msgs=MISSION_ (repeatable or comma-joined)",
+    )
+    ap.add_argument(
+        "--signing-key",
+        default=None,
+        metavar="KEY",
+        help="MAVLink 2 signing: 64 hex digits, or a passphrase (SHA-256 as MAVProxy does)",
+    )
+    ap.add_argument("--record", default=None, metavar="FILE", help="write the true flight as JSON lines")
+    ap.add_argument("--record-period", type=float, default=0.2, metavar="S")
+    ap.add_argument("-v", "--verbose", action="count", default=0)
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = build_parser()
+    args = ap.parse_args(argv)
+    logging.basicConfig(
+        level=logging.WARNING - 10 * min(args.verbose, 2),
+        stream=sys.stderr,
+        format="%(asctime)s %(name)s %(levelname)s %(message)s",
+    )
+    try:
+        if not 1 <= args.sysid <= 255:
+            raise ValueError(f"--sysid {args.sysid}: expected 1..255")
+        if not args.speedup > 0:
+            raise ValueError(f"--speedup {args.speedup}: expected > 0")
+        if args.capacity < 0:
+            raise ValueError(f"--capacity {args.capacity}: expected >= 0")
+        cfg = MockConfig(
+            flavor=args.flavor,
+            endpoints=args.endpoint,
+            speedup=args.speedup,
+            home=args.home,
+            sysid=args.sysid,
+            gps_fix_delay_s=args.gps_delay,
+            capacity=args.capacity,
+            fence_capacity=args.fence_capacity,
+            rally_capacity=args.rally_capacity,
+            faults=FaultConfig.parse(args.fault),
+            signing_key=signing_key_from(args.signing_key) if args.signing_key else None,
+            record=args.record,
+            record_period_s=args.record_period,
+            upload_timeout_s=args.upload_timeout,
+            upload_retry_s=args.upload_retry,
+        )
+        server = MockServer(cfg)
+        urls = server.open()
+    except (ValueError, OSError) as exc:
+        print(f"sitl_mock: error: {exc}", file=sys.stderr)
+        return 2
+
+    def _stop(signum: int, frame: object) -> None:
+        server.stop()
+
+    signal.signal(signal.SIGTERM, _stop)
+    signal.signal(signal.SIGINT, _stop)
+    print_ready(urls)
+    server.run()
+    sys.stdout.write("sitl_mock stats " + json.dumps(server.stats()) + "\n")
+    sys.stdout.flush()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

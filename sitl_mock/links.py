@@ -1,0 +1,389 @@
+"""Endpoints and links: the mock's side of pymavlink-style connection strings, on 127.0.0.1 sockets.
+
+``udpin:HOST:PORT``  bind and wait; every address that sends us a datagram becomes a link (a real
+                     vehicle learns its GCS from the first packet). Port 0 picks a free port.
+``udpout:HOST:PORT`` push to a GCS listening there (PX4 SITL pushes to 14550 and 14540); replies come
+                     back to our ephemeral source port.
+``tcpin:HOST:PORT``  listen; every accepted client is a link (ArduPilot SITL listens on 5760).
+
+Each link has its own pymavlink ``MAVLink`` object (its own parser state, sequence numbers and
+signing state) and its own fault lines.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import itertools
+import logging
+import socket
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from .faults import FaultConfig, FaultLine
+
+log = logging.getLogger("sitl_mock.links")
+
+# Messages that must be signed when a signing key is set: commands and anything that writes state.
+PROTECTED_IDS = frozenset(
+    {
+        mavlink.MAVLINK_MSG_ID_COMMAND_LONG,
+        mavlink.MAVLINK_MSG_ID_COMMAND_INT,
+        mavlink.MAVLINK_MSG_ID_MISSION_COUNT,
+        mavlink.MAVLINK_MSG_ID_MISSION_ITEM,
+        mavlink.MAVLINK_MSG_ID_MISSION_ITEM_INT,
+        mavlink.MAVLINK_MSG_ID_MISSION_CLEAR_ALL,
+        mavlink.MAVLINK_MSG_ID_MISSION_WRITE_PARTIAL_LIST,
+        mavlink.MAVLINK_MSG_ID_MISSION_SET_CURRENT,
+        mavlink.MAVLINK_MSG_ID_SET_MODE,
+        mavlink.MAVLINK_MSG_ID_PARAM_SET,
+        mavlink.MAVLINK_MSG_ID_SET_POSITION_TARGET_GLOBAL_INT,
+        mavlink.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED,
+        mavlink.MAVLINK_MSG_ID_SETUP_SIGNING,
+    }
+)
+
+_SIGNING_EPOCH = 1420070400  # 1 Jan 2015, the MAVLink signing timestamp epoch
+
+
+def signing_key_from(text: str) -> bytes:
+    """64 hex digits -> those 32 bytes; anything else -> SHA-256 of the passphrase (as MAVProxy does)."""
+    t = text.strip()
+    if len(t) == 64:
+        try:
+            return bytes.fromhex(t)
+        except ValueError:
+            pass
+    return hashlib.sha256(t.encode()).digest()
+
+
+@dataclass(frozen=True)
+class EndpointSpec:
+    kind: str  # udpin | udpout | tcpin
+    host: str
+    port: int
+
+    @classmethod
+    def parse(cls, url: str) -> EndpointSpec:
+        kind, sep, rest = url.partition(":")
+        host, sep2, port = rest.rpartition(":")
+        if not sep or not sep2 or kind not in ("udpin", "udpout", "tcpin"):
+            raise ValueError(
+                f"endpoint {url!r}: expected udpin:HOST:PORT, udpout:HOST:PORT or tcpin:HOST:PORT"
+            )
+        if host in ("", "0.0.0.0", "localhost"):
+            host = "127.0.0.1"  # loopback only: the mock never listens on other interfaces
+        try:
+            port_n = int(port)
+        except ValueError:
+            raise ValueError(f"endpoint {url!r}: port {port!r} is not a number") from None
+        if not 0 <= port_n <= 65535 or (kind == "udpout" and port_n == 0):
+            raise ValueError(f"endpoint {url!r}: bad port {port_n}")
+        return cls(kind, host, port_n)
+
+    def url(self) -> str:
+        return f"{self.kind}:{self.host}:{self.port}"
+
+
+_link_ids = itertools.count(1)
+
+
+class Link:
+    """One GCS peer: a MAVLink codec plus a way to write bytes to it."""
+
+    def __init__(
+        self,
+        name: str,
+        write: Callable[[bytes], None],
+        sysid: int,
+        compid: int,
+        faults: FaultConfig,
+        signing_key: bytes | None,
+    ) -> None:
+        self.id = next(_link_ids)
+        self.name = name
+        self._write = write
+        self.mav = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=compid)
+        self.mav.robust_parsing = True
+        self.out_faults = FaultLine(faults.outbound, faults.seed * 1000 + 2 * self.id, faults.msg_prefixes)
+        self.in_faults = FaultLine(faults.inbound, faults.seed * 1000 + 2 * self.id + 1, faults.msg_prefixes)
+        self.bad_frames = 0
+        self.rx_messages = 0
+        self.tx_messages = 0
+        self.last_rx_wall = 0.0
+        self.closed = False
+        # per-link telemetry schedule: msg name -> [interval_sim_s, next_due_sim_s, last_wall_s]
+        self.streams: dict[str, list[float]] = {}
+        if signing_key is not None:
+            self.mav.signing.secret_key = signing_key
+            self.mav.signing.sign_outgoing = True
+            self.mav.signing.link_id = self.id & 0xFF
+            self.mav.signing.timestamp = int((time.time() - _SIGNING_EPOCH) * 100_000)
+            self.mav.signing.allow_unsigned_callback = lambda _mav, msg_id: msg_id not in PROTECTED_IDS
+
+    def send(self, msg: Any, now_wall: float) -> None:
+        if self.closed:
+            return
+        try:
+            buf = bytes(msg.pack(self.mav))
+        except Exception:  # a field out of range for its wire type: log, never crash
+            log.exception("cannot pack %s", msg.get_type())
+            return
+        self.tx_messages += 1
+        for frame in self.out_faults.push(buf, msg.get_type(), now_wall):
+            self._raw_write(frame)
+
+    def flush_due(self, now_wall: float) -> None:
+        for frame in self.out_faults.due(now_wall):
+            self._raw_write(frame)
+
+    def _raw_write(self, data: bytes) -> None:
+        try:
+            self._write(data)
+        except OSError as exc:  # peer gone / buffer full: a lossy link, not a crash
+            log.debug("write to %s failed: %s", self.name, exc)
+
+    def parse(self, data: bytes) -> list[Any]:
+        """Bytes from the peer -> good messages (bad frames are counted and dropped)."""
+        out: list[Any] = []
+        try:
+            msgs = self.mav.parse_buffer(data) or []
+        except Exception as exc:  # pymavlink may raise on pathological input; resync and go on
+            log.debug("parser error on %s: %s", self.name, exc)
+            self.bad_frames += 1
+            self.mav.buf = bytearray()
+            self.mav.buf_index = 0
+            return out
+        for m in msgs:
+            if m.get_type() == "BAD_DATA":
+                self.bad_frames += 1
+                continue
+            out.append(m)
+        return out
+
+
+class Endpoint:
+    """Base: sockets for the selector, links it owns."""
+
+    spec: EndpointSpec
+    links: dict[Any, Link]
+
+    def fileobjs(self) -> list[socket.socket]:
+        raise NotImplementedError
+
+    def on_readable(self, sock: socket.socket, now: float) -> list[tuple[Link, bytes]]:
+        raise NotImplementedError
+
+    def actual_url(self) -> str:
+        raise NotImplementedError
+
+    def close(self) -> None:
+        raise NotImplementedError
+
+
+class _LinkFactory:
+    def __init__(
+        self,
+        sysid: int,
+        compid: int,
+        faults: FaultConfig,
+        signing_key: bytes | None,
+        on_new: Callable[[Link], None],
+        on_closed: Callable[[Link], None],
+    ) -> None:
+        self.sysid, self.compid, self.faults, self.key = sysid, compid, faults, signing_key
+        self.on_new, self.on_closed = on_new, on_closed
+
+    def make(self, name: str, write: Callable[[bytes], None]) -> Link:
+        link = Link(name, write, self.sysid, self.compid, self.faults, self.key)
+        self.on_new(link)
+        return link
+
+
+class UdpIn(Endpoint):
+    def __init__(self, spec: EndpointSpec, factory: _LinkFactory) -> None:
+        self.spec = spec
+        self.factory = factory
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind((spec.host, spec.port))
+        self.sock.setblocking(False)
+        self.links = {}
+
+    def fileobjs(self) -> list[socket.socket]:
+        return [self.sock]
+
+    def on_readable(self, sock: socket.socket, now: float) -> list[tuple[Link, bytes]]:
+        out = []
+        for _ in range(256):
+            try:
+                data, addr = self.sock.recvfrom(65535)
+            except (BlockingIOError, InterruptedError):
+                break
+            except OSError:  # e.g. ICMP port unreachable surfaced on Linux
+                break
+            link = self.links.get(addr)
+            if link is None:
+                link = self.factory.make(
+                    f"udpin {addr[0]}:{addr[1]}", lambda b, a=addr: self.sock.sendto(b, a)
+                )
+                self.links[addr] = link
+            out.append((link, data))
+        return out
+
+    def actual_url(self) -> str:
+        host, port = self.sock.getsockname()
+        return f"udpin:{host}:{port}"
+
+    def close(self) -> None:
+        for link in self.links.values():
+            link.closed = True
+        self.sock.close()
+
+
+class UdpOut(Endpoint):
+    def __init__(self, spec: EndpointSpec, factory: _LinkFactory) -> None:
+        self.spec = spec
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.setblocking(False)
+        dest = (spec.host, spec.port)
+        self.link = factory.make(f"udpout {spec.host}:{spec.port}", lambda b: self.sock.sendto(b, dest))
+        self.links = {dest: self.link}
+
+    def fileobjs(self) -> list[socket.socket]:
+        return [self.sock]
+
+    def on_readable(self, sock: socket.socket, now: float) -> list[tuple[Link, bytes]]:
+        out = []
+        for _ in range(256):
+            try:
+                data, _addr = self.sock.recvfrom(65535)
+            except (BlockingIOError, InterruptedError):
+                break
+            except OSError:  # nobody listening yet (ICMP refused): keep pushing
+                break
+            out.append((self.link, data))
+        return out
+
+    def actual_url(self) -> str:
+        return f"udpout:{self.spec.host}:{self.spec.port}"
+
+    def close(self) -> None:
+        self.link.closed = True
+        self.sock.close()
+
+
+class TcpIn(Endpoint):
+    def __init__(self, spec: EndpointSpec, factory: _LinkFactory) -> None:
+        self.spec = spec
+        self.factory = factory
+        self.server = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        self.server.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        self.server.bind((spec.host, spec.port))
+        self.server.listen(8)
+        self.server.setblocking(False)
+        self.links = {}  # client socket -> Link
+        self._pending: dict[socket.socket, bytearray] = {}
+        self.on_new_socket: Callable[[socket.socket], None] = lambda s: None
+        self.on_closed_socket: Callable[[socket.socket], None] = lambda s: None
+
+    def fileobjs(self) -> list[socket.socket]:
+        return [self.server, *self.links.keys()]
+
+    def _sendall(self, conn: socket.socket, data: bytes) -> None:
+        pending = self._pending.setdefault(conn, bytearray())
+        if len(pending) > 1 << 20:
+            return  # a reader this slow loses whole frames, never half of one
+        pending += data
+        self.flush(conn)
+
+    def flush(self, conn: socket.socket | None = None) -> None:
+        for c in [conn] if conn is not None else list(self._pending):
+            pending = self._pending.get(c)
+            if not pending:
+                continue
+            try:
+                n = c.send(pending)
+            except (BlockingIOError, InterruptedError):
+                continue
+            except OSError:
+                pending.clear()
+                continue
+            del pending[:n]
+
+    def on_readable(self, sock: socket.socket, now: float) -> list[tuple[Link, bytes]]:
+        if sock is self.server:
+            try:
+                conn, addr = self.server.accept()
+            except (BlockingIOError, InterruptedError, OSError):
+                return []
+            conn.setblocking(False)
+            conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+            link = self.factory.make(f"tcpin {addr[0]}:{addr[1]}", lambda b, c=conn: self._sendall(c, b))
+            self.links[conn] = link
+            self.on_new_socket(conn)
+            return []
+        link = self.links.get(sock)
+        if link is None:
+            return []
+        try:
+            data = sock.recv(65536)
+        except (BlockingIOError, InterruptedError):
+            return []
+        except OSError:
+            data = b""
+        if not data:
+            self._drop(sock)
+            return []
+        return [(link, data)]
+
+    def _drop(self, sock: socket.socket) -> None:
+        link = self.links.pop(sock, None)
+        self._pending.pop(sock, None)
+        self.on_closed_socket(sock)
+        with contextlib.suppress(OSError):
+            sock.close()
+        if link is not None:
+            link.closed = True
+            self.factory.on_closed(link)
+
+    def actual_url(self) -> str:
+        host, port = self.server.getsockname()
+        return f"tcpin:{host}:{port}"
+
+    def close(self) -> None:
+        for sock in list(self.links):
+            self._drop(sock)
+        self.server.close()
+
+
+def open_endpoint(spec: EndpointSpec, factory: _LinkFactory) -> Endpoint:
+    if spec.kind == "udpin":
+        return UdpIn(spec, factory)
+    if spec.kind == "udpout":
+        return UdpOut(spec, factory)
+    return TcpIn(spec, factory)
+
+
+def gcs_url_for(actual: str) -> str:
+    """The pymavlink URL a GCS uses to reach an endpoint of ours."""
+    spec = EndpointSpec.parse(actual)
+    if spec.kind == "udpin":
+        return f"udpout:{spec.host}:{spec.port}"
+    if spec.kind == "udpout":
+        return f"udpin:{spec.host}:{spec.port}"
+    return f"tcp:{spec.host}:{spec.port}"
+
+
+def mavsdk_url_for(actual: str) -> str:
+    """The MAVSDK (>= 2; 4.1 checked) connection URL for an endpoint of ours."""
+    spec = EndpointSpec.parse(actual)
+    if spec.kind == "udpin":
+        return f"udpout://{spec.host}:{spec.port}"
+    if spec.kind == "udpout":
+        return f"udpin://{spec.host}:{spec.port}"
+    return f"tcpout://{spec.host}:{spec.port}"

@@ -1,0 +1,143 @@
+"""Mission microservice, vehicle side, driven by a pymavlink GCS: upload / download / clear for
+mission, fence and rally, both flavours, and the ack codes."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from .gcs import Gcs, home_placeholder, offset, takeoff, wp
+
+FENCE = mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION
+RALLY = mavlink.MAV_CMD_NAV_RALLY_POINT
+REL = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+
+
+def _mission(ardupilot: bool, n_wp: int = 3) -> list[tuple]:
+    items = [home_placeholder()] if ardupilot else []
+    items.append(takeoff(20))
+    items += [wp(*offset(30 * (i + 1), 10), 20) for i in range(n_wp)]
+    return items
+
+
+def _ready(sitl_mock, flavor: str, **kw):
+    mock = sitl_mock(flavor=flavor, speedup=20, gps_delay_s=0.5, **kw)
+    gcs = Gcs(mock.gcs_url)
+    assert gcs.wait_heartbeat() is not None
+    assert gcs.wait_gps_home() is not None
+    return mock, gcs
+
+
+@pytest.mark.parametrize("flavor", ["ardupilot", "px4"])
+def test_upload_download_roundtrip_keeps_degE7(sitl_mock, flavor):
+    ap = flavor == "ardupilot"
+    _mock, gcs = _ready(sitl_mock, flavor)
+    items = _mission(ap)
+    ack, requests = gcs.upload(items)
+    assert ack is not None and ack.type == mavlink.MAV_MISSION_ACCEPTED
+    # ArduPilot drives uploads with the legacy MISSION_REQUEST, PX4 with MISSION_REQUEST_INT
+    assert set(requests) == {"MISSION_REQUEST" if ap else "MISSION_REQUEST_INT"}
+    assert len(requests) == len(items)
+    got = gcs.download()
+    assert got is not None and len(got) == len(items)
+    for sent, it in zip(items[1:] if ap else items, got[1:] if ap else got, strict=True):
+        assert it.command == sent[1] and it.frame == sent[0]
+        if sent[1] == mavlink.MAV_CMD_NAV_WAYPOINT:
+            assert it.x == round(sent[6] * 1e7) and it.y == round(sent[7] * 1e7)  # no float loss
+        assert it.z == pytest.approx(sent[8])
+    if ap:  # seq 0 is the vehicle's home, whatever was uploaded there
+        assert got[0].x == round(47.397742 * 1e7) and got[0].z == pytest.approx(488.0)
+    gcs.close()
+
+
+@pytest.mark.parametrize("flavor", ["ardupilot", "px4"])
+def test_fence_and_rally_are_separate_plans(sitl_mock, flavor):
+    _mock, gcs = _ready(sitl_mock, flavor)
+    fence = [
+        (REL, FENCE, 4, 0, 0, 0, *offset(dn, de), 0) for dn, de in ((0, 0), (0, 100), (100, 100), (100, 0))
+    ]
+    rally = [(REL, RALLY, 0, 0, 0, 0, *offset(50, 50), 30)]
+    assert gcs.upload(fence, mission_type=1)[0].type == mavlink.MAV_MISSION_ACCEPTED
+    assert gcs.upload(rally, mission_type=2)[0].type == mavlink.MAV_MISSION_ACCEPTED
+    assert len(gcs.download(mission_type=1)) == 4
+    assert len(gcs.download(mission_type=2)) == 1
+    ack = gcs.clear(mission_type=1)
+    assert ack.type == mavlink.MAV_MISSION_ACCEPTED and ack.mission_type == 1
+    assert gcs.download(mission_type=1) == []
+    assert len(gcs.download(mission_type=2)) == 1  # clearing the fence left rally alone
+    gcs.close()
+
+
+@pytest.mark.parametrize("flavor", ["ardupilot", "px4"])
+def test_clear_all_and_count_zero(sitl_mock, flavor):
+    ap = flavor == "ardupilot"
+    _mock, gcs = _ready(sitl_mock, flavor)
+    assert gcs.upload(_mission(ap))[0].type == mavlink.MAV_MISSION_ACCEPTED
+    gcs.mav.mission_clear_all_send(1, 1, mavlink.MAV_MISSION_TYPE_ALL)
+    assert gcs.recv("MISSION_ACK").type == mavlink.MAV_MISSION_ACCEPTED
+    assert len(gcs.download()) == (1 if ap else 0)  # ArduPilot keeps home at 0
+    assert gcs.upload(_mission(ap))[0].type == mavlink.MAV_MISSION_ACCEPTED
+    ack, _ = gcs.upload([])  # MISSION_COUNT 0 clears too
+    assert ack.type == mavlink.MAV_MISSION_ACCEPTED
+    assert len(gcs.download()) == (1 if ap else 0)
+    gcs.close()
+
+
+@pytest.mark.parametrize("flavor", ["ardupilot", "px4"])
+def test_no_space_beyond_capacity(sitl_mock, flavor):
+    _mock, gcs = _ready(sitl_mock, flavor, capacity=5)
+    gcs.mav.mission_count_send(1, 1, 6, 0)
+    ack = gcs.recv("MISSION_ACK")
+    assert ack.type == mavlink.MAV_MISSION_NO_SPACE
+    gcs.close()
+
+
+def test_ardupilot_no_space_before_home(sitl_mock):
+    mock = sitl_mock(flavor="ardupilot", speedup=1, gps_delay_s=600)
+    with Gcs(mock.gcs_url) as gcs:
+        assert gcs.wait_heartbeat() is not None
+        gcs.mav.mission_count_send(1, 1, 3, 0)
+        ack = gcs.recv("MISSION_ACK")
+        assert ack.type == mavlink.MAV_MISSION_NO_SPACE
+        text = gcs.recv("STATUSTEXT", cond=lambda m: "items are supported" in m.text)
+        assert text is not None and text.text.startswith("Only 0 items")
+
+
+@pytest.mark.parametrize(
+    ("item", "code"),
+    [
+        (
+            (mavlink.MAV_FRAME_BODY_FRD, mavlink.MAV_CMD_NAV_WAYPOINT, 0, 0, 0, 0, 47.4, 8.5, 20),
+            mavlink.MAV_MISSION_UNSUPPORTED_FRAME,
+        ),
+        ((REL, mavlink.MAV_CMD_DO_WINCH, 0, 0, 0, 0, 47.4, 8.5, 20), mavlink.MAV_MISSION_UNSUPPORTED),
+        (
+            (REL, mavlink.MAV_CMD_NAV_WAYPOINT, 0, 0, 0, 0, 95.0, 8.5, 20),
+            mavlink.MAV_MISSION_INVALID_PARAM5_X,
+        ),
+        (
+            (REL, mavlink.MAV_CMD_NAV_WAYPOINT, 0, 0, 0, 0, 47.4, 200.0, 20),
+            mavlink.MAV_MISSION_INVALID_PARAM6_Y,
+        ),
+        (
+            (REL, mavlink.MAV_CMD_NAV_WAYPOINT, 0, 0, 0, 0, 47.4, 8.5, math.nan),
+            mavlink.MAV_MISSION_INVALID_PARAM7,
+        ),
+    ],
+)
+@pytest.mark.parametrize("flavor", ["ardupilot", "px4"])
+def test_bad_item_is_refused_and_previous_mission_kept(sitl_mock, flavor, item, code):
+    ap = flavor == "ardupilot"
+    _mock, gcs = _ready(sitl_mock, flavor)
+    good = _mission(ap)
+    assert gcs.upload(good)[0].type == mavlink.MAV_MISSION_ACCEPTED
+    bad = _mission(ap, n_wp=5)
+    bad[3] = item
+    ack, _ = gcs.upload(bad)
+    assert ack is not None and ack.type == code
+    kept = gcs.download()
+    assert len(kept) == len(good)  # atomic: not a mix of the two
+    assert [k.x for k in kept[1:]] == [round(g[6] * 1e7) if g[1] == 16 else 0 for g in good[1:]]
+    gcs.close()
