@@ -9,10 +9,13 @@ Always (both flavours)
 - param1..4 as float32 (the wire type), NaN == NaN;
 - frames in their plain form (GLOBAL_RELATIVE_ALT_INT == GLOBAL_RELATIVE_ALT: MISSION_ITEM_INT carries
   degE7 whatever the frame says);
-- ``current`` is vehicle state (which item is active), not content: ignored.
+- ``current`` is vehicle state (which item is active), not content: ignored;
+- ``autocontinue`` of fence and rally items means nothing (they are not executed; MAVSDK's importer
+  writes 0, QGC and we write 1): ignored.
 
 ArduPilot (MAVLINK_NOTES.md, seen on ArduCopter SITL; AP_Mission / AP_Rally storage types)
 - seq 0 comes back as the vehicle's own home: not compared;
+- ``autocontinue`` always reads back 1 (MissionItemProtocol_Waypoints::get_item sets it);
 - items with no position (RTL, DO_*, CONDITION_*) may come back in frame 0 (GLOBAL) with x/y/z 0:
   their location is not stored;
 - NAV_WAYPOINT's acceptance radius (param2) and yaw (param4) are dropped (read back 0);
@@ -112,7 +115,8 @@ def _compare_item(s: MissionItem, r: MissionItem, flavour: Flavour) -> list[Diff
             diff(name, getattr(s, name), getattr(r, name))
     if out:
         return out  # a different command makes the rest meaningless
-    if s.autocontinue != r.autocontinue:
+    if s.autocontinue != r.autocontinue and s.mission_type == MISSION_TYPE_MISSION and not (
+            ap and r.autocontinue == 1):
         diff("autocontinue", s.autocontinue, r.autocontinue)
 
     positionless = not has_position(s.command)

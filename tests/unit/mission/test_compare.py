@@ -158,6 +158,19 @@ def test_count_and_command_and_autocontinue_differences():
         compare_missions(sent, [_home(), _wp(command=C.MAV_CMD_NAV_LAND), sent[2]], AP)[0])
 
 
+def test_ardupilot_always_reads_back_autocontinue_1():
+    sent = [_home(), _wp(autocontinue=0)]
+    assert compare_missions(sent, [_home(), _wp(autocontinue=1)], AP) == []
+    assert _fields(compare_missions(sent, [_home(), _wp(autocontinue=1)], PX4)) == [(1, "autocontinue")]
+
+
+def test_fence_and_rally_autocontinue_is_ignored():
+    fence = [MissionItem(seq=0, frame=C.MAV_FRAME_GLOBAL, command=C.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION,
+                         param1=100.0, x=1, y=2, mission_type=1)]
+    assert compare_missions(fence, [replace(fence[0], autocontinue=0)], PX4) == []
+    assert _fields(compare_missions(fence, [replace(fence[0], param1=90.0)], PX4)) == [(0, "param1")]
+
+
 def _ardupilot_readback(items):
     """Apply every ArduPilot normalisation to a mission, as ArduCopter does on download."""
     out = [replace(items[0], x=-353632621, y=1491652374, z=584.09)]
