@@ -76,6 +76,12 @@ class Optimizer(Protocol):
 # --------------------------------------------------------------------------------------------------
 
 
+def require(ok: bool, owner: str, field: str, value: object, expected: str) -> None:
+    """Raise PlanningError naming the optimizer, the parameter, its value and what was expected."""
+    if not ok:
+        raise PlanningError(f"{owner} parameter {field}={value!r} is invalid, expected {expected}")
+
+
 def check_bounds(bounds: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Validate a (D, 2) bounds array and return (low, high), each (D,)."""
     b = np.asarray(bounds, dtype=float)

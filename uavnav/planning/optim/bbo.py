@@ -34,8 +34,15 @@ from typing import ClassVar
 import numpy as np
 from scipy.special import gammaln
 
-from uavnav.errors import PlanningError
-from uavnav.planning.optim.base import Callback, Objective, OptimizeResult, Run, initial_population, uniform
+from uavnav.planning.optim.base import (
+    Callback,
+    Objective,
+    OptimizeResult,
+    Run,
+    initial_population,
+    require,
+    uniform,
+)
 
 
 @dataclass(frozen=True)
@@ -54,14 +61,14 @@ class BBO:
     lambda_upper: float = 1.0
 
     def __post_init__(self) -> None:
-        _check(self.popsize >= 2, "popsize", self.popsize, "an integer >= 2")
-        _check(0.0 <= self.modify_prob <= 1.0, "modify_prob", self.modify_prob, "in [0, 1]")
-        _check(0.0 <= self.mutation_max <= 1.0, "mutation_max", self.mutation_max, "in [0, 1]")
-        _check(0 <= self.elites < self.popsize, "elites", self.elites, "0 <= elites < popsize")
-        _check(self.immigration_max > 0.0, "immigration_max", self.immigration_max, "> 0")
-        _check(self.emigration_max > 0.0, "emigration_max", self.emigration_max, "> 0")
-        _check(0.0 <= self.lambda_lower <= self.lambda_upper <= 1.0, "lambda_lower/lambda_upper",
-               (self.lambda_lower, self.lambda_upper), "0 <= lambda_lower <= lambda_upper <= 1")
+        require(self.popsize >= 2, "BBO", "popsize", self.popsize, "an integer >= 2")
+        require(0.0 <= self.modify_prob <= 1.0, "BBO", "modify_prob", self.modify_prob, "in [0, 1]")
+        require(0.0 <= self.mutation_max <= 1.0, "BBO", "mutation_max", self.mutation_max, "in [0, 1]")
+        require(0 <= self.elites < self.popsize, "BBO", "elites", self.elites, "0 <= elites < popsize")
+        require(self.immigration_max > 0.0, "BBO", "immigration_max", self.immigration_max, "> 0")
+        require(self.emigration_max > 0.0, "BBO", "emigration_max", self.emigration_max, "> 0")
+        require(0.0 <= self.lambda_lower <= self.lambda_upper <= 1.0, "BBO", "lambda_lower/lambda_upper",
+                (self.lambda_lower, self.lambda_upper), "0 <= lambda_lower <= lambda_upper <= 1")
 
     def rates(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(λ rescaled, μ, mutation rate m) per rank, best first, each (P,)."""
@@ -131,7 +138,3 @@ class BBO:
             if run.end_iteration():
                 return run.result(x, f)
 
-
-def _check(ok: bool, field: str, value: object, expected: str) -> None:
-    if not ok:
-        raise PlanningError(f"BBO parameter {field}={value!r} is invalid, expected {expected}")

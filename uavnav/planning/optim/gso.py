@@ -45,8 +45,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from uavnav.errors import PlanningError
-from uavnav.planning.optim.base import Callback, Objective, OptimizeResult, Run, initial_population
+from uavnav.planning.optim.base import Callback, Objective, OptimizeResult, Run, initial_population, require
 
 
 @dataclass(frozen=True)
@@ -75,17 +74,17 @@ class GSO:
     explore_isolated: bool = True
 
     def __post_init__(self) -> None:
-        _check(self.popsize >= 2, "popsize", self.popsize, "an integer >= 2")
-        _check(0.0 < self.rho <= 1.0, "rho", self.rho, "0 < rho <= 1")
-        _check(self.gamma > 0.0, "gamma", self.gamma, "gamma > 0")
-        _check(self.beta >= 0.0, "beta", self.beta, "beta >= 0")
-        _check(self.n_t >= 1, "n_t", self.n_t, "an integer >= 1")
-        _check(self.step > 0.0, "step", self.step, "step > 0")
-        _check(self.step_final is None or self.step_final > 0.0, "step_final", self.step_final,
-               "None or > 0")
-        _check(self.sensor_range > 0.0, "sensor_range", self.sensor_range, "> 0")
-        _check(self.initial_range is None or 0.0 < self.initial_range <= self.sensor_range,
-               "initial_range", self.initial_range, "None or 0 < initial_range <= sensor_range")
+        require(self.popsize >= 2, "GSO", "popsize", self.popsize, "an integer >= 2")
+        require(0.0 < self.rho <= 1.0, "GSO", "rho", self.rho, "0 < rho <= 1")
+        require(self.gamma > 0.0, "GSO", "gamma", self.gamma, "gamma > 0")
+        require(self.beta >= 0.0, "GSO", "beta", self.beta, "beta >= 0")
+        require(self.n_t >= 1, "GSO", "n_t", self.n_t, "an integer >= 1")
+        require(self.step > 0.0, "GSO", "step", self.step, "step > 0")
+        require(self.step_final is None or self.step_final > 0.0, "GSO", "step_final", self.step_final,
+                "None or > 0")
+        require(self.sensor_range > 0.0, "GSO", "sensor_range", self.sensor_range, "> 0")
+        require(self.initial_range is None or 0.0 < self.initial_range <= self.sensor_range, "GSO",
+                "initial_range", self.initial_range, "None or 0 < initial_range <= sensor_range")
 
     @classmethod
     def canonical(cls, **overrides: object) -> GSO:
@@ -190,7 +189,3 @@ def range_update(r_d: np.ndarray, n_neighbours: np.ndarray, r_s: float, beta: fl
     """r_d,i(t+1) = min(r_s, max(0, r_d,i(t) + β·(n_t − |N_i(t)|)))."""
     return np.minimum(r_s, np.maximum(0.0, r_d + beta * (n_t - n_neighbours)))
 
-
-def _check(ok: bool, field: str, value: object, expected: str) -> None:
-    if not ok:
-        raise PlanningError(f"GSO parameter {field}={value!r} is invalid, expected {expected}")

@@ -31,8 +31,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from uavnav.errors import PlanningError
-from uavnav.planning.optim.base import Callback, Objective, OptimizeResult, Run, initial_population
+from uavnav.planning.optim.base import Callback, Objective, OptimizeResult, Run, initial_population, require
 
 
 @dataclass(frozen=True)
@@ -50,14 +49,14 @@ class IWO:
     sigma_final: float = 1e-4    # fraction of the range width
 
     def __post_init__(self) -> None:
-        _check(self.popsize >= 1, "popsize", self.popsize, "an integer >= 1")
-        _check(self.max_popsize >= self.popsize, "max_popsize", self.max_popsize, ">= popsize")
-        _check(self.seeds_min >= 0, "seeds_min", self.seeds_min, "an integer >= 0")
-        _check(self.seeds_max >= max(1, self.seeds_min), "seeds_max", self.seeds_max,
-               ">= max(1, seeds_min)")
-        _check(self.modulation > 0.0, "modulation", self.modulation, "> 0")
-        _check(self.sigma_initial >= self.sigma_final > 0.0, "sigma_initial/sigma_final",
-               (self.sigma_initial, self.sigma_final), "sigma_initial >= sigma_final > 0")
+        require(self.popsize >= 1, "IWO", "popsize", self.popsize, "an integer >= 1")
+        require(self.max_popsize >= self.popsize, "IWO", "max_popsize", self.max_popsize, ">= popsize")
+        require(self.seeds_min >= 0, "IWO", "seeds_min", self.seeds_min, "an integer >= 0")
+        require(self.seeds_max >= max(1, self.seeds_min), "IWO", "seeds_max", self.seeds_max,
+                ">= max(1, seeds_min)")
+        require(self.modulation > 0.0, "IWO", "modulation", self.modulation, "> 0")
+        require(self.sigma_initial >= self.sigma_final > 0.0, "IWO", "sigma_initial/sigma_final",
+                (self.sigma_initial, self.sigma_final), "sigma_initial >= sigma_final > 0")
 
     def sigma(self, tau: float) -> float:
         """σ_iter as a fraction of the range width, at budget fraction τ = iter/iter_max in [0, 1]."""
@@ -112,7 +111,3 @@ class IWO:
             if run.end_iteration():
                 return run.result(x, f)
 
-
-def _check(ok: bool, field: str, value: object, expected: str) -> None:
-    if not ok:
-        raise PlanningError(f"IWO parameter {field}={value!r} is invalid, expected {expected}")

@@ -11,8 +11,15 @@ from typing import ClassVar
 
 import numpy as np
 
-from uavnav.errors import PlanningError
-from uavnav.planning.optim.base import Callback, Objective, OptimizeResult, Run, initial_population, uniform
+from uavnav.planning.optim.base import (
+    Callback,
+    Objective,
+    OptimizeResult,
+    Run,
+    initial_population,
+    require,
+    uniform,
+)
 
 
 @dataclass(frozen=True)
@@ -24,8 +31,7 @@ class RandomSearch:
     popsize: int = 50
 
     def __post_init__(self) -> None:
-        if self.popsize < 1:
-            raise PlanningError(f"RandomSearch parameter popsize={self.popsize!r} is invalid, expected >= 1")
+        require(self.popsize >= 1, "RandomSearch", "popsize", self.popsize, ">= 1")
 
     def minimize(
         self,
