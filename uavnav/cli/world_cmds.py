@@ -60,7 +60,12 @@ def summary(world: World) -> dict[str, Any]:
 def cmd_show(args: argparse.Namespace) -> int:
     if not math.isfinite(args.time_s) or args.time_s < 0:
         raise ConfigError(f"{args.time_s!r}", source="<args>", field="--time", expected="a time >= 0 s")
+    if args.seed is not None and args.seed < 0:
+        raise ConfigError(f"{args.seed}", source="<args>", field="--seed", expected="an integer >= 0")
     scenario = load_scenario(resolve_scenario_path(args.scenario))
+    if args.time_s > scenario.time_budget_s:
+        raise ConfigError(f"{args.time_s} s is beyond the scenario's time budget", source="<args>",
+                          field="--time", expected=f"0 <= S <= time_budget_s = {scenario.time_budget_s}")
     world = scenario.build_world(args.seed)
     if args.time_s > 0:
         world.step(args.time_s)

@@ -244,6 +244,8 @@ def _vector(v: Any, n: int, fld: str, expected: str, t: _Table, integer: bool,
     return tuple(_check_number(x, fld, expected, t, lo, hi, False, False, integer) for x in v)
 
 
+MAX_CELLS = 256**3       # 16 M cells: a bool grid of 16 MB plus its pyramid and the known map
+
 # Shipped scenarios: <repo>/missions/ next to the package (source checkout / editable install).
 MISSIONS_DIR = Path(__file__).resolve().parents[2] / "missions"
 
@@ -306,6 +308,9 @@ def parse_scenario(data: dict[str, Any], *, source: str = "<scenario>",
                        float(o.number("alt_m", 0.0, lo=-500, hi=9000)))
     o.done()
     g.done()
+    if size[0] * size[1] * size[2] > MAX_CELLS:
+        raise g.error(g.f("size_cells"), f"{list(size)} is {size[0] * size[1] * size[2]} cells",
+                      f"at most {MAX_CELLS} cells in all (e.g. 256 x 256 x 256)")
     grid = GridSpec(tuple(int(v) for v in size), cell, origin)  # type: ignore[arg-type]
     hi_cell = max(size) - 1
 

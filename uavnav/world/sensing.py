@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from uavnav.errors import ConfigError
 from uavnav.world.grid import GridSpec
 from uavnav.world.pyramid import IncrementalPyramid
 
@@ -70,6 +71,14 @@ class SensorModel:
     radius_m: float
     noise_sigma_m: float = 0.0
     p_detect: float = 1.0
+
+    def __post_init__(self) -> None:
+        ok = (np.isfinite([self.radius_m, self.noise_sigma_m, self.p_detect]).all() and self.radius_m > 0
+              and self.noise_sigma_m >= 0 and 0 < self.p_detect <= 1)
+        if not ok:
+            raise ConfigError(f"radius_m={self.radius_m}, noise_sigma_m={self.noise_sigma_m}, "
+                              f"p_detect={self.p_detect}", source="SensorModel", field="parameters",
+                              expected="radius_m > 0, noise_sigma_m >= 0, 0 < p_detect <= 1")
 
     @classmethod
     def from_uav(cls, uav: UavSpec) -> SensorModel:
@@ -147,8 +156,10 @@ class KnownMap:
 
     @property
     def occupancy(self) -> np.ndarray:
-        """(X, Y, Z) bool known occupancy (level 0 of ``pyramid``; do not write to it)."""
-        return self.pyramid.fine
+        """(X, Y, Z) bool known occupancy: a read-only view of ``pyramid`` level 0."""
+        view = self.pyramid.fine.view()
+        view.flags.writeable = False
+        return view
 
     def integrate(self, obs: Observation) -> KnownUpdate:
         """Take an observation in: sensed cells get the sensed value (the prior FIO stay occupied)."""

@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from scipy import ndimage
 
-from uavnav.errors import WorldError
+from uavnav.errors import ConfigError, WorldError
 from uavnav.geo import GeoOrigin
 from uavnav.world.grid import GridSpec
 from uavnav.world.obstacles import (
@@ -115,6 +115,9 @@ class World:
     # ------------------------------------------------------------------ construction
     @classmethod
     def build(cls, scenario: Scenario, seed: int) -> World:
+        if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+            raise ConfigError(f"{seed!r}", source=scenario.source, field="seed", expected="an integer >= 0")
+        seed = int(seed)
         try:
             return cls._build(scenario, seed)
         except WorldError as exc:
@@ -159,8 +162,11 @@ class World:
     # ------------------------------------------------------------------ state
     @property
     def occupancy(self) -> np.ndarray:
-        """(X, Y, Z) bool, True = occupied, the truth now (level 0 of the pyramid; do not write to it)."""
-        return self.pyramid.fine
+        """(X, Y, Z) bool, True = occupied, the truth now: a read-only view of the pyramid's level 0
+        (copy it to modify)."""
+        view = self.pyramid.fine.view()
+        view.flags.writeable = False
+        return view
 
     @property
     def cell_size_m(self) -> float:

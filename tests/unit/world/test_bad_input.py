@@ -50,6 +50,10 @@ CASES = {
                                "slower than the UAV"),
     "missing_field": (_edit("cell_size_m = 2.0\n", ""), "grid.cell_size_m", "a number"),
     "not_toml": (BASE + "\n[grid\n", "<syntax>", "TOML"),
+    "grid_too_big": (_edit("size_cells = [64, 64, 64]", "size_cells = [1024, 1024, 512]"), "grid.size_cells",
+                     "at most"),
+    "float_for_integer": (_edit("count = 8", "count = 8.5") if "count = 8" in BASE else
+                          _edit("seed = 2", "seed = 2.5"), "seed", "an integer"),
 }
 
 
@@ -101,3 +105,13 @@ def test_density_the_keep_out_cannot_leave_is_a_world_error_exit_2(tmp_path, cap
     assert main(["show", str(path)]) == 2
     err = capsys.readouterr().err
     assert "obstacles.density.occupied_fraction" in err and str(path) in err and "Traceback" not in err
+
+
+def test_negative_seed_is_bad_input(capsys) -> None:
+    s = load_scenario(MISSIONS / "map1.toml")
+    with pytest.raises(ConfigError, match="seed"):
+        s.build_world(-1)
+    assert main(["show", "map1", "--seed", "-1"]) == 2
+    assert main(["show", "map1", "--time", "1e9"]) == 2
+    err = capsys.readouterr().err
+    assert "--seed" in err and "--time" in err and "Traceback" not in err

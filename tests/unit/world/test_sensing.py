@@ -44,8 +44,8 @@ def test_detection_probability_and_absent_targets() -> None:
     w = s.build_world(0)
     sensor = SensorModel(radius_m=10.0, p_detect=0.7)
     rng = np.random.default_rng(2)
-    hits = [len(sensor.sense(w, np.array([8.0, 8.0, 4.0]), rng).detections) for _ in range(2000)]
-    assert abs(np.mean(hits) - 0.7) < 0.04       # only A: V is absent at t = 0
+    hits = [len(sensor.sense(w, np.array([8.0, 8.0, 4.0]), rng).detections) for _ in range(800)]
+    assert abs(np.mean(hits) - 0.7) < 0.06       # only A: V is absent at t = 0 (0.06 is ~4 sigma)
 
 
 def test_known_map_starts_from_the_fio_and_learns_fro_and_dynamic_obstacles() -> None:

@@ -2,6 +2,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from uavnav.errors import WorldError
 from uavnav.world import load_scenario
@@ -141,3 +143,23 @@ def test_impossible_density_is_a_world_error_naming_the_field() -> None:
                        obstacles=ObstacleSpec(density=DensitySpec(0.5)))
     with pytest.raises(WorldError, match=r"obstacles\.density\.occupied_fraction.*impossible"):
         s.build_world(0)
+
+
+@settings(max_examples=15, deadline=None)
+@given(seed=st.integers(0, 2**31), dts=st.lists(st.floats(0.0, 3.0), min_size=1, max_size=12))
+def test_truth_and_pyramid_stay_exact_over_random_steps(seed, dts) -> None:
+    s = small_scenario(obstacles=ObstacleSpec(fio=(CuboidSpec((6, 6, 0), (3, 3, 5)),),
+                                              fro=FroSpec(fraction=0.06, initial_share=0.4,
+                                                          appear_window_s=(0.5, 8.0)),
+                                              dynamic=DynamicSpec(count=4, speed_m_s=5.0)))
+    w = s.build_world(seed)
+    for dt in dts:
+        w.step(dt)
+        dyn = w.enu_to_cell(w.dynamic_positions_enu_m())
+        expected = w.static_occupancy.copy()
+        expected[dyn[:, 0], dyn[:, 1], dyn[:, 2]] = True
+        np.testing.assert_array_equal(w.occupancy, expected)
+        present = [c for c in w.fro if c.appear_s <= w.time_s]
+        assert all(w.static_occupancy[c.cube.slices()].all() for c in present)
+        for k, lvl in enumerate(build_pyramid(w.occupancy)):
+            np.testing.assert_array_equal(w.pyramid[k], lvl)
