@@ -69,12 +69,26 @@ class MissionRejected(MissionError):
         super().__init__(text)
 
 
+class VehicleNotReady(MissionRejected):
+    """The vehicle refused a mission because it is not ready for one yet (ArduPilot without a home answers
+    MISSION_COUNT with NO_SPACE, "Only 0 items are supported"). ``result`` is the code it sent."""
+
+
 class LinkError(UavnavError):
     """The MAVLink link failed: cannot connect, no heartbeat, the peer went away, a command was refused."""
 
 
 class LinkTimeout(LinkError):
     """No answer within the configured timeout and retries."""
+
+
+class CommandRejected(LinkError):
+    """A COMMAND_LONG / COMMAND_INT was answered with a MAV_RESULT other than ACCEPTED."""
+
+    def __init__(self, command: int, result: int, message: str | None = None) -> None:
+        self.command = command
+        self.result = result
+        super().__init__(message or f"vehicle refused command {command}: MAV_RESULT {result}")
 
 
 class TrackingError(UavnavError):

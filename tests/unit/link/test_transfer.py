@@ -1,0 +1,411 @@
+"""The mission-transfer state machines against an in-process fake vehicle on a simulated lossy link."""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from pymavlink.dialects.v20 import ardupilotmega as mav
+
+from tests.unit.link.fakes import GCS_COMP, GCS_SYS, VEH_SYS, LinkFaults, Sim, waypoints
+from uavnav.errors import CommandRejected, LinkTimeout, MissionRejected, VehicleNotReady
+from uavnav.link.machine import RttEstimator
+from uavnav.link.transfer import (
+    ClearMachine,
+    DownloadMachine,
+    MissionClient,
+    SetCurrentMachine,
+    UploadMachine,
+    mission_type_from_name,
+)
+from uavnav.mission.items import MissionItem
+
+
+def upload(sim: Sim, items: list[MissionItem], mission_type: int = 0, progress=None, **config):
+    return sim.run(UploadMachine(sim.gcs_send, items, mission_type=mission_type, progress=progress,
+                                 **sim.kw(**config)))
+
+
+def download(sim: Sim, mission_type: int = 0, **config):
+    return sim.run(DownloadMachine(sim.gcs_send, mission_type=mission_type, **sim.kw(**config)))
+
+
+# ------------------------------------------------------------------------------------------ upload
+@pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
+@pytest.mark.parametrize("n", [1, 5, 120])
+def test_upload_leaves_exactly_the_items_on_the_vehicle(flavour: str, n: int) -> None:
+    sim = Sim()
+    sim.vehicle.flavour = flavour
+    sim.vehicle.legacy_requests = flavour == "ardupilot"
+    items = waypoints(n)
+    result = upload(sim, items)
+    assert sim.vehicle.stored[0] == items
+    assert result.count == n
+    assert result.legacy_requests == (n if flavour == "ardupilot" else 0)
+    assert sim.gcs_tx.sent["MISSION_ITEM_INT"] == n  # answered with _INT even to legacy requests
+    assert "MISSION_ITEM" not in sim.gcs_tx.sent
+
+
+def test_upload_reports_the_vehicles_opaque_id_from_the_ack_extension() -> None:
+    sim = Sim()
+    result = upload(sim, waypoints(3))
+    assert result.opaque_id == sim.vehicle.opaque[0] != 0
+
+
+def test_upload_of_fence_and_rally_uses_their_mission_type() -> None:
+    sim = Sim()
+    fence, rally = waypoints(4, mission_type=1), waypoints(2, mission_type=2)
+    upload(sim, fence, mission_type=1)
+    upload(sim, rally, mission_type=2)
+    assert sim.vehicle.stored[1] == fence
+    assert sim.vehicle.stored[2] == rally
+    assert sim.vehicle.stored[0] == []
+
+
+def test_upload_resends_count_after_timeout() -> None:
+    sim = Sim()
+    sim.drop_up = {("MISSION_COUNT", 1)}
+    items = waypoints(5)
+    upload(sim, items, adaptive=False)
+    assert sim.gcs_tx.sent["MISSION_COUNT"] == 2
+    assert sim.vehicle.stored[0] == items
+    assert 1.5 <= sim.now < 1.6  # the spec's 1500 ms, once
+
+
+def test_upload_resends_the_last_item_when_the_vehicle_goes_quiet() -> None:
+    sim = Sim()
+    sim.drop_up = {("MISSION_ITEM_INT", 3)}  # seq 2's first copy is lost
+    items = waypoints(5)
+    upload(sim, items, adaptive=False)
+    assert sim.gcs_tx.sent["MISSION_ITEM_INT"] == 6
+    assert sim.vehicle.stored[0] == items
+
+
+def test_upload_answers_duplicate_and_out_of_order_requests() -> None:
+    sim = Sim()
+    items = waypoints(6)
+    machine = UploadMachine(sim.gcs_send, items, **sim.kw())
+    # the vehicle asks for 2 again after 3, then 1: we answer each with that seq's item
+    req = mav.MAVLink_mission_request_int_message
+    sim.inject_to_gcs = [(0.0005, req(GCS_SYS, GCS_COMP, 2, 0)), (0.0006, req(GCS_SYS, GCS_COMP, 1, 0))]
+    sim.run(machine)
+    assert sim.vehicle.stored[0] == items
+
+
+def test_upload_ignores_an_accepted_ack_before_every_item_was_requested() -> None:
+    sim = Sim()
+    items = waypoints(20)
+    ack = mav.MAVLink_mission_ack_message(GCS_SYS, GCS_COMP, mav.MAV_MISSION_ACCEPTED, 0)
+    sim.inject_to_gcs = [(0.0025, ack)]  # a stale duplicate from an earlier transfer, mid-upload
+    result = upload(sim, items)
+    assert result.count == 20
+    assert sim.vehicle.stored[0] == items  # not a silent partial: the upload ran to the real ACK
+
+
+def test_upload_treats_ardupilot_mid_stream_invalid_sequence_as_non_terminal() -> None:
+    sim = Sim()
+    sim.vehicle.flavour = "ardupilot"
+    items = waypoints(10)
+    # a duplicated item reaches the vehicle late: ArduPilot acks INVALID_SEQUENCE and carries on
+    sim.up = LinkFaults(duplicate=0.5)
+    upload(sim, items)
+    assert sim.gcs_rx.sent.get("MISSION_ACK", 0) >= 2  # at least one INVALID_SEQUENCE besides the final
+    assert sim.vehicle.stored[0] == items
+
+
+def test_upload_that_stalls_after_invalid_sequence_raises_that_code() -> None:
+    sim = Sim()
+    sim.vehicle.flavour = "ardupilot"
+    ack = mav.MAVLink_mission_ack_message(GCS_SYS, GCS_COMP, mav.MAV_MISSION_INVALID_SEQUENCE, 0)
+    sim.inject_to_gcs = [(0.0025, ack)]
+    sim.vehicle.reject_with, sim.vehicle.reject_at_seq = None, None
+    sim.up = LinkFaults(drop=1.0)  # after the injected ack nothing reaches the vehicle any more
+    sim.vehicle.item_timeout_s = 1e9
+    machine = UploadMachine(sim.gcs_send, waypoints(3), **sim.kw(adaptive=False))
+    machine.state = "items"  # as if the first request had arrived
+    sim.machine = machine
+    with pytest.raises(MissionRejected) as info:
+        sim.run(machine)
+    assert info.value.result == mav.MAV_MISSION_INVALID_SEQUENCE
+
+
+REJECTIONS = [c for c in range(1, 16) if c != mav.MAV_MISSION_INVALID_SEQUENCE]
+
+
+@pytest.mark.parametrize("code", REJECTIONS)
+def test_upload_rejection_at_count_is_mission_rejected_with_that_code(code: int) -> None:
+    sim = Sim()
+    sim.vehicle.reject_with = code
+    with pytest.raises(MissionRejected) as info:
+        upload(sim, waypoints(4))
+    assert info.value.result == code and info.value.seq is None
+    assert sim.vehicle.stored[0] == []
+
+
+@pytest.mark.parametrize("code", [mav.MAV_MISSION_UNSUPPORTED_FRAME, mav.MAV_MISSION_INVALID_PARAM1,
+                                  mav.MAV_MISSION_ERROR])
+def test_upload_rejection_mid_stream_names_the_seq(code: int) -> None:
+    sim = Sim()
+    sim.vehicle.reject_with, sim.vehicle.reject_at_seq = code, 3
+    with pytest.raises(MissionRejected) as info:
+        upload(sim, waypoints(6))
+    assert (info.value.result, info.value.seq) == (code, 3)
+    assert "at seq 3" in str(info.value)
+
+
+def test_upload_beyond_capacity_is_no_space() -> None:
+    sim = Sim()
+    sim.vehicle.capacity = 650
+    with pytest.raises(MissionRejected) as info:
+        upload(sim, waypoints(651))
+    assert info.value.result == mav.MAV_MISSION_NO_SPACE
+    assert not isinstance(info.value, VehicleNotReady)
+
+
+def test_upload_to_a_vehicle_without_home_says_so() -> None:
+    sim = Sim()
+    sim.vehicle.flavour, sim.vehicle.ready = "ardupilot", False
+    with pytest.raises(VehicleNotReady) as info:
+        upload(sim, waypoints(4))
+    assert info.value.result == mav.MAV_MISSION_NO_SPACE
+    assert "no home position" in str(info.value) and "Only 0 items are supported" in str(info.value)
+
+
+def test_upload_to_a_silent_vehicle_times_out_after_the_retries() -> None:
+    sim = Sim(up=LinkFaults(drop=1.0))
+    with pytest.raises(LinkTimeout) as info:
+        upload(sim, waypoints(4), adaptive=False)
+    assert sim.gcs_tx.sent["MISSION_COUNT"] == 6  # first + 5 retries
+    assert sim.now == pytest.approx(6 * 1.5)
+    assert "no MISSION_REQUEST after MISSION_COUNT(4)" in str(info.value) and "sim" in str(info.value)
+
+
+def test_upload_whose_final_ack_is_lost_for_good_says_the_ack_is_missing() -> None:
+    sim = Sim()
+    sim.vehicle.reack_after_done = False
+    sim.drop_down = {("MISSION_ACK", 1)}
+    with pytest.raises(LinkTimeout) as info:
+        upload(sim, waypoints(3))
+    assert info.value.ack_missing
+    assert "no MISSION_ACK after the last item" in str(info.value)
+
+
+def test_upload_progress_is_monotonic_and_ends_complete() -> None:
+    sim = Sim(seed=3, up=LinkFaults(drop=0.2), down=LinkFaults(drop=0.2))
+    seen: list[tuple[int, int]] = []
+    upload(sim, waypoints(30), progress=lambda done, total: seen.append((done, total)))
+    assert seen[0] == (0, 30) and seen[-1] == (30, 30)
+    assert all(a[0] <= b[0] for a, b in itertools.pairwise(seen))
+
+
+def test_upload_rejects_items_not_numbered_from_zero() -> None:
+    from uavnav.errors import MissionError
+
+    items = waypoints(3)
+    with pytest.raises(MissionError, match="seq"):
+        UploadMachine(lambda m: None, [items[0], items[2]], target_system=1, target_component=1)
+
+
+def test_adaptive_timeout_makes_a_lost_item_cost_far_less_than_250_ms() -> None:
+    items = waypoints(60)
+    times = {}
+    for adaptive in (False, True):
+        sim = Sim()
+        sim.drop_up = {("MISSION_ITEM_INT", 50)}
+        upload(sim, items, adaptive=adaptive)
+        assert sim.vehicle.stored[0] == items
+        times[adaptive] = sim.now
+    assert times[False] > 0.25
+    assert times[True] < times[False] - 0.15
+
+
+def client(sim: Sim, **config) -> MissionClient:
+    return MissionClient.on(sim.gcs_send, sim.run, sleep=lambda s: None, **sim.kw(**config))
+
+
+@pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
+@pytest.mark.parametrize("loss", [0.1, 0.3])
+@pytest.mark.parametrize("seed", range(4))
+def test_client_upload_and_download_survive_loss_duplicates_and_reordering(flavour: str, loss: float,
+                                                                           seed: int) -> None:
+    faults = LinkFaults(drop=loss, duplicate=0.1, delay=0.1, delay_s=0.03)
+    sim = Sim(seed=seed, up=faults, down=faults)
+    sim.vehicle.flavour = flavour
+    sim.vehicle.legacy_requests = flavour == "ardupilot"
+    items = waypoints(120)
+    c = client(sim)
+    c.upload_items(items)
+    assert sim.vehicle.stored[0] == items
+    assert list(c.download_items().items) == items
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2**31), loss=st.floats(0.0, 0.35), n=st.integers(0, 25),
+       dup=st.floats(0.0, 0.3))
+def test_upload_never_leaves_a_partial_mission(seed: int, loss: float, n: int, dup: float) -> None:
+    """Whatever the link does, the vehicle ends with the old mission or the whole new one; and when the
+    upload reports success, the new one."""
+    faults = LinkFaults(drop=loss, duplicate=dup, delay=0.2)
+    sim = Sim(seed=seed, up=faults, down=faults)
+    old = waypoints(3)
+    sim.vehicle.stored[0] = list(old)
+    items = waypoints(n)
+    try:
+        upload(sim, items)
+    except (LinkTimeout, MissionRejected):
+        assert sim.vehicle.stored[0] in (old, items)
+    else:
+        assert sim.vehicle.stored[0] == items
+
+
+# ------------------------------------------------------------------------------------------ download
+def test_download_returns_the_vehicles_items_and_sends_the_final_ack() -> None:
+    sim = Sim()
+    items = waypoints(7)
+    sim.vehicle.stored[0], sim.vehicle.opaque[0] = list(items), 0xABCDEF01
+    result = download(sim)
+    assert list(result.items) == items and result.count == 7
+    assert result.opaque_id == 0xABCDEF01  # read from MISSION_COUNT's extension bytes
+    assert sim.gcs_tx.sent["MISSION_REQUEST_INT"] == 7
+    assert sim.gcs_tx.sent["MISSION_ACK"] == 1
+
+
+def test_download_of_an_empty_mission_acks_at_once() -> None:
+    sim = Sim()
+    result = download(sim)
+    assert result.items == () and sim.gcs_tx.sent["MISSION_ACK"] == 1
+    assert "MISSION_REQUEST_INT" not in sim.gcs_tx.sent
+
+
+def test_download_rerequests_a_lost_item_and_ignores_duplicates() -> None:
+    sim = Sim(down=LinkFaults(duplicate=1.0))
+    items = waypoints(5)
+    sim.vehicle.stored[0] = list(items)
+    sim.drop_down = {("MISSION_ITEM_INT", 3)}
+    assert list(download(sim).items) == items
+
+
+def test_download_count_only_cancels_after_the_count() -> None:
+    sim = Sim()
+    sim.vehicle.stored[0], sim.vehicle.opaque[0] = waypoints(9), 77
+    result = sim.run(DownloadMachine(sim.gcs_send, count_only=True, **sim.kw()))
+    assert (result.count, result.opaque_id, result.items) == (9, 77, ())
+    assert sim.gcs_tx.sent["MISSION_ACK"] == 1  # OPERATION_CANCELLED: the vehicle need not wait for us
+    assert "MISSION_REQUEST_INT" not in sim.gcs_tx.sent
+
+
+def test_download_refused_is_mission_rejected() -> None:
+    sim = Sim()
+    ack = mav.MAVLink_mission_ack_message(GCS_SYS, GCS_COMP, mav.MAV_MISSION_DENIED, 0)
+    sim.inject_to_gcs = [(0.0001, ack)]
+    with pytest.raises(MissionRejected) as info:
+        download(sim)
+    assert info.value.result == mav.MAV_MISSION_DENIED
+
+
+def test_download_from_a_silent_vehicle_times_out() -> None:
+    sim = Sim(up=LinkFaults(drop=1.0))
+    with pytest.raises(LinkTimeout, match="no MISSION_COUNT after MISSION_REQUEST_LIST"):
+        download(sim, adaptive=False)
+    assert sim.gcs_tx.sent["MISSION_REQUEST_LIST"] == 6
+
+
+def test_messages_from_other_systems_or_mission_types_are_ignored() -> None:
+    sim = Sim()
+    items = waypoints(4)
+    sim.vehicle.stored[0] = list(items)
+    sim.vehicle.stored[1] = waypoints(2, mission_type=1)
+    assert list(download(sim, mission_type=0).items) == items
+    assert len(download(sim, mission_type=1).items) == 2
+    # a MISSION_COUNT from system 2 during a download of system 1 changes nothing
+    from pymavlink.dialects.v20 import ardupilotmega as m
+
+    class Other:
+        def write(self, b):
+            pass
+
+    other = m.MAVLink(Other(), 2, 1)
+    machine = DownloadMachine(lambda msg: None, **sim.kw())
+    machine.start(0.0)
+    foreign = m.MAVLink_mission_count_message(GCS_SYS, GCS_COMP, 99, 0)
+    parsed = m.MAVLink(Other(), GCS_SYS, GCS_COMP).parse_buffer(bytes(foreign.pack(other)))[0]
+    machine.handle(parsed, 0.001)
+    assert machine.state == "list_sent" and machine.count == 0
+
+
+# ---------------------------------------------------------------------------- clear, set current
+def test_clear_empties_the_mission_type() -> None:
+    sim = Sim()
+    sim.vehicle.stored[0], sim.vehicle.stored[2] = waypoints(5), waypoints(2, mission_type=2)
+    sim.run(ClearMachine(sim.gcs_send, mission_type=0, **sim.kw()))
+    assert sim.vehicle.stored[0] == [] and len(sim.vehicle.stored[2]) == 2
+
+
+def test_clear_resends_after_a_lost_ack_and_reports_rejection() -> None:
+    sim = Sim()
+    sim.drop_down = {("MISSION_ACK", 1)}
+    sim.run(ClearMachine(sim.gcs_send, **sim.kw()))
+    assert sim.gcs_tx.sent["MISSION_CLEAR_ALL"] == 2
+    sim = Sim()
+    sim.vehicle.reject_with = mav.MAV_MISSION_DENIED
+    with pytest.raises(MissionRejected) as info:
+        sim.run(ClearMachine(sim.gcs_send, **sim.kw()))
+    assert info.value.result == mav.MAV_MISSION_DENIED
+
+
+def test_set_current_uses_the_command() -> None:
+    sim = Sim()
+    machine = SetCurrentMachine(sim.gcs_send, 4, **sim.kw())
+    assert sim.run(machine) == 4 and not machine.used_legacy
+    assert sim.vehicle.current_seq == 4 and "MISSION_SET_CURRENT" not in sim.gcs_tx.sent
+
+
+def test_set_current_falls_back_to_mission_set_current_when_unsupported() -> None:
+    sim = Sim()
+    sim.vehicle.supports_set_current_cmd = False
+    machine = SetCurrentMachine(sim.gcs_send, 2, **sim.kw())
+    assert sim.run(machine) == 2 and machine.used_legacy
+    assert sim.vehicle.current_seq == 2
+
+
+def test_set_current_refused_is_command_rejected() -> None:
+    sim = Sim()
+    ack = mav.MAVLink_command_ack_message(mav.MAV_CMD_DO_SET_MISSION_CURRENT, mav.MAV_RESULT_DENIED, 0, 0,
+                                          GCS_SYS, GCS_COMP)
+    sim.inject_to_gcs = [(0.0001, ack)]
+    sim.up = LinkFaults(drop=1.0)
+    with pytest.raises(CommandRejected) as info:
+        sim.run(SetCurrentMachine(sim.gcs_send, 2, **sim.kw()))
+    assert info.value.result == mav.MAV_RESULT_DENIED
+
+
+# ------------------------------------------------------------------------------------------ small parts
+def test_rtt_estimator_follows_rfc6298() -> None:
+    est = RttEstimator()
+    assert est.rto_s() is None
+    est.sample(0.1)
+    assert est.srtt_s == pytest.approx(0.1) and est.rto_s() == pytest.approx(0.1 + 4 * 0.05)
+    est.sample(0.2)
+    assert est.srtt_s == pytest.approx(0.1125)
+    assert est.rttvar_s == pytest.approx(0.75 * 0.05 + 0.25 * 0.1)
+
+
+def test_mission_type_names() -> None:
+    from uavnav.errors import ConfigError
+
+    assert [mission_type_from_name(n) for n in ("mission", "Fence", "rally", 1)] == [0, 1, 2, 1]
+    with pytest.raises(ConfigError, match="mission, fence or rally"):
+        mission_type_from_name("geofence")
+
+
+def test_items_cross_the_wire_unchanged_including_nan_params() -> None:
+    sim = Sim()
+    items = [MissionItem(seq=0, frame=mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, command=mav.MAV_CMD_NAV_WAYPOINT,
+                         param4=math.nan, x=-337000000, y=1512000000, z=-5.25)]
+    upload(sim, items)
+    got = download(sim).items[0]
+    assert math.isnan(got.param4) and (got.x, got.y, got.z) == (-337000000, 1512000000, -5.25)
+    assert got.seq == 0 and VEH_SYS == 1

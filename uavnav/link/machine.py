@@ -1,0 +1,223 @@
+"""What every GCS-side protocol state machine here shares: injected sender and clock, retransmit timer.
+
+A machine never reads a socket or a clock itself. Its driver (``drive``) feeds it messages (from the
+connection's receive thread) and calls ``poll(now)`` when its deadline passes, so unit tests can run a
+whole transfer with a fake vehicle and a fake clock, and the real link answers each request from the
+receive thread with no thread hand-off in between (that latency is most of an upload's time on loopback).
+
+The retransmit timeout follows RFC 6298 (Jacobson/Karels): ``RTO = SRTT + 4·RTTVAR`` from round trips
+measured on exchanges that were not retransmitted (Karn's rule), doubled on each consecutive timeout,
+clamped to ``[min, cap]`` where the cap is the MAVLink spec's timeout for that wait (1500 ms for a
+first answer, 250 ms per item). On a clean fast link it converges to a few tens of milliseconds, so a
+lost message costs that instead of 250 ms; on a slow radio the measured RTT pushes it up to the cap.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+from uavnav.errors import LinkError
+
+log = logging.getLogger(__name__)
+
+Sender = Callable[[Any], None]
+Clock = Callable[[], float]
+
+
+@dataclass(frozen=True)
+class TransferConfig:
+    """Timeouts and retries of the mission and command protocols (defaults are the MAVLink spec's)."""
+
+    timeout_s: float = 1.5          # waiting for a first answer: MISSION_COUNT, REQUEST_LIST, CLEAR_ALL, ACK
+    item_timeout_s: float = 0.25    # waiting for the next MISSION_REQUEST / MISSION_ITEM_INT
+    retries: int = 5                # resends of one message before giving up
+    adaptive: bool = True           # shorten the waits to the measured round trip (never beyond the above)
+    min_timeout_s: float = 0.015    # floor of the adaptive timeout
+    command_timeout_s: float = 1.5  # COMMAND_ACK wait (IN_PROGRESS extends it)
+
+    def __post_init__(self) -> None:
+        from uavnav.errors import ConfigError
+
+        for name in ("timeout_s", "item_timeout_s", "min_timeout_s", "command_timeout_s"):
+            if not getattr(self, name) > 0:
+                raise ConfigError(f"{name} must be > 0, got {getattr(self, name)}", field=name)
+        if self.retries < 0:
+            raise ConfigError(f"retries must be >= 0, got {self.retries}", field="retries")
+
+    def scaled(self, factor: float) -> TransferConfig:
+        """All timeouts times ``factor`` (``--timeout`` for slow radios)."""
+        return TransferConfig(self.timeout_s * factor, self.item_timeout_s * factor, self.retries,
+                              self.adaptive, self.min_timeout_s, self.command_timeout_s * factor)
+
+
+class RttEstimator:
+    """RFC 6298 smoothed round-trip time; shared by the transfers on one link so each starts informed."""
+
+    ALPHA, BETA = 1 / 8, 1 / 4
+
+    def __init__(self) -> None:
+        self.srtt_s: float | None = None
+        self.rttvar_s = 0.0
+        self.samples = 0
+
+    def sample(self, rtt_s: float) -> None:
+        if rtt_s < 0:
+            return
+        if self.srtt_s is None:
+            self.srtt_s, self.rttvar_s = rtt_s, rtt_s / 2
+        else:
+            self.rttvar_s = (1 - self.BETA) * self.rttvar_s + self.BETA * abs(self.srtt_s - rtt_s)
+            self.srtt_s = (1 - self.ALPHA) * self.srtt_s + self.ALPHA * rtt_s
+        self.samples += 1
+
+    def rto_s(self) -> float | None:
+        """SRTT + 4·RTTVAR, or None before the first sample."""
+        if self.srtt_s is None:
+            return None
+        return self.srtt_s + 4 * self.rttvar_s
+
+
+class Machine:
+    """Base of the protocol machines: ``start`` / ``handle`` / ``poll``; finished when ``done``."""
+
+    #: message types the driver subscribes this machine to
+    MESSAGE_TYPES: frozenset[str] = frozenset()
+
+    def __init__(self, send: Sender, *, target_system: int, target_component: int,
+                 config: TransferConfig | None = None, rtt: RttEstimator | None = None,
+                 own_system: int = 255, own_component: int = 190, link_name: str = "the link") -> None:
+        self._send = send
+        self.target_system = target_system
+        self.target_component = target_component
+        self.config = config or TransferConfig()
+        self.rtt = rtt or RttEstimator()
+        self.own_system = own_system
+        self.own_component = own_component
+        self.link_name = link_name
+        self.done = False
+        self.error: BaseException | None = None
+        self.deadline: float | None = None
+        self._result: Any = None
+        self._waited_s = 0.0   # time waited in vain since the exchange began
+        self._armed_s = 0.0    # length of the current wait
+        self._cap_s = self.config.timeout_s  # the spec's timeout for the current wait
+        self._backoff = 1
+        self._sent_at: float | None = None  # when the message now awaiting an answer was first sent
+        self._retransmitted = False
+
+    # -- for drivers
+    def start(self, now: float) -> None:
+        raise NotImplementedError
+
+    def handle(self, msg: Any, now: float) -> None:
+        raise NotImplementedError
+
+    def poll(self, now: float) -> None:
+        """Call when ``now >= deadline``: resend, or give up once the wait has lasted as long as the spec's
+        ``retries + 1`` full timeouts (with adaptive timeouts that allows more, quicker resends)."""
+        if self.done or self.deadline is None or now < self.deadline:
+            return
+        self._waited_s += self._armed_s
+        if self._waited_s >= (self.config.retries + 1) * self._cap_s - 1e-9:
+            self._give_up(now)
+            return
+        # no exponential backoff: on a lossy radio a lost message says nothing about congestion, and
+        # doubling would make each further loss cost twice as much; the spec itself resends at a fixed
+        # interval. A gentle growth still covers an RTT that jumped: 1.25× per consecutive timeout.
+        self._backoff = min(self._backoff * 1.25, 8.0)
+        self._retransmitted = True
+        self._on_timeout(now)
+
+    def result(self) -> Any:
+        """The outcome; raises the machine's error if it failed."""
+        if not self.done:
+            raise LinkError("transfer not finished")
+        if self.error is not None:
+            raise self.error
+        return self._result
+
+    # -- for subclasses
+    def _on_timeout(self, now: float) -> None:
+        raise NotImplementedError
+
+    def _give_up(self, now: float) -> None:
+        raise NotImplementedError
+
+    def _finish(self, result: Any = None) -> None:
+        self.done, self._result, self.deadline = True, result, None
+
+    def _fail(self, error: BaseException) -> None:
+        self.done, self.error, self.deadline = True, error, None
+
+    def _timeout_s(self, cap_s: float) -> float:
+        rto = self.rtt.rto_s()
+        if not self.config.adaptive or rto is None:
+            return cap_s
+        return min(cap_s, max(self.config.min_timeout_s, rto) * self._backoff)
+
+    def _arm(self, now: float, cap_s: float, *, adaptive: bool = True) -> None:
+        self._cap_s = cap_s
+        self._armed_s = self._timeout_s(cap_s) if adaptive else cap_s
+        self.deadline = now + self._armed_s
+
+    def _sent_fresh(self, now: float) -> None:
+        """A new exchange began (not a resend): reset retries, backoff and the RTT stopwatch."""
+        self._waited_s = 0.0
+        self._backoff = 1
+        self._sent_at = now
+        self._retransmitted = False
+
+    def _answered(self, now: float) -> None:
+        """The awaited answer arrived: take an RTT sample if the question was sent only once (Karn)."""
+        if self._sent_at is not None and not self._retransmitted:
+            self.rtt.sample(now - self._sent_at)
+        self._sent_at = None
+
+    def _is_from_target(self, msg: Any) -> bool:
+        if msg.get_srcSystem() != self.target_system:
+            return False
+        if self.target_component and msg.get_srcComponent() != self.target_component:
+            return False
+        tsys = getattr(msg, "target_system", 0)
+        tcomp = getattr(msg, "target_component", 0)
+        return tsys in (0, self.own_system) and tcomp in (0, self.own_component)
+
+
+def drive(conn: Any, machine: Machine, *, clock: Clock = time.monotonic) -> Any:
+    """Run ``machine`` on a :class:`~uavnav.link.connection.MavConnection` until done; its result.
+
+    Messages are handled on the receive thread (answering at once); this thread only wakes for
+    deadlines. Both go through one lock, so the machine itself needs no locking.
+    """
+    lock = threading.Lock()
+    finished = threading.Event()
+
+    def on_message(msg: Any) -> None:
+        with lock:
+            if machine.done:
+                return
+            machine.handle(msg, clock())
+            if machine.done:
+                finished.set()
+
+    with conn.subscribe(on_message, machine.MESSAGE_TYPES):
+        with lock:
+            machine.start(clock())
+        while True:
+            with lock:
+                if machine.done:
+                    break
+                deadline = machine.deadline
+            if conn.closed:
+                raise LinkError(f"connection to {conn.url} closed during the transfer")
+            wait_s = 0.1 if deadline is None else max(0.0, min(deadline - clock(), 0.1))
+            if finished.wait(wait_s):
+                break
+            with lock:
+                machine.poll(clock())
+    return machine.result()
