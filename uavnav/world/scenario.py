@@ -122,6 +122,7 @@ class Scenario:
         (default: the scenario's). Raises WorldError/ConfigError if it cannot be built."""
         from uavnav.world.state import World
 
+        validate(self)          # scenarios built in code get the same checks as files
         return World.build(self, self.seed if seed is None else seed)
 
 

@@ -5,7 +5,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from uavnav.errors import WorldError
+from uavnav.errors import ConfigError, WorldError
 from uavnav.world import load_scenario
 from uavnav.world.obstacles import FRO_CAP, CuboidSpec, DensitySpec, DynamicSpec, FroSpec, ObstacleSpec
 from uavnav.world.pyramid import build_pyramid
@@ -58,9 +58,23 @@ def test_world_is_reproducible_from_the_seed() -> None:
 
 
 def test_fro_never_exceed_the_cap_even_when_more_is_asked() -> None:
-    s = small_scenario(obstacles=ObstacleSpec(fro=FroSpec(fraction=0.5, size_cells=(1, 2))))
-    w = s.build_world(1)
-    assert 0.07 <= w.fro_fraction() <= FRO_CAP
+    from uavnav.world.obstacles import generate_fro
+    s = small_scenario()
+    g = s.grid
+    cubes = generate_fro(g, g.empty(), FroSpec(fraction=0.5, size_cells=(1, 2)), g.empty(),
+                         np.random.default_rng(1))
+    occ = g.empty()
+    for c in cubes:
+        occ[c.cube.slices()] = True
+    assert 0.07 <= occ.mean() <= FRO_CAP
+    with pytest.raises(ConfigError, match=r"obstacles\.fro\.fraction"):
+        small_scenario(obstacles=ObstacleSpec(fro=FroSpec(fraction=0.5))).build_world(1)
+
+
+def test_scenarios_built_in_code_are_checked_like_files() -> None:
+    s = small_scenario(obstacles=ObstacleSpec(fio=(CuboidSpec((0, 0, 0), (3, 3, 3)),)))
+    with pytest.raises(ConfigError, match=r"uav\.start_cell.*inside obstacle"):
+        s.build_world(0)
 
 
 def test_fro_appear_at_run_time_and_keep_the_pyramid_exact() -> None:
