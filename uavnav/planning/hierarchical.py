@@ -1,0 +1,127 @@
+"""The hierarchical wrapper (the paper's h-prefix): one meta-optimizer that drives *any* optimizer.
+
+hGSO, hIWO and hBBO are ``Hierarchical(GSO())``, ``Hierarchical(IWO())``, ``Hierarchical(BBO())``.
+The wrapper runs its inner optimizer over a coarse-to-fine sequence of *stages*; each stage gets an
+objective, bounds, a share of the evaluation budget and an initial population built from the previous
+stage's solution. The path planner's stages are the levels of the resolution pyramid (coarse level
+decides the topology, finer levels adjust inside the coarser solution's corridor, see
+:mod:`uavnav.planning.swarm`). As a plain :class:`~uavnav.planning.optim.base.Optimizer` on a box
+(:meth:`Hierarchical.minimize`) the stages are boxes shrinking around the best point so far — the same
+coarse-to-fine idea in the search space — so the wrapper also passes the optimizer contract suite.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from uavnav.planning.optim.base import Callback, IterState, Objective, OptimizeResult, Optimizer
+
+
+@dataclass(frozen=True)
+class Stage:
+    """One level of a hierarchical run."""
+
+    objective: Objective
+    bounds: np.ndarray
+    max_evals: int
+    x0: np.ndarray | None = None
+
+
+# Called with (stage index, the previous stage's result or None); returns the next stage or None to stop.
+StageSource = Callable[[int, OptimizeResult | None], Stage | None]
+
+
+class _Stop(Exception):
+    pass
+
+
+class Hierarchical:
+    """Coarse-to-fine meta-optimizer around ``inner``.
+
+    ``levels``/``shrink`` only matter for :meth:`minimize` (the generic box version): stage ``l`` searches
+    a box of ``shrink**l`` times the full half width around the best point so far.
+    """
+
+    def __init__(self, inner: Optimizer, levels: int = 3, shrink: float = 0.3) -> None:
+        self.inner = inner
+        self.levels = int(levels)
+        self.shrink = float(shrink)
+        self.name = "h" + inner.name
+
+    def run(self, stages: StageSource, *, rng: np.random.Generator,
+            callback: Callback | None = None) -> list[OptimizeResult]:
+        """Run stages until the source returns None or the callback stops; one result per stage run."""
+        results: list[OptimizeResult] = []
+        nfev0 = 0
+        nit0 = 0
+        prev: OptimizeResult | None = None
+        best_f = np.inf
+        best_x = np.empty(0)
+        index = 0
+        while True:
+            stage = stages(index, prev)
+            if stage is None or stage.max_evals <= 0:
+                return results
+            stopped = False
+
+            def inner_cb(state: IterState, _n0: int = nfev0, _i0: int = nit0) -> bool:
+                nonlocal stopped
+                if callback is None:
+                    return False
+                bx, bf = (state.best_x, state.best_f) if state.best_f < best_f else (best_x, best_f)
+                if callback(IterState(_i0 + state.nit, _n0 + state.nfev, bx, float(bf))):
+                    stopped = True
+                return stopped
+
+            res = self.inner.minimize(stage.objective, stage.bounds, rng=rng, max_evals=stage.max_evals,
+                                      x0=stage.x0, callback=inner_cb)
+            results.append(res)
+            nfev0 += res.nfev
+            nit0 += res.nit
+            if res.fun < best_f:
+                best_f, best_x = res.fun, res.x
+            prev = res
+            index += 1
+            if stopped:
+                return results
+
+    def minimize(self, objective: Objective, bounds: np.ndarray, *, rng: np.random.Generator,
+                 max_evals: int, x0: np.ndarray | None = None,
+                 callback: Callback | None = None) -> OptimizeResult:
+        """The generic Optimizer protocol: shrinking boxes around the best point, budget split evenly."""
+        t0 = time.perf_counter()
+        bounds = np.asarray(bounds, dtype=float)
+        lo, hi = bounds[:, 0], bounds[:, 1]
+        half = 0.5 * (hi - lo)
+        per_stage = max_evals // self.levels
+        best: dict[str, object] = {"x": None, "f": np.inf}
+
+        def source(i: int, prev: OptimizeResult | None) -> Stage | None:
+            if i >= self.levels:
+                return None
+            budget = per_stage if i < self.levels - 1 else max_evals - per_stage * (self.levels - 1)
+            if prev is None:
+                return Stage(objective, bounds, budget, x0)
+            if prev.fun < best["f"]:
+                best["x"], best["f"] = prev.x, prev.fun
+            centre = np.asarray(best["x"])
+            w = half * self.shrink ** i
+            box = np.stack([np.maximum(lo, centre - w), np.minimum(hi, centre + w)], axis=1)
+            seeds = [centre[None]]
+            if prev.population.size:
+                order = np.argsort(prev.fitness)[: max(1, len(prev.fitness) // 4)]
+                seeds.append(np.clip(prev.population[order], box[:, 0], box[:, 1]))
+            return Stage(objective, box, budget, np.concatenate(seeds))
+
+        results = self.run(source, rng=rng, callback=callback)
+        i = int(np.argmin([r.fun for r in results]))
+        last = results[-1]
+        return OptimizeResult(
+            x=results[i].x, fun=float(results[i].fun), nfev=sum(r.nfev for r in results),
+            nit=sum(r.nit for r in results), success=all(r.success for r in results),
+            message=f"{len(results)} stages; " + last.message, elapsed_s=time.perf_counter() - t0,
+            population=last.population, fitness=last.fitness)

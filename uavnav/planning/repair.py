@@ -1,0 +1,109 @@
+"""Local repair of blocked legs, and replanning when the known map changes.
+
+A path whose legs are mostly free but with some legs blocked (the swarm's result on a cluttered level,
+or a good path after a new obstacle, a dynamic obstacle or a moved goal) is repaired *only where it is
+blocked*: each blocked leg ``a -> b`` becomes a small problem for the same optimizer — one waypoint
+``m`` near the leg, scored by the planner's cost with ``b`` as the goal, inside a box around the leg.
+If ``a -> m -> b`` is free the leg is replaced; otherwise the leg is split at the best free ``m`` and
+both halves are repaired the same way (recursive bisection, bounded depth). Free legs are never touched.
+
+:func:`replan` applies this to a previous plan on a changed map (finest level first); if the local
+repair cannot clear the path it replans from the last free vertex before the first blocked leg with the
+full planner, keeping the free prefix.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from uavnav.planning.cost import CostWeights, PathCost
+from uavnav.planning.optim.base import Optimizer
+from uavnav.planning.problem import Corridor
+from uavnav.planning.traversal import Padded, _occupied, padded, path_blocked, segments_blocked
+
+
+@dataclass(frozen=True)
+class RepairOutcome:
+    path: np.ndarray
+    repaired_legs: int
+    unrepaired_legs: int
+    evaluations: int
+
+
+def _point_free(occ: np.ndarray, p: np.ndarray) -> bool:
+    return not bool(segments_blocked(occ, p[None], p[None])[0])
+
+
+class _LegRepairer:
+    def __init__(self, occ: Padded, optimizer: Optimizer, rng: np.random.Generator,
+                 weights: CostWeights, scale: float, visited: np.ndarray | None, max_depth: int,
+                 evals_per_leg: int) -> None:
+        self.occ, self.opt, self.rng, self.w = occ, optimizer, rng, weights
+        self.scale, self.visited, self.max_depth, self.evals = scale, visited, max_depth, evals_per_leg
+        self.nfev = 0
+
+    def leg(self, a: np.ndarray, b: np.ndarray, depth: int = 0) -> tuple[list[np.ndarray], bool]:
+        """Free polyline a..b (without a) and whether it is free."""
+        if not segments_blocked(self.occ, a[None], b[None])[0]:
+            return [b], True
+        span = float(np.linalg.norm(b - a))
+        corridor = Corridor.straight(a, b, 1, tuple(int(v) for v in self.occ.shape), lateral=max(2.0, 0.75 * span))
+        cost = PathCost(self.occ, b, self.w, scale=self.scale, visited=self.visited)
+
+        def objective(x: np.ndarray) -> np.ndarray:
+            m = corridor.decode(x)
+            p = len(m)
+            return cost(np.concatenate([np.broadcast_to(a, (p, 1, 3)), m, np.broadcast_to(b, (p, 1, 3))], 1))
+
+        res = self.opt.minimize(objective, corridor.bounds, rng=self.rng, max_evals=self.evals,
+                                x0=np.zeros((1, corridor.dim)))
+        self.nfev += res.nfev
+        cands = np.concatenate([res.x[None], res.population]) if res.population.size else res.x[None]
+        fits = np.concatenate([[res.fun], res.fitness]) if res.population.size else np.array([res.fun])
+        order = np.argsort(fits, kind="stable")
+        pts = corridor.decode(cands[order])[:, 0]
+        for m in pts[:4]:
+            if not path_blocked(self.occ, np.stack([a, m, b])).any():
+                return [m, b], True
+        if depth >= self.max_depth:
+            return [b], False
+        # Split at the best candidate whose own cell is free and that is not one of the ends.
+        free = ~_occupied(self.occ, np.floor(pts + 0.5))
+        far = (np.linalg.norm(pts - a, axis=1) > 1e-6) & (np.linalg.norm(pts - b, axis=1) > 1e-6)
+        ok = np.flatnonzero(free & far)
+        if len(ok) == 0 or not _point_free(self.occ, pts[ok[0]]):
+            return [b], False
+        m = pts[ok[0]]
+        first, ok1 = self.leg(a, m, depth + 1)
+        second, ok2 = self.leg(m, b, depth + 1)
+        return first + second, ok1 and ok2
+
+
+def repair_path(occ: np.ndarray | Padded, path: np.ndarray, optimizer: Optimizer, *, rng: np.random.Generator,
+                weights: CostWeights, scale: float = 1.0, visited: np.ndarray | None = None,
+                max_depth: int = 5, evals_per_leg: int = 240) -> RepairOutcome:
+    """Repair the blocked legs of ``path`` on ``occ``; free legs are kept as they are.
+
+    Interior vertices inside occupied cells are dropped first (their legs are blocked anyway).
+    """
+    occ = padded(occ)
+    path = np.asarray(path, dtype=float)
+    keep = [0] + [i for i in range(1, len(path) - 1) if _point_free(occ, path[i])] + [len(path) - 1]
+    path = path[keep]
+    blocked = path_blocked(occ, path)
+    if not blocked.any():
+        return RepairOutcome(path, 0, 0, 0)
+    rep = _LegRepairer(occ, optimizer, rng, weights, scale, visited, max_depth, evals_per_leg)
+    out = [path[0]]
+    fixed = failed = 0
+    for i, is_blocked in enumerate(blocked):
+        if not is_blocked:
+            out.append(path[i + 1])
+            continue
+        pts, ok = rep.leg(path[i], path[i + 1])
+        out.extend(pts)
+        fixed += ok
+        failed += not ok
+    return RepairOutcome(np.array(out), fixed, failed, rep.nfev)
