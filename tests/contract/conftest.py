@@ -19,7 +19,19 @@ OPTIMIZER_FACTORIES: dict[str, Callable[[], Optimizer]] = {
 }
 
 
+# The hierarchical wrapper (hGSO, hIWO, hBBO) must honour the same contract around each optimizer.
+def _hierarchical(cls: type) -> Callable[[], Optimizer]:
+    from uavnav.planning.hierarchical import Hierarchical
+
+    return lambda: Hierarchical(cls())
+
+
+for _name, _cls in list(OPTIMIZERS.items()):
+    OPTIMIZER_FACTORIES["h" + _name] = _hierarchical(_cls)
+
+
 @pytest.fixture(params=sorted(OPTIMIZER_FACTORIES), scope="session")
 def make_opt(request: pytest.FixtureRequest) -> Callable[[], Optimizer]:
     """A factory for the optimizer under test (a fresh instance per call; stateless, so one per session)."""
     return OPTIMIZER_FACTORIES[request.param]
+

@@ -30,6 +30,7 @@ class AStarResult:
     reached: bool
     expanded: int
     length: float
+    generated: int = 0   # successors whose cost was computed and pushed onto the open list
 
 
 def _moves() -> list[tuple[tuple[int, int, int], float, list[tuple[int, int, int]]]]:
@@ -61,7 +62,6 @@ def octile(a: np.ndarray, b: np.ndarray) -> float:
 
 def astar(occ: np.ndarray, start: np.ndarray, goal: np.ndarray) -> AStarResult:
     """Shortest 26-connected, corner-cut-free path from ``start`` to ``goal`` (integer cells)."""
-    shape = occ.shape
     # Pad with an occupied border so neighbours never leave the array.
     pad = np.pad(np.asarray(occ, dtype=bool), 1, constant_values=True)
     free = ~pad.ravel()
@@ -77,6 +77,7 @@ def astar(occ: np.ndarray, start: np.ndarray, goal: np.ndarray) -> AStarResult:
     counter = itertools.count()
     open_heap = [(octile(start, goal), 0.0, next(counter), s)]
     expanded = 0
+    generated = 0
     while open_heap:
         _, neg_g, _, u = heapq.heappop(open_heap)
         if u in closed:
@@ -94,6 +95,7 @@ def astar(occ: np.ndarray, start: np.ndarray, goal: np.ndarray) -> AStarResult:
                 continue
             gv = gu + step
             if gv < g_cost.get(v, np.inf):
+                generated += 1
                 g_cost[v] = gv
                 parent[v] = u
                 vx, rem = divmod(v, sy)
@@ -102,7 +104,7 @@ def astar(occ: np.ndarray, start: np.ndarray, goal: np.ndarray) -> AStarResult:
                 h = _SQ3 * d[0] + _SQ2 * (d[1] - d[0]) + (d[2] - d[1])
                 heapq.heappush(open_heap, (gv + h, -gv, next(counter), v))
     if g not in closed:
-        return AStarResult(np.empty((0, 3), dtype=np.int64), False, expanded, float("inf"))
+        return AStarResult(np.empty((0, 3), dtype=np.int64), False, expanded, float("inf"), generated)
     cells = []
     u = g
     while u != -1:
@@ -111,5 +113,4 @@ def astar(occ: np.ndarray, start: np.ndarray, goal: np.ndarray) -> AStarResult:
         cells.append((x - 1, y - 1, z - 1))
         u = parent[u]
     path = np.array(cells[::-1], dtype=np.int64)
-    del shape
-    return AStarResult(path, True, expanded, g_cost[g])
+    return AStarResult(path, True, expanded, g_cost[g], generated)

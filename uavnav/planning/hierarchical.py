@@ -35,10 +35,6 @@ class Stage:
 StageSource = Callable[[int, OptimizeResult | None], Stage | None]
 
 
-class _Stop(Exception):
-    pass
-
-
 class Hierarchical:
     """Coarse-to-fine meta-optimizer around ``inner``.
 
@@ -97,13 +93,14 @@ class Hierarchical:
         bounds = np.asarray(bounds, dtype=float)
         lo, hi = bounds[:, 0], bounds[:, 1]
         half = 0.5 * (hi - lo)
-        per_stage = max_evals // self.levels
+        n_stages = max(1, min(self.levels, int(max_evals)))
+        budgets = [max_evals // n_stages + (1 if i < max_evals % n_stages else 0) for i in range(n_stages)]
         best: dict[str, object] = {"x": None, "f": np.inf}
 
         def source(i: int, prev: OptimizeResult | None) -> Stage | None:
-            if i >= self.levels:
+            if i >= n_stages:
                 return None
-            budget = per_stage if i < self.levels - 1 else max_evals - per_stage * (self.levels - 1)
+            budget = budgets[i]
             if prev is None:
                 return Stage(objective, bounds, budget, x0)
             if prev.fun < best["f"]:
@@ -120,8 +117,9 @@ class Hierarchical:
         results = self.run(source, rng=rng, callback=callback)
         i = int(np.argmin([r.fun for r in results]))
         last = results[-1]
+        stopped = last.message == "stopped by callback"
         return OptimizeResult(
             x=results[i].x, fun=float(results[i].fun), nfev=sum(r.nfev for r in results),
             nit=sum(r.nit for r in results), success=all(r.success for r in results),
-            message=f"{len(results)} stages; " + last.message, elapsed_s=time.perf_counter() - t0,
-            population=last.population, fitness=last.fitness)
+            message=last.message if stopped else f"{len(results)} coarse-to-fine stages: {last.message}",
+            elapsed_s=time.perf_counter() - t0, population=last.population, fitness=last.fitness)

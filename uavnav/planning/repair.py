@@ -43,13 +43,13 @@ class _LegRepairer:
         self.occ, self.opt, self.rng, self.w = occ, optimizer, rng, weights
         self.scale, self.visited, self.max_depth, self.evals = scale, visited, max_depth, evals_per_leg
         self.nfev = 0
+        self.shape = tuple(int(v) for v in occ.shape)
+        self.max_extent = float(max(self.shape))
 
-    def leg(self, a: np.ndarray, b: np.ndarray, depth: int = 0) -> tuple[list[np.ndarray], bool]:
-        """Free polyline a..b (without a) and whether it is free."""
-        if not segments_blocked(self.occ, a[None], b[None])[0]:
-            return [b], True
-        span = float(np.linalg.norm(b - a))
-        corridor = Corridor.straight(a, b, 1, tuple(int(v) for v in self.occ.shape), lateral=max(2.0, 0.75 * span))
+    def _attempt(self, a: np.ndarray, b: np.ndarray, lateral: float) -> tuple[np.ndarray, float, bool]:
+        """One waypoint between a and b, laterally within ``lateral`` cells: (candidates best first,
+        best cost, whether a -> best -> b is free)."""
+        corridor = Corridor.straight(a, b, 1, self.shape, lateral=lateral)
         cost = PathCost(self.occ, b, self.w, scale=self.scale, visited=self.visited)
 
         def objective(x: np.ndarray) -> np.ndarray:
@@ -66,9 +66,32 @@ class _LegRepairer:
         pts = corridor.decode(cands[order])[:, 0]
         for m in pts[:4]:
             if not path_blocked(self.occ, np.stack([a, m, b])).any():
-                return [m, b], True
+                return m[None], float(res.fun), True
+        return pts, float(res.fun), False
+
+    def leg(self, a: np.ndarray, b: np.ndarray, depth: int = 0) -> tuple[list[np.ndarray], bool]:
+        """A free polyline replacing the leg a -> b (without a), and whether it is free.
+
+        The search box starts near the leg and doubles while nothing free is found (a wall needs a
+        far-away window); then the leg is split at the best free candidate and both halves recurse.
+        """
+        if not segments_blocked(self.occ, a[None], b[None])[0]:
+            return [b], True
+        span = float(np.linalg.norm(b - a))
+        lateral = max(2.0, 0.75 * span)
+        best_pts, best_f = None, np.inf
+        while True:
+            pts, f, ok = self._attempt(a, b, lateral)
+            if ok:
+                return [pts[0], b], True
+            if f < best_f:
+                best_pts, best_f = pts, f
+            if lateral >= self.max_extent or depth > 0:
+                break
+            lateral = min(2.0 * lateral, self.max_extent)
         if depth >= self.max_depth:
             return [b], False
+        pts = best_pts
         # Split at the best candidate whose own cell is free and that is not one of the ends.
         free = ~_occupied(self.occ, np.floor(pts + 0.5))
         far = (np.linalg.norm(pts - a, axis=1) > 1e-6) & (np.linalg.norm(pts - b, axis=1) > 1e-6)

@@ -1,0 +1,192 @@
+"""The planner's public entry points: :func:`plan` on a grid, :func:`plan_scenario` on a scenario.
+
+``plan(occupancy, start, goal, algorithm="hgso", seed=0, **params) -> PlanResult``
+
+* ``occupancy`` — numpy bool array (X, Y, Z), True = occupied; never modified (a read-only view is used).
+* ``start``, ``goal`` — integer cell indices (x, y, z), inside the grid and free.
+* ``algorithm`` — ``gso``, ``hgso``, ``iwo``, ``hiwo``, ``bbo``, ``hbbo`` (swarm planners; the h-prefix
+  is the hierarchical wrapper over the resolution pyramid) or ``astar`` (26-connected reference).
+* ``seed`` — fixes every random choice: same input and seed, same result.
+* ``params`` — planner settings (fields of :class:`~uavnav.planning.swarm.SwarmParams`), cost weights
+  (``k1``, ``k2``, ``k3``, ``k_collision``, ``k_hit``) and the optimizer's own parameters (e.g.
+  ``popsize``); ``population``/``iterations`` (the scenario files' names) set ``popsize`` and
+  ``max_evals = population · iterations``. An unknown name raises :class:`PlanningError`.
+
+Invalid input raises :class:`~uavnav.errors.PlanningError` saying what is wrong; not reaching the goal is
+``reached=False`` with the collision-free part of the path up to where an obstacle stops it.
+
+Counting (for the paper's "expanded nodes" column):
+
+* ``expanded_nodes`` — A*: the nodes taken off the open list and expanded (their successors
+  generated), each at most once. Swarm planners: the number of distinct grid cells, summed over the
+  pyramid levels used, whose occupancy the planner examined while scoring candidate paths (every cell
+  an evaluated segment's exact voxel traversal passed through, including local repair).
+* ``evaluations`` — swarm planners: objective evaluations (one per candidate path scored). A*: successor
+  nodes whose cost was computed (pushes onto the open list).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from uavnav.errors import PlanningError
+from uavnav.planning.astar import astar
+from uavnav.planning.cost import CostTerms, CostWeights, PathCost, count_turns, polyline_length
+from uavnav.planning.optim import OPTIMIZERS, make_optimizer
+from uavnav.planning.problem import PlanProblem
+from uavnav.planning.swarm import SwarmParams, plan_swarm
+from uavnav.planning.traversal import inside_length, path_blocked, segments_blocked
+
+if TYPE_CHECKING:
+    from uavnav.planning.smoothing import SmoothPath
+    from uavnav.world import Scenario, World
+
+ALGORITHMS = ("gso", "hgso", "iwo", "hiwo", "bbo", "hbbo", "astar")
+
+
+@dataclass(frozen=True)
+class PlanResult:
+    """One planning run. ``path`` is (N, 3) float in cell coordinates (integer = cell centre); the first
+    point is the start and, when ``reached``, the last is the goal. Lengths are in cells."""
+
+    path: np.ndarray
+    reached: bool
+    length: float
+    turns: int
+    cost: float
+    expanded_nodes: int
+    evaluations: int
+    elapsed_s: float
+    algorithm: str
+    seed: int
+    cost_terms: CostTerms
+    levels: tuple[int, ...] = ()
+    repaired_legs: int = 0
+    message: str = ""
+
+
+_WEIGHT_NAMES = {f.name for f in dataclasses.fields(CostWeights)}
+_SWARM_NAMES = {f.name for f in dataclasses.fields(SwarmParams)}
+
+
+def _split_params(algorithm: str, params: dict[str, Any]) -> tuple[CostWeights, SwarmParams, dict[str, Any]]:
+    params = dict(params)
+    pop = params.pop("population", None)
+    iters = params.pop("iterations", None)
+    if pop is not None and algorithm != "astar":
+        # IWO's population grows from ``popsize`` seeds up to ``max_popsize``: the file's size is the cap.
+        key = "max_popsize" if algorithm.endswith("iwo") else "popsize"
+        params.setdefault(key, int(pop))
+    if iters is not None:
+        params.setdefault("max_evals", int(iters) * int(pop or 50))
+    weights = CostWeights(**{k: float(params.pop(k)) for k in list(params) if k in _WEIGHT_NAMES})
+    swarm = SwarmParams(**{k: params.pop(k) for k in list(params) if k in _SWARM_NAMES})
+    if algorithm == "astar" and params:
+        raise PlanningError(f"astar has no parameter(s) {', '.join(sorted(params))}")
+    return weights, swarm, params
+
+
+def _truncate(occ: np.ndarray, path: np.ndarray) -> np.ndarray:
+    """The collision-free prefix of ``path``: up to just before the first blocked leg enters an obstacle."""
+    blocked = path_blocked(occ, path)
+    if not blocked.any():
+        return path
+    i = int(np.argmax(blocked))
+    a, b = path[i], path[i + 1]
+    _, t_first = inside_length(occ, a[None], b[None])
+    keep = path[: i + 1]
+    seg = float(np.linalg.norm(b - a))
+    if np.isfinite(t_first[0]) and seg > 0:
+        # Back off half a cell from the entry point, then make sure the stub is strictly free.
+        t = max(0.0, float(t_first[0]) - 0.5 / seg)
+        stop = a + t * (b - a)
+        if t > 0 and not segments_blocked(occ, a[None], stop[None])[0]:
+            keep = np.vstack([keep, stop])
+    return keep
+
+
+def plan(occupancy: np.ndarray, start: Any, goal: Any, algorithm: str = "hgso", seed: int = 0,
+         **params: Any) -> PlanResult:
+    """Plan a collision-free path from ``start`` to ``goal`` on ``occupancy`` (see the module docs)."""
+    t0 = time.perf_counter()
+    if algorithm not in ALGORITHMS:
+        raise PlanningError(f"unknown algorithm {algorithm!r}, expected one of {', '.join(ALGORITHMS)}")
+    if not isinstance(seed, int | np.integer) or isinstance(seed, bool):
+        raise PlanningError(f"seed must be an integer, got {seed!r}")
+    problem = PlanProblem.create(occupancy, start, goal)
+    weights, swarm_params, opt_params = _split_params(algorithm, params)
+    occ = problem.occupancy
+    levels: tuple[int, ...] = ()
+    repaired = 0
+    if algorithm == "astar":
+        res = astar(occ, problem.start, problem.goal)
+        path = res.path.astype(float) if res.reached else problem.start[None].astype(float)
+        expanded, evaluations = res.expanded, res.generated
+    else:
+        base = algorithm[1:] if algorithm.startswith("h") else algorithm
+        if base not in OPTIMIZERS:
+            raise PlanningError(f"no optimizer {base!r} registered for {algorithm!r}")
+        optimizer = make_optimizer(base, **opt_params)
+        out = plan_swarm(problem, optimizer, hierarchical=algorithm.startswith("h"),
+                         rng=np.random.default_rng(int(seed)), weights=weights, params=swarm_params)
+        path = _truncate(occ, out.path)
+        expanded, evaluations = out.expanded_nodes, out.evaluations
+        levels, repaired = out.levels_used, out.repaired_legs
+    reached = bool(len(path) >= 1 and np.array_equal(path[-1], problem.goal.astype(float))
+                   and not path_blocked(occ, path).any())
+    terms = PathCost(occ, problem.goal, weights).single(path if len(path) > 1 else np.vstack([path, path]))
+    if not reached:
+        # The paper's C_left for a stopped path: the distance still to go from where it stopped.
+        left = float(np.linalg.norm(problem.goal - path[-1]))
+        total = terms.total - weights.k3 * terms.left + weights.k3 * left
+        terms = dataclasses.replace(terms, left=left, total=total)
+    msg = "reached the goal" if reached else (
+        f"stopped {terms.left:.1f} cells short of the goal" if algorithm != "astar" else "no path exists")
+    return PlanResult(path=path, reached=reached, length=polyline_length(path), turns=count_turns(path),
+                      cost=terms.total, expanded_nodes=int(expanded), evaluations=int(evaluations),
+                      elapsed_s=time.perf_counter() - t0, algorithm=algorithm, seed=int(seed),
+                      cost_terms=terms, levels=levels, repaired_legs=repaired, message=msg)
+
+
+@dataclass(frozen=True)
+class ScenarioPlan:
+    """A plan for a scenario: the raw result, its smoothed form, and where it went."""
+
+    scenario: str
+    result: PlanResult
+    smooth: SmoothPath | None
+    start_cell: tuple[int, int, int]
+    goal_cell: tuple[int, int, int]
+    cell_size_m: float
+
+
+def scenario_params(scenario: Scenario) -> dict[str, Any]:
+    """The planner parameters a scenario file asks for, with its k1..k3 converted from metres to cells."""
+    spec = scenario.planner
+    c = scenario.cell_size_m
+    return {"k1": spec.k1 * c, "k2": spec.k2, "k3": spec.k3 * c, **dict(spec.params)}
+
+
+def plan_scenario(scenario: Scenario, *, world: World | None = None, algorithm: str | None = None,
+                  seed: int | None = None, start: Any = None, goal: Any = None, smooth: bool = True,
+                  **params: Any) -> ScenarioPlan:
+    """Plan on a scenario's world (built from its seed unless given) from the UAV start to the goal
+    target, with the scenario's planner settings (``params`` override them), then smooth the path."""
+    from uavnav.planning.smoothing import smooth_path
+
+    world = world if world is not None else scenario.build_world()
+    s = tuple(int(v) for v in (start if start is not None else scenario.uav.start_cell))
+    g = tuple(int(v) for v in (goal if goal is not None else scenario.goal_cell))
+    merged = {**scenario_params(scenario), **params}
+    algo = algorithm or scenario.planner.algorithm
+    if algo == "astar":
+        merged = {k: v for k, v in merged.items() if k in _WEIGHT_NAMES}
+    occ = np.array(world.occupancy, dtype=bool)
+    res = plan(occ, s, g, algorithm=algo, seed=scenario.seed if seed is None else int(seed), **merged)
+    sm = smooth_path(occ, res.path, cell_size_m=world.cell_size_m) if smooth and len(res.path) > 1 else None
+    return ScenarioPlan(scenario.name, res, sm, s, g, float(world.cell_size_m))
