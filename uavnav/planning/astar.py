@@ -79,7 +79,7 @@ def astar(occ: np.ndarray, start: np.ndarray, goal: np.ndarray) -> AStarResult:
     expanded = 0
     generated = 0
     while open_heap:
-        _, neg_g, _, u = heapq.heappop(open_heap)
+        u = heapq.heappop(open_heap)[3]
         if u in closed:
             continue
         closed.add(u)

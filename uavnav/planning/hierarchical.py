@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from uavnav.planning.optim.base import Callback, IterState, Objective, OptimizeResult, Optimizer
+from uavnav.planning.optim.base import Callback, IterState, Objective, Optimizer, OptimizeResult
 
 
 @dataclass(frozen=True)
@@ -42,7 +42,7 @@ class Hierarchical:
     a box of ``shrink**l`` times the full half width around the best point so far.
     """
 
-    def __init__(self, inner: Optimizer, levels: int = 3, shrink: float = 0.3) -> None:
+    def __init__(self, inner: Optimizer, levels: int = 2, shrink: float = 0.5) -> None:
         self.inner = inner
         self.levels = int(levels)
         self.shrink = float(shrink)
@@ -55,8 +55,7 @@ class Hierarchical:
         nfev0 = 0
         nit0 = 0
         prev: OptimizeResult | None = None
-        best_f = np.inf
-        best_x = np.empty(0)
+        best = {"f": np.inf, "x": np.empty(0)}  # best over all stages so far
         index = 0
         while True:
             stage = stages(index, prev)
@@ -68,7 +67,8 @@ class Hierarchical:
                 nonlocal stopped
                 if callback is None:
                     return False
-                bx, bf = (state.best_x, state.best_f) if state.best_f < best_f else (best_x, best_f)
+                bx, bf = ((state.best_x, state.best_f) if state.best_f < best["f"]
+                          else (best["x"], best["f"]))
                 if callback(IterState(_i0 + state.nit, _n0 + state.nfev, bx, float(bf))):
                     stopped = True
                 return stopped
@@ -78,8 +78,8 @@ class Hierarchical:
             results.append(res)
             nfev0 += res.nfev
             nit0 += res.nit
-            if res.fun < best_f:
-                best_f, best_x = res.fun, res.x
+            if res.fun < best["f"]:
+                best["f"], best["x"] = res.fun, res.x
             prev = res
             index += 1
             if stopped:
@@ -103,7 +103,7 @@ class Hierarchical:
             budget = budgets[i]
             if prev is None:
                 return Stage(objective, bounds, budget, x0)
-            if prev.fun < best["f"]:
+            if prev.fun < best["f"] or best["x"] is None:
                 best["x"], best["f"] = prev.x, prev.fun
             centre = np.asarray(best["x"])
             w = half * self.shrink ** i
@@ -115,7 +115,7 @@ class Hierarchical:
             return Stage(objective, box, budget, np.concatenate(seeds))
 
         results = self.run(source, rng=rng, callback=callback)
-        i = int(np.argmin([r.fun for r in results]))
+        i = int(np.argmin([r.fun for r in results]))  # the first stage when every value is inf
         last = results[-1]
         stopped = last.message == "stopped by callback"
         return OptimizeResult(

@@ -29,7 +29,8 @@ class PlanProblem:
     def create(cls, occupancy: object, start: object, goal: object) -> PlanProblem:
         """Check the input and raise :class:`PlanningError` naming what is wrong."""
         if not isinstance(occupancy, np.ndarray):
-            raise PlanningError(f"occupancy must be a numpy bool array (X, Y, Z), got {type(occupancy).__name__}")
+            raise PlanningError("occupancy must be a numpy bool array (X, Y, Z), got "
+                                f"{type(occupancy).__name__}")
         if occupancy.dtype != np.bool_:
             raise PlanningError(f"occupancy must have dtype bool, got {occupancy.dtype}")
         if occupancy.ndim != 3 or min(occupancy.shape) < 1:

@@ -11,6 +11,8 @@ any-angle paths are shorter than grid paths. Segments that are blocked in the in
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 
 from uavnav.planning.traversal import Padded, padded, segments_blocked
@@ -20,7 +22,7 @@ def densify(path: np.ndarray, step: float = 1.0) -> np.ndarray:
     """Points every <= ``step`` cells along each leg (all original vertices kept)."""
     path = np.asarray(path, dtype=float)
     out = [path[:1]]
-    for a, b in zip(path[:-1], path[1:], strict=True):
+    for a, b in itertools.pairwise(path):
         n = max(1, int(np.ceil(np.linalg.norm(b - a) / step)))
         t = (np.arange(1, n + 1) / n)[:, None]
         out.append(a + t * (b - a))

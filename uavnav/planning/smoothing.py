@@ -133,7 +133,8 @@ def smooth_curve(occ: np.ndarray | Padded, control: np.ndarray, step: float = 0.
     return curve, ctrl, path_is_free(occ, curve)
 
 
-def thin(occ: np.ndarray | Padded, curve: np.ndarray, tolerance: float, max_lookahead: int = 400) -> np.ndarray:
+def thin(occ: np.ndarray | Padded, curve: np.ndarray, tolerance: float,
+         max_lookahead: int = 400) -> np.ndarray:
     """Greedy thinning of dense samples: keep a point only where a straight leg would deviate more than
     ``tolerance`` (cells) from the samples it skips, or would not be strictly free."""
     occ = padded(occ)
@@ -182,5 +183,6 @@ def smooth_path(occ: np.ndarray | Padded, path: np.ndarray, *, cell_size_m: floa
     curve, ctrl, ok = smooth_curve(occ, path, step=step_cells)
     wps = thin(occ, curve, tol_cells)
     ok = ok and path_is_free(occ, wps)
-    length = float(np.linalg.norm(np.diff(curve, axis=0), axis=1).sum()) * cell_size_m if len(curve) > 1 else 0.0
-    return SmoothPath(wps, wps * cell_size_m, curve, curve * cell_size_m, ctrl, float(cell_size_m), length, ok)
+    length = float(np.linalg.norm(np.diff(curve, axis=0), axis=1).sum()) * cell_size_m
+    c = float(cell_size_m)
+    return SmoothPath(wps, wps * c, curve, curve * c, ctrl, c, length, ok)

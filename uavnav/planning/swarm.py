@@ -23,7 +23,7 @@ from scipy import ndimage
 
 from uavnav.planning.cost import CostWeights, PathCost
 from uavnav.planning.hierarchical import Hierarchical, Stage
-from uavnav.planning.optim.base import OptimizeResult, Optimizer
+from uavnav.planning.optim.base import Optimizer, OptimizeResult
 from uavnav.planning.problem import Corridor, PlanProblem
 from uavnav.planning.repair import repair_path
 from uavnav.planning.shortcut import finish
