@@ -69,6 +69,14 @@ class MissionRejected(MissionError):
         super().__init__(text)
 
 
+class MissionVerifyError(MissionError):
+    """After an upload, the mission read back from the vehicle is not the one sent (``differences``)."""
+
+    def __init__(self, message: str, differences: list | None = None) -> None:
+        self.differences = list(differences or [])
+        super().__init__(message)
+
+
 class VehicleNotReady(MissionRejected):
     """The vehicle refused a mission because it is not ready for one yet (ArduPilot without a home answers
     MISSION_COUNT with NO_SPACE, "Only 0 items are supported"). ``result`` is the code it sent."""

@@ -18,7 +18,7 @@ import logging
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 from uavnav.errors import LinkError
@@ -39,6 +39,7 @@ class TransferConfig:
     adaptive: bool = True           # shorten the waits to the measured round trip (never beyond the above)
     min_timeout_s: float = 0.015    # floor of the adaptive timeout
     command_timeout_s: float = 1.5  # COMMAND_ACK wait (IN_PROGRESS extends it)
+    speculative_next: bool = True   # on an upload timeout, resend item k and send k+1 (see transfer.py)
 
     def __post_init__(self) -> None:
         from uavnav.errors import ConfigError
@@ -51,8 +52,8 @@ class TransferConfig:
 
     def scaled(self, factor: float) -> TransferConfig:
         """All timeouts times ``factor`` (``--timeout`` for slow radios)."""
-        return TransferConfig(self.timeout_s * factor, self.item_timeout_s * factor, self.retries,
-                              self.adaptive, self.min_timeout_s, self.command_timeout_s * factor)
+        return replace(self, timeout_s=self.timeout_s * factor, item_timeout_s=self.item_timeout_s * factor,
+                       command_timeout_s=self.command_timeout_s * factor)
 
 
 class RttEstimator:

@@ -22,6 +22,7 @@ it did not ask for and then carries on; it only becomes the error if the transfe
 from __future__ import annotations
 
 import logging
+import re
 import struct
 import time
 from collections.abc import Callable, Sequence
@@ -34,7 +35,9 @@ from uavnav.errors import (
     LinkTimeout,
     MissionError,
     MissionRejected,
+    MissionVerifyError,
     VehicleNotReady,
+    mission_result_name,
 )
 from uavnav.link.command import CommandMachine
 from uavnav.link.connection import MAV
@@ -63,7 +66,6 @@ OPERATION_CANCELLED = MAV.MAV_MISSION_OPERATION_CANCELLED
 _GLOBAL_FRAMES = frozenset({MAV.MAV_FRAME_GLOBAL, MAV.MAV_FRAME_GLOBAL_RELATIVE_ALT, MAV.MAV_FRAME_GLOBAL_INT,
                             MAV.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, MAV.MAV_FRAME_GLOBAL_TERRAIN_ALT,
                             MAV.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT})
-NOT_READY_TEXT = "only 0 items are supported"  # ArduPilot's STATUSTEXT / reason before it has a home
 
 
 # ---------------------------------------------------------------------------- wire helpers
@@ -169,7 +171,7 @@ class UploadMachine(Machine):
         self.legacy_requests = 0
         self.implied_requests = 0
         self._implied_at: float | None = None
-        self.acks_unexpected_items = False  # seen an INVALID_SEQUENCE ack mid-stream (ArduPilot style)
+        self._error_acks = 0
         self.resends = 0
         self.invalid_sequence_seen = False
         self.not_ready_text: str | None = None
@@ -193,8 +195,11 @@ class UploadMachine(Machine):
     def handle(self, msg: Any, now: float) -> None:
         mtype = msg.get_type()
         if mtype == "STATUSTEXT":
-            if msg.get_srcSystem() == self.target_system and NOT_READY_TEXT in str(msg.text).lower():
-                self.not_ready_text = str(msg.text).strip("\0 ")
+            text = str(msg.text).strip("\0 ")
+            if msg.get_srcSystem() == self.target_system and re.search(r"only \d+ items", text.lower()):
+                self.not_ready_text = text
+                if self.state == "no_space":
+                    self._maybe_fail_no_space(final=False)
             return
         if not self._is_from_target(msg) or _mission_type_of(msg) != self.mission_type:
             return
@@ -219,6 +224,7 @@ class UploadMachine(Machine):
         self.state = "items"
         if fresh:
             self.max_requested = seq
+            self._error_acks = 0
             self._sent_fresh(now)
             if self.progress:
                 self.progress(seq, self.count)
@@ -254,7 +260,6 @@ class UploadMachine(Machine):
             # ack), so the retransmit timer keeps resending the item actually requested, and the hint is
             # sent at most once per retransmit interval.
             self.invalid_sequence_seen = True
-            self.acks_unexpected_items = True
             nxt = self.max_requested + 1
             interval = self._timeout_s(self.config.item_timeout_s)
             if 0 < nxt < self.count and (self._implied_at is None or now - self._implied_at >= interval):
@@ -263,34 +268,69 @@ class UploadMachine(Machine):
                 self._send_item(nxt)
             return
         seq = self.max_requested if self.max_requested >= 0 else None
-        if result == NO_SPACE and self.state == "count_sent" and self.count > 0 and (
-                self.not_ready_text is not None):
-            self._fail(VehicleNotReady(result, None, (
-                f"vehicle is not ready for a mission: it has no home position yet "
-                f"(it answered MISSION_COUNT with NO_SPACE, {self.not_ready_text!r}); "
-                "wait for a GPS fix and home, or use --wait-ready")))
+        if result == NO_SPACE and self.state == "count_sent" and self.count > 0:
+            # ArduPilot explains NO_SPACE in a STATUSTEXT ("Only 0 items are supported" before it has a
+            # home), which may arrive just after the ACK: give it a moment before deciding what it meant
+            self.state = "no_space"
+            self.deadline = now + min(0.25, self.config.timeout_s)
+            self._maybe_fail_no_space(final=False)
+            return
+        if result == MAV.MAV_MISSION_ERROR and not self._all_sent() and self._error_acks == 0:
+            # possibly a leftover of the previous transfer (PX4 acks ERROR to an item that arrives
+            # after an upload ended); a real refusal repeats when the vehicle sees our next message
+            self._error_acks += 1
+            return
+        if self._all_sent() and result == MAV.MAV_MISSION_ERROR:
+            # Once every item is out, the vehicle may have finished (its ACK lost or overtaken) and now
+            # answers a late or resent item it no longer expects: PX4 acks ERROR ("IGN MISSION_ITEM: No
+            # transfer"). Whether it holds the plan only a read-back can tell; say so instead of
+            # claiming either outcome.
+            err = LinkTimeout(f"{MISSION_TYPE_NAMES.get(self.mission_type, self.mission_type)} upload to "
+                              f"system {self.target_system} on {self.link_name}: the final MISSION_ACK was "
+                              f"lost; the resent last item drew {mission_result_name(result)}")
+            err.ack_missing = True  # type: ignore[attr-defined]
+            self._fail(err)
             return
         self._fail(MissionRejected(result, seq))
+
+    def _maybe_fail_no_space(self, *, final: bool) -> None:
+        text = self.not_ready_text
+        if text is not None and re.search(r"\bonly 0 items\b", text.lower()):
+            self._fail(VehicleNotReady(NO_SPACE, None, (
+                f"vehicle is not ready for a mission: it has no home position yet "
+                f"(it answered MISSION_COUNT with NO_SPACE, {text!r}); "
+                "wait for a GPS fix and home, or use --wait-ready")))
+        elif text is not None or final:
+            why = f" ({text!r})" if text else ""
+            self._fail(MissionRejected(NO_SPACE, None, (
+                f"vehicle has no room for {self.count} {MISSION_TYPE_NAMES.get(self.mission_type, '')} "
+                f"items: {mission_result_name(NO_SPACE)}{why}")))
+
+    def poll(self, now: float) -> None:
+        if self.state == "no_space" and self.deadline is not None and now >= self.deadline:
+            self._maybe_fail_no_space(final=True)
+            return
+        super().poll(now)
 
     def _on_timeout(self, now: float) -> None:
         self.resends += 1
         if self.state == "count_sent":
             self._send(self._count_message())
             self._arm(now, self.config.timeout_s)
-        else:
-            # the newest item the vehicle asked for: an old request answered on the way, or a hinted
-            # item, must not become what we keep resending
-            seq = max(self.max_requested, 0)
-            self._send_item(seq)
-            if self.acks_unexpected_items and seq + 1 < self.count:
-                # This vehicle answers an unexpected item with INVALID_SEQUENCE and waits on its own
-                # timer (ArduPilot), so a lost request costs its full timeout. Send the next item too:
-                # whichever of the two it is waiting for, it takes it (it accepts any item whose seq is
-                # the one it wants), and the other draws a harmless INVALID_SEQUENCE.
-                self.implied_requests += 1
-                self._send_item(seq + 1)
-            cap = self.config.timeout_s if seq == self.count - 1 else self.config.item_timeout_s
-            self._arm(now, cap)
+            return
+        # the newest item the vehicle asked for: an old request answered on the way, or a hinted item,
+        # must not become what we keep resending
+        seq = max(self.max_requested, 0)
+        self._send_item(seq)
+        if self.config.speculative_next and seq + 1 < self.count:
+            # Silence after item k means our item was lost, or the vehicle's request for k+1 was. Both
+            # firmwares take any item whose seq is the one they expect and drop (PX4) or INVALID_SEQUENCE-
+            # ack (ArduPilot) the rest, and both wait on their own retry timer (250 ms / 1 s) after a lost
+            # request. Sending k+1 with k covers both cases at once.
+            self.implied_requests += 1
+            self._send_item(seq + 1)
+        cap = self.config.timeout_s if seq == self.count - 1 else self.config.item_timeout_s
+        self._arm(now, cap)
 
     def _give_up(self, now: float) -> None:
         if self.invalid_sequence_seen:  # INVALID_SEQUENCE was the last word: it was terminal after all
@@ -330,6 +370,7 @@ class DownloadMachine(Machine):
         # items of an interrupted download of the same plan: kept if the vehicle reports the same
         # count and plan id again, so a retry continues instead of starting over
         self.resume = resume
+        self._error_acks = 0
         self.resends = 0
         self.invalid_sequence_seen = False
 
@@ -359,6 +400,7 @@ class DownloadMachine(Machine):
             if self.state != "list_sent":
                 return  # a duplicate; we already know the count
             self._answered(now)
+            self._error_acks = 0
             self.count, self.opaque_id = int(msg.count), opaque_id_of(msg)
             if (self.resume is not None and self.resume.count == self.count
                     and self.resume.opaque_id == self.opaque_id and len(self.resume.items) < self.count):
@@ -382,6 +424,7 @@ class DownloadMachine(Machine):
                 log.warning("vehicle answered MISSION_REQUEST_INT with float MISSION_ITEM (seq %d): "
                             "positions lose precision", msg.seq)
             self._answered(now)
+            self._error_acks = 0
             self.items.append(message_to_item(msg))
             if self.progress:
                 self.progress(len(self.items), self.count)
@@ -397,7 +440,18 @@ class DownloadMachine(Machine):
             if result == INVALID_SEQUENCE:
                 self.invalid_sequence_seen = True
                 return
-            self._fail(MissionRejected(result, len(self.items) if self.state == "items" else None))
+            # A download has no ACK of its own until ours, so an error ACK may be a late leftover of
+            # the previous transfer (PX4 acks ERROR to an upload item that arrives after the end). A real
+            # refusal repeats when we ask again; a leftover does not.
+            self._error_acks += 1
+            if self._error_acks >= 2:
+                self._fail(MissionRejected(result, len(self.items) if self.state == "items" else None))
+                return
+            self.resends += 1
+            if self.state == "list_sent":
+                self._send(self._list_message())
+            else:
+                self._send(self._request_message(len(self.items)))
 
     def _request(self, seq: int, now: float) -> None:
         self._send(self._request_message(seq))
@@ -684,3 +738,150 @@ class MissionClient:
         machine = SetCurrentMachine(self._send, seq, reset_jumps=reset_jumps, **self._kw())
         self._run(machine)
         return machine.used_legacy
+
+
+# ---------------------------------------------------------------------------- whole plans, verified
+PlanProgress = Callable[[str, int, int], None]
+"""``progress(phase, done, total)``, phase e.g. ``"upload mission"``, ``"verify fence"``."""
+
+
+@dataclass(frozen=True)
+class PlanUploadReport:
+    """What ``upload_mission`` did. ``verified``: read back and found equal (or the upload was skipped
+    because the vehicle's plan id showed it already holds this plan)."""
+
+    counts: dict[int, int]          # mission_type -> items uploaded
+    opaque_ids: dict[int, int]      # mission_type -> the vehicle's plan id (0: not reported)
+    verified: bool
+    skipped: tuple[int, ...]        # mission types not uploaded: the vehicle already held them
+    rounds: int                     # upload rounds (1 unless a read-back differed)
+    elapsed_s: float
+    flavour: str
+
+
+def _phase(progress: PlanProgress | None, phase: str) -> ProgressCallback | None:
+    if progress is None:
+        return None
+    return lambda done, total: progress(phase, done, total)
+
+
+def _fingerprint(items: Sequence[MissionItem]) -> str:
+    import hashlib
+
+    return hashlib.sha256(repr(tuple(items)).encode()).hexdigest()
+
+
+def _mission_api() -> Any:
+    import uavnav.mission as mission_api  # imported late: uavnav.mission is optional for wire-level use
+
+    return mission_api
+
+
+def plan_flavour(identity_flavour: str) -> str:
+    """The mission-file flavour for a vehicle: ArduPilot keeps home at seq 0, everything else (PX4,
+    generic MAVLink) does not."""
+    return "ardupilot" if identity_flavour == "ardupilot" else "px4"
+
+
+class PlanTransfer:
+    """Whole :class:`~uavnav.mission.Mission` plans over a :class:`MissionClient`: upload every item list
+    the plan has, verify by read-back (``compare_missions``, with the flavour's known normalisations),
+    download into a Mission. Never reports success for a plan the vehicle does not hold."""
+
+    def __init__(self, client: MissionClient, flavour: str, *, home: Callable[[], Any] | None = None) -> None:
+        self.client = client
+        self.flavour = plan_flavour(flavour)
+        self._home = home or (lambda: None)
+        self._held: dict[int, tuple[str, int]] = {}  # mission_type -> (fingerprint, opaque_id) we uploaded
+
+    def _for_vehicle(self, mission: Any) -> Any:
+        api = _mission_api()
+        if str(mission.flavour) == self.flavour:
+            return mission
+        log.info("converting a %s plan to %s numbering", mission.flavour, self.flavour)
+        return api.convert_flavour(mission, self.flavour, default_home=self._home())
+
+    def upload_mission(self, mission: Any, *, verify: bool = True, progress: PlanProgress | None = None,
+                       wait_ready_s: float = 0.0, skip_unchanged: bool = False,
+                       mission_types: Sequence[int] | None = None, rounds: int = 2) -> PlanUploadReport:
+        """Upload ``mission`` (its mission items, and its fence / rally items if it has any).
+
+        With ``verify`` each list is read back and compared; a difference triggers one more upload
+        round, then :class:`MissionVerifyError`. ``skip_unchanged`` skips a list whose plan id
+        (``opaque_id``) on the vehicle is the one it reported when we uploaded these same items.
+        """
+        t0 = time.monotonic()
+        mission = self._for_vehicle(mission)
+        api = _mission_api()
+        if mission_types is None:
+            mission_types = [MISSION_TYPE_MISSION] + [t for t in (MISSION_TYPE_FENCE, MISSION_TYPE_RALLY)
+                                                      if mission.items_of(t)]
+        counts, ids, skipped = {}, {}, []
+        round_no = 0
+        for mtype in mission_types:
+            items = list(mission.items_of(mtype))
+            name = MISSION_TYPE_NAMES[mtype]
+            fp = _fingerprint(items)
+            counts[mtype] = len(items)
+            if skip_unchanged and self._held.get(mtype, ("", 0))[0] == fp:
+                _, opaque = self.client.plan_id(mtype)
+                if opaque and opaque == self._held[mtype][1]:
+                    log.info("vehicle already holds this %s (plan id %#x): not uploading", name, opaque)
+                    skipped.append(mtype)
+                    ids[mtype] = opaque
+                    continue
+            for round_no in range(1, rounds + 1):
+                ack_missing = False
+                try:
+                    result = self.client.upload_items(items, mission_type=mtype,
+                                                      progress=_phase(progress, f"upload {name}"),
+                                                      wait_ready_s=wait_ready_s)
+                    ids[mtype] = result.opaque_id
+                except LinkTimeout as exc:
+                    if not (verify and getattr(exc, "ack_missing", False)):
+                        raise
+                    log.warning("%s; checking by read-back", exc)
+                    ack_missing = True
+                if not verify:
+                    break
+                got = self.client.download_items(mtype, progress=_phase(progress, f"verify {name}"))
+                diffs = api.compare_missions(items, list(got.items), self.flavour, mission_type=mtype)
+                if not diffs:
+                    ids.setdefault(mtype, got.opaque_id)
+                    break
+                shown = "; ".join(str(d) for d in diffs[:3]) + (" …" if len(diffs) > 3 else "")
+                if round_no == rounds:
+                    what = "after a lost final ACK " if ack_missing else ""
+                    raise MissionVerifyError(
+                        f"the {name} read back {what}from system {self.client._kw()['target_system']} "
+                        f"differs from the one sent ({len(diffs)} differences: {shown})", diffs)
+                log.warning("%s read-back differs (%s); uploading again", name, shown)
+            self._held[mtype] = (fp, ids.get(mtype, 0))
+        return PlanUploadReport(counts, ids, verify, tuple(skipped), max(round_no, 1),
+                                time.monotonic() - t0, self.flavour)
+
+    def download_mission(self, *, mission_types: Sequence[int] = (MISSION_TYPE_MISSION,),
+                         progress: PlanProgress | None = None, tolerate_unsupported: bool = True) -> Any:
+        """The vehicle's plan as a Mission (ArduPilot: seq 0 is its home, reported as ``home``)."""
+        api = _mission_api()
+        lists: dict[int, tuple[MissionItem, ...]] = {}
+        for mtype in mission_types:
+            name = MISSION_TYPE_NAMES[mtype]
+            try:
+                got = self.client.download_items(mtype, progress=_phase(progress, f"download {name}"))
+            except MissionRejected as exc:
+                if (tolerate_unsupported and mtype != MISSION_TYPE_MISSION
+                        and exc.result == MAV.MAV_MISSION_UNSUPPORTED):
+                    log.warning("vehicle does not support %s plans", name)
+                    lists[mtype] = ()
+                    continue
+                raise
+            lists[mtype] = tuple(MissionItem(**{**it.__dict__, "current": 0}) for it in got.items)
+        items = lists.get(MISSION_TYPE_MISSION, ())
+        home = None
+        if self.flavour == "ardupilot" and items:
+            h = items[0]
+            home = api.HomePosition(h.lat_deg, h.lon_deg, h.z)
+        return api.Mission(items=items, flavour=self.flavour, home=home,
+                           fence_items=lists.get(MISSION_TYPE_FENCE, ()),
+                           rally_items=lists.get(MISSION_TYPE_RALLY, ()))

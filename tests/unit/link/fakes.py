@@ -82,6 +82,7 @@ class FakeVehicle:
         self.reject_at_seq = reject_at_seq
         self.supports_set_current_cmd = supports_set_current_cmd
         self.reack_after_done = reack_after_done
+        self.busy = False
         self.item_timeout_s = item_timeout_s
         self.retries = retries
         self.stored: dict[int, list[MissionItem]] = {0: [], 1: [], 2: []}
@@ -120,6 +121,9 @@ class FakeVehicle:
         elif mtype == "MISSION_ITEM_INT":
             self._on_item(msg, now)
         elif mtype == "MISSION_REQUEST_LIST":
+            if self.busy:  # another GCS's transfer in progress
+                self._ack(mav.MAV_MISSION_DENIED, mt)
+                return
             n = len(self.stored[mt])
             out = mav.MAVLink_mission_count_message(GCS_SYS, GCS_COMP, n, mt)
             self.send(out, (5, self.opaque[mt]) if self.opaque[mt] else None)
@@ -156,13 +160,16 @@ class FakeVehicle:
         if self.receiving is not None and (self.receiving != mt or count != self.count):
             self._ack(mav.MAV_MISSION_DENIED, mt)
             return
-        if not self.ready and count > 0:
+        if not self.ready and count > 0:  # ArduPilot before home: the ACK, then the reason (seen)
+            self._ack(mav.MAV_MISSION_NO_SPACE, mt)
             self.send(mav.MAVLink_statustext_message(mav.MAV_SEVERITY_WARNING,
                                                      b"Only 0 items are supported", 0, 0))
-            self._ack(mav.MAV_MISSION_NO_SPACE, mt)
             return
         if count > self.capacity:
             self._ack(mav.MAV_MISSION_NO_SPACE, mt)
+            if self.flavour == "ardupilot":
+                self.send(mav.MAVLink_statustext_message(
+                    mav.MAV_SEVERITY_WARNING, f"Only {self.capacity} items are supported".encode(), 0, 0))
             return
         if self.reject_with is not None and self.reject_at_seq is None:
             self._ack(self.reject_with, mt)
@@ -182,12 +189,13 @@ class FakeVehicle:
         if self.receiving is None or self.receiving != mt:
             if self.reack_after_done and self.last_done == (mt, msg.seq + 1):
                 self._ack(mav.MAV_MISSION_ACCEPTED, mt, self.opaque[mt])  # our ACK was lost: say it again
+            elif self.flavour == "px4":
+                self._ack(mav.MAV_MISSION_ERROR, mt)  # PX4: "IGN MISSION_ITEM: No transfer"
             return
         if msg.seq != self.expected:
             if self.flavour == "ardupilot":
                 self._ack(mav.MAV_MISSION_INVALID_SEQUENCE, mt)  # and carry on, as ArduPilot does
-            else:
-                self._request(self.expected, mt)
+            # PX4 ignores it; its retry timer re-requests the expected item
             return
         if self.reject_with is not None and self.reject_at_seq == msg.seq:
             self.receiving, self.deadline = None, None

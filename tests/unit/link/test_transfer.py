@@ -11,16 +11,24 @@ from hypothesis import strategies as st
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
 from tests.unit.link.fakes import GCS_COMP, GCS_SYS, VEH_SYS, LinkFaults, Sim, waypoints
-from uavnav.errors import CommandRejected, LinkTimeout, MissionRejected, VehicleNotReady
+from uavnav.errors import (
+    CommandRejected,
+    LinkTimeout,
+    MissionRejected,
+    MissionVerifyError,
+    VehicleNotReady,
+)
 from uavnav.link.machine import RttEstimator
 from uavnav.link.transfer import (
     ClearMachine,
     DownloadMachine,
     MissionClient,
+    PlanTransfer,
     SetCurrentMachine,
     UploadMachine,
     mission_type_from_name,
 )
+from uavnav.mission import Mission
 from uavnav.mission.items import MissionItem
 
 
@@ -165,6 +173,23 @@ def test_upload_beyond_capacity_is_no_space() -> None:
     assert not isinstance(info.value, VehicleNotReady)
 
 
+def test_upload_beyond_capacity_names_the_vehicles_limit() -> None:
+    sim = Sim()
+    sim.vehicle.flavour, sim.vehicle.capacity = "ardupilot", 650
+    with pytest.raises(MissionRejected, match="Only 650 items are supported") as info:
+        upload(sim, waypoints(700))
+    assert info.value.result == mav.MAV_MISSION_NO_SPACE and not isinstance(info.value, VehicleNotReady)
+
+
+def test_final_ack_lost_and_the_resend_refused_is_ambiguous_not_a_rejection() -> None:
+    sim = Sim()
+    sim.vehicle.reack_after_done = False  # PX4: a resent last item after the end draws ERROR
+    sim.drop_down = {("MISSION_ACK", 1)}
+    with pytest.raises(LinkTimeout, match="final MISSION_ACK was lost") as info:
+        upload(sim, waypoints(3))
+    assert info.value.ack_missing and sim.vehicle.stored[0] == waypoints(3)
+
+
 def test_upload_to_a_vehicle_without_home_says_so() -> None:
     sim = Sim()
     sim.vehicle.flavour, sim.vehicle.ready = "ardupilot", False
@@ -185,6 +210,7 @@ def test_upload_to_a_silent_vehicle_times_out_after_the_retries() -> None:
 
 def test_upload_whose_final_ack_is_lost_for_good_says_the_ack_is_missing() -> None:
     sim = Sim()
+    sim.vehicle.flavour = "ardupilot"  # ignores items after the end
     sim.vehicle.reack_after_done = False
     sim.drop_down = {("MISSION_ACK", 1)}
     with pytest.raises(LinkTimeout) as info:
@@ -229,17 +255,68 @@ def client(sim: Sim, **config) -> MissionClient:
 @pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
 @pytest.mark.parametrize("loss", [0.1, 0.3])
 @pytest.mark.parametrize("seed", range(4))
-def test_client_upload_and_download_survive_loss_duplicates_and_reordering(flavour: str, loss: float,
-                                                                           seed: int) -> None:
+def test_verified_upload_survives_loss_duplicates_and_reordering(flavour: str, loss: float,
+                                                                 seed: int) -> None:
     faults = LinkFaults(drop=loss, duplicate=0.1, delay=0.1, delay_s=0.03)
     sim = Sim(seed=seed, up=faults, down=faults)
     sim.vehicle.flavour = flavour
     sim.vehicle.legacy_requests = flavour == "ardupilot"
-    items = waypoints(120)
-    c = client(sim)
-    c.upload_items(items)
-    assert sim.vehicle.stored[0] == items
-    assert list(c.download_items().items) == items
+    mission = Mission(items=tuple(waypoints(120)), flavour=flavour)
+    plans = PlanTransfer(client(sim), flavour)
+    report = plans.upload_mission(mission)
+    assert report.verified and report.counts == {0: 120}
+    assert sim.vehicle.stored[0] == list(mission.items)
+    assert plans.download_mission().items == mission.items
+
+
+def test_verified_upload_resolves_a_lost_final_ack_by_read_back() -> None:
+    sim = Sim()
+    sim.vehicle.reack_after_done = False
+    sim.drop_down = {("MISSION_ACK", 1)}
+    mission = Mission(items=tuple(waypoints(3)))
+    report = PlanTransfer(client(sim), "px4").upload_mission(mission)
+    assert report.verified and sim.gcs_tx.sent["MISSION_REQUEST_LIST"] == 1
+
+
+def test_verified_upload_that_reads_back_different_raises() -> None:
+    sim = Sim()
+    items = waypoints(4)
+    original = sim.vehicle._on_item
+
+    def corrupt(msg, now):  # a vehicle that stores seq 2 one degE7 off, every time
+        original(msg, now)
+        if sim.vehicle.receiving is None and sim.vehicle.stored[0]:
+            from dataclasses import replace
+
+            sim.vehicle.stored[0][2] = replace(sim.vehicle.stored[0][2], x=sim.vehicle.stored[0][2].x + 1)
+
+    sim.vehicle._on_item = corrupt
+    with pytest.raises(MissionVerifyError, match="seq 2: x") as info:
+        PlanTransfer(client(sim), "px4").upload_mission(Mission(items=tuple(items)))
+    assert info.value.differences and sim.gcs_tx.sent["MISSION_COUNT"] == 2  # one more round, then no
+
+
+def test_upload_mission_sends_fence_and_rally_lists_too() -> None:
+    sim = Sim()
+    mission = Mission(items=tuple(waypoints(3)), fence_items=tuple(waypoints(4, mission_type=1)),
+                      rally_items=tuple(waypoints(2, mission_type=2)))
+    report = PlanTransfer(client(sim), "px4").upload_mission(mission)
+    assert report.counts == {0: 3, 1: 4, 2: 2}
+    assert [len(sim.vehicle.stored[t]) for t in (0, 1, 2)] == [3, 4, 2]
+    got = PlanTransfer(client(sim), "px4").download_mission(mission_types=(0, 1, 2))
+    assert (got.fence_items, got.rally_items) == (mission.fence_items, mission.rally_items)
+
+
+def test_skip_unchanged_uses_the_vehicles_plan_id() -> None:
+    sim = Sim()
+    plans = PlanTransfer(client(sim), "px4")
+    mission = Mission(items=tuple(waypoints(5)))
+    plans.upload_mission(mission)
+    again = plans.upload_mission(mission, skip_unchanged=True)
+    assert again.skipped == (0,) and sim.gcs_tx.sent["MISSION_COUNT"] == 1
+    sim.vehicle.opaque[0] += 1  # someone else changed the plan on the vehicle
+    third = plans.upload_mission(mission, skip_unchanged=True)
+    assert third.skipped == () and sim.gcs_tx.sent["MISSION_COUNT"] == 2
 
 
 @settings(max_examples=30, deadline=None)
@@ -299,11 +376,19 @@ def test_download_count_only_cancels_after_the_count() -> None:
 
 def test_download_refused_is_mission_rejected() -> None:
     sim = Sim()
-    ack = mav.MAVLink_mission_ack_message(GCS_SYS, GCS_COMP, mav.MAV_MISSION_DENIED, 0)
-    sim.inject_to_gcs = [(0.0001, ack)]
+    sim.vehicle.busy = True
     with pytest.raises(MissionRejected) as info:
         download(sim)
     assert info.value.result == mav.MAV_MISSION_DENIED
+    assert sim.gcs_tx.sent["MISSION_REQUEST_LIST"] == 2  # asked twice: a refusal repeats, a leftover not
+
+
+def test_download_shrugs_off_a_leftover_error_ack() -> None:
+    sim = Sim()
+    sim.vehicle.stored[0] = waypoints(3)
+    ack = mav.MAVLink_mission_ack_message(GCS_SYS, GCS_COMP, mav.MAV_MISSION_ERROR, 0)
+    sim.inject_to_gcs = [(0.0015, ack)]
+    assert list(download(sim).items) == waypoints(3)
 
 
 def test_download_from_a_silent_vehicle_times_out() -> None:
