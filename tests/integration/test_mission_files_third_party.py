@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import socket
 import threading
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -86,3 +87,22 @@ def test_mavsdk_imports_our_plan_as_the_same_mission(mavsdk_mission_raw, tmp_pat
     assert compare_missions(mission.rally_items, rally, "px4", mission_type=MISSION_TYPE_RALLY) == []
     if flavour.reserves_home:  # MAVSDK inserts ArduPilot's home slot from plannedHomePosition
         assert (theirs[0].x, theirs[0].y, theirs[0].z) == (mission.items[0].x, mission.items[0].y, 488.0)
+
+
+@pytest.mark.parametrize("mavsdk_mission_raw", list(Flavour), indirect=True, ids=str)
+def test_mavsdk_imports_our_wpl_with_line_0_as_an_extra_item(mavsdk_mission_raw, tmp_path):
+    """MAVSDK 4.1's Mission Planner importer keeps line 0 (home) as a mission item, and for ArduPilot
+    also prepends its own home slot; Mission Planner, QGC and mavwp read line 0 as home. Everything after
+    those leading home items is our mission, item for item."""
+    flavour, plugin = mavsdk_mission_raw
+    path = np.array([[0.0, 0.0, 10.0], [60.0, 25.0, 15.5], [120.0, 90.0, 22.25]])
+    mission = mission_from_path(path, ORIGIN, flavour=flavour, hold_time_s=1.0, end="land")
+    save_mission(mission, tmp_path / "m.waypoints")
+    imported = plugin.import_mission_planner_mission(str(tmp_path / "m.waypoints"))
+    theirs = [from_message(it) for it in imported.mission_items]
+    nav = mission.nav_items
+    lead, tail = theirs[:len(theirs) - len(nav)], theirs[len(theirs) - len(nav):]
+    assert len(lead) == (2 if flavour.reserves_home else 1)
+    assert all((it.x, it.y, it.z) == (473977420, 85455940, 488.0) for it in lead)
+    renumbered = [replace(it, seq=n.seq) for it, n in zip(tail, nav, strict=True)]
+    assert compare_missions(nav, renumbered, "px4") == []

@@ -296,6 +296,12 @@ def test_wpl_tolerates_comments_blank_lines_crlf_and_spaces(tmp_path):
     assert [it.seq for it in m.items] == [0, 1] and m.items[1].z == 20.0
 
 
+def test_mission_planner_command_0_home_line_reads_as_a_waypoint(tmp_path):
+    m = load_mission(_wpl(tmp_path, "QGC WPL 110\n" + GOOD_ROW.replace("\t16\t", "\t0\t", 1) + "\n"))
+    assert m.items[0].command == C.MAV_CMD_NAV_WAYPOINT
+    assert m.home == HomePosition(47.397742, 8.545594, 488.0)
+
+
 def test_unknown_suffix_and_missing_file(tmp_path):
     with pytest.raises(MissionFileError, match=r"\.kml.*expected a \.plan"):
         load_mission(tmp_path / "m.kml")

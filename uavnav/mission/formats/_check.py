@@ -54,6 +54,14 @@ class FieldReader:
             raise self.fail(field, f"is {value}", "an integer")
         return int(x)
 
+    def version(self, obj: dict, field: str, expected: int) -> int:
+        """``obj["version"]`` (named ``field.version``), which must be ``expected``."""
+        name = f"{field}.version" if field else "version"
+        got = self.int_(self.key(obj, "version", field), name)
+        if got != expected:
+            raise self.fail(name, f"is {got}", str(expected))
+        return got
+
     def bool_(self, value: Any, field: str) -> bool:
         if not isinstance(value, bool):
             raise self.fail(field, f"is {_kind(value)}", "true or false")

@@ -151,13 +151,9 @@ def plan_dict_to_mission(doc: Any, source: str = "<plan>") -> Mission:
     file_type = r.key(doc, "fileType", "")
     if file_type != "Plan":
         raise r.fail("fileType", f"is {file_type!r}", '"Plan"')
-    version = r.int_(r.key(doc, "version", ""), "version")
-    if version != 1:
-        raise r.fail("version", f"is {version}", "1")
+    r.version(doc, "", 1)
     m = r.obj(r.key(doc, "mission", ""), "mission")
-    mversion = r.int_(r.key(m, "version", "mission"), "mission.version")
-    if mversion != 2:
-        raise r.fail("mission.version", f"is {mversion}", "2")
+    r.version(m, "mission", 2)
     flavour = Flavour.from_firmware_type(r.int_(r.key(m, "firmwareType", "mission"),
                                                 "mission.firmwareType"))
     vehicle_type = r.int_(r.key(m, "vehicleType", "mission", mavlink.MAV_TYPE_QUADROTOR),
@@ -223,9 +219,7 @@ def plan_dict_to_mission(doc: Any, source: str = "<plan>") -> Mission:
 
 def _read_fence(r: FieldReader, raw: Any) -> tuple[MissionItem, ...]:
     fence = r.obj(raw, "geoFence")
-    version = r.int_(r.key(fence, "version", "geoFence"), "geoFence.version")
-    if version != 2:
-        raise r.fail("geoFence.version", f"is {version}", "2")
+    r.version(fence, "geoFence", 2)
     polygons = []
     for i, raw_poly in enumerate(r.arr(r.key(fence, "polygons", "geoFence", []), "geoFence.polygons")):
         f = f"geoFence.polygons[{i}]"
@@ -256,9 +250,7 @@ def _read_fence(r: FieldReader, raw: Any) -> tuple[MissionItem, ...]:
 
 def _read_rally(r: FieldReader, raw: Any) -> tuple[MissionItem, ...]:
     rally = r.obj(raw, "rallyPoints")
-    version = r.int_(r.key(rally, "version", "rallyPoints"), "rallyPoints.version")
-    if version != 2:
-        raise r.fail("rallyPoints.version", f"is {version}", "2")
+    r.version(rally, "rallyPoints", 2)
     points = []
     for i, raw_pt in enumerate(r.arr(r.key(rally, "points", "rallyPoints", []), "rallyPoints.points")):
         f = f"rallyPoints.points[{i}]"

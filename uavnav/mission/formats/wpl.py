@@ -16,7 +16,10 @@ reads back to the same float, NaN as ``NaN`` (what Mission Planner writes; Pytho
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from pathlib import Path
+
+from pymavlink.dialects.v20 import common as mavlink
 
 from uavnav.errors import MissionError, MissionFileError
 from uavnav.mission.items import MissionItem, canonical_frame, deg_to_e7
@@ -82,7 +85,11 @@ def wpl_text_to_mission(text: str, source: str = "<wpl>",
         stripped = line.strip()
         if not stripped or stripped.startswith("#"):  # blank lines and mavwp-style comments
             continue
-        items.append(_parse_line(stripped, len(items), source, lineno))
+        item = _parse_line(stripped, len(items), source, lineno)
+        if item.seq == 0 and item.command == 0:
+            # Mission Planner may write its home line with command 0; mavwp reads it as a waypoint too
+            item = replace(item, command=mavlink.MAV_CMD_NAV_WAYPOINT)
+        items.append(item)
     home = HomePosition(items[0].lat_deg, items[0].lon_deg, items[0].z) if items else None
     mission = Mission(items=tuple(items), flavour=Flavour.ARDUPILOT, home=home)
     return convert_flavour(mission, flavour)
