@@ -1,0 +1,509 @@
+"""Vehicle control over MAVLink: connect, missions, arm, modes, takeoff, mission start, guided
+repositioning, and a thread-safe telemetry view. One API for ArduPilot (copter) and PX4.
+
+    with Vehicle.connect("udpout:127.0.0.1:14550") as v:
+        v.wait_ready(30)
+        v.upload_mission(mission)            # verified by read-back
+        v.start_mission()                    # PX4: MISSION_START arms; ArduPilot: GUIDED, arm, AUTO
+        v.wait_item_reached(len(mission.items) - 1, timeout_s=120)
+
+Flavour differences (MAVLINK_NOTES.md): ArduPilot copter custom modes (GUIDED 4, AUTO 3, ...) set with
+``MAV_CMD_DO_SET_MODE(1, mode)``; PX4's ``custom_mode = main << 16 | sub << 24`` (AUTO.MISSION = 4, 4);
+ArduPilot retargets in GUIDED with SET_POSITION_TARGET_GLOBAL_INT (type_mask 3576, position only), PX4
+with MAV_CMD_DO_REPOSITION; PX4's MISSION_START arms and switches to mission, ArduPilot's only sets AUTO.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import threading
+import time
+from collections import deque
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from uavnav.errors import CommandRejected, ConfigError, LinkError, LinkTimeout
+from uavnav.link.command import CommandMachine, mav_result_name
+from uavnav.link.connection import MAV, MavConnection, VehicleIdentity
+from uavnav.link.machine import TransferConfig, drive
+from uavnav.link.transfer import (
+    MISSION_TYPE_MISSION,
+    MissionClient,
+    PlanProgress,
+    PlanTransfer,
+    PlanUploadReport,
+)
+
+log = logging.getLogger(__name__)
+
+# ArduCopter custom modes (ArduCopter/mode.h)
+ARDUPILOT_COPTER_MODES = {"STABILIZE": 0, "ACRO": 1, "ALT_HOLD": 2, "AUTO": 3, "GUIDED": 4, "LOITER": 5,
+                          "RTL": 6, "CIRCLE": 7, "LAND": 9, "BRAKE": 17}
+ARDUPILOT_ALIASES = {"MISSION": "AUTO", "HOLD": "LOITER"}
+
+# PX4 main / sub modes (px4_custom_mode.h); custom_mode = main << 16 | sub << 24
+PX4_MAIN = {"MANUAL": 1, "ALTCTL": 2, "POSCTL": 3, "AUTO": 4, "ACRO": 5, "OFFBOARD": 6, "STABILIZED": 7}
+PX4_AUTO_SUB = {"READY": 1, "TAKEOFF": 2, "LOITER": 3, "MISSION": 4, "RTL": 5, "LAND": 6}
+PX4_ALIASES = {"AUTO": "AUTO.MISSION", "MISSION": "AUTO.MISSION", "GUIDED": "AUTO.LOITER",
+               "HOLD": "AUTO.LOITER", "LOITER": "AUTO.LOITER", "RTL": "AUTO.RTL", "LAND": "AUTO.LAND",
+               "TAKEOFF": "AUTO.TAKEOFF"}
+
+POSITION_ONLY_TYPE_MASK = 3576  # ignore velocity, acceleration, yaw, yaw rate: position setpoint only
+FORCE_ARM_MAGIC = 21196         # MAV_CMD_COMPONENT_ARM_DISARM param2 that skips pre-arm checks
+
+
+def px4_custom_mode(main: int, sub: int = 0) -> int:
+    return (main << 16) | (sub << 24)
+
+
+def mode_number(flavour: str, name: str) -> tuple[int, tuple[float, float, float]]:
+    """(custom_mode as HEARTBEAT shows it, DO_SET_MODE params 1-3) for a mode name of ``flavour``."""
+    key = name.upper().replace("_MISSION", ".MISSION") if flavour == "px4" else name.upper()
+    flag = float(MAV.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED)
+    if flavour == "ardupilot":
+        key = ARDUPILOT_ALIASES.get(key, key)
+        if key not in ARDUPILOT_COPTER_MODES:
+            raise ConfigError(f"unknown ArduCopter mode {name!r}", field="mode",
+                              expected=", ".join(sorted(ARDUPILOT_COPTER_MODES)))
+        number = ARDUPILOT_COPTER_MODES[key]
+        return number, (flag, float(number), 0.0)
+    key = PX4_ALIASES.get(key, key)
+    main_name, _, sub_name = key.partition(".")
+    if main_name not in PX4_MAIN or (sub_name and (main_name != "AUTO" or sub_name not in PX4_AUTO_SUB)):
+        raise ConfigError(f"unknown PX4 mode {name!r}", field="mode",
+                          expected=", ".join([*PX4_MAIN, *(f"AUTO.{s}" for s in PX4_AUTO_SUB)]))
+    main = PX4_MAIN[main_name]
+    sub = PX4_AUTO_SUB[sub_name] if sub_name else 0
+    return px4_custom_mode(main, sub), (flag, float(main), float(sub))
+
+
+def mode_name(flavour: str, custom_mode: int) -> str:
+    if flavour == "ardupilot":
+        for name, number in ARDUPILOT_COPTER_MODES.items():
+            if number == custom_mode:
+                return name
+        return f"MODE_{custom_mode}"
+    main, sub = (custom_mode >> 16) & 0xFF, (custom_mode >> 24) & 0xFF
+    main_name = next((n for n, v in PX4_MAIN.items() if v == main), f"MAIN_{main}")
+    if main_name == "AUTO":
+        return "AUTO." + next((n for n, v in PX4_AUTO_SUB.items() if v == sub), f"SUB_{sub}")
+    return main_name
+
+
+# ------------------------------------------------------------------------------------------ telemetry
+@dataclass(frozen=True)
+class Position:
+    """From GLOBAL_POSITION_INT. ``alt_m`` is AMSL, ``rel_alt_m`` above home; velocity NED m/s."""
+
+    lat_deg: float
+    lon_deg: float
+    alt_m: float
+    rel_alt_m: float
+    vn_m_s: float
+    ve_m_s: float
+    vd_m_s: float
+    heading_deg: float | None
+    time_boot_ms: int
+    received_s: float  # time.monotonic() when it arrived
+
+
+@dataclass(frozen=True)
+class Home:
+    lat_deg: float
+    lon_deg: float
+    alt_m: float  # AMSL
+
+
+@dataclass(frozen=True)
+class MissionProgress:
+    """From MISSION_CURRENT / MISSION_ITEM_REACHED. ``state`` is MISSION_STATE (0 unknown … 5 complete)."""
+
+    current_seq: int
+    total: int | None
+    state: int | None
+    last_reached_seq: int | None
+
+
+@dataclass(frozen=True)
+class StatusText:
+    severity: int
+    text: str
+    received_s: float
+
+
+@dataclass(frozen=True)
+class VehicleEvent:
+    """Something that happened: kind ``"item_reached"`` (value seq), ``"current"`` (seq), ``"statustext"``
+    (StatusText), ``"mode"`` (name), ``"armed"`` (bool), ``"home"`` (Home)."""
+
+    kind: str
+    value: Any
+    received_s: float
+
+
+class Telemetry:
+    """Latest vehicle state, updated on the receive thread; every read is a consistent snapshot."""
+
+    TYPES = ("HEARTBEAT", "GLOBAL_POSITION_INT", "HOME_POSITION", "MISSION_CURRENT", "MISSION_ITEM_REACHED",
+             "STATUSTEXT", "GPS_RAW_INT", "EXTENDED_SYS_STATE", "SYS_STATUS")
+
+    def __init__(self, conn: MavConnection, identity: VehicleIdentity, *, max_events: int = 1000) -> None:
+        self._identity = identity
+        self._cond = threading.Condition()
+        self.position: Position | None = None
+        self.home: Home | None = None
+        self.gps_fix_type = 0
+        self.custom_mode: int | None = None
+        self.base_mode = 0
+        self.system_status = 0
+        self.landed_state: int | None = None
+        self.current_seq: int | None = None
+        self.mission_total: int | None = None
+        self.mission_state: int | None = None
+        self.reached: list[int] = []
+        self.statustexts: deque[StatusText] = deque(maxlen=200)
+        self.events: deque[VehicleEvent] = deque(maxlen=max_events)
+        self._listeners: list[Callable[[VehicleEvent], None]] = []
+        self._sub = conn.subscribe(self._on_message, self.TYPES)
+
+    def close(self) -> None:
+        self._sub.close()
+
+    @property
+    def armed(self) -> bool:
+        return bool(self.base_mode & MAV.MAV_MODE_FLAG_SAFETY_ARMED)
+
+    def add_listener(self, listener: Callable[[VehicleEvent], None]) -> None:
+        """Call ``listener(event)`` (on the receive thread; keep it quick) for each new event."""
+        with self._cond:
+            self._listeners.append(listener)
+
+    def _event(self, kind: str, value: Any, now: float) -> None:
+        ev = VehicleEvent(kind, value, now)
+        self.events.append(ev)
+        for listener in self._listeners:
+            try:
+                listener(ev)
+            except Exception:
+                log.exception("telemetry listener raised")
+
+    def _on_message(self, msg: Any) -> None:
+        if msg.get_srcSystem() != self._identity.system_id:
+            return
+        mtype = msg.get_type()
+        now = time.monotonic()
+        with self._cond:
+            if mtype == "GLOBAL_POSITION_INT":
+                self.position = Position(msg.lat / 1e7, msg.lon / 1e7, msg.alt / 1000.0,
+                                         msg.relative_alt / 1000.0, msg.vx / 100.0, msg.vy / 100.0,
+                                         msg.vz / 100.0, None if msg.hdg == 65535 else msg.hdg / 100.0,
+                                         int(msg.time_boot_ms), now)
+            elif mtype == "HEARTBEAT":
+                if msg.get_srcComponent() != self._identity.component_id:
+                    return
+                armed_before = self.armed
+                if self.custom_mode != msg.custom_mode:
+                    self._event("mode", mode_name(self._identity.flavour, msg.custom_mode), now)
+                self.custom_mode, self.base_mode = int(msg.custom_mode), int(msg.base_mode)
+                self.system_status = int(msg.system_status)
+                if self.armed != armed_before:
+                    self._event("armed", self.armed, now)
+            elif mtype == "HOME_POSITION":
+                home = Home(msg.latitude / 1e7, msg.longitude / 1e7, msg.altitude / 1000.0)
+                if home != self.home:
+                    self.home = home
+                    self._event("home", home, now)
+            elif mtype == "GPS_RAW_INT":
+                self.gps_fix_type = int(msg.fix_type)
+            elif mtype == "EXTENDED_SYS_STATE":
+                self.landed_state = int(msg.landed_state)
+            elif mtype == "MISSION_CURRENT":
+                if self.current_seq != msg.seq:
+                    self._event("current", int(msg.seq), now)
+                self.current_seq = int(msg.seq)
+                self.mission_total = getattr(msg, "total", None)
+                self.mission_state = getattr(msg, "mission_state", None)
+            elif mtype == "MISSION_ITEM_REACHED":
+                if not self.reached or self.reached[-1] != msg.seq:  # streams repeat it
+                    self.reached.append(int(msg.seq))
+                    self._event("item_reached", int(msg.seq), now)
+            elif mtype == "STATUSTEXT":
+                st = StatusText(int(msg.severity), str(msg.text).rstrip("\0"), now)
+                self.statustexts.append(st)
+                self._event("statustext", st, now)
+            self._cond.notify_all()
+
+    def wait_for(self, predicate: Callable[[Telemetry], bool], timeout_s: float, what: str) -> None:
+        """Block until ``predicate(self)`` holds (checked on every message) or raise LinkTimeout."""
+        deadline = time.monotonic() + timeout_s
+        with self._cond:
+            while not predicate(self):
+                remaining = deadline - time.monotonic()
+                if remaining <= 0:
+                    raise LinkTimeout(f"timed out after {timeout_s:g} s waiting for {what}")
+                self._cond.wait(min(remaining, 0.5))
+
+
+# ------------------------------------------------------------------------------------------ vehicle
+class Vehicle:
+    """One connected autopilot. Build with :meth:`connect`; close it (or use ``with``)."""
+
+    def __init__(self, conn: MavConnection, *, config: TransferConfig | None = None) -> None:
+        if conn.identity is None:
+            raise LinkError(f"no vehicle discovered on {conn.url}")
+        self.conn = conn
+        self.identity = conn.identity
+        self.config = config or TransferConfig()
+        self.telemetry = Telemetry(conn, self.identity)
+        self.missions = MissionClient(conn, self.config)
+        self.plans = PlanTransfer(self.missions, self.identity.flavour, home=self._planned_home)
+        self.capabilities: int | None = None
+
+    @classmethod
+    def connect(cls, url: str, *, timeout_s: float = 10.0, signing_key: str | bytes | None = None,
+                baud: int = 57600, config: TransferConfig | None = None, target_system: int | None = None,
+                source_system: int = 255, source_component: int = 190,
+                request_capabilities: bool = True) -> Vehicle:
+        """Open ``url`` (pymavlink syntax), wait for the vehicle's HEARTBEAT, ask for its capabilities.
+
+        Raises ConfigError (bad URL), LinkError (cannot open) or LinkTimeout (no vehicle in time).
+        """
+        conn = MavConnection.open(url, baud=baud, signing_key=signing_key, timeout_s=timeout_s,
+                                  target_system=target_system, source_system=source_system,
+                                  source_component=source_component)
+        try:
+            vehicle = cls(conn, config=config)
+            if request_capabilities:
+                vehicle._request_capabilities()
+        except BaseException:
+            conn.close()
+            raise
+        return vehicle
+
+    def close(self) -> None:
+        self.telemetry.close()
+        self.conn.close()
+
+    def __enter__(self) -> Vehicle:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    @property
+    def flavour(self) -> str:
+        """``"ardupilot"`` or ``"px4"`` (a generic MAVLink autopilot is driven as PX4)."""
+        return "ardupilot" if self.identity.flavour == "ardupilot" else "px4"
+
+    def _planned_home(self) -> Any:
+        home = self.telemetry.home
+        if home is None:
+            return None
+        from uavnav.mission import HomePosition
+
+        return HomePosition(home.lat_deg, home.lon_deg, home.alt_m)
+
+    def _request_capabilities(self) -> None:
+        """AUTOPILOT_VERSION via REQUEST_MESSAGE; its round trip also seeds the transfer timers."""
+        got: list[Any] = []
+        sub = self.conn.subscribe(
+            lambda m: got.append(m) if m.get_srcSystem() == self.identity.system_id else None,
+            ("AUTOPILOT_VERSION",))
+        try:
+            t0 = time.monotonic()
+            result = self.command_result(MAV.MAV_CMD_REQUEST_MESSAGE, MAV.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
+            if result == MAV.MAV_RESULT_ACCEPTED:
+                self.missions.rtt.sample(time.monotonic() - t0)
+                deadline = time.monotonic() + 1.0
+                while not got and time.monotonic() < deadline:
+                    time.sleep(0.005)
+                if got:
+                    self.capabilities = int(got[0].capabilities)
+        except LinkTimeout:
+            log.info("vehicle on %s did not answer REQUEST_MESSAGE(AUTOPILOT_VERSION)", self.conn.url)
+        finally:
+            sub.close()
+
+    # ------------------------------------------------------------------ commands
+    def command_result(self, command: int, *params: float, use_int: bool = False,
+                       frame: int = MAV.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT) -> int:
+        """Send a command (COMMAND_LONG, or COMMAND_INT with ``use_int``) with retries; its MAV_RESULT."""
+        machine = CommandMachine(self.conn.send, command, tuple(params), use_int=use_int, frame=frame,
+                                 **self.missions._kw())
+        return int(drive(self.conn, machine))
+
+    def command(self, command: int, *params: float, use_int: bool = False,
+                frame: int = MAV.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, what: str | None = None) -> None:
+        """Like :meth:`command_result` but raises CommandRejected unless ACCEPTED, naming the reason the
+        vehicle gave in a STATUSTEXT right after (e.g. "PreArm: Need Position Estimate")."""
+        since = time.monotonic()
+        result = self.command_result(command, *params, use_int=use_int, frame=frame)
+        if result != MAV.MAV_RESULT_ACCEPTED:
+            self._refused(command, result, what, since)
+
+    def _refused(self, command: int, result: int, what: str | None, since: float) -> None:
+        time.sleep(0.05)  # the explanation follows the ACK
+        texts = [s.text for s in list(self.telemetry.statustexts) if s.received_s >= since]
+        why = f": {texts[-1]}" if texts else ""
+        raise CommandRejected(command, result, f"vehicle refused {what or f'command {command}'}: "
+                                               f"{mav_result_name(result)}{why}")
+
+    def arm(self, *, force: bool = False, timeout_s: float = 5.0) -> None:
+        self.command(MAV.MAV_CMD_COMPONENT_ARM_DISARM, 1, FORCE_ARM_MAGIC if force else 0, what="arming")
+        self.telemetry.wait_for(lambda t: t.armed, timeout_s, "the vehicle to report armed")
+
+    def disarm(self, *, force: bool = False, timeout_s: float = 5.0) -> None:
+        self.command(MAV.MAV_CMD_COMPONENT_ARM_DISARM, 0, FORCE_ARM_MAGIC if force else 0, what="disarming")
+        self.telemetry.wait_for(lambda t: not t.armed, timeout_s, "the vehicle to report disarmed")
+
+    def set_mode(self, name: str, *, timeout_s: float = 5.0) -> None:
+        """Switch to mode ``name`` (flavour names or the aliases GUIDED / AUTO / HOLD / RTL / LAND) and wait
+        for the HEARTBEAT to show it. Uses DO_SET_MODE; falls back to SET_MODE if that is unsupported."""
+        custom, params = mode_number(self.flavour, name)
+        if self.telemetry.custom_mode == custom:
+            return
+        since = time.monotonic()
+        result = self.command_result(MAV.MAV_CMD_DO_SET_MODE, *params)
+        if result == MAV.MAV_RESULT_UNSUPPORTED:
+            self.conn.send(MAV.MAVLink_set_mode_message(self.identity.system_id,
+                                                        MAV.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, custom))
+        elif result != MAV.MAV_RESULT_ACCEPTED:
+            self._refused(MAV.MAV_CMD_DO_SET_MODE, result, f"mode {name}", since)
+        self.telemetry.wait_for(lambda t: t.custom_mode == custom, timeout_s, f"mode {name}")
+
+    @property
+    def mode(self) -> str | None:
+        cm = self.telemetry.custom_mode
+        return None if cm is None else mode_name(self.flavour, cm)
+
+    @property
+    def armed(self) -> bool:
+        return self.telemetry.armed
+
+    def wait_ready(self, timeout_s: float = 30.0) -> None:
+        """Wait for a 3D GPS fix and a home position (what arming and ArduPilot's missions need)."""
+        self.telemetry.wait_for(lambda t: t.gps_fix_type >= 3 and t.home is not None, timeout_s,
+                                "a GPS fix and a home position")
+
+    def takeoff(self, alt_m: float, *, wait: bool = True, timeout_s: float = 60.0,
+                tolerance_m: float = 0.5) -> None:
+        """Arm if needed and climb to ``alt_m`` above home. ArduPilot: GUIDED, arm, NAV_TAKEOFF(param7
+        relative); PX4: arm, NAV_TAKEOFF(param7 AMSL)."""
+        if not (alt_m > 0 and math.isfinite(alt_m)):
+            raise ConfigError(f"takeoff altitude must be > 0 m, got {alt_m}", field="alt_m")
+        if self.flavour == "ardupilot":
+            self.set_mode("GUIDED")
+            if not self.armed:
+                self.arm()
+            self.command(MAV.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan, math.nan, alt_m,
+                         what="takeoff")
+        else:
+            home = self.telemetry.home
+            if home is None:
+                raise LinkError("PX4 takeoff needs the home altitude (NAV_TAKEOFF param7 is AMSL); "
+                                "no HOME_POSITION yet: call wait_ready() first")
+            if not self.armed:
+                self.arm()
+            self.command(MAV.MAV_CMD_NAV_TAKEOFF, math.nan, 0, 0, math.nan, math.nan, math.nan,
+                         home.alt_m + alt_m, what="takeoff")
+        if wait:
+            self.telemetry.wait_for(
+                lambda t: t.position is not None and t.position.rel_alt_m >= alt_m - tolerance_m,
+                timeout_s, f"the climb to {alt_m:g} m")
+
+    def start_mission(self, *, first_seq: int = 0) -> None:
+        """Fly the uploaded mission from ``first_seq``. PX4: MISSION_START (it arms and switches to
+        AUTO.MISSION). ArduPilot: arm in GUIDED if needed, then MISSION_START, which selects AUTO."""
+        if self.flavour == "ardupilot" and not self.armed:
+            self.set_mode("GUIDED")
+            self.arm()
+        self.command(MAV.MAV_CMD_MISSION_START, first_seq, 0, what="mission start")
+        expected, _ = mode_number(self.flavour, "AUTO")
+        self.telemetry.wait_for(lambda t: t.custom_mode == expected, 5.0, "the mission mode")
+
+    def reposition(self, lat_deg: float, lon_deg: float, alt_m: float, *, speed_m_s: float | None = None,
+                   method: str = "auto") -> None:
+        """Fly to a point (``alt_m`` above home) now, for fast replanning.
+
+        ``method``: ``"setpoint"`` SET_POSITION_TARGET_GLOBAL_INT (position-only type_mask; needs GUIDED;
+        no acknowledgement exists for it), ``"command"`` MAV_CMD_DO_REPOSITION as COMMAND_INT (degE7,
+        switches mode itself), ``"auto"`` the flavour's usual one (ArduPilot setpoint, PX4 command).
+        """
+        for name, v, lo, hi in (("lat_deg", lat_deg, -90, 90), ("lon_deg", lon_deg, -180, 180)):
+            if not (math.isfinite(v) and lo <= v <= hi):
+                raise ConfigError(f"{name} {v} out of range [{lo}, {hi}]", field=name)
+        if not math.isfinite(alt_m):
+            raise ConfigError(f"alt_m must be finite, got {alt_m}", field="alt_m")
+        if method == "auto":
+            method = "setpoint" if self.flavour == "ardupilot" else "command"
+        if method == "setpoint":
+            if self.flavour == "ardupilot":
+                self.set_mode("GUIDED")
+            boot_ms = self.telemetry.position.time_boot_ms if self.telemetry.position else 0
+            self.conn.send(MAV.MAVLink_set_position_target_global_int_message(
+                boot_ms, self.identity.system_id, self.identity.component_id,
+                MAV.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, POSITION_ONLY_TYPE_MASK,
+                round(lat_deg * 1e7), round(lon_deg * 1e7), alt_m, 0, 0, 0, 0, 0, 0, 0, 0))
+            if speed_m_s is not None:
+                self.command(MAV.MAV_CMD_DO_CHANGE_SPEED, 1, speed_m_s, -1, what="speed change")
+        elif method == "command":
+            self.command(MAV.MAV_CMD_DO_REPOSITION, -1 if speed_m_s is None else speed_m_s,
+                         MAV.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE, 0, math.nan, lat_deg, lon_deg, alt_m,
+                         use_int=True, frame=MAV.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, what="reposition")
+        else:
+            raise ConfigError(f"unknown reposition method {method!r}", field="method",
+                              expected="auto, setpoint or command")
+
+    def return_to_launch(self) -> None:
+        self.command(MAV.MAV_CMD_NAV_RETURN_TO_LAUNCH, what="return to launch")
+
+    def land(self) -> None:
+        self.command(MAV.MAV_CMD_NAV_LAND, 0, 0, 0, math.nan, math.nan, math.nan, math.nan, what="land")
+
+    # ------------------------------------------------------------------ telemetry views
+    def position(self, *, timeout_s: float = 2.0) -> Position:
+        """The latest GLOBAL_POSITION_INT (waits up to ``timeout_s`` for the first one)."""
+        self.telemetry.wait_for(lambda t: t.position is not None, timeout_s, "a GLOBAL_POSITION_INT")
+        assert self.telemetry.position is not None
+        return self.telemetry.position
+
+    def home(self, *, timeout_s: float = 2.0) -> Home:
+        self.telemetry.wait_for(lambda t: t.home is not None, timeout_s, "a HOME_POSITION")
+        assert self.telemetry.home is not None
+        return self.telemetry.home
+
+    def mission_progress(self) -> MissionProgress:
+        t = self.telemetry
+        with t._cond:
+            return MissionProgress(t.current_seq if t.current_seq is not None else -1, t.mission_total,
+                                   t.mission_state, t.reached[-1] if t.reached else None)
+
+    def wait_item_reached(self, seq: int, *, timeout_s: float = 60.0) -> None:
+        """Block until MISSION_ITEM_REACHED(seq) has been seen (now or earlier on this connection)."""
+        self.telemetry.wait_for(lambda t: seq in t.reached, timeout_s, f"MISSION_ITEM_REACHED({seq})")
+
+    def statustexts(self) -> list[StatusText]:
+        with self.telemetry._cond:
+            return list(self.telemetry.statustexts)
+
+    # ------------------------------------------------------------------ missions
+    def upload_mission(self, mission: Any, *, verify: bool = True, progress: PlanProgress | None = None,
+                       wait_ready_s: float = 0.0, skip_unchanged: bool = False,
+                       mission_types: Sequence[int] | None = None) -> PlanUploadReport:
+        """Upload a :class:`~uavnav.mission.Mission` (converted to this vehicle's flavour if needed) and,
+        unless ``verify=False``, read it back; see :meth:`PlanTransfer.upload_mission`."""
+        return self.plans.upload_mission(mission, verify=verify, progress=progress,
+                                         wait_ready_s=wait_ready_s, skip_unchanged=skip_unchanged,
+                                         mission_types=mission_types)
+
+    def download_mission(self, *, mission_types: Sequence[int] = (MISSION_TYPE_MISSION,),
+                         progress: PlanProgress | None = None) -> Any:
+        return self.plans.download_mission(mission_types=mission_types, progress=progress)
+
+    def clear_mission(self, mission_type: int = MISSION_TYPE_MISSION) -> None:
+        self.missions.clear(mission_type)
+
+    def set_current(self, seq: int, *, reset_jumps: bool = False) -> None:
+        self.missions.set_current(seq, reset_jumps=reset_jumps)
