@@ -10,6 +10,7 @@ raises :class:`~uavnav.errors.ConfigError` naming the file, the field and what w
 from __future__ import annotations
 
 import dataclasses
+import importlib.resources
 import math
 import re
 import tomllib
@@ -247,8 +248,18 @@ def _vector(v: Any, n: int, fld: str, expected: str, t: _Table, integer: bool,
 
 MAX_CELLS = 256**3       # 16 M cells: a bool grid of 16 MB plus its pyramid and the known map
 
-# Shipped scenarios: <repo>/missions/ next to the package (source checkout / editable install).
-MISSIONS_DIR = Path(__file__).resolve().parents[2] / "missions"
+def _missions_dir() -> Path:
+    """Shipped scenarios: <repo>/missions/ in a checkout, else the installed package uavnav.missions."""
+    checkout = Path(__file__).resolve().parents[2] / "missions"
+    if checkout.is_dir():
+        return checkout
+    try:
+        return Path(str(importlib.resources.files("uavnav.missions")))
+    except ModuleNotFoundError:
+        return checkout
+
+
+MISSIONS_DIR = _missions_dir()
 
 
 def shipped_scenarios() -> list[Path]:
