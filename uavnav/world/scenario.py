@@ -10,7 +10,6 @@ raises :class:`~uavnav.errors.ConfigError` naming the file, the field and what w
 from __future__ import annotations
 
 import dataclasses
-import importlib.resources
 import math
 import re
 import tomllib
@@ -250,13 +249,9 @@ MAX_CELLS = 256**3       # 16 M cells: a bool grid of 16 MB plus its pyramid and
 
 def _missions_dir() -> Path:
     """Shipped scenarios: <repo>/missions/ in a checkout, else the installed package uavnav.missions."""
-    checkout = Path(__file__).resolve().parents[2] / "missions"
-    if checkout.is_dir():
-        return checkout
-    try:
-        return Path(str(importlib.resources.files("uavnav.missions")))
-    except ModuleNotFoundError:
-        return checkout
+    package = Path(__file__).resolve().parents[1]
+    checkout = package.parent / "missions"
+    return checkout if checkout.is_dir() else package / "missions"
 
 
 MISSIONS_DIR = _missions_dir()
