@@ -14,9 +14,10 @@ from uavnav.mission.mission import Mission
 
 
 def path_points_enu_m(path: Any) -> np.ndarray:
-    """The (N, 3) ENU metres of ``path``: an array, or an object with ``points_enu_m`` / ``pos_enu_m``
-    (a SmoothPath)."""
-    for name in ("points_enu_m", "pos_enu_m"):
+    """The (N, 3) ENU metres of ``path``: an array, or a planning.smoothing.SmoothPath, whose thinned
+    ``waypoints_enu_m`` (not the dense ``curve_enu_m``) are what a mission flies; ``points_enu_m`` /
+    ``pos_enu_m`` are accepted too."""
+    for name in ("waypoints_enu_m", "points_enu_m", "pos_enu_m"):
         if hasattr(path, name):
             return np.asarray(getattr(path, name), dtype=float)
     return np.asarray(path, dtype=float)
