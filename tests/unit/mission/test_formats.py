@@ -319,3 +319,67 @@ def test_nan_params_survive_both_formats(tmp_path):
         save_mission(m, tmp_path / name)
         back = load_mission(tmp_path / name, flavour="px4")
         assert_same_items(back.items, m.items)
+
+
+# A plan in the shape QGroundControl 4.x saves (keys we do not write included: globalPlanAltitudeMode,
+# breachReturn, a DO_JUMP by doJumpId, a terrain-calculated altitude, an exclusion polygon).
+QGC_SAVED = """{
+    "fileType": "Plan",
+    "geoFence": {
+        "breachReturn": [47.3975, 8.5452, 30],
+        "circles": [{"circle": {"center": [47.3980, 8.5460], "radius": 120.5}, "inclusion": true,
+                     "version": 1}],
+        "polygons": [{"inclusion": false, "polygon": [[47.3970, 8.5450], [47.3972, 8.5450],
+                                                      [47.3972, 8.5453], [47.3970, 8.5453]],
+                      "version": 1}],
+        "version": 2
+    },
+    "groundStation": "QGroundControl",
+    "mission": {
+        "cruiseSpeed": 15,
+        "firmwareType": 12,
+        "globalPlanAltitudeMode": 1,
+        "hoverSpeed": 5,
+        "items": [
+            {"AMSLAltAboveTerrain": null, "Altitude": 50, "AltitudeMode": 1, "autoContinue": true,
+             "command": 22, "doJumpId": 1, "frame": 3,
+             "params": [0, 0, 0, null, 47.3977419, 8.5455938, 50], "type": "SimpleItem"},
+            {"AMSLAltAboveTerrain": 536.2, "Altitude": 48.2, "AltitudeMode": 3, "autoContinue": true,
+             "command": 16, "doJumpId": 2, "frame": 0,
+             "params": [0, 0, 0, null, 47.3982, 8.5461, 536.2], "type": "SimpleItem"},
+            {"autoContinue": true, "command": 177, "doJumpId": 3, "frame": 2,
+             "params": [2, 3, 0, 0, 0, 0, 0], "type": "SimpleItem"},
+            {"autoContinue": true, "command": 20, "doJumpId": 4, "frame": 2,
+             "params": [0, 0, 0, 0, 0, 0, 0], "type": "SimpleItem"}
+        ],
+        "plannedHomePosition": [47.3977419, 8.5455938, 487.9],
+        "vehicleType": 2,
+        "version": 2
+    },
+    "rallyPoints": {"points": [[47.3979, 8.5449, 40]], "version": 2},
+    "version": 1
+}
+"""
+
+
+def test_reads_a_plan_as_qgroundcontrol_saves_it(tmp_path):
+    p = tmp_path / "qgc.plan"
+    p.write_text(QGC_SAVED)
+    m = load_mission(p)
+    assert m.flavour is Flavour.PX4 and m.home == HomePosition(47.3977419, 8.5455938, 487.9)
+    assert [it.command for it in m.items] == [22, 16, C.MAV_CMD_DO_JUMP, 20]
+    assert (m.items[0].x, m.items[0].y, m.items[0].z) == (473977419, 85455938, 50.0)
+    assert math.isnan(m.items[0].param4)
+    assert m.items[1].frame == C.MAV_FRAME_GLOBAL and m.items[1].z == 536.2  # params[6] is the wire value
+    assert m.items[2].param1 == 1.0 and m.items[2].param2 == 3.0  # doJumpId 2 -> PX4 seq 1
+    assert m.fence_polygons() == [FencePolygon(((47.3970, 8.5450), (47.3972, 8.5450), (47.3972, 8.5453),
+                                                (47.3970, 8.5453)), inclusion=False)]
+    assert m.fence_circles() == [FenceCircle(47.3980, 8.5460, 120.5, inclusion=True)]
+    assert m.rally_points() == [RallyPoint(47.3979, 8.5449, 40.0)]
+    ap = load_mission(p, flavour="ardupilot")  # the same plan for ArduPilot: home slot added, jump shifted
+    assert ap.items[0].command == C.MAV_CMD_NAV_WAYPOINT and ap.items[3].param1 == 2.0
+    # and what we write from it is what we read
+    save_mission(m, tmp_path / "again.plan")
+    again = load_mission(tmp_path / "again.plan")
+    assert_same_items(again.items, m.items)
+    assert again.fence_items == m.fence_items and again.rally_items == m.rally_items
