@@ -19,8 +19,17 @@ class Gcs:
         self.conn = mavutil.mavlink_connection(
             url, source_system=sysid, source_component=compid, dialect="ardupilotmega"
         )
-        self.mav = self.conn.mav
+        # Speak MAVLink 2 from the first byte (mavutil would start with 1 and swap codecs later,
+        # without touching the process-wide MAVLINK20 switch).
+        self.conn.mav = mavlink.MAVLink(self.conn, srcSystem=sysid, srcComponent=compid)
+        self.conn.mav.robust_parsing = True
+        self.conn.WIRE_PROTOCOL_VERSION = "2.0"
+        self.conn.first_byte = False
         self.conn.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+
+    @property
+    def mav(self) -> Any:
+        return self.conn.mav
 
     def close(self) -> None:
         self.conn.close()
