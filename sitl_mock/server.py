@@ -242,6 +242,12 @@ class MockServer:
                     "bad_frames": lk.bad_frames,
                     "faults_in": lk.in_faults.stats.as_dict(),
                     "faults_out": lk.out_faults.stats.as_dict(),
+                    "signing": {
+                        "good": lk.mav.signing.goodsig_count,
+                        "bad": lk.mav.signing.badsig_count,
+                        "unsigned_accepted": lk.mav.signing.unsigned_count,
+                        "rejected": lk.mav.signing.reject_count,
+                    },
                 }
                 for lk in self.links
             ],

@@ -61,6 +61,12 @@ class Gcs:
                 return hb
         return None
 
+    def discard_pending(self) -> None:
+        """Read and forget whatever is queued now (bounded)."""
+        for _ in range(100_000):
+            if self.conn.recv_match(blocking=False) is None:
+                return
+
     def drain(self, duration: float = 0.1) -> None:
         deadline = time.monotonic() + duration
         while time.monotonic() < deadline:
@@ -76,6 +82,7 @@ class Gcs:
         use_int: bool = False,
         frame: int = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
     ) -> Any:
+        self.discard_pending()  # a long unread backlog would overflow the socket and lose the ACK
         p = list(params) + [0.0] * (7 - len(params))
         if use_int:
             self.mav.command_int_send(
