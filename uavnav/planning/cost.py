@@ -19,11 +19,12 @@ flat almost everywhere for a swarm; the inside-length term gives it a slope out 
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import numpy as np
 
-from uavnav.planning.traversal import inside_length, padded
+from uavnav.planning.traversal import PaddedField, inside_length, padded, weighted_length
 
 TURN_TOL_RAD = np.deg2rad(1.0)
 
@@ -36,6 +37,8 @@ class CostWeights:
     k2: float = 0.5
     k3: float = 2.0
     k_collision: float = 50.0
+    k_hit: float = 20.0        # flat charge per blocked segment: no collision is ever worth a shortcut
+    k_density: float = 1.0     # coarse "soft" levels: cost per cell of length per unit occupied fraction
 
 
 @dataclass(frozen=True)
@@ -76,12 +79,15 @@ class PathCost:
     """Scores polylines ``start -> waypoints -> goal`` on one occupancy level.
 
     ``scale`` converts this level's cell lengths into finest-level cells (2**level), so the weights mean
-    the same on every level of the pyramid.
+    the same on every level of the pyramid. ``left_field``, if given, is the distance to the goal through
+    free cells (:func:`geodesic_to_goal`); C_left then measures the distance still to go around the
+    obstacles instead of straight through them, which tells the swarm which way round is shorter.
     """
 
     def __init__(self, occ: np.ndarray, goal: np.ndarray, weights: CostWeights, scale: float = 1.0,
-                 visited: np.ndarray | None = None) -> None:
+                 visited: np.ndarray | None = None, left_field: np.ndarray | None = None) -> None:
         self.occ = padded(occ)
+        self.left_field = left_field
         self.visited = visited
         self.goal = np.asarray(goal, dtype=float)
         self.w = weights
@@ -104,11 +110,22 @@ class PathCost:
         fs = np.maximum(first_seg, 0)
         tf = np.where(first_seg >= 0, t_first[rows, fs], 0.0)
         stop = paths[rows, fs] + tf[:, None] * (paths[rows, fs + 1] - paths[rows, fs])
-        left = np.where(first_seg >= 0, np.linalg.norm(self.goal - stop, axis=1), 0.0)
+        euclid = np.linalg.norm(self.goal - stop, axis=1)
+        if self.left_field is not None:
+            # Distance to go through the known free space: the cell just before the entry point.
+            a, b = paths[rows, fs], paths[rows, fs + 1]
+            seg_len = np.maximum(np.linalg.norm(b - a, axis=1), 1e-12)
+            back = a + np.maximum(tf - 1e-3 / seg_len, 0.0)[:, None] * (b - a)
+            cells = np.clip(np.floor(back + 0.5).astype(np.intp), 0, np.asarray(self.left_field.shape) - 1)
+            geo = self.left_field[cells[:, 0], cells[:, 1], cells[:, 2]]
+            cut_off = 2.0 * euclid + max(self.left_field.shape)
+            euclid = np.where(np.isfinite(geo), np.maximum(geo, euclid), cut_off)
+        left = np.where(first_seg >= 0, euclid, 0.0)
         turns = turn_angles(paths).sum(axis=1) if n > 2 else np.zeros(p)
         s = self.scale
+        n_hit = (inside > 0).sum(axis=1)
         total = (self.w.k1 * length * s + self.w.k2 * turns + self.w.k3 * left * s
-                 + self.w.k_collision * inside.sum(axis=1) * s)
+                 + self.w.k_collision * inside.sum(axis=1) * s + self.w.k_hit * n_hit)
         return {"length": length * s, "turns_rad": turns, "left": left * s,
                 "collision": inside.sum(axis=1) * s, "total": total}
 
@@ -119,3 +136,67 @@ class PathCost:
         """All terms of one polyline (N, 3)."""
         t = self.terms(np.asarray(path, dtype=float)[None])
         return CostTerms(*(float(t[k][0]) for k in ("length", "turns_rad", "left", "collision", "total")))
+
+
+def geodesic_to_goal(occ: np.ndarray, goal_cell: np.ndarray) -> np.ndarray:
+    """Shortest 26-connected distance (cells) from every free cell to ``goal_cell``; inf where blocked
+    or cut off. Dijkstra (scipy.sparse.csgraph) on the free cells; meant for small coarse levels."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import dijkstra
+
+    shape = occ.shape
+    n = occ.size
+    idx = np.arange(n).reshape(shape)
+    free = ~np.asarray(occ, dtype=bool)
+    goal_cell = tuple(int(v) for v in goal_cell)
+    free[goal_cell] = True
+    rows, cols, w = [], [], []
+    for d in itertools.product((-1, 0, 1), repeat=3):
+        if d <= (0, 0, 0):  # each undirected edge once
+            continue
+        sa = tuple(slice(max(0, -k), s - max(0, k)) for k, s in zip(d, shape, strict=True))
+        sb = tuple(slice(max(0, k), s - max(0, -k)) for k, s in zip(d, shape, strict=True))
+        m = free[sa] & free[sb]
+        rows.append(idx[sa][m])
+        cols.append(idx[sb][m])
+        w.append(np.full(int(m.sum()), np.sqrt(float(sum(abs(k) for k in d)))))
+    g = coo_matrix((np.concatenate(w), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n)).tocsr()
+    dist = dijkstra(g, directed=False, indices=int(np.ravel_multi_index(goal_cell, shape)))
+    return dist.reshape(shape)
+
+
+class DensityCost:
+    """Cost on a coarse *soft* level: ``k1·length + k2·turns + k_density·∫ occupied fraction ds``.
+
+    A soft level holds, per coarse cell, the fraction of its fine cells that are occupied (mean
+    pooling, not the any-child rule), so a coarse plan is drawn towards sparse space and around solid
+    buildings without declaring cluttered-but-passable space blocked. Units as in :class:`PathCost`.
+    """
+
+    def __init__(self, density: np.ndarray, weights: CostWeights, scale: float = 1.0) -> None:
+        self.field = PaddedField(density, outside=1.0)
+        self.w = weights
+        self.scale = float(scale)
+
+    def __call__(self, paths: np.ndarray) -> np.ndarray:
+        paths = np.asarray(paths, dtype=float)
+        p, n, _ = paths.shape
+        dens = weighted_length(self.field, paths[:, :-1].reshape(-1, 3), paths[:, 1:].reshape(-1, 3))
+        dens = dens.reshape(p, n - 1).sum(axis=1)
+        length = np.linalg.norm(np.diff(paths, axis=1), axis=2).sum(axis=1)
+        turns = turn_angles(paths).sum(axis=1) if n > 2 else np.zeros(p)
+        s = self.scale
+        return self.w.k1 * length * s + self.w.k2 * turns + self.w.k_density * dens * s
+
+
+def density_pyramid(occ: np.ndarray, levels: int) -> list[np.ndarray]:
+    """Occupied fraction per cell on levels 0..levels-1 (level 0 is occ as 0/1), factor 2 per level."""
+    out = [np.asarray(occ, dtype=float)]
+    for _ in range(levels - 1):
+        d = out[-1]
+        pad = [(0, s % 2) for s in d.shape]
+        if any(p for _, p in pad):
+            d = np.pad(d, pad, mode="edge")
+        x, y, z = (s // 2 for s in d.shape)
+        out.append(d.reshape(x, 2, y, 2, z, 2).mean(axis=(1, 3, 5)))
+    return out

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
-from uavnav.planning.cost import CostWeights, PathCost
+from uavnav.planning.cost import CostWeights, DensityCost, PathCost, density_pyramid, geodesic_to_goal
 from uavnav.planning.hierarchical import Hierarchical, Stage
 from uavnav.planning.optim.base import Optimizer, OptimizeResult
 from uavnav.planning.problem import Corridor, PlanProblem
@@ -46,6 +46,10 @@ class SwarmParams:
     max_levels: int | None = None  # cap on the pyramid depth (None: as deep as min_level_size allows)
     seed_noise: float = 0.3       # std of the noisy copies of the coarser solution, in half widths
     repair: bool = True           # repair still-blocked legs locally at the end
+    repair_attempts: int = 4      # rounds of repair, each over longer blocked spans than the last
+    geodesic_left: bool = True    # top level (if coarse): C_left measured around obstacles
+    pyramid: str = "soft"         # "soft": coarse levels score occupied fractions; "any": any-child rule
+    top_size: int = 16            # soft pyramid: the top level keeps at least this many cells per axis
 
 
 @dataclass(frozen=True)
@@ -101,9 +105,11 @@ class _LevelRun:
 
     def __init__(self, problem: PlanProblem, levels: list[np.ndarray], order: list[int],
                  optimizer: Optimizer, weights: CostWeights, params: SwarmParams,
-                 rng: np.random.Generator, repair: bool) -> None:
+                 rng: np.random.Generator, repair: bool, soft: list[np.ndarray] | None = None) -> None:
         self.problem = problem
         self.levels = levels
+        # Levels >= 1 scored on the occupied fraction instead of the any-child rule ("soft").
+        self.soft = soft
         self.order = order
         self.opt = optimizer
         self.w = weights
@@ -134,20 +140,30 @@ class _LevelRun:
             self._grids[lvl] = Padded(occ)
         return self._grids[lvl]
 
+    def _is_soft(self, lvl: int) -> bool:
+        return self.soft is not None and lvl >= 1
+
     def _finish_level(self, lvl: int, res: OptimizeResult) -> None:
         """Decode the level's best; fall back to the reference if that is free and the best is not;
         repair what is still blocked on this level; shortcut."""
-        occ = self._occ(lvl)
         s, g = self._ends(lvl)
         best = _full(s, self.corridor.decode(res.x[None]), g)[0]
+        if self._is_soft(lvl):
+            self.path, self.path_level = drop_collinear(best, 0.25), lvl
+            return
+        occ = self._occ(lvl)
         if not path_is_free(occ, best) and self.reference is not None and path_is_free(occ, self.reference):
             best = self.reference
-        if self.repair and not path_is_free(occ, best):
+        attempt = 0
+        while self.repair and not path_is_free(occ, best) and attempt < self.p.repair_attempts:
+            if attempt > 0:
+                best = widen_blocked(occ, best)
             rep = repair_path(occ, best, self.opt, rng=self.rng, weights=self.w, scale=2.0**lvl,
                               visited=self.visited[lvl])
             best = rep.path
             self.repair_evals += rep.evaluations
             self.repaired_legs += rep.repaired_legs
+            attempt += 1
         if path_is_free(occ, best):
             best = finish(occ, best)
         self.path, self.path_level = best, lvl
@@ -158,9 +174,15 @@ class _LevelRun:
         if i >= len(self.order):
             return None
         lvl = self.order[i]
-        occ = self._occ(lvl)
         s, g = self._ends(lvl)
-        cost = PathCost(occ, g, self.w, scale=2.0**lvl, visited=self.visited[lvl])
+        if self._is_soft(lvl):
+            cost = DensityCost(self.soft[lvl], self.w, scale=2.0**lvl)
+        else:
+            occ = self._occ(lvl)
+            field = None
+            if i == 0 and self.p.geodesic_left and lvl >= 1:
+                field = geodesic_to_goal(occ.occ, np.floor(g + 0.5).astype(int))
+            cost = PathCost(occ, g, self.w, scale=2.0**lvl, visited=self.visited[lvl], left_field=field)
         if i == 0:
             share = self.p.top_share if len(self.order) > 1 else 1.0
             budget = int(self.p.max_evals * share)
@@ -197,20 +219,51 @@ def plan_swarm(problem: PlanProblem, optimizer: Optimizer, *, hierarchical: bool
     part of the hierarchical planner.
     """
     occ = problem.occupancy
-    if hierarchical:
+    soft = None
+    if hierarchical and params.pyramid == "soft":
+        levels = build_pyramid(occ, min_size=params.top_size, max_levels=params.max_levels)
+        soft = density_pyramid(occ, len(levels))
+        order = list(range(len(levels) - 1, -1, -1))
+    elif hierarchical:
         levels = build_pyramid(occ, min_size=params.min_level_size, max_levels=params.max_levels)
         top = top_level(levels, problem.start, problem.goal, params.max_top_occupancy)
         order = list(range(top, -1, -1))
     else:
         levels, order = [occ], [0]
     run = _LevelRun(problem, levels, order, optimizer, weights, params, rng,
-                    repair=hierarchical and params.repair)
+                    repair=hierarchical and params.repair, soft=soft)
     results = Hierarchical(optimizer).run(run, rng=rng)
     path = run.path.copy()
     path[0], path[-1] = problem.start, problem.goal
     evaluations = sum(r.nfev for r in results) + run.repair_evals
     expanded = int(sum(v.sum() for v in run.visited))
     return SwarmOutcome(path, evaluations, expanded, tuple(order), run.repaired_legs)
+
+
+def widen_blocked(occ: Padded, path: np.ndarray) -> np.ndarray:
+    """Drop the interior ends of every blocked leg, so the next repair round works on a longer span
+    (a leg that could not be cleared often ends in a pocket)."""
+    blocked = path_blocked(occ, path)
+    drop = np.zeros(len(path), dtype=bool)
+    drop[:-1] |= blocked
+    drop[1:] |= blocked
+    drop[0] = drop[-1] = False
+    return path[~drop]
+
+
+def drop_collinear(path: np.ndarray, tol: float) -> np.ndarray:
+    """Drop interior vertices closer than ``tol`` to the chord of their neighbours (one greedy pass)."""
+    path = np.asarray(path, dtype=float)
+    keep = [path[0]]
+    for i in range(1, len(path) - 1):
+        a, v, b = keep[-1], path[i], path[i + 1]
+        ab = b - a
+        den = float(ab @ ab)
+        t = np.clip((v - a) @ ab / den, 0.0, 1.0) if den > 0 else 0.0
+        if np.linalg.norm(a + t * ab - v) > tol:
+            keep.append(v)
+    keep.append(path[-1])
+    return np.array(keep)
 
 
 def first_blocked(occ: np.ndarray, path: np.ndarray) -> int | None:

@@ -123,6 +123,33 @@ def inside_length(occ: np.ndarray | Padded, a: np.ndarray, b: np.ndarray,
     return length, t_first
 
 
+class PaddedField:
+    """A float field (e.g. occupied fraction per coarse cell) padded with ``outside``."""
+
+    def __init__(self, values: np.ndarray, outside: float = 1.0) -> None:
+        self.shape = np.asarray(values.shape)
+        self.flat = np.pad(np.asarray(values, dtype=float), 1, constant_values=outside).ravel()
+        self.strides = np.array([(values.shape[1] + 2) * (values.shape[2] + 2), values.shape[2] + 2, 1])
+
+    index = Padded.index
+
+
+def weighted_length(field: PaddedField, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Integral of the field along each segment (exact: piecewise constant per cell), (N,)."""
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
+    n_seg = len(a)
+    if n_seg == 0:
+        return np.zeros(0)
+    seg, t = _crossings(a, b)
+    same = seg[1:] == seg[:-1]
+    s = seg[1:][same]
+    t0, t1 = t[:-1][same], t[1:][same]
+    cells = np.floor(a[s] + (0.5 * (t0 + t1))[:, None] * (b[s] - a[s]) + 0.5)
+    w = field.flat[field.index(cells)]
+    return np.bincount(s, weights=(t1 - t0) * w, minlength=n_seg) * np.linalg.norm(b - a, axis=1)
+
+
 def segments_blocked(occ: np.ndarray | Padded, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Strict check: True where a segment touches the closed cube of an occupied (or outside) cell."""
     a = np.asarray(a, dtype=float)
