@@ -6,6 +6,10 @@ Entry points: :func:`plan` (a grid, a start and a goal -> :class:`PlanResult`), 
 """
 
 from uavnav.planning.api import ALGORITHMS, PlanResult, ScenarioPlan, plan, plan_scenario
+from uavnav.planning.repair import replan
 from uavnav.planning.smoothing import SmoothPath, smooth_path
 
-__all__ = ["ALGORITHMS", "PlanResult", "ScenarioPlan", "SmoothPath", "plan", "plan_scenario", "smooth_path"]
+__all__ = [
+    "ALGORITHMS", "PlanResult", "ScenarioPlan", "SmoothPath", "plan", "plan_scenario", "replan",
+    "smooth_path",
+]

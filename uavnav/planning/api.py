@@ -134,9 +134,19 @@ def plan(occupancy: np.ndarray, start: Any, goal: Any, algorithm: str = "hgso", 
         optimizer = make_optimizer(base, **opt_params)
         out = plan_swarm(problem, optimizer, hierarchical=algorithm.startswith("h"),
                          rng=np.random.default_rng(int(seed)), weights=weights, params=swarm_params)
-        path = _truncate(occ, out.path)
+        path = out.path
         expanded, evaluations = out.expanded_nodes, out.evaluations
         levels, repaired = out.levels_used, out.repaired_legs
+    return finish_result(problem, path, weights, algorithm=algorithm, seed=int(seed), expanded=expanded,
+                         evaluations=evaluations, t0=t0, levels=levels, repaired=repaired)
+
+
+def finish_result(problem: PlanProblem, path: np.ndarray, weights: CostWeights, *, algorithm: str, seed: int,
+                  expanded: int, evaluations: int, t0: float, levels: tuple[int, ...] = (),
+                  repaired: int = 0, message: str | None = None) -> PlanResult:
+    """Score a final path (truncated to its free prefix if needed) into a PlanResult."""
+    occ = problem.occupancy
+    path = _truncate(occ, np.asarray(path, dtype=float))
     reached = bool(len(path) >= 1 and np.array_equal(path[-1], problem.goal.astype(float))
                    and not path_blocked(occ, path).any())
     terms = PathCost(occ, problem.goal, weights).single(path if len(path) > 1 else np.vstack([path, path]))
@@ -145,8 +155,9 @@ def plan(occupancy: np.ndarray, start: Any, goal: Any, algorithm: str = "hgso", 
         left = float(np.linalg.norm(problem.goal - path[-1]))
         total = terms.total - weights.k3 * terms.left + weights.k3 * left
         terms = dataclasses.replace(terms, left=left, total=total)
-    msg = "reached the goal" if reached else (
+    status = "reached the goal" if reached else (
         f"stopped {terms.left:.1f} cells short of the goal" if algorithm != "astar" else "no path exists")
+    msg = status if message is None else f"{status} ({message})"
     return PlanResult(path=path, reached=reached, length=polyline_length(path), turns=count_turns(path),
                       cost=terms.total, expanded_nodes=int(expanded), evaluations=int(evaluations),
                       elapsed_s=time.perf_counter() - t0, algorithm=algorithm, seed=int(seed),

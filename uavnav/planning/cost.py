@@ -38,7 +38,8 @@ class CostWeights:
     k3: float = 2.0
     k_collision: float = 50.0
     k_hit: float = 20.0        # flat charge per blocked segment: no collision is ever worth a shortcut
-    k_density: float = 1.0     # coarse "soft" levels: cost per cell of length per unit occupied fraction
+    k_density: float = 1.0     # coarse "soft" levels: cost per cell of length per unit blocked fraction
+    k_solid: float = 0.0       # soft levels: extra cost per cell of length through a fully blocked cell
 
 
 @dataclass(frozen=True)
@@ -166,7 +167,7 @@ def geodesic_to_goal(occ: np.ndarray, goal_cell: np.ndarray) -> np.ndarray:
 
 
 class DensityCost:
-    """Cost on a coarse *soft* level: ``k1·length + k2·turns + k_density·∫ occupied fraction ds``.
+    """Cost on a coarse *soft* level: ``k1·length + k2·turns + ∫ (k_density·d + k_solid·[d = 1]) ds``.
 
     A soft level holds, per coarse cell, the fraction of its fine cells that are occupied (mean
     pooling, not the any-child rule), so a coarse plan is drawn towards sparse space and around solid
@@ -174,7 +175,10 @@ class DensityCost:
     """
 
     def __init__(self, density: np.ndarray, weights: CostWeights, scale: float = 1.0) -> None:
-        self.field = PaddedField(density, outside=1.0)
+        # A fully blocked coarse cell (a wall or solid across it) is charged as a collision would be.
+        d = np.asarray(density, dtype=float)
+        per_cell = weights.k_density * d + weights.k_solid * (d >= 1.0 - 1e-9)
+        self.field = PaddedField(per_cell, outside=weights.k_density + weights.k_solid)
         self.w = weights
         self.scale = float(scale)
 
@@ -186,17 +190,36 @@ class DensityCost:
         length = np.linalg.norm(np.diff(paths, axis=1), axis=2).sum(axis=1)
         turns = turn_angles(paths).sum(axis=1) if n > 2 else np.zeros(p)
         s = self.scale
-        return self.w.k1 * length * s + self.w.k2 * turns + self.w.k_density * dens * s
+        return self.w.k1 * length * s + self.w.k2 * turns + dens * s
 
 
-def density_pyramid(occ: np.ndarray, levels: int) -> list[np.ndarray]:
-    """Occupied fraction per cell on levels 0..levels-1 (level 0 is occ as 0/1), factor 2 per level."""
-    out = [np.asarray(occ, dtype=float)]
-    for _ in range(levels - 1):
-        d = out[-1]
-        pad = [(0, s % 2) for s in d.shape]
-        if any(p for _, p in pad):
-            d = np.pad(d, pad, mode="edge")
-        x, y, z = (s // 2 for s in d.shape)
-        out.append(d.reshape(x, 2, y, 2, z, 2).mean(axis=(1, 3, 5)))
+def density_pyramid(occ: np.ndarray, levels: int, measure: str = "mean") -> list[np.ndarray]:
+    """Per-cell "how blocked" value in [0, 1] on levels 0..levels-1 (level 0 is occ as 0/1).
+
+    ``"mean"`` (default): the occupied fraction of the fine cells in the block. ``"mean+walls"``: the
+    same, except 1 where a wall blocks every line along some axis. ``"lines"``: for each axis, the
+    fraction of the block's axis-parallel lines of fine cells that hit an occupied cell, maximised over
+    the three axes — a thin wall across a block counts as 1 (no line gets through), where its mean
+    would be a small 1/2**level; scattered clutter counts about as its shadow.
+    """
+    occ = np.asarray(occ, dtype=bool)
+    out = [occ.astype(float)]
+    for lvl in range(1, levels):
+        b = 2**lvl
+        pad = [(0, (-s) % b) for s in occ.shape]
+        o = np.pad(occ, pad, constant_values=False) if any(p for _, p in pad) else occ
+        x, y, z = (s // b for s in o.shape)
+        blocks = o.reshape(x, b, y, b, z, b)
+        mean = blocks.mean(axis=(1, 3, 5))
+        if measure == "mean":
+            out.append(mean)
+            continue
+        lx = blocks.any(axis=1).mean(axis=(2, 4))   # lines along x: any over x, fraction over (y, z)
+        ly = blocks.any(axis=3).mean(axis=(1, 4))
+        lz = blocks.any(axis=5).mean(axis=(1, 3))
+        lines = np.maximum(np.maximum(lx, ly), lz)
+        if measure == "lines":
+            out.append(lines)
+        else:  # "mean+walls": the occupied fraction, but 1 where no line gets through (a wall)
+            out.append(np.where(lines >= 1.0, 1.0, mean))
     return out

@@ -16,6 +16,7 @@ repaired locally (:mod:`uavnav.planning.repair`).
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -48,7 +49,9 @@ class SwarmParams:
     repair: bool = True           # repair still-blocked legs locally at the end
     repair_attempts: int = 4      # rounds of repair, each over longer blocked spans than the last
     geodesic_left: bool = True    # top level (if coarse): C_left measured around obstacles
+    fallback_any: bool = True     # soft pyramid failed -> plan again on the any-child pyramid
     pyramid: str = "soft"         # "soft": coarse levels score occupied fractions; "any": any-child rule
+    density_measure: str = "mean"  # soft pyramid: "mean", "mean+walls" or "lines" (density_pyramid)
     top_size: int = 16            # soft pyramid: the top level keeps at least this many cells per axis
 
 
@@ -221,8 +224,10 @@ def plan_swarm(problem: PlanProblem, optimizer: Optimizer, *, hierarchical: bool
     occ = problem.occupancy
     soft = None
     if hierarchical and params.pyramid == "soft":
-        levels = build_pyramid(occ, min_size=params.top_size, max_levels=params.max_levels)
-        soft = density_pyramid(occ, len(levels))
+        # Small grids still get a coarse level or two: the top keeps >= 4 cells and a quarter of the grid.
+        min_size = min(params.top_size, max(4, min(occ.shape) // 4))
+        levels = build_pyramid(occ, min_size=min_size, max_levels=params.max_levels)
+        soft = density_pyramid(occ, len(levels), params.density_measure)
         order = list(range(len(levels) - 1, -1, -1))
     elif hierarchical:
         levels = build_pyramid(occ, min_size=params.min_level_size, max_levels=params.max_levels)
@@ -237,7 +242,16 @@ def plan_swarm(problem: PlanProblem, optimizer: Optimizer, *, hierarchical: bool
     path[0], path[-1] = problem.start, problem.goal
     evaluations = sum(r.nfev for r in results) + run.repair_evals
     expanded = int(sum(v.sum() for v in run.visited))
-    return SwarmOutcome(path, evaluations, expanded, tuple(order), run.repaired_legs)
+    out = SwarmOutcome(path, evaluations, expanded, tuple(order), run.repaired_legs)
+    if soft is not None and params.fallback_any and not path_is_free(occ, path):
+        # The soft levels cannot see thin walls (a 1-cell wall is a small fraction of a coarse cell).
+        # Escalate to the conservative any-child pyramid, whose coarse levels keep walls closed.
+        again = plan_swarm(problem, optimizer, hierarchical=True, rng=rng, weights=weights,
+                           params=dataclasses.replace(params, pyramid="any"))
+        if path_is_free(occ, again.path):
+            out = dataclasses.replace(again, evaluations=again.evaluations + evaluations,
+                                      expanded_nodes=again.expanded_nodes + expanded)
+    return out
 
 
 def widen_blocked(occ: Padded, path: np.ndarray) -> np.ndarray:
