@@ -90,6 +90,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     ap.add_argument("--record", default=None, metavar="FILE", help="write the true flight as JSON lines")
     ap.add_argument("--record-period", type=float, default=0.2, metavar="S")
+    ap.add_argument(
+        "--parent-pid",
+        type=int,
+        default=None,
+        metavar="PID",
+        help="exit when this process (the one that started us) is gone",
+    )
     ap.add_argument("-v", "--verbose", action="count", default=0)
     return ap
 
@@ -124,6 +131,7 @@ def main(argv: list[str] | None = None) -> int:
             record=args.record,
             record_period_s=args.record_period,
             upload_timeout_s=args.upload_timeout,
+            parent_pid=args.parent_pid,
             upload_retry_s=args.upload_retry,
         )
         server = MockServer(cfg)
@@ -139,8 +147,11 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGINT, _stop)
     print_ready(urls)
     server.run()
-    sys.stdout.write("sitl_mock stats " + json.dumps(server.stats()) + "\n")
-    sys.stdout.flush()
+    try:
+        sys.stdout.write("sitl_mock stats " + json.dumps(server.stats()) + "\n")
+        sys.stdout.flush()
+    except (BrokenPipeError, ValueError):  # whoever read our stdout is gone
+        pass
     return 0
 
 

@@ -74,12 +74,14 @@ class MockProcess:
         ):
             if value is not None:
                 args += [flag, str(value)]
+        args += ["--parent-pid", str(os.getpid())]  # an orphaned mock stops by itself
         args += list(extra_args or [])
         self.args = args
         self.ready_timeout_s = ready_timeout_s
         self.proc: subprocess.Popen[str] | None = None
         self.urls: list[str] = []
         self.stats: dict[str, Any] | None = None
+        self.stderr_text = ""  # the process's stderr (its log), once stopped
         self._stdout_tail: list[str] = []
 
     # ------------------------------------------------------------------ lifecycle
@@ -133,6 +135,7 @@ class MockProcess:
                 out, _err = p.communicate(timeout=timeout_s)
         else:
             out, _err = p.communicate(timeout=timeout_s)
+        self.stderr_text = _err or ""
         for line in (out or "").splitlines():
             if line.startswith(STATS_PREFIX):
                 self.stats = json.loads(line[len(STATS_PREFIX) :])

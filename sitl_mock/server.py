@@ -12,6 +12,7 @@ import contextlib
 import json
 import logging
 import math
+import os
 import select
 import sys
 import threading
@@ -87,6 +88,7 @@ class MockConfig:
     record_period_s: float = 0.2  # simulated seconds between record lines
     upload_timeout_s: float | None = None  # None: the flavour's (ArduPilot 8 s, PX4 5 s), wall time
     upload_retry_s: float | None = None
+    parent_pid: int | None = None  # exit when this process is gone (no orphaned mocks after a killed test)
     max_stream_wall_hz: float = 25.0  # no stream faster than this in wall time, whatever the speedup
     heartbeat_wall_hz: float = 1.0
 
@@ -260,6 +262,7 @@ class MockServer:
         if not self.endpoints:
             self.open()
         dt = self.clock.step_s
+        next_parent_check = 0.0
         try:
             while not self._stop.is_set():
                 now = time.monotonic()
@@ -268,6 +271,11 @@ class MockServer:
                     self.clock.advance()
                     if self.recorder:
                         self.recorder.tick(self.vehicle)
+                if now >= next_parent_check:
+                    next_parent_check = now + 1.0
+                    if self.cfg.parent_pid is not None and os.getppid() != self.cfg.parent_pid:
+                        log.warning("parent %d is gone: stopping", self.cfg.parent_pid)
+                        break
                 self.missions.update(now)
                 self._telemetry(now)
                 for link in list(self.links):
@@ -316,6 +324,7 @@ class MockServer:
         )
         if tc is not None and name != "SET_MODE" and tc not in allowed:
             return
+        log.debug("rx %s", m)
         try:
             handler(link, m, now)
         except Exception:  # out-of-range fields, NaNs, anything: log it, keep flying
@@ -656,6 +665,7 @@ class MockServer:
         raw_xy: tuple[int, int] | None = None,
     ) -> None:
         self.commands_handled[command] = self.commands_handled.get(command, 0) + 1
+        log.debug("command %d %s from %d/%d", command, p, m.get_srcSystem(), m.get_srcComponent())
         handler = self._command_handlers().get(command)
         after: list[Any] = []
         result = R.MAV_RESULT_UNSUPPORTED if handler is None else handler(link, p, frame, after)
@@ -689,7 +699,7 @@ class MockServer:
 
     def _cmd_arm(self, link: Link, p: tuple[float, ...], frame: int | None, after: list[Any]) -> int:
         v = self.vehicle
-        force = round(p[1]) == FORCE_MAGIC
+        force = _int(p[1], 0) == FORCE_MAGIC
         if p[0] >= 0.5:
             if v.armed:
                 return R.MAV_RESULT_ACCEPTED
@@ -719,16 +729,16 @@ class MockServer:
     def _cmd_set_mode(self, link: Link, p: tuple[float, ...], frame: int | None, after: list[Any]) -> int:
         if not math.isfinite(p[0]) or not math.isfinite(p[1]):
             return R.MAV_RESULT_DENIED
-        if not (int(p[0]) & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED):
+        if not (_int(p[0], 0) & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED):
             return R.MAV_RESULT_UNSUPPORTED  # only custom modes are meaningful for both firmwares
         if self.flavor.is_px4:
-            sub = int(p[2]) if math.isfinite(p[2]) else 0
-            main = int(p[1])
+            sub = _int(p[2], 0)
+            main = _int(p[1], 0)
             if main == PX4_AUTO and sub == 0:
                 sub = PX4_AUTO_LOITER
             custom = px4_mode(main, sub if main == PX4_AUTO else 0)
         else:
-            custom = int(p[1])
+            custom = _int(p[1], -1)
         return self.request_mode(custom, link)
 
     def _cmd_takeoff(self, link: Link, p: tuple[float, ...], frame: int | None, after: list[Any]) -> int:
@@ -756,7 +766,7 @@ class MockServer:
         v = self.vehicle
         if len(v.items) <= v.first_seq:
             return R.MAV_RESULT_FAILED
-        first = int(p[0]) if math.isfinite(p[0]) else 0
+        first = _int(p[0], 0)
         if 0 < first < len(v.items):
             v.set_current(first)
         if self.flavor.is_px4:
@@ -769,8 +779,8 @@ class MockServer:
 
     def _cmd_set_current(self, link: Link, p: tuple[float, ...], frame: int | None, after: list[Any]) -> int:
         v = self.vehicle
-        seq = int(p[0]) if math.isfinite(p[0]) else -1
-        reset = math.isfinite(p[1]) and round(p[1]) == 1
+        seq = _int(p[0], -1)
+        reset = _int(p[1], 0) == 1
         if seq == -1:
             if reset:
                 v.jump_counts = {}
@@ -788,7 +798,7 @@ class MockServer:
         v = self.vehicle
         if not v.armed or v.landed:
             return R.MAV_RESULT_FAILED
-        change_mode = math.isfinite(p[1]) and (int(p[1]) & mavlink.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE)
+        change_mode = bool(_int(p[1], 0) & mavlink.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE)
         guided_mode = px4_mode(PX4_AUTO, PX4_AUTO_LOITER) if self.flavor.is_px4 else AP_GUIDED
         if v.custom_mode != guided_mode:
             if not change_mode:
@@ -808,7 +818,7 @@ class MockServer:
     def _cmd_message_interval(
         self, link: Link, p: tuple[float, ...], frame: int | None, after: list[Any]
     ) -> int:
-        msg_id = int(p[0]) if math.isfinite(p[0]) else -1
+        msg_id = _int(p[0], -1)
         name = STREAM_IDS.get(msg_id)
         if name is None:
             return R.MAV_RESULT_UNSUPPORTED
@@ -828,7 +838,7 @@ class MockServer:
     def _cmd_request_message(
         self, link: Link, p: tuple[float, ...], frame: int | None, after: list[Any]
     ) -> int:
-        msg_id = int(p[0]) if math.isfinite(p[0]) else -1
+        msg_id = _int(p[0], -1)
         if msg_id == mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
             after.append(self._msg("AUTOPILOT_VERSION"))
             return R.MAV_RESULT_ACCEPTED
@@ -859,7 +869,7 @@ class MockServer:
         speed = p[1]
         if not math.isfinite(speed) or speed <= 0 or speed > 50:
             return R.MAV_RESULT_DENIED
-        kind = int(p[0]) if math.isfinite(p[0]) else 1
+        kind = _int(p[0], 1)
         v = self.vehicle
         if kind == 2:
             v.climb_override_m_s = speed
@@ -912,6 +922,13 @@ class MockServer:
 
 def now_wall() -> float:
     return time.monotonic()
+
+
+def _int(x: float, default: int) -> int:
+    """A command parameter as an int; NaN / inf / absurd values -> default (MAVSDK sends NaN for unused)."""
+    if not math.isfinite(x) or abs(x) > 2**31:
+        return default
+    return round(x)
 
 
 def _i16(x: float) -> int:

@@ -391,8 +391,8 @@ class Vehicle:
                 return True
             return False
         if cmd == C.MAV_CMD_DO_JUMP:
-            target = int(it.param1)
-            repeat = int(it.param2)
+            target = int(it.param1) if math.isfinite(it.param1) else -1
+            repeat = int(it.param2) if math.isfinite(it.param2) and abs(it.param2) < 2**31 else 0
             done = self.jump_counts.get(self.seq, 0)
             if (repeat < 0 or done < repeat) and 0 <= target < len(self.items):
                 self.jump_counts[self.seq] = done + 1
@@ -403,7 +403,7 @@ class Vehicle:
         if cmd == C.MAV_CMD_DO_CHANGE_SPEED:
             speed = it.param2
             if math.isfinite(speed) and speed > 0:
-                kind = int(it.param1) if math.isfinite(it.param1) else 1
+                kind = int(it.param1) if math.isfinite(it.param1) and abs(it.param1) < 9 else 1
                 if kind in (0, 1):
                     self.speed_override_m_s = min(speed, 20.0)
                 elif kind == 2:
