@@ -37,9 +37,10 @@ class TransferConfig:
     item_timeout_s: float = 0.25    # waiting for the next MISSION_REQUEST / MISSION_ITEM_INT
     retries: int = 5                # resends of one message before giving up
     adaptive: bool = True           # shorten the waits to the measured round trip (never beyond the above)
-    min_timeout_s: float = 0.015    # floor of the adaptive timeout
+    min_timeout_s: float = 0.01     # floor of the adaptive timeout
     command_timeout_s: float = 1.5  # COMMAND_ACK wait (IN_PROGRESS extends it)
-    speculative_next: bool = True   # on an upload timeout, resend item k and send k+1 (see transfer.py)
+    upload_window: int = 4          # on an upload timeout, resend up to this many items (1: only the
+    #                                 requested one, as the spec; see UploadMachine._on_timeout)
 
     def __post_init__(self) -> None:
         from uavnav.errors import ConfigError
@@ -47,6 +48,8 @@ class TransferConfig:
         for name in ("timeout_s", "item_timeout_s", "min_timeout_s", "command_timeout_s"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"{name} must be > 0, got {getattr(self, name)}", field=name)
+        if self.upload_window < 1:
+            raise ConfigError(f"upload_window must be >= 1, got {self.upload_window}", field="upload_window")
         if self.retries < 0:
             raise ConfigError(f"retries must be >= 0, got {self.retries}", field="retries")
 
@@ -107,6 +110,7 @@ class Machine:
         self._waited_s = 0.0   # time waited in vain since the exchange began
         self._armed_s = 0.0    # length of the current wait
         self._cap_s = self.config.timeout_s  # the spec's timeout for the current wait
+        self._patience_s = (self.config.retries + 1) * self._cap_s
         self._backoff = 1
         self._sent_at: float | None = None  # when the message now awaiting an answer was first sent
         self._retransmitted = False
@@ -124,7 +128,7 @@ class Machine:
         if self.done or self.deadline is None or now < self.deadline:
             return
         self._waited_s += self._armed_s
-        if self._waited_s >= (self.config.retries + 1) * self._cap_s - 1e-9:
+        if self._waited_s >= self._patience_s - 1e-9:
             self._give_up(now)
             return
         # no exponential backoff: on a lossy radio a lost message says nothing about congestion, and
@@ -161,8 +165,12 @@ class Machine:
             return cap_s
         return min(cap_s, max(self.config.min_timeout_s, rto) * self._backoff)
 
-    def _arm(self, now: float, cap_s: float, *, adaptive: bool = True) -> None:
+    def _arm(self, now: float, cap_s: float, *, adaptive: bool = True,
+             patience_s: float | None = None) -> None:
+        """Wait for an answer: resend after the (adaptive) timeout, give up after ``patience_s`` of
+        waiting (default: as long as ``retries + 1`` spec timeouts)."""
         self._cap_s = cap_s
+        self._patience_s = (self.config.retries + 1) * cap_s if patience_s is None else patience_s
         self._armed_s = self._timeout_s(cap_s) if adaptive else cap_s
         self.deadline = now + self._armed_s
 

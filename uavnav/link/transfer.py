@@ -58,6 +58,7 @@ MISSION_TYPE_NAMES = {MISSION_TYPE_MISSION: "mission", MISSION_TYPE_FENCE: "fenc
                       MISSION_TYPE_RALLY: "rally"}
 MISSION_TYPES = {v: k for k, v in MISSION_TYPE_NAMES.items()}
 
+UPLOAD_ITEM_PATIENCE_S = 3.0
 ACCEPTED = MAV.MAV_MISSION_ACCEPTED
 NO_SPACE = MAV.MAV_MISSION_NO_SPACE
 INVALID_SEQUENCE = MAV.MAV_MISSION_INVALID_SEQUENCE
@@ -228,8 +229,7 @@ class UploadMachine(Machine):
             self._sent_fresh(now)
             if self.progress:
                 self.progress(seq, self.count)
-        cap = self.config.timeout_s if seq == self.count - 1 else self.config.item_timeout_s
-        self._arm(now, cap)
+        self._arm_after_item(now, seq)
 
     def _send_item(self, seq: int) -> None:
         self._send(item_to_message(self.items[seq], self.target_system, self.target_component))
@@ -260,9 +260,11 @@ class UploadMachine(Machine):
             # ack), so the retransmit timer keeps resending the item actually requested, and the hint is
             # sent at most once per retransmit interval.
             self.invalid_sequence_seen = True
-            nxt = self.max_requested + 1
+            nxt = self.max_sent + 1
             interval = self._timeout_s(self.config.item_timeout_s)
-            if 0 < nxt < self.count and (self._implied_at is None or now - self._implied_at >= interval):
+            in_window = nxt <= self.max_requested + self.config.upload_window - 1
+            if (0 < nxt < self.count and in_window
+                    and (self._implied_at is None or now - self._implied_at >= interval)):
                 self.implied_requests += 1
                 self._implied_at = now
                 self._send_item(nxt)
@@ -275,10 +277,13 @@ class UploadMachine(Machine):
             self.deadline = now + min(0.25, self.config.timeout_s)
             self._maybe_fail_no_space(final=False)
             return
-        if result == MAV.MAV_MISSION_ERROR and not self._all_sent() and self._error_acks == 0:
-            # possibly a leftover of the previous transfer (PX4 acks ERROR to an item that arrives
-            # after an upload ended); a real refusal repeats when the vehicle sees our next message
+        if (result == MAV.MAV_MISSION_ERROR and not self._all_sent()
+                and self._error_acks < self.config.retries):
+            # possibly a leftover of the previous transfer (PX4 acks ERROR to each item that arrives
+            # after an upload ended); a real refusal repeats each time the vehicle sees our next message
             self._error_acks += 1
+            if self.state == "count_sent":
+                self._send(self._count_message())
             return
         if self._all_sent() and result == MAV.MAV_MISSION_ERROR:
             # Once every item is out, the vehicle may have finished (its ACK lost or overtaken) and now
@@ -318,22 +323,39 @@ class UploadMachine(Machine):
             self._send(self._count_message())
             self._arm(now, self.config.timeout_s)
             return
-        # the newest item the vehicle asked for: an old request answered on the way, or a hinted item,
-        # must not become what we keep resending
-        seq = max(self.max_requested, 0)
-        self._send_item(seq)
-        if self.config.speculative_next and seq + 1 < self.count:
-            # Silence after item k means our item was lost, or the vehicle's request for k+1 was. Both
-            # firmwares take any item whose seq is the one they expect and drop (PX4) or INVALID_SEQUENCE-
-            # ack (ArduPilot) the rest, and both wait on their own retry timer (250 ms / 1 s) after a lost
-            # request. Sending k+1 with k covers both cases at once.
-            self.implied_requests += 1
-            self._send_item(seq + 1)
-        cap = self.config.timeout_s if seq == self.count - 1 else self.config.item_timeout_s
-        self._arm(now, cap)
+        # Resend the newest item the vehicle asked for (an old request answered on the way must not
+        # become what we keep resending) and, up to ``upload_window`` items, the ones after it that we
+        # may have sent already, plus one more. Silence after item k means our item was lost or the
+        # vehicle's next request was; both firmwares take any item whose seq is the one they expect and
+        # drop (PX4) or INVALID_SEQUENCE-ack (ArduPilot) the others, and both wait on their own retry
+        # timer (PX4 250 ms, ArduPilot 1 s) after a lost request. The vehicle's expected seq lies in
+        # [highest requested, highest sent + 1], so this covers it whichever message was lost.
+        lo = max(self.max_requested, 0)
+        hi = min(self.max_sent + 1, lo + self.config.upload_window - 1, self.count - 1)
+        for seq in range(lo, max(lo, hi) + 1):
+            self._send_item(seq)
+        self.implied_requests += max(0, hi - lo)
+        seq = lo
+        self._arm_after_item(now, seq)
+
+    def _arm_after_item(self, now: float, seq: int) -> None:
+        if self._all_sent():  # (the last item may have gone out ahead of its request)
+            # Waiting for the final ACK. A vehicle that finished ignores (ArduPilot) or refuses (PX4) our
+            # resends, so a lost ACK never comes back: after ten retransmit timeouts (at most the spec's
+            # 1.5 s) stop and let a read-back decide (LinkTimeout with ack_missing) instead of waiting
+            # out every retry.
+            patience = min(self.config.timeout_s, max(0.25, 10 * self._timeout_s(self.config.item_timeout_s)))
+            self._arm(now, self.config.timeout_s, patience_s=patience)
+        else:
+            # The vehicle drives an upload and re-requests on its own timer (ArduPilot 1 s), so wait at
+            # least a few of those before calling the link dead; it cancels by itself much later (5-8 s).
+            self._arm(now, self.config.item_timeout_s,
+                      patience_s=max((self.config.retries + 1) * self.config.item_timeout_s,
+                                     UPLOAD_ITEM_PATIENCE_S))
 
     def _give_up(self, now: float) -> None:
-        if self.invalid_sequence_seen:  # INVALID_SEQUENCE was the last word: it was terminal after all
+        if self.invalid_sequence_seen and not self._all_sent():
+            # INVALID_SEQUENCE was the last word before the end: it was terminal after all
             err = MissionRejected(INVALID_SEQUENCE, self.max_requested)
             err.stalled = True  # type: ignore[attr-defined]
             self._fail(err)
@@ -444,7 +466,10 @@ class DownloadMachine(Machine):
             # the previous transfer (PX4 acks ERROR to an upload item that arrives after the end). A real
             # refusal repeats when we ask again; a leftover does not.
             self._error_acks += 1
-            if self._error_acks >= 2:
+            # PX4 sends ERROR for each late upload item (a lossy link leaves several behind), so
+            # tolerate as many of those as we would resend; other codes are believed the second time
+            limit = self.config.retries + 1 if result == MAV.MAV_MISSION_ERROR else 2
+            if self._error_acks >= limit:
                 self._fail(MissionRejected(result, len(self.items) if self.state == "items" else None))
                 return
             self.resends += 1
@@ -844,8 +869,16 @@ class PlanTransfer:
                     ack_missing = True
                 if not verify:
                     break
-                got = self.client.download_items(mtype, progress=_phase(progress, f"verify {name}"))
-                diffs = api.compare_missions(items, list(got.items), self.flavour, mission_type=mtype)
+                try:
+                    got = self.client.download_items(mtype, progress=_phase(progress, f"verify {name}"))
+                except MissionRejected as exc:
+                    if not ack_missing:
+                        raise
+                    # the vehicle is still in our upload (its ACK was not lost, it never finished):
+                    # it refuses a download meanwhile; upload again
+                    diffs = [f"read-back refused ({exc})"]
+                else:
+                    diffs = api.compare_missions(items, list(got.items), self.flavour, mission_type=mtype)
                 if not diffs:
                     ids.setdefault(mtype, got.opaque_id)
                     break

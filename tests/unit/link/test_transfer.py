@@ -153,8 +153,10 @@ def test_upload_rejection_at_count_is_mission_rejected_with_that_code(code: int)
     assert sim.vehicle.stored[0] == []
 
 
+# (ERROR mid-stream is not here: PX4 also acks ERROR to each late item after an upload, so a GCS must
+# not take the first ERROR it sees for the vehicle's verdict; see the leftover tests)
 @pytest.mark.parametrize("code", [mav.MAV_MISSION_UNSUPPORTED_FRAME, mav.MAV_MISSION_INVALID_PARAM1,
-                                  mav.MAV_MISSION_ERROR])
+                                  mav.MAV_MISSION_INVALID_PARAM7])
 def test_upload_rejection_mid_stream_names_the_seq(code: int) -> None:
     sim = Sim()
     sim.vehicle.reject_with, sim.vehicle.reject_at_seq = code, 3
