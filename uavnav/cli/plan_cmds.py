@@ -26,6 +26,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--json", action="store_true", help="print the plan summary as JSON")
     p.set_defaults(func=cmd_plan)
 
+    from uavnav.bench.cli import register_bench
+
+    register_bench(sub)
+
 
 def parse_params(items: list[str]) -> dict[str, Any]:
     """``NAME=VALUE`` strings -> dict; values are read as JSON where possible (numbers, true/false)."""

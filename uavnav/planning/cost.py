@@ -36,10 +36,12 @@ class CostWeights:
     k1: float = 1.0
     k2: float = 0.5
     k3: float = 2.0
-    k_collision: float = 50.0
-    k_hit: float = 20.0        # flat charge per blocked segment: no collision is ever worth a shortcut
-    k_density: float = 1.0     # coarse "soft" levels: cost per cell of length per unit blocked fraction
-    k_solid: float = 0.0       # soft levels: extra cost per cell of length through a fully blocked cell
+    # The planner's own terms are multiples of k1 (cost per cell of length), so they keep their meaning
+    # whatever unit the scenario's k1 is given in.
+    k_collision: float = 50.0  # × k1 per cell of path inside obstacles
+    k_hit: float = 20.0        # × k1 per blocked segment: no collision is ever worth a shortcut
+    k_density: float = 1.0     # × k1 per cell of length per unit occupied fraction (coarse soft levels)
+    k_solid: float = 0.0       # × k1 per cell of length through a fully blocked coarse cell
 
 
 @dataclass(frozen=True)
@@ -126,7 +128,7 @@ class PathCost:
         s = self.scale
         n_hit = (inside > 0).sum(axis=1)
         total = (self.w.k1 * length * s + self.w.k2 * turns + self.w.k3 * left * s
-                 + self.w.k_collision * inside.sum(axis=1) * s + self.w.k_hit * n_hit)
+                 + self.w.k1 * (self.w.k_collision * inside.sum(axis=1) * s + self.w.k_hit * n_hit))
         return {"length": length * s, "turns_rad": turns, "left": left * s,
                 "collision": inside.sum(axis=1) * s, "total": total}
 
@@ -177,8 +179,8 @@ class DensityCost:
     def __init__(self, density: np.ndarray, weights: CostWeights, scale: float = 1.0) -> None:
         # A fully blocked coarse cell (a wall or solid across it) is charged as a collision would be.
         d = np.asarray(density, dtype=float)
-        per_cell = weights.k_density * d + weights.k_solid * (d >= 1.0 - 1e-9)
-        self.field = PaddedField(per_cell, outside=weights.k_density + weights.k_solid)
+        per_cell = weights.k1 * (weights.k_density * d + weights.k_solid * (d >= 1.0 - 1e-9))
+        self.field = PaddedField(per_cell, outside=weights.k1 * (weights.k_density + weights.k_solid))
         self.w = weights
         self.scale = float(scale)
 

@@ -29,6 +29,7 @@ class Stage:
     bounds: np.ndarray
     max_evals: int
     x0: np.ndarray | None = None
+    stall_evals: int | None = None  # end the stage early after this many evaluations without progress
 
 
 # Called with (stage index, the previous stage's result or None); returns the next stage or None to stop.
@@ -62,16 +63,23 @@ class Hierarchical:
             if stage is None or stage.max_evals <= 0:
                 return results
             stopped = False
+            stall = {"f": np.inf, "at": 0}
 
-            def inner_cb(state: IterState, _n0: int = nfev0, _i0: int = nit0) -> bool:
+            def inner_cb(state: IterState, _n0: int = nfev0, _i0: int = nit0,
+                         _stage: Stage = stage, _stall: dict = stall) -> bool:
                 nonlocal stopped
-                if callback is None:
-                    return False
-                bx, bf = ((state.best_x, state.best_f) if state.best_f < best["f"]
-                          else (best["x"], best["f"]))
-                if callback(IterState(_i0 + state.nit, _n0 + state.nfev, bx, float(bf))):
-                    stopped = True
-                return stopped
+                if callback is not None:
+                    bx, bf = ((state.best_x, state.best_f) if state.best_f < best["f"]
+                              else (best["x"], best["f"]))
+                    if callback(IterState(_i0 + state.nit, _n0 + state.nfev, bx, float(bf))):
+                        stopped = True
+                        return True
+                if _stage.stall_evals is not None:
+                    if state.best_f < _stall["f"] - 1e-6 * (abs(_stall["f"]) + 1.0):
+                        _stall["f"], _stall["at"] = state.best_f, state.nfev
+                    elif state.nfev - _stall["at"] >= _stage.stall_evals:
+                        return True  # this stage has converged; go on with the next one
+                return False
 
             res = self.inner.minimize(stage.objective, stage.bounds, rng=rng, max_evals=stage.max_evals,
                                       x0=stage.x0, callback=inner_cb)

@@ -49,6 +49,7 @@ class SwarmParams:
     repair: bool = True           # repair still-blocked legs locally at the end
     repair_attempts: int = 4      # rounds of repair, each over longer blocked spans than the last
     geodesic_left: bool = True    # top level (if coarse): C_left measured around obstacles
+    stall_fraction: float = 0.5   # a level stops after this share of its budget without improvement
     fallback_any: bool = True     # soft pyramid failed -> plan again on the any-child pyramid
     pyramid: str = "soft"         # "soft": coarse levels score occupied fractions; "any": any-child rule
     density_measure: str = "mean"  # soft pyramid: "mean", "mean+walls" or "lines" (density_pyramid)
@@ -173,6 +174,7 @@ class _LevelRun:
 
     def __call__(self, i: int, prev: OptimizeResult | None) -> Stage | None:
         if prev is not None:
+            self.spent += prev.nfev  # a level that converged early leaves its budget to the next
             self._finish_level(self.order[i - 1], prev)
         if i >= len(self.order):
             return None
@@ -205,13 +207,13 @@ class _LevelRun:
                                     (8, self.corridor.dim))
             x0 = np.clip(np.concatenate([np.zeros((1, self.corridor.dim)), noise]),
                          self.corridor.bounds[:, 0], self.corridor.bounds[:, 1])
-        self.spent += budget
         corridor = self.corridor
 
         def objective(x: np.ndarray) -> np.ndarray:
             return cost(_full(s, corridor.decode(x), g))
 
-        return Stage(objective, corridor.bounds, budget, x0)
+        stall = max(1, int(self.p.stall_fraction * budget)) if self.p.stall_fraction > 0 else None
+        return Stage(objective, corridor.bounds, budget, x0, stall_evals=stall)
 
 
 def plan_swarm(problem: PlanProblem, optimizer: Optimizer, *, hierarchical: bool,

@@ -66,8 +66,12 @@ class Padded:
         self.strides = np.array([(occ.shape[1] + 2) * (occ.shape[2] + 2), occ.shape[2] + 2, 1])
 
     def index(self, cells: np.ndarray) -> np.ndarray:
-        c = np.clip(cells.astype(np.intp) + 1, 0, self.shape + 1)
-        return c @ self.strides
+        c = cells.astype(np.intp)
+        c += 1
+        np.maximum(c, 0, out=c)
+        np.minimum(c, self.shape + 1, out=c)
+        # Integer matmul is not BLAS; two multiply-adds are much faster.
+        return c[..., 0] * self.strides[0] + c[..., 1] * self.strides[1] + c[..., 2]
 
     def __call__(self, cells: np.ndarray) -> np.ndarray:
         return self.flat[self.index(cells)]
@@ -166,10 +170,18 @@ def segments_blocked(occ: np.ndarray | Padded, a: np.ndarray, b: np.ndarray) -> 
     lo = np.floor(pts + 0.5 - _EPS)
     hi = np.floor(pts + 0.5 + _EPS)
     pad = padded(occ)
-    hit = np.zeros(len(s), dtype=bool)
-    for mask in range(8):  # the up-to-8 cells whose closed cubes contain each sample point
-        sel = np.array([(mask >> ax) & 1 for ax in range(3)], dtype=bool)
-        hit |= pad(np.where(sel, hi, lo))
+    hit = pad(lo)
+    # Only points on a cell face/edge/corner (lo != hi on some axis) touch more than one cell; look up
+    # the other up-to-7 cells for those points only.
+    differ = lo != hi
+    edge = np.flatnonzero(differ.any(axis=1))
+    if len(edge):
+        lo_e, hi_e, d_e = lo[edge], hi[edge], differ[edge]
+        for mask in range(1, 8):
+            sel = np.array([(mask >> ax) & 1 for ax in range(3)], dtype=bool)
+            rows = np.flatnonzero(np.all(d_e[:, sel], axis=1))
+            if len(rows):
+                hit[edge[rows]] |= pad(np.where(sel, hi_e[rows], lo_e[rows]))
     return np.bincount(s[hit], minlength=n_seg) > 0
 
 

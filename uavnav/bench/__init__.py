@@ -1,0 +1,1 @@
+"""The paper's experiments (sweeps over maps, planners and seeds) and their summary tables."""
