@@ -1,0 +1,108 @@
+"""``uavnav upload / download / clear`` as a user runs them: subprocesses against sitl_mock."""
+
+from __future__ import annotations
+
+import json
+import socket
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from tests.integration.link_helpers import fence_and_rally, mission_of
+from uavnav.mission import compare_missions, load_mission, save_mission
+
+pytestmark = [pytest.mark.integration, pytest.mark.timeout(120)]
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def uavnav(*args: str, timeout_s: float = 60) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "uavnav", *args], cwd=ROOT, capture_output=True, text=True,
+                          timeout=timeout_s)
+
+
+@pytest.fixture(scope="module")
+def mock():
+    from sitl_mock.process import MockProcess
+
+    m = MockProcess(flavor="ardupilot", speedup=10, capacity=200, gps_delay_s=0.2).start()
+    yield m
+    m.stop()
+
+
+def test_upload_download_clear_round_trip_with_json(mock, tmp_path: Path) -> None:
+    plan = tmp_path / "m.plan"
+    mission = fence_and_rally(mission_of(40, "ardupilot"))
+    save_mission(mission, plan)
+
+    r = uavnav("upload", str(plan), "--connect", mock.gcs_url, "--json", "--wait-ready", "20")
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert out["ok"] and out["verified"] and out["counts"] == {"mission": 40, "fence": 5, "rally": 2}
+
+    back = tmp_path / "back.plan"
+    r = uavnav("download", "--connect", mock.gcs_url, "--out", str(back), "--json")
+    assert r.returncode == 0, r.stderr
+    got = load_mission(back)
+    for t in (0, 1, 2):
+        assert compare_missions(mission, got, "ardupilot", mission_type=t) == []
+
+    wpl = tmp_path / "back.waypoints"
+    r = uavnav("download", "--connect", mock.gcs_url, "--out", str(wpl))
+    assert r.returncode == 0 and "40 mission items" in r.stdout
+    assert compare_missions(mission, load_mission(wpl), "ardupilot") == []
+
+    r = uavnav("clear", "--connect", mock.gcs_url, "--mission-type", "all", "--json")
+    assert r.returncode == 0, r.stderr
+    assert json.loads(r.stdout)["cleared"] == ["mission", "fence", "rally"]
+
+
+def test_mavsdk_backend_from_the_cli(mock, tmp_path: Path) -> None:
+    plan = tmp_path / "m.plan"
+    save_mission(mission_of(20, "ardupilot"), plan)
+    r = uavnav("upload", str(plan), "--connect", mock.gcs_url, "--backend", "mavsdk", "--json")
+    assert r.returncode == 0, r.stderr
+    assert json.loads(r.stdout)["backend"] == "mavsdk"
+
+
+def test_rejection_exits_1_naming_the_code(mock, tmp_path: Path) -> None:
+    plan = tmp_path / "big.plan"
+    save_mission(mission_of(250, "ardupilot"), plan)  # the mock holds 200
+    r = uavnav("upload", str(plan), "--connect", mock.gcs_url)
+    assert r.returncode == 1
+    assert "MAV_MISSION_NO_SPACE" in r.stderr and "Only 200 items are supported" in r.stderr
+    assert "Traceback" not in r.stderr
+    r = uavnav("upload", str(plan), "--connect", mock.gcs_url, "--json")
+    assert r.returncode == 1
+    out = json.loads(r.stdout)
+    assert (out["ok"], out["error_type"], out["result"]) == (False, "MissionRejected", 4)
+
+
+def test_no_vehicle_exits_1_naming_the_url(tmp_path: Path) -> None:
+    plan = tmp_path / "m.plan"
+    save_mission(mission_of(5, "px4"), plan)
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    url = f"udpout:127.0.0.1:{s.getsockname()[1]}"
+    try:
+        r = uavnav("upload", str(plan), "--connect", url, "--connect-timeout", "0.5")
+    finally:
+        s.close()
+    assert r.returncode == 1 and url in r.stderr and "HEARTBEAT" in r.stderr
+
+
+@pytest.mark.parametrize(("args", "needle"), [
+    (["upload", "{dir}/nope.plan", "--connect", "udpout:127.0.0.1:9"], "no such file"),
+    (["upload", "{dir}/bad.plan", "--connect", "udpout:127.0.0.1:9"], "bad.plan"),
+    (["upload", "{dir}/m.plan", "--connect", "carrier-pigeon"], "unknown connection string"),
+    (["upload", "{dir}/m.plan", "--connect", "udpout:127.0.0.1:9", "--retries", "-2"], "--retries"),
+    (["download", "--connect", "udpout:127.0.0.1:9", "--out", "{dir}/no/such/dir/x.plan"], "does not exist"),
+    (["clear", "--connect", "udpout:127.0.0.1:9", "--mission-type", "geofence"], "--mission-type"),
+])
+def test_bad_input_exits_2_with_a_clear_message(tmp_path: Path, args: list[str], needle: str) -> None:
+    (tmp_path / "bad.plan").write_text('{"fileType": "Plan", "version": 1, "mission": {"items": 7}}')
+    save_mission(mission_of(5, "px4"), tmp_path / "m.plan")
+    r = uavnav(*[a.format(dir=tmp_path) for a in args])
+    assert r.returncode == 2, (r.stdout, r.stderr)
+    assert needle in r.stderr and "Traceback" not in r.stderr
