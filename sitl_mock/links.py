@@ -130,6 +130,10 @@ class Link:
             return
         try:
             buf = bytes(msg.pack(self.mav))
+            # pymavlink's MAVLink.send() advances the sequence number, pack() does not: do it here,
+            # so a GCS can count lost frames from the gaps as it would with a real vehicle
+            self.mav.seq = (self.mav.seq + 1) % 256
+            self.mav.total_packets_sent += 1
         except Exception:  # a field out of range for its wire type: log, never crash
             log.exception("cannot pack %s", msg.get_type())
             return

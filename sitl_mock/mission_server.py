@@ -194,6 +194,7 @@ class MissionServer:
         self.transfers: dict[int, Transfer] = {}
         self._px4_int_mode = True
         self._px4_sendlist: tuple[tuple[int, int, int], int] | None = None
+        self._px4_last_done: tuple[tuple[int, int, int], int, int] | None = None
         self.stats = {
             "uploads_accepted": 0,
             "uploads_failed": 0,
@@ -369,6 +370,11 @@ class MissionServer:
         if t is None or t.mission_type != mtype:
             if not self.flavor.is_px4:
                 return  # ArduPilot: no upload in progress on this link -> ignored
+            done = self._px4_last_done
+            if done is not None and done == (self._owner(link, msg), mtype, msg.seq + 1):
+                # PX4: the last item again - our ACCEPTED was lost; say it again
+                self._ack(link, sysid, compid, mavlink.MAV_MISSION_ACCEPTED, mtype)
+                return
             self._statustext(mavlink.MAV_SEVERITY_CRITICAL, "IGN MISSION_ITEM: No transfer")
             self._ack(link, sysid, compid, mavlink.MAV_MISSION_ERROR, mtype)
             return
@@ -408,6 +414,7 @@ class MissionServer:
                 items = [t.items[s] for s in range(t.count)]
             self._commit(mtype, items)
             self.stats["uploads_accepted"] += 1
+            self._px4_last_done = (t.owner, mtype, t.count)
             self._ack(link, sysid, compid, mavlink.MAV_MISSION_ACCEPTED, mtype)
             return
         self._request(t, now)

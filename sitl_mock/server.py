@@ -153,6 +153,7 @@ class MockServer:
         self._thread: threading.Thread | None = None
         self._last_heartbeat_wall: dict[int, float] = {}
         self._last_setpoint_wall = -math.inf
+        self._next_stream_due_s = 0.0
         self.commands_handled: dict[int, int] = {}
         self.errors = 0
         self._handlers: dict[str, Callable[[Link, Any, float], None]] = {
@@ -269,6 +270,8 @@ class MockServer:
                 for _ in range(self.clock.steps_due(max_steps=400)):
                     self.vehicle.step(dt)
                     self.clock.advance()
+                    if self.clock.sim_s >= self._next_stream_due_s:
+                        self._streams(now)
                     if self.recorder:
                         self.recorder.tick(self.vehicle)
                 if now >= next_parent_check:
@@ -286,7 +289,9 @@ class MockServer:
                     flush = getattr(ep, "flush", None)
                     if flush is not None:
                         flush()
-                timeout = min(max(self.clock.wall_until_next_step(), 0.002), 0.02)
+                # wake for I/O at once, otherwise every 20 ms wall: physics then runs the steps that fell
+                # due as one batch (cheap when idle at a high speedup; telemetry is capped in wall time)
+                timeout = 0.0 if self.clock.wall_until_next_step() <= 0.0 else 0.02
                 socks = [s for ep in self.endpoints for s in ep.fileobjs()]
                 try:
                     readable, _, _ = select.select(socks, [], [], timeout)
@@ -403,24 +408,39 @@ class MockServer:
 
     # ================================================================ telemetry
     def _telemetry(self, now: float) -> None:
-        sim = self.clock.sim_s
+        """Heartbeats (1 Hz wall) and the streams (simulated-time rates, capped in wall time)."""
         hb_period = 1.0 / self.cfg.heartbeat_wall_hz
-        min_wall = 1.0 / self.cfg.max_stream_wall_hz
         heartbeat = None
         for link in list(self.links):
             if now - self._last_heartbeat_wall.get(link.id, -math.inf) >= hb_period:
                 heartbeat = heartbeat or self._msg("HEARTBEAT")
                 link.send(heartbeat, now)
                 self._last_heartbeat_wall[link.id] = now
+        self._streams(now)
+
+    def _streams(self, now: float) -> None:
+        """Send every stream that is due in simulated time and not over its wall-rate cap, and note
+        when the next one falls due (the physics loop calls back then, so a message carries the
+        state and time_boot_ms of the step it was due at, not of the end of a batch)."""
+        sim = self.clock.sim_s
+        min_wall = 1.0 / self.cfg.max_stream_wall_hz
+        next_due = math.inf
+        for link in list(self.links):
             for name, st in link.streams.items():
                 interval, due, last_wall = st
-                if interval <= 0 or sim < due or now - last_wall < min_wall:
+                if interval <= 0:
                     continue
-                msg = self._msg(name)
-                st[1] = max(due + interval, sim) if due + interval > sim - interval else sim + interval
-                st[2] = now
-                if msg is not None:
-                    link.send(msg, now)
+                if now - last_wall < min_wall:
+                    continue  # capped: looked at again on the next loop pass
+                if sim >= due:
+                    due = due + interval if due + interval > sim else sim + interval
+                    st[1], st[2] = due, now
+                    msg = self._msg(name)
+                    if msg is not None:
+                        link.send(msg, now)
+                    continue
+                next_due = min(next_due, due)
+        self._next_stream_due_s = next_due
 
     def _msg(self, name: str) -> Any:
         v = self.vehicle
