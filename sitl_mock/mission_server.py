@@ -34,6 +34,7 @@ from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from .dialect import MissionAck, MissionCount
 from .flavors import Flavor
 
 log = logging.getLogger("sitl_mock.mission")
@@ -212,8 +213,11 @@ class MissionServer:
     def _active(self, mission_type: int) -> Transfer | None:
         return self.transfers.get(self._slot(mission_type))
 
-    def _ack(self, link: Any, sysid: int, compid: int, result: int, mission_type: int) -> None:
-        self._send(link, mavlink.MAVLink_mission_ack_message(sysid, compid, result, mission_type))
+    def _ack(
+        self, link: Any, sysid: int, compid: int, result: int, mission_type: int, opaque_id: int = 0
+    ) -> None:
+        """MISSION_ACK; an accepted upload carries the new plan's id in opaque_id (0 otherwise)."""
+        self._send(link, MissionAck(sysid, compid, result, mission_type, opaque_id))
 
     def item_count(self, mission_type: int) -> int:
         n = len(self.plans[mission_type].items)
@@ -221,6 +225,10 @@ class MissionServer:
             # ArduPilot: item 0 is home and always counted once home exists
             return max(n, 1) if self._home_item() is not None else n
         return n
+
+    def plan_id(self, mission_type: int) -> int:
+        """The stored plan's id (a CRC32 of its items; 0 for an empty plan), as PX4 does it."""
+        return self.plans[mission_type].opaque_id if mission_type in self.plans else 0
 
     def max_items(self, mission_type: int) -> int:
         if mission_type == TYPE_MISSION and self.flavor.home_at_seq0 and self._home_item() is None:
@@ -373,7 +381,7 @@ class MissionServer:
             done = self._px4_last_done
             if done is not None and done == (self._owner(link, msg), mtype, msg.seq + 1):
                 # PX4: the last item again - our ACCEPTED was lost; say it again
-                self._ack(link, sysid, compid, mavlink.MAV_MISSION_ACCEPTED, mtype)
+                self._ack(link, sysid, compid, mavlink.MAV_MISSION_ACCEPTED, mtype, self.plan_id(mtype))
                 return
             self._statustext(mavlink.MAV_SEVERITY_CRITICAL, "IGN MISSION_ITEM: No transfer")
             self._ack(link, sysid, compid, mavlink.MAV_MISSION_ERROR, mtype)
@@ -415,7 +423,7 @@ class MissionServer:
             self._commit(mtype, items)
             self.stats["uploads_accepted"] += 1
             self._px4_last_done = (t.owner, mtype, t.count)
-            self._ack(link, sysid, compid, mavlink.MAV_MISSION_ACCEPTED, mtype)
+            self._ack(link, sysid, compid, mavlink.MAV_MISSION_ACCEPTED, mtype, self.plan_id(mtype))
             return
         self._request(t, now)
 
@@ -489,7 +497,7 @@ class MissionServer:
             return
         if self.flavor.is_px4:
             self._px4_sendlist = (self._owner(link, msg), mtype)
-        self._send(link, mavlink.MAVLink_mission_count_message(sysid, compid, self.item_count(mtype), mtype))
+        self._send(link, MissionCount(sysid, compid, self.item_count(mtype), mtype, self.plan_id(mtype)))
 
     def handle_request(self, link: Any, msg: Any, now: float, is_int: bool) -> None:
         mtype = getattr(msg, "mission_type", 0)

@@ -25,6 +25,7 @@ from typing import Any, TextIO
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from .clock import SimClock
+from .dialect import MissionCurrent
 from .faults import FaultConfig
 from .flavors import (
     AP_AUTO,
@@ -494,7 +495,8 @@ class MockServer:
             n = self.missions.item_count(TYPE_MISSION)
             total = max(n - 1, 0) if self.flavor.home_at_seq0 else n
             mode = 1 if v.behaviour is Behaviour.AUTO else 2
-            return mavlink.MAVLink_mission_current_message(max(v.seq, 0), total, v.mission_state(), mode)
+            ids = [self.missions.plan_id(t) for t in (TYPE_MISSION, TYPE_FENCE, TYPE_RALLY)]
+            return MissionCurrent(max(v.seq, 0), total, v.mission_state(), mode, *ids)
         if name == "SYS_STATUS":
             S = mavlink
             sensors = (

@@ -4,6 +4,7 @@ mission, fence and rally, both flavours, and the ack codes."""
 from __future__ import annotations
 
 import math
+import struct
 
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
@@ -140,4 +141,30 @@ def test_bad_item_is_refused_and_previous_mission_kept(sitl_mock, flavor, item, 
     kept = gcs.download()
     assert len(kept) == len(good)  # atomic: not a mix of the two
     assert [k.x for k in kept[1:]] == [round(g[6] * 1e7) if g[1] == 16 else 0 for g in good[1:]]
+    gcs.close()
+
+
+def _ext_payload(m, fmt: str) -> tuple:
+    """Decode a message's wire payload with the current common.xml layout (extensions included;
+    MAVLink 2 trims trailing zero bytes, so pad first). Independent of the mock's own classes."""
+    payload = bytes(m.get_msgbuf()[10:-2])
+    size = struct.calcsize(fmt)
+    return struct.unpack(fmt, payload.ljust(size, b"\0")[:size])
+
+
+@pytest.mark.parametrize("flavor", ["ardupilot", "px4"])
+def test_plan_ids_on_ack_count_and_current(sitl_mock, flavor):
+    ap = flavor == "ardupilot"
+    _, gcs = _ready(sitl_mock, flavor)
+    ack, _ = gcs.upload(_mission(ap))
+    opaque = _ext_payload(ack, "<BBBBI")[4]
+    assert opaque != 0
+    gcs.mav.mission_request_list_send(1, 1, 0)
+    count = gcs.recv("MISSION_COUNT")
+    assert _ext_payload(count, "<HBBBI")[4] == opaque  # the GCS can skip re-downloading this plan
+    cur = gcs.recv("MISSION_CURRENT")
+    mission_id, fence_id, rally_id = _ext_payload(cur, "<HHBBIII")[4:]
+    assert mission_id == opaque and fence_id == 0 and rally_id == 0
+    ack2, _ = gcs.upload(_mission(ap, n_wp=4))  # a different plan -> a different id
+    assert _ext_payload(ack2, "<BBBBI")[4] not in (0, opaque)
     gcs.close()
