@@ -264,9 +264,18 @@ class MavConnection:
 
     def _receive_loop(self) -> None:
         transport = self._transport
+        # UDP: parse whole datagrams ourselves. pymavlink's recv_msg adds per-message bookkeeping
+        # (packet-loss counters, per-system state) we do not use, and this loop is on the critical path
+        # of every mission item. Other transports keep recv_msg's stream handling.
+        datagrams = isinstance(transport, mavutil.mavudp)
         while not self._stop.is_set():
             try:
-                msg = transport.recv_msg()
+                if datagrams:
+                    data = transport.recv()
+                    msgs = self.mav.parse_buffer(data) if data else None
+                else:
+                    msg = transport.recv_msg()
+                    msgs = [msg] if msg is not None else None
             except mavlink2.MAVError as exc:  # e.g. a frame signed with another key: drop it, go on
                 log.debug("dropped a frame from %s: %s", self.url, exc)
                 continue
@@ -277,19 +286,23 @@ class MavConnection:
                 log.warning("receive from %s failed: %s", self.url, exc)
                 self._stop.wait(0.2)
                 continue
-            if msg is None:
+            if not msgs:
                 transport.select(0.05)
                 continue
-            mtype = msg.get_type()
-            if mtype == "BAD_DATA":
-                continue
-            self.messages_received += 1
-            for sub in self._subs:  # a tuple snapshot: subscribe/unsubscribe from handlers is safe
-                if sub.types is None or mtype in sub.types:
-                    try:
-                        sub.handler(msg)
-                    except Exception:
-                        log.exception("handler for %s raised", mtype)
+            for msg in msgs:
+                self._dispatch(msg)
+
+    def _dispatch(self, msg: Any) -> None:
+        mtype = msg.get_type()
+        if mtype == "BAD_DATA":
+            return
+        self.messages_received += 1
+        for sub in self._subs:  # a tuple snapshot: subscribe/unsubscribe from handlers is safe
+            if sub.types is None or mtype in sub.types:
+                try:
+                    sub.handler(msg)
+                except Exception:
+                    log.exception("handler for %s raised", mtype)
 
     # ------------------------------------------------------------------ discovery
     def wait_vehicle(self, timeout_s: float, *, target_system: int | None = None) -> VehicleIdentity:

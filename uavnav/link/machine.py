@@ -39,6 +39,9 @@ class TransferConfig:
     adaptive: bool = True           # shorten the waits to the measured round trip (never beyond the above)
     min_timeout_s: float = 0.01     # floor of the adaptive timeout
     command_timeout_s: float = 1.5  # COMMAND_ACK wait (IN_PROGRESS extends it)
+    pipeline: bool = True           # upload: send item k+1 with item k, before its request (see
+    #                                 UploadMachine._on_request); both firmwares take an item whose seq
+    #                                 is the one they expect, requested or not
     upload_window: int = 4          # on an upload timeout, resend up to this many items (1: only the
     #                                 requested one, as the spec; see UploadMachine._on_timeout)
 

@@ -173,6 +173,8 @@ class UploadMachine(Machine):
         self.implied_requests = 0
         self._implied_at: float | None = None
         self._error_acks = 0
+        self._sent_at_seq: dict[int, float] = {}  # when each item was last sent
+        self._messages: list[Any] = [None] * len(self.items)
         self.resends = 0
         self.invalid_sequence_seen = False
         self.not_ready_text: str | None = None
@@ -221,7 +223,11 @@ class UploadMachine(Machine):
             self._answered(now)  # the request for a new seq is the answer to our previous item/count
         else:
             self._retransmitted = True  # Karn: the next round trip is ambiguous
-        self._send_item(seq)
+        sent_at = self._sent_at_seq.get(seq)
+        crossing = (fresh and sent_at is not None
+                    and now - sent_at < self._timeout_s(self.config.item_timeout_s))
+        if not crossing:  # (a pipelined item already on its way crossed this request: do not repeat it)
+            self._send_item(seq, now)
         self.state = "items"
         if fresh:
             self.max_requested = seq
@@ -229,12 +235,22 @@ class UploadMachine(Machine):
             self._sent_fresh(now)
             if self.progress:
                 self.progress(seq, self.count)
+            if self.config.pipeline and seq + 1 < self.count and seq + 1 not in self._sent_at_seq:
+                # Send the next item now, before the vehicle asks: its request for it then crosses the
+                # item on the wire, and the round trip per item is hidden (see TransferConfig.pipeline).
+                self._send_item(seq + 1, now)
         self._arm_after_item(now, seq)
 
-    def _send_item(self, seq: int) -> None:
-        self._send(item_to_message(self.items[seq], self.target_system, self.target_component))
+    def _send_item(self, seq: int, now: float | None = None) -> None:
+        msg = self._messages[seq]
+        if msg is None:  # built once per item: a resend or an answer costs only the framing
+            msg = self._messages[seq] = item_to_message(self.items[seq], self.target_system,
+                                                        self.target_component)
+        self._send(msg)
         self.last_sent_seq = seq
         self.max_sent = max(self.max_sent, seq)
+        if now is not None:
+            self._sent_at_seq[seq] = now
 
     def _all_sent(self) -> bool:
         return self.max_sent == self.count - 1
@@ -267,7 +283,7 @@ class UploadMachine(Machine):
                     and (self._implied_at is None or now - self._implied_at >= interval)):
                 self.implied_requests += 1
                 self._implied_at = now
-                self._send_item(nxt)
+                self._send_item(nxt, now)
             return
         seq = self.max_requested if self.max_requested >= 0 else None
         if result == NO_SPACE and self.state == "count_sent" and self.count > 0:
@@ -333,7 +349,7 @@ class UploadMachine(Machine):
         lo = max(self.max_requested, 0)
         hi = min(self.max_sent + 1, lo + self.config.upload_window - 1, self.count - 1)
         for seq in range(lo, max(lo, hi) + 1):
-            self._send_item(seq)
+            self._send_item(seq, now)
         self.implied_requests += max(0, hi - lo)
         seq = lo
         self._arm_after_item(now, seq)

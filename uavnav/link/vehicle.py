@@ -313,9 +313,12 @@ class Vehicle:
             ("AUTOPILOT_VERSION",))
         try:
             t0 = time.monotonic()
-            result = self.command_result(MAV.MAV_CMD_REQUEST_MESSAGE, MAV.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
+            machine = CommandMachine(self.conn.send, MAV.MAV_CMD_REQUEST_MESSAGE,
+                                     (MAV.MAVLINK_MSG_ID_AUTOPILOT_VERSION,), **self.missions._kw())
+            result = drive(self.conn, machine)
             if result == MAV.MAV_RESULT_ACCEPTED:
-                self.missions.rtt.sample(time.monotonic() - t0)
+                if machine.confirmation == 0:  # Karn: a resent command's round trip is ambiguous
+                    self.missions.rtt.sample(time.monotonic() - t0)
                 deadline = time.monotonic() + 1.0
                 while not got and time.monotonic() < deadline:
                     time.sleep(0.005)
