@@ -22,7 +22,7 @@ import numpy as np
 
 from uavnav.errors import PlanningError
 from uavnav.planning.cost import CostWeights, PathCost
-from uavnav.planning.optim.base import Optimizer
+from uavnav.planning.optim.base import IterState, Optimizer
 from uavnav.planning.problem import Corridor
 from uavnav.planning.traversal import Padded, _occupied, padded, path_blocked, path_is_free, segments_blocked
 
@@ -50,6 +50,7 @@ class _LegRepairer:
         self.occ, self.opt, self.rng, self.w = occ, optimizer, rng, weights
         self.scale, self.visited, self.max_depth, self.evals = scale, visited, max_depth, evals_per_leg
         self.nfev = 0
+        self.polish_iters = 3
         self.shape = tuple(int(v) for v in occ.shape)
         self.max_extent = float(max(self.shape))
 
@@ -59,13 +60,26 @@ class _LegRepairer:
         corridor = Corridor.straight(a, b, 1, self.shape, lateral=lateral)
         cost = PathCost(self.occ, b, self.w, scale=self.scale, visited=self.visited)
 
+        seen = {"free_at": None}
+
         def objective(x: np.ndarray) -> np.ndarray:
             m = corridor.decode(x)
             p = len(m)
-            return cost(np.concatenate([np.broadcast_to(a, (p, 1, 3)), m, np.broadcast_to(b, (p, 1, 3))], 1))
+            terms = cost.terms(np.concatenate([np.broadcast_to(a, (p, 1, 3)), m,
+                                               np.broadcast_to(b, (p, 1, 3))], 1))
+            if seen["free_at"] is None and np.any(terms["collision"] == 0.0):
+                seen["free_at"] = 0
+            return terms["total"]
+
+        def settle(state: IterState) -> bool:
+            # Once a clear detour exists, a few more iterations polish it; the finish pulls it taut.
+            if seen["free_at"] is None:
+                return False
+            seen["free_at"] += 1
+            return seen["free_at"] > self.polish_iters
 
         res = self.opt.minimize(objective, corridor.bounds, rng=self.rng, max_evals=self.evals,
-                                x0=np.zeros((1, corridor.dim)))
+                                x0=np.zeros((1, corridor.dim)), callback=settle)
         self.nfev += res.nfev
         cands = np.concatenate([res.x[None], res.population]) if res.population.size else res.x[None]
         fits = np.concatenate([[res.fun], res.fitness]) if res.population.size else np.array([res.fun])
