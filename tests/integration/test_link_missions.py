@@ -176,3 +176,16 @@ def test_signed_link_works_and_an_unsigned_gcs_is_ignored() -> None:
         finally:
             unsigned.close()
         assert len(vehicle.download_mission().items) == 6  # the unsigned write changed nothing
+
+
+def test_the_vehicles_plan_id_lets_a_re_upload_be_skipped(clean) -> None:
+    vehicle, _ = clean
+    mission = mission_of(9, vehicle.flavour)
+    first = vehicle.upload_mission(mission)
+    assert first.opaque_ids[0] != 0  # MISSION_ACK.opaque_id, read from the extension bytes
+    assert vehicle.missions.plan_id(0) == (9, first.opaque_ids[0])  # and MISSION_COUNT's
+    again = vehicle.upload_mission(mission, skip_unchanged=True)
+    assert again.skipped == (0,)
+    changed = mission_of(10, vehicle.flavour)
+    third = vehicle.upload_mission(changed, skip_unchanged=True)
+    assert third.skipped == () and third.opaque_ids[0] != first.opaque_ids[0]

@@ -112,6 +112,39 @@ def _open_transport(url: str, baud: int, source_system: int, source_component: i
                                "or a serial device such as /dev/ttyUSB0,57600")
 
 
+# The upload's critical path is one MISSION_REQUEST(_INT) in, one MISSION_ITEM_INT out, per item;
+# pymavlink's generic parser spends ~60 µs of Python on each, which on a loaded machine is most of an
+# upload's time. These two (5-byte payload) are decoded directly from an unsigned MAVLink 2 datagram,
+# CRC checked as pymavlink does; anything else (signed, several frames, other ids) takes pymavlink's path.
+_FAST_TYPES = {cls.id: cls for cls in (mavlink2.MAVLink_mission_request_int_message,
+                                       mavlink2.MAVLink_mission_request_message)}
+
+
+def fast_decode(frame: bytes) -> Any | None:
+    """The pymavlink message for a datagram holding exactly one unsigned MAVLink 2 MISSION_REQUEST_INT or
+    MISSION_REQUEST with a valid CRC; None for anything else (the caller then uses pymavlink)."""
+    n = len(frame)
+    if n < 12 or frame[0] != 0xFD or frame[2] != 0 or n != 12 + frame[1]:
+        return None
+    msg_id = frame[7] | frame[8] << 8 | frame[9] << 16
+    cls = _FAST_TYPES.get(msg_id)
+    if cls is None:
+        return None
+    plen = frame[1]
+    crc = mavlink2.x25crc(frame[1:10 + plen])
+    crc.accumulate(bytes((cls.crc_extra,)))
+    if crc.crc != frame[10 + plen] | frame[11 + plen] << 8:
+        return None
+    payload = frame[10:10 + plen].ljust(cls.unpacker.size, b"\0")
+    seq, target_system, target_component, mission_type = cls.unpacker.unpack(payload[:cls.unpacker.size])
+    msg = cls(target_system, target_component, seq, mission_type)
+    msg._header = mavlink2.MAVLink_header(msg_id, 0, frame[3], plen, frame[4], frame[5], frame[6])
+    msg._msgbuf = bytearray(frame)
+    msg._payload = payload
+    msg._crc = crc.crc
+    return msg
+
+
 class Subscription:
     """A handle from :meth:`MavConnection.subscribe`; ``close()`` (or ``with``) unsubscribes."""
 
@@ -272,7 +305,8 @@ class MavConnection:
             try:
                 if datagrams:
                     data = transport.recv()
-                    msgs = self.mav.parse_buffer(data) if data else None
+                    fast = fast_decode(data) if data and self.mav.signing.secret_key is None else None
+                    msgs = [fast] if fast is not None else (self.mav.parse_buffer(data) if data else None)
                 else:
                     msg = transport.recv_msg()
                     msgs = [msg] if msg is not None else None

@@ -39,9 +39,10 @@ class TransferConfig:
     adaptive: bool = True           # shorten the waits to the measured round trip (never beyond the above)
     min_timeout_s: float = 0.01     # floor of the adaptive timeout
     command_timeout_s: float = 1.5  # COMMAND_ACK wait (IN_PROGRESS extends it)
-    pipeline: bool = True           # upload: send item k+1 with item k, before its request (see
-    #                                 UploadMachine._on_request); both firmwares take an item whose seq
-    #                                 is the one they expect, requested or not
+    pipeline: int = 2               # upload: keep this many items ahead of the vehicle's requests (0:
+    #                                 only answer requests, as the spec's sequence diagram); both
+    #                                 firmwares take an in-order item whose seq they expect, requested
+    #                                 or not (see UploadMachine._on_request)
     upload_window: int = 4          # on an upload timeout, resend up to this many items (1: only the
     #                                 requested one, as the spec; see UploadMachine._on_timeout)
 
@@ -51,6 +52,8 @@ class TransferConfig:
         for name in ("timeout_s", "item_timeout_s", "min_timeout_s", "command_timeout_s"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"{name} must be > 0, got {getattr(self, name)}", field=name)
+        if not 0 <= self.pipeline <= 16:
+            raise ConfigError(f"pipeline must be 0..16 items, got {self.pipeline}", field="pipeline")
         if self.upload_window < 1:
             raise ConfigError(f"upload_window must be >= 1, got {self.upload_window}", field="upload_window")
         if self.retries < 0:

@@ -235,10 +235,11 @@ class UploadMachine(Machine):
             self._sent_fresh(now)
             if self.progress:
                 self.progress(seq, self.count)
-            if self.config.pipeline and seq + 1 < self.count and seq + 1 not in self._sent_at_seq:
-                # Send the next item now, before the vehicle asks: its request for it then crosses the
-                # item on the wire, and the round trip per item is hidden (see TransferConfig.pipeline).
-                self._send_item(seq + 1, now)
+            # Send the next items now, before the vehicle asks: its request for each then crosses the
+            # item on the wire, and our latency per item is hidden (see TransferConfig.pipeline).
+            for ahead in range(seq + 1, min(seq + 1 + self.config.pipeline, self.count)):
+                if ahead not in self._sent_at_seq:
+                    self._send_item(ahead, now)
         self._arm_after_item(now, seq)
 
     def _send_item(self, seq: int, now: float | None = None) -> None:

@@ -87,7 +87,7 @@ def test_upload_resends_the_last_item_when_the_vehicle_goes_quiet() -> None:
     sim = Sim()
     sim.drop_up = {("MISSION_ITEM_INT", 3)}  # seq 2's first copy is lost
     items = waypoints(5)
-    upload(sim, items, adaptive=False, pipeline=False, upload_window=1)
+    upload(sim, items, adaptive=False, pipeline=0, upload_window=1)
     assert sim.gcs_tx.sent["MISSION_ITEM_INT"] == 6
     assert sim.vehicle.stored[0] == items
 
@@ -241,7 +241,7 @@ def test_upload_rejects_items_not_numbered_from_zero() -> None:
 def test_pipelined_upload_sends_each_item_once_and_hides_the_round_trip(flavour: str) -> None:
     items = waypoints(100)
     times = {}
-    for pipeline in (False, True):
+    for pipeline in (0, 2):
         sim = Sim()
         sim.vehicle.flavour = flavour
         sim.vehicle.legacy_requests = flavour == "ardupilot"
@@ -251,7 +251,7 @@ def test_pipelined_upload_sends_each_item_once_and_hides_the_round_trip(flavour:
         assert "MISSION_ACK" not in {k for k, v in sim.gcs_rx.sent.items() if v > 1}  # no INVALID_SEQUENCE
         times[pipeline] = sim.now
     # 1 ms each way: 2 ms per item when every item waits for its request, ~1 ms when pipelined
-    assert times[True] < 0.6 * times[False]
+    assert times[2] < 0.6 * times[0]
 
 
 def test_adaptive_timeout_makes_a_lost_item_cost_far_less_than_250_ms() -> None:
