@@ -51,7 +51,7 @@ def _heartbeat(gcs: Gcs, cond) -> object:
     ("flavor", "refusal"), [("ardupilot", C.MAV_RESULT_FAILED), ("px4", C.MAV_RESULT_TEMPORARILY_REJECTED)]
 )
 def test_arming_refused_until_gps_fix_and_home(sitl_mock, flavor, refusal):
-    mock = sitl_mock(flavor=flavor, speedup=1, gps_delay_s=1.5)
+    mock = sitl_mock(flavor=flavor, speedup=4, gps_delay_s=4.0)
     with Gcs(mock.gcs_url) as gcs:
         assert gcs.wait_heartbeat() is not None
         ack = gcs.command(C.MAV_CMD_COMPONENT_ARM_DISARM, 1)

@@ -73,9 +73,10 @@ def _gcs_for(sitl_mock, **kw):
 
 def _param_values(gcs, lists: int) -> list:
     got = []
-    for _ in range(lists):
-        gcs.mav.param_request_list_send(1, 1)
-        while (m := gcs.recv("PARAM_VALUE", timeout=0.3)) is not None:
+    for _ in range(lists // 5):  # 5 lists (60 frames) at a time: well within the socket buffer
+        for _ in range(5):
+            gcs.mav.param_request_list_send(1, 1)
+        while (m := gcs.recv("PARAM_VALUE", timeout=0.15)) is not None:
             got.append(m)
     return got
 
@@ -101,12 +102,12 @@ def test_inbound_drop_and_reorder(sitl_mock):
         sitl_mock, faults=["in.drop=0.5", "in.reorder=0.3", "seed=5", "msgs=PARAM_REQUEST_READ"]
     )
     order = []
-    for i in range(200):
-        gcs.mav.param_request_read_send(1, 1, b"", i % 12)
-        m = gcs.recv("PARAM_VALUE", timeout=0.05)
-        if m is not None:
+    for group in range(10):
+        for i in range(20):
+            gcs.mav.param_request_read_send(1, 1, b"", (group * 20 + i) % 12)
+        while (m := gcs.recv("PARAM_VALUE", timeout=0.1)) is not None:
             order.append(m.param_index)
-    while (m := gcs.recv("PARAM_VALUE", timeout=0.6)) is not None:  # reordered frames come late
+    while (m := gcs.recv("PARAM_VALUE", timeout=0.7)) is not None:  # a reordered frame comes late
         order.append(m.param_index)
     gcs.close()
     mock.stop()

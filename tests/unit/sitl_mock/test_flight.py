@@ -36,7 +36,7 @@ def _plan(ap: bool) -> tuple[list[tuple], list[int]]:
 def test_mission_flies_to_its_end(sitl_mock, tmp_path, flavor):
     ap = flavor == "ardupilot"
     record = tmp_path / "flight.jsonl"
-    mock = sitl_mock(flavor=flavor, speedup=100, gps_delay_s=0.5, record=record)
+    mock = sitl_mock(flavor=flavor, speedup=200, gps_delay_s=0.5, record=record)
     gcs = Gcs(mock.gcs_url)
     assert gcs.wait_heartbeat() is not None and gcs.wait_gps_home() is not None
     items, expected = _plan(ap)

@@ -106,41 +106,41 @@ def test_ardupilot_no_space_before_home(sitl_mock):
         assert text is not None and text.text.startswith("Only 0 items")
 
 
-@pytest.mark.parametrize(
-    ("item", "code"),
-    [
-        (
-            (mavlink.MAV_FRAME_BODY_FRD, mavlink.MAV_CMD_NAV_WAYPOINT, 0, 0, 0, 0, 47.4, 8.5, 20),
-            mavlink.MAV_MISSION_UNSUPPORTED_FRAME,
-        ),
-        ((REL, mavlink.MAV_CMD_DO_WINCH, 0, 0, 0, 0, 47.4, 8.5, 20), mavlink.MAV_MISSION_UNSUPPORTED),
-        (
-            (REL, mavlink.MAV_CMD_NAV_WAYPOINT, 0, 0, 0, 0, 95.0, 8.5, 20),
-            mavlink.MAV_MISSION_INVALID_PARAM5_X,
-        ),
-        (
-            (REL, mavlink.MAV_CMD_NAV_WAYPOINT, 0, 0, 0, 0, 47.4, 200.0, 20),
-            mavlink.MAV_MISSION_INVALID_PARAM6_Y,
-        ),
-        (
-            (REL, mavlink.MAV_CMD_NAV_WAYPOINT, 0, 0, 0, 0, 47.4, 8.5, math.nan),
-            mavlink.MAV_MISSION_INVALID_PARAM7,
-        ),
-    ],
-)
+BAD_ITEMS = [
+    (
+        (mavlink.MAV_FRAME_BODY_FRD, mavlink.MAV_CMD_NAV_WAYPOINT, 0, 0, 0, 0, 47.4, 8.5, 20),
+        mavlink.MAV_MISSION_UNSUPPORTED_FRAME,
+    ),
+    ((REL, mavlink.MAV_CMD_DO_WINCH, 0, 0, 0, 0, 47.4, 8.5, 20), mavlink.MAV_MISSION_UNSUPPORTED),
+    (
+        (REL, mavlink.MAV_CMD_NAV_WAYPOINT, 0, 0, 0, 0, 95.0, 8.5, 20),
+        mavlink.MAV_MISSION_INVALID_PARAM5_X,
+    ),
+    (
+        (REL, mavlink.MAV_CMD_NAV_WAYPOINT, 0, 0, 0, 0, 47.4, 200.0, 20),
+        mavlink.MAV_MISSION_INVALID_PARAM6_Y,
+    ),
+    (
+        (REL, mavlink.MAV_CMD_NAV_WAYPOINT, 0, 0, 0, 0, 47.4, 8.5, math.nan),
+        mavlink.MAV_MISSION_INVALID_PARAM7,
+    ),
+]
+
+
 @pytest.mark.parametrize("flavor", ["ardupilot", "px4"])
-def test_bad_item_is_refused_and_previous_mission_kept(sitl_mock, flavor, item, code):
+def test_bad_items_are_refused_and_previous_mission_kept(sitl_mock, flavor):
     ap = flavor == "ardupilot"
     _mock, gcs = _ready(sitl_mock, flavor)
     good = _mission(ap)
     assert gcs.upload(good)[0].type == mavlink.MAV_MISSION_ACCEPTED
-    bad = _mission(ap, n_wp=5)
-    bad[3] = item
-    ack, _ = gcs.upload(bad)
-    assert ack is not None and ack.type == code
-    kept = gcs.download()
-    assert len(kept) == len(good)  # atomic: not a mix of the two
-    assert [k.x for k in kept[1:]] == [round(g[6] * 1e7) if g[1] == 16 else 0 for g in good[1:]]
+    for item, code in BAD_ITEMS:
+        bad = _mission(ap, n_wp=5)
+        bad[3] = item
+        ack, _ = gcs.upload(bad)
+        assert ack is not None and ack.type == code
+        kept = gcs.download()
+        assert len(kept) == len(good)  # atomic: not a mix of the two
+        assert [k.x for k in kept[1:]] == [round(g[6] * 1e7) if g[1] == 16 else 0 for g in good[1:]]
     gcs.close()
 
 

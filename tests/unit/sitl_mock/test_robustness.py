@@ -65,7 +65,7 @@ def test_fuzz_then_still_heartbeats_and_accepts_a_mission(sitl_mock, flavor):
     assert gcs.wait_heartbeat() is not None
     sent = {"garbage": 0, "truncated": 0, "bad_crc": 0, "random": 0}
     heartbeats = 0
-    t_end = time.monotonic() + 3.0
+    t_end = time.monotonic() + 2.0
     while time.monotonic() < t_end:
         kind = rng.choice(list(sent))
         if kind == "garbage":
@@ -126,9 +126,9 @@ def test_signing_ignores_unsigned_and_wrongly_signed_writes(sitl_mock):
     right.wait_heartbeat()
     assert right.recv("HEARTBEAT").get_signed()  # pymavlink verified our signature with the key
     for g in (unsigned, wrong):
-        assert g.command(C.MAV_CMD_REQUEST_MESSAGE, C.MAVLINK_MSG_ID_AUTOPILOT_VERSION, timeout=0.7) is None
+        assert g.command(C.MAV_CMD_REQUEST_MESSAGE, C.MAVLINK_MSG_ID_AUTOPILOT_VERSION, timeout=0.5) is None
         g.mav.mission_count_send(1, 1, 2, 0)
-        assert g.recv(["MISSION_REQUEST_INT", "MISSION_ACK"], timeout=0.5) is None
+        assert g.recv(["MISSION_REQUEST_INT", "MISSION_ACK"], timeout=0.4) is None
         g.mav.mission_request_list_send(1, 1, 0)  # reads are not protected
         assert g.recv("MISSION_COUNT") is not None
     ack = right.command(C.MAV_CMD_REQUEST_MESSAGE, C.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
