@@ -126,6 +126,50 @@ class WireItem:
         )
 
 
+# ArduPilot commands whose position is stored (AP_Mission keeps a Location for them); the rest read
+# back in frame 0 with x/y/z 0.
+AP_LOCATION_COMMANDS = frozenset(
+    {
+        C.MAV_CMD_NAV_WAYPOINT,
+        C.MAV_CMD_NAV_LOITER_UNLIM,
+        C.MAV_CMD_NAV_LOITER_TURNS,
+        C.MAV_CMD_NAV_LOITER_TIME,
+        C.MAV_CMD_NAV_LAND,
+        C.MAV_CMD_NAV_TAKEOFF,
+        C.MAV_CMD_DO_SET_ROI,
+        C.MAV_CMD_DO_LAND_START,
+    }
+)
+
+
+def _fin(x: float) -> float:
+    return x if math.isfinite(x) else 0.0
+
+
+def ardupilot_stored(it: WireItem) -> WireItem:
+    """What ArduPilot's storage keeps of an item, i.e. what it reads back (MAVLINK_NOTES.md, seen on
+    ArduCopter SITL; AP_Mission's packed command): no NaN params; altitude as int32 centimetres;
+    NAV_WAYPOINT keeps only its hold time, as uint16 whole seconds (acceptance radius, pass radius
+    and yaw dropped), NAV_LOITER_TIME its time likewise; commands without a stored location come
+    back in frame 0 with x/y/z 0; autocontinue reads 1; rally altitude is int16 metres."""
+    p = [_fin(it.param1), _fin(it.param2), _fin(it.param3), _fin(it.param4)]
+    frame, x, y, z = it.frame, it.x, it.y, _fin(it.z)
+    if it.mission_type == TYPE_MISSION:
+        if it.command in (C.MAV_CMD_NAV_WAYPOINT, C.MAV_CMD_NAV_LOITER_TIME):
+            p[0] = float(min(max(int(p[0]), 0), 65535))
+        if it.command == C.MAV_CMD_NAV_WAYPOINT:
+            p[1] = p[2] = p[3] = 0.0
+        if it.command in AP_LOCATION_COMMANDS:
+            z = int(z * 100.0) / 100.0
+        else:
+            frame, x, y, z = mavlink.MAV_FRAME_GLOBAL, 0, 0, 0.0
+    elif it.mission_type == TYPE_RALLY:
+        z = float(max(min(int(z), 32767), -32768))
+    return replace(
+        it, frame=frame, x=x, y=y, z=z, param1=p[0], param2=p[1], param3=p[2], param4=p[3], autocontinue=1
+    )
+
+
 @dataclass
 class Plan:
     items: list[WireItem] = field(default_factory=list)
@@ -457,6 +501,8 @@ class MissionServer:
 
     def _commit(self, mtype: int, items: list[WireItem]) -> None:
         items = [replace(it, seq=i, current=0, mission_type=mtype) for i, it in enumerate(items)]
+        if not self.flavor.is_px4:
+            items = [ardupilot_stored(it) if it.seq > 0 or mtype != TYPE_MISSION else it for it in items]
         plan = Plan(items=items, opaque_id=plan_id(items))
         self.plans[mtype] = plan
         self._on_commit(mtype, plan)

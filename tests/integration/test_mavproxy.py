@@ -92,7 +92,7 @@ def test_mavproxy_wp_load_list_save(sitl_mock, tmp_path):
         assert console.wait_for("Sent all 6 waypoints"), console.out
         assert console.wait_for("MISSION_ACK: TYPE_MISSION: ACCEPTED"), console.out
         console.send("wp list")
-        assert console.wait_for("20 3 0.0000000000 0.0000000000 0.000000"), console.out  # the RTL row
+        assert console.wait_for("20 0 0.0000000000 0.0000000000 0.000000"), console.out  # RTL, frame 0
         listed = [ln for ln in console.out.splitlines() if ln.strip()[:3] in ("16 ", "22 ", "178", "20 ")]
         assert len(listed) == 6
         console.send(f"wp save {dst}")
@@ -100,6 +100,9 @@ def test_mavproxy_wp_load_list_save(sitl_mock, tmp_path):
     finally:
         console.stop()
     saved, loaded = _rows(dst.read_text()), _rows(WPL)
+    for row in loaded:  # ArduPilot stores no location for DO_CHANGE_SPEED and RTL: frame 0 on readback
+        if row[2] in (178, 20):
+            row[1] = 0.0
     assert len(saved) == len(loaded)
     for a, b in zip(saved[1:], loaded[1:], strict=True):  # row 0 is the vehicle's home, as ArduPilot's
         assert a == pytest.approx(b, abs=1e-6)

@@ -168,3 +168,29 @@ def test_plan_ids_on_ack_count_and_current(sitl_mock, flavor):
     ack2, _ = gcs.upload(_mission(ap, n_wp=4))  # a different plan -> a different id
     assert _ext_payload(ack2, "<BBBBI")[4] not in (0, opaque)
     gcs.close()
+
+
+def test_ardupilot_normalises_what_it_stores_px4_does_not(sitl_mock):
+    items_ap = [
+        home_placeholder(),
+        takeoff(12.3456),
+        wp(*offset(40, 0), 20.129, hold_s=2.7, radius_m=3.0),
+        (REL, mavlink.MAV_CMD_DO_CHANGE_SPEED, 1, 5, -1, math.nan, 0, 0, 0),
+        (REL, mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH, 0, 0, 0, 0, 0, 0, 0),
+    ]
+    _, gcs = _ready(sitl_mock, "ardupilot")
+    assert gcs.upload(items_ap)[0].type == mavlink.MAV_MISSION_ACCEPTED
+    got = gcs.download()
+    assert got[1].z == pytest.approx(12.34, abs=1e-5)  # whole centimetres
+    assert (got[2].param1, got[2].param2) == (2.0, 0.0) and got[2].z == pytest.approx(20.12, abs=1e-5)
+    assert got[2].x == round(offset(40, 0)[0] * 1e7)  # positions stay exact degE7
+    assert got[3].frame == mavlink.MAV_FRAME_GLOBAL and got[3].param4 == 0.0  # no location, no NaN
+    assert (got[3].param1, got[3].param2, got[3].param3) == (1.0, 5.0, -1.0)
+    assert got[4].frame == mavlink.MAV_FRAME_GLOBAL  # RTL frame -> 0 (seen on ArduCopter SITL)
+    gcs.close()
+    _, gcs = _ready(sitl_mock, "px4")
+    assert gcs.upload(items_ap[1:])[0].type == mavlink.MAV_MISSION_ACCEPTED
+    got = gcs.download()
+    assert got[1].param1 == pytest.approx(2.7) and got[1].param2 == 3.0 and got[3].frame == REL
+    assert math.isnan(got[2].param4)
+    gcs.close()
