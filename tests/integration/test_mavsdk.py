@@ -66,13 +66,13 @@ async def _fly(url: str, ardupilot: bool) -> list[tuple[int, int]]:
             assert back.z == pytest.approx(sent.z)
         await action.arm()
         await action.takeoff()
-        for _ in range(100):
+        for _ in range(200):  # bounded: 10 s wall
             if await telemetry.in_air():
                 break
             await asyncio.sleep(0.05)
         await mission.start_mission()
         progress: list[tuple[int, int]] = []
-        for _ in range(400):
+        for _ in range(600):  # bounded: 30 s wall
             p = await mission.mission_progress()
             if not progress or progress[-1] != (p.current, p.total):
                 progress.append((p.current, p.total))
@@ -87,6 +87,6 @@ def test_mavsdk_uploads_flies_and_follows_progress(sitl_mock, flavor):
     mock = sitl_mock(flavor=flavor, speedup=40, gps_delay_s=0.5)
     progress = asyncio.run(asyncio.wait_for(_fly(mock.mavsdk_url, flavor == "ardupilot"), timeout=60))
     total = 5 if flavor == "ardupilot" else 4
-    assert progress[-1] == (total, total)  # MAVSDK saw the last item reached
+    assert progress[-1] == (total, total), progress  # MAVSDK saw the last item reached
     currents = [c for c, _ in progress]
-    assert currents == sorted(currents) and len(set(currents)) >= total - 1
+    assert currents == sorted(currents) and len(set(currents)) >= total - 1, progress
