@@ -1,0 +1,145 @@
+"""VehicleIO over uavnav.link: any MAVLink autopilot (the bundled mock, PX4 or ArduPilot SITL, hardware).
+
+The link's Vehicle keeps the latest state; the runner needs every position report (the referee judges
+captures and safety on each), so this adapter subscribes to GLOBAL_POSITION_INT itself and buffers them.
+It also watches HEARTBEAT: no heartbeat for ``heartbeat_timeout_s`` (wall) means the link is lost, and
+every call then raises LinkError instead of waiting.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from collections import deque
+from collections.abc import Sequence
+from typing import Any
+
+from pymavlink.dialects.v20 import common as mav
+
+from uavnav.errors import LinkError, LinkTimeout
+from uavnav.link.vehicle import Vehicle
+from uavnav.mission import Mission
+from uavnav.runner.vehicle import Telemetry, UploadStats
+
+log = logging.getLogger(__name__)
+
+
+class LinkVehicle:
+    """:class:`~uavnav.runner.vehicle.VehicleIO` on a connected :class:`uavnav.link.vehicle.Vehicle`."""
+
+    def __init__(self, vehicle: Vehicle, *, speedup: float = 1.0, speed_m_s: float | None = None,
+                 heartbeat_timeout_s: float = 3.0, position_rate_hz: float = 20.0,
+                 ready_timeout_s: float = 30.0) -> None:
+        self.v = vehicle
+        self._speedup = float(speedup)
+        self.speed_m_s = speed_m_s
+        self.heartbeat_timeout_s = heartbeat_timeout_s
+        self.ready_timeout_s = ready_timeout_s
+        self._cond = threading.Condition()
+        self._buf: deque[Telemetry] = deque(maxlen=100_000)
+        self._last: Telemetry | None = None
+        self._last_hb = time.monotonic()
+        sysid = vehicle.identity.system_id
+        self._sub = vehicle.conn.subscribe(lambda m: self._on(m, sysid), ("GLOBAL_POSITION_INT", "HEARTBEAT"))
+        try:   # ask for position reports often; the vehicle caps the rate as it likes
+            vehicle.command_result(mav.MAV_CMD_SET_MESSAGE_INTERVAL, mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
+                                   1e6 / position_rate_hz)
+        except LinkTimeout:
+            log.info("no answer to SET_MESSAGE_INTERVAL; using the vehicle's default position rate")
+
+    @classmethod
+    def connect(cls, url: str, *, speedup: float = 1.0, speed_m_s: float | None = None,
+                timeout_s: float = 10.0, **kw: Any) -> LinkVehicle:
+        return cls(Vehicle.connect(url, timeout_s=timeout_s), speedup=speedup, speed_m_s=speed_m_s, **kw)
+
+    # -- receive thread ------------------------------------------------------------------------------
+    def _on(self, msg: Any, sysid: int) -> None:
+        if msg.get_srcSystem() != sysid:
+            return
+        with self._cond:
+            if msg.get_type() == "HEARTBEAT":
+                self._last_hb = time.monotonic()
+                return
+            tel = Telemetry(msg.time_boot_ms / 1000.0, msg.lat / 1e7, msg.lon / 1e7, msg.alt / 1000.0,
+                            msg.relative_alt / 1000.0, self.v.telemetry.armed, self.v.mode or "")
+            if self._last is not None and tel.time_boot_s < self._last.time_boot_s - 5.0:
+                log.warning("vehicle clock went back from %.1f to %.1f s (reboot?)", self._last.time_boot_s,
+                            tel.time_boot_s)
+            self._last = tel
+            self._buf.append(tel)
+            self._cond.notify_all()
+
+    def _check_alive(self) -> None:
+        if self.v.conn.closed:
+            raise LinkError(f"connection {self.v.conn.url} closed")
+        age = time.monotonic() - self._last_hb
+        if age > self.heartbeat_timeout_s:
+            raise LinkError(f"no HEARTBEAT from the vehicle for {age:.1f} s "
+                            f"(limit {self.heartbeat_timeout_s} s)")
+
+    # -- VehicleIO -----------------------------------------------------------------------------------
+    @property
+    def speedup(self) -> float:
+        return self._speedup
+
+    def latest(self) -> Telemetry:
+        self._check_alive()
+        with self._cond:
+            if self._last is None:
+                raise LinkTimeout("no GLOBAL_POSITION_INT received yet")
+            return self._last
+
+    def drain(self) -> Sequence[Telemetry]:
+        with self._cond:
+            out = list(self._buf)
+            self._buf.clear()
+        return out
+
+    def wait_newer(self, time_boot_s: float, timeout_wall_s: float) -> Telemetry:
+        deadline = time.monotonic() + timeout_wall_s
+        with self._cond:
+            while self._last is None or self._last.time_boot_s <= time_boot_s:
+                self._check_alive()
+                remaining = deadline - time.monotonic()
+                if remaining <= 0:
+                    raise LinkTimeout(f"no position report from the vehicle for {timeout_wall_s:g} s")
+                self._cond.wait(min(remaining, 0.25))
+            return self._last
+
+    def arm_and_takeoff(self, alt_m: float) -> None:
+        self._check_alive()
+        self.v.wait_ready(self.ready_timeout_s)
+        self.v.takeoff(alt_m, wait=False)
+
+    def upload_mission(self, mission: Mission) -> UploadStats:
+        self._check_alive()
+        t0 = time.monotonic()
+        rep = self.v.upload_mission(mission, verify=True)
+        if not rep.verified:
+            from uavnav.errors import MissionError
+
+            raise MissionError("the vehicle does not hold the mission that was sent (read-back differs)")
+        return UploadStats(sum(rep.counts.values()), time.monotonic() - t0)
+
+    def start_mission(self) -> None:
+        self._check_alive()
+        self.v.start_mission()
+
+    def goto(self, lat_deg: float, lon_deg: float, rel_alt_m: float) -> None:
+        self._check_alive()
+        entering = (self.v.mode or "") != "GUIDED"
+        # entering GUIDED resets the guided speed to the vehicle's default: set ours again then
+        self.v.reposition(lat_deg, lon_deg, rel_alt_m, speed_m_s=self.speed_m_s if entering else None)
+
+    def mission_current(self) -> tuple[int, int]:
+        p = self.v.mission_progress()
+        return (p.current_seq, p.total or 0)
+
+    def return_to_launch(self) -> None:
+        self._check_alive()
+        self.v.return_to_launch()
+
+    def close(self) -> None:
+        self._sub.close()
+        self.v.close()

@@ -1,0 +1,614 @@
+"""The closed search-and-capture loop over the whole stack.
+
+    connect → take off → SEARCH (lawnmower mission) → a confirmed track → PURSUE:
+        intercept point of the track (tracking.prediction) → plan on the known map (hGSO default) →
+        smooth → upload a mission (AUTO), or follow the path by GUIDED repositions when an upload would
+        take too long → monitor → replan when the known map blocks the path (a runtime FRO, a dynamic
+        obstacle) or the intercept point has moved beyond a threshold → close in by GUIDED repositions
+        to the moving intercept once it is in line of sight
+    → capture (the referee: a reported position within the capture radius of the true target) → next
+    target, back to SEARCH when none is tracked → RTL when all are captured or the time budget is spent.
+
+World time is the vehicle's clock (``time_boot_ms`` of its position reports, from the first report of
+the run), so the world and the vehicle stay in step at any speed-up; while the runner plans, the vehicle
+flies on and the world moves with it. The vehicle's reports, not the plan, are where the UAV is. Every
+wait is bounded; a dead link ends the run with status ``link_lost`` (exit code 1).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from uavnav.errors import LinkError, MissionError, UavnavError
+from uavnav.geo import GeoOrigin
+from uavnav.mission import Mission, MissionEnd, mission_from_path
+from uavnav.runner.geometry import (
+    free_cell_near,
+    planning_occupancy,
+    segment_is_free,
+    segments_distance_m,
+)
+from uavnav.runner.pathing import PathPlanner, PlannedPath
+from uavnav.runner.referee import Capture, Referee
+from uavnav.runner.search import lawnmower
+from uavnav.runner.vehicle import Telemetry, VehicleIO
+from uavnav.tracking import Detection, Tracker, TrackSnapshot, TrackStatus, intercept_filter
+from uavnav.world import Scenario, World
+from uavnav.world.sensing import KnownMap, SensorModel
+
+log = logging.getLogger(__name__)
+
+SEARCH, PURSUE, RTL, DONE = "search", "pursue", "rtl", "done"
+
+
+@dataclass(frozen=True)
+class RunOptions:
+    """Knobs of the loop (defaults suit the shipped scenario on the bundled mock)."""
+
+    algorithm: str | None = None            # None: the scenario's planner.algorithm
+    seed: int | None = None                 # None: the scenario's seed
+    flavour: str = "ardupilot"
+    tick_s: float = 0.25                    # least world time between two sense/track/decide steps
+    replan_min_interval_s: float = 2.0
+    intercept_shift_fraction: float = 0.2   # replan when the intercept moves > this × distance to go ...
+    intercept_shift_min_m: float = 8.0      # ... and more than this
+    direct_range_m: float = 45.0            # GUIDED straight at the intercept when in line of sight
+    waypoint_accept_m: float = 3.0          # GUIDED path following: next waypoint when this close
+    max_plan_failures: int = 3              # per target, then it is given up as unreachable
+    upload_fraction: float = 0.15           # upload only if it takes < this share of the time to go
+    link_timeout_wall_s: float = 5.0
+    takeoff_timeout_s: float = 60.0         # world seconds
+    intercept_horizon_s: float = 300.0
+
+
+@dataclass(frozen=True)
+class Progress:
+    """What the live view shows after each step."""
+
+    time_s: float
+    phase: str
+    uav_enu_m: np.ndarray
+    captured: int
+    targets: int
+    tracks: int
+    pursuing: int | None
+    replans: int
+    uploads: int
+    message: str
+
+
+@dataclass
+class RunResult:
+    """Everything the report needs (see uavnav.runner.report)."""
+
+    status: str                   # completed | time_budget_spent | link_lost | error
+    message: str
+    world: World
+    referee: Referee
+    estimates_at_capture: dict[str, np.ndarray]
+    track_at_capture: dict[str, int]
+    given_up: dict[str, str]      # track id (as text) -> reason
+    stats: dict[str, Any]
+    true_tracks: dict[str, np.ndarray]
+    est_tracks: dict[int, np.ndarray]
+    last_mission: Mission | None
+    events: list[tuple[float, str, str]]
+    sim_time_s: float
+    wall_time_s: float
+
+    @property
+    def all_captured(self) -> bool:
+        return len(self.referee.captures) == len(self.world.targets)
+
+
+@dataclass
+class _Pursuit:
+    track_id: int
+    path: PlannedPath | None = None
+    mode: str = "none"                     # none | auto | guided | direct
+    wp_index: int = 0
+    goal_enu_m: np.ndarray | None = None
+    last_plan_s: float = -math.inf
+    last_goto_enu_m: np.ndarray | None = None
+    failures: int = 0
+
+
+@dataclass
+class _Stats:
+    plans: int = 0
+    plan_failures: int = 0
+    replans: int = 0
+    uploads: int = 0
+    upload_items: int = 0
+    upload_wall_s: float = 0.0
+    repositions: int = 0
+    planned_length_m: float = 0.0
+    fro_appeared: int = 0
+    planned_turns: int = 0
+    plan_wall_s: float = 0.0
+    replan_reasons: dict[str, int] = field(default_factory=dict)
+
+
+class SearchAndCapture:
+    """One run of the loop on ``vehicle`` for ``scenario`` (see the module docstring)."""
+
+    def __init__(self, scenario: Scenario, vehicle: VehicleIO, options: RunOptions | None = None, *,
+                 progress: Callable[[Progress], None] | None = None) -> None:
+        self.sc = scenario
+        self.vehicle = vehicle
+        self.opt = options or RunOptions()
+        self.progress = progress
+        seed = scenario.seed if self.opt.seed is None else self.opt.seed
+        self.seed = seed
+        self.world = scenario.build_world(seed)
+        self.grid = self.world.grid
+        uav = scenario.uav
+        self.uav = uav
+        self.known = KnownMap.from_world(self.world)
+        self.sensor = SensorModel.from_uav(uav)
+        self.rng = np.random.default_rng([seed, 1])
+        self.tracker = Tracker.default(max(uav.sensor_noise_sigma_m, 0.05))
+        self.referee = Referee(self.world, uav.capture_radius_m, uav.sensor_radius_m)
+        algo = self.opt.algorithm or scenario.planner.algorithm
+        params = dict(scenario.planner.params)
+        self.planner = PathPlanner(self.grid, algo, seed, params)
+        self.stats = _Stats()
+        self.events: list[tuple[float, str, str]] = []
+        self.phase = SEARCH
+        self.pursuit: _Pursuit | None = None
+        self.captured_tracks: dict[int, str] = {}          # track id -> target id
+        self.given_up: dict[int, str] = {}                 # track id -> reason
+        self.captured_places: list[np.ndarray] = []
+        self.estimates_at_capture: dict[str, np.ndarray] = {}
+        self.track_at_capture: dict[str, int] = {}
+        self.est_tracks: dict[int, list[np.ndarray]] = {}
+        self.last_mission: Mission | None = None
+        self.t = 0.0
+        self.pos = np.zeros(3)
+        self._t_boot0 = 0.0
+        self._plan_occ: np.ndarray | None = None
+        self._search_points = np.zeros((0, 3))
+        self._search_next = 0
+        self._search_active = False
+        self._search_path: np.ndarray | None = None
+        self._mission_end_enu_m: np.ndarray | None = None
+        self._upload_s_per_item = 0.02                   # wall; refined by every upload
+        self._wall0 = time.perf_counter()
+
+    # ================================================================================== entry point
+    def run(self) -> RunResult:
+        status, message = "error", ""
+        try:
+            status, message = self._run()
+        except LinkError as exc:
+            status, message = "link_lost", f"link to the vehicle lost: {exc}"
+            self._event("link", message)
+        except MissionError as exc:
+            status, message = "error", f"mission transfer failed: {exc}"
+            self._event("error", message)
+        if status != "link_lost":
+            try:
+                self.vehicle.return_to_launch()
+                self._event("rtl", "return to launch")
+            except UavnavError as exc:          # the run's outcome stands; say that RTL failed too
+                message += f"; RTL failed: {exc}"
+        return self._result(status, message)
+
+    def _run(self) -> tuple[str, str]:
+        first = self.vehicle.wait_newer(-1.0, self.opt.link_timeout_wall_s)
+        self._t_boot0 = first.time_boot_s
+        self._anchor(first)
+        self._ingest()
+        self._event("takeoff", f"arming and taking off to {self.uav.takeoff_alt_m:.1f} m")
+        self.vehicle.arm_and_takeoff(self.uav.takeoff_alt_m)
+        self._wait_altitude(self.uav.takeoff_alt_m * 0.9)
+        self._search_points = self._lawnmower()
+        self._start_search()
+        budget = self.sc.time_budget_s
+        last_step = -math.inf
+        while True:
+            self._ingest()
+            if self.t - last_step < self.opt.tick_s:
+                self.vehicle.wait_newer(self._t_boot0 + self.t, self._wall_timeout())
+                continue
+            last_step = self.t
+            self._step()
+            if self.referee.captures.keys() >= {g.id for g in self.world.targets}:
+                return "completed", f"all {len(self.world.targets)} targets captured at t = {self.t:.1f} s"
+            if self.t >= budget:
+                missing = sorted({g.id for g in self.world.targets} - self.referee.captures.keys())
+                return "time_budget_spent", (f"time budget of {budget:.0f} s spent with "
+                                             f"{len(missing)} target(s) not captured: {', '.join(missing)}")
+
+    # ================================================================================== sensing
+    def _ingest(self) -> None:
+        """Take in every report since the last call: referee (captures, safety) and the UAV's position."""
+        reports = list(self.vehicle.drain())
+        for rep in reports:
+            t = rep.time_boot_s - self._t_boot0
+            if t < self.t - 1e-6:                 # stale or duplicated report
+                continue
+            pos = self._enu(rep)
+            for cap in self.referee.observe_uav(t, pos, airborne=rep.relative_alt_m > 1.0):
+                self._on_capture(cap)
+            self.t, self.pos = t, pos
+
+    def _step(self) -> None:
+        t, pos = self.t, self.pos
+        dt = t - self.world.time_s
+        change = self.world.step(dt, pos) if dt > 0 else None
+        obs = self.sensor.sense(self.world, pos, self.rng)
+        upd = self.known.integrate(obs)
+        map_changed = len(upd.new_occupied) > 0 or len(upd.cleared) > 0
+        if map_changed:
+            self._plan_occ = None
+        if change is not None and change.appeared:
+            self.stats.fro_appeared += len(change.appeared)
+        dets = [Detection(t, d.pos_enu_m) for d in obs.detections]
+        r2 = self.sensor.radius_m ** 2
+        tracks = self.tracker.step(t, dets, in_view=lambda p: float(((p - pos) ** 2).sum()) <= r2)
+        conf = tuple(s for s in tracks if s.status in (TrackStatus.CONFIRMED, TrackStatus.LOST))
+        self.referee.observe_tracks(t, pos, conf)
+        for s in conf:
+            self.est_tracks.setdefault(s.track_id, []).append(np.r_[t, s.pos_enu_m])
+        if self.phase == SEARCH:
+            self._search_step(conf, upd.new_occupied if map_changed else None)
+        elif self.phase == PURSUE and self.pursuit is not None:
+            self._pursue_step(conf, upd.new_occupied if map_changed else None)
+        self._report_progress()
+
+    # ================================================================================== search
+    def _lawnmower(self) -> np.ndarray:
+        pts = lawnmower(self.grid, self.uav.takeoff_alt_m, self.sensor.radius_m)
+        return pts
+
+    def _start_search(self) -> None:
+        """(Re)start the sweep from the nearest remaining lane point (wrapping around the pattern)."""
+        self.phase = SEARCH
+        if self._search_next >= len(self._search_points):
+            # a full sweep done: fly the pattern back the other way (lanes end where the last one did)
+            self._search_points = self._search_points[::-1].copy()
+            self._search_next = 0
+        pts = self._search_points
+        rest = pts[self._search_next:]
+        # resume at the next lane point, or the one after it if that is nearer (a lane half flown)
+        k = int(np.argmin(np.linalg.norm(rest[:2] - self.pos, axis=1)))
+        self._search_next += k
+        rest = pts[self._search_next:]
+        path = self.planner.plan_through(self._planning_occ(), self.known.occupancy, self.pos, rest)
+        self._count_plan(path)
+        if not path.reached:
+            self._event("search", f"no search path from here ({path.message}); holding")
+            self._search_active = False
+            return
+        self._search_path = path.path_enu_m
+        self._fly_path(path.path_enu_m, prefer_upload=True)
+        self._search_active = True
+        self._event("search", f"sweeping {len(rest)} lane points ({path.length_m:.0f} m)")
+
+    def _search_step(self, conf: tuple[TrackSnapshot, ...], new_occupied: np.ndarray | None) -> None:
+        # lane points passed
+        pts = self._search_points
+        while self._search_next < len(pts) and \
+                np.linalg.norm(pts[self._search_next] - self.pos) < max(6.0, 2 * self.opt.waypoint_accept_m):
+            self._search_next += 1
+        target = self._choose_target(conf)
+        if target is not None:
+            self._begin_pursuit(target)
+            return
+        if self._search_next >= len(pts):
+            self._event("search", "sweep finished without a target in hand; sweeping again")
+            self._start_search()
+            return
+        if self._search_path is not None and self._blocks_ahead(self._search_path, new_occupied):
+            self._replan_reason("search path blocked")
+            self._start_search()
+            return
+        if self._search_active and self._mission_finished():
+            self._start_search()
+
+    # ================================================================================== pursuit
+    def _choose_target(self, conf: tuple[TrackSnapshot, ...]) -> TrackSnapshot | None:
+        best, best_t = None, math.inf
+        for s in conf:
+            if s.status is not TrackStatus.CONFIRMED or s.track_id in self.captured_tracks:
+                continue
+            if s.track_id in self.given_up:
+                continue
+            if any(np.linalg.norm(s.pos_enu_m - p) < 2 * self.uav.capture_radius_m for p in
+                   self._captured_positions()):
+                continue
+            eta = np.linalg.norm(s.pos_enu_m - self.pos) / self.uav.speed_m_s
+            if eta < best_t:
+                best, best_t = s, eta
+        return best
+
+    def _captured_positions(self) -> list[np.ndarray]:
+        """Where captured targets are believed to be now: their live tracks, else where they were taken."""
+        out = list(self.captured_places)
+        for tid in self.captured_tracks:
+            with contextlib.suppress(UavnavError):
+                out.append(self.tracker.filter_of(tid).estimate()[0])
+        return out
+
+    def _begin_pursuit(self, s: TrackSnapshot) -> None:
+        self.phase = PURSUE
+        self.pursuit = _Pursuit(s.track_id)
+        self._search_active = False
+        self._event("pursue", f"pursuing track {s.track_id} at {_fmt(s.pos_enu_m)}")
+        self._pursue_step((s,), None, force=True)
+
+    def _pursue_step(self, conf: tuple[TrackSnapshot, ...], new_occupied: np.ndarray | None, *,
+                     force: bool = False) -> None:
+        pu = self.pursuit
+        assert pu is not None
+        snap = next((s for s in self.tracker.tracks() if s.track_id == pu.track_id), None)
+        if snap is None:
+            self._give_up(pu.track_id, "track deleted (target not seen again)")
+            return
+        filt = self.tracker.filter_of(pu.track_id)
+        if snap.status is TrackStatus.LOST:
+            # Coasting: go where it should be; if we are there and it is not, stop chasing a ghost.
+            pred = filt.forecast(self.t)[0]
+            if np.linalg.norm(pred - self.pos) < max(3 * self.uav.capture_radius_m, 10.0):
+                self._give_up(pu.track_id, "target not where its track predicts (lost)")
+                return
+        icpt = intercept_filter(filt, self.pos, self.uav.speed_m_s, self.t,
+                                horizon_s=self.opt.intercept_horizon_s)
+        goal = self._clip_goal(icpt.point_enu_m)
+        dist = float(np.linalg.norm(goal - self.pos))
+        occ = self._planning_occ()
+        # Close in directly once the intercept is near and in line of sight.
+        if dist <= self.opt.direct_range_m and self._line_of_sight(occ, goal):
+            if pu.mode != "direct" or pu.last_goto_enu_m is None or \
+                    np.linalg.norm(goal - pu.last_goto_enu_m) > 0.5:
+                self._goto(goal)
+                pu.last_goto_enu_m = goal
+            pu.mode = "direct"
+            pu.goal_enu_m = goal
+            return
+        reason = None
+        if force or pu.path is None:
+            reason = "new target" if force else "no path"
+        elif pu.mode == "direct":
+            reason = "left line of sight"
+        elif self._blocks_ahead(pu.path.path_enu_m, new_occupied):
+            reason = "path blocked by a newly seen obstacle"
+        elif pu.goal_enu_m is not None and np.linalg.norm(goal - pu.goal_enu_m) > max(
+                self.opt.intercept_shift_min_m, self.opt.intercept_shift_fraction * dist):
+            reason = "intercept moved"
+        elif pu.mode == "auto" and self._mission_finished():
+            reason = "path flown, target not reached"
+        if reason is not None and (force or reason.startswith("path blocked") or
+                                   self.t - pu.last_plan_s >= self.opt.replan_min_interval_s):
+            self._plan_pursuit(goal, reason, first=force)
+        elif pu.mode == "guided":
+            self._follow_guided()
+
+    def _plan_pursuit(self, goal: np.ndarray, reason: str, *, first: bool) -> None:
+        pu = self.pursuit
+        assert pu is not None
+        if not first:
+            self._replan_reason(reason)
+        path = self.planner.plan(self._planning_occ(), self.known.occupancy, self.pos, goal)
+        self._count_plan(path)
+        pu.last_plan_s = self.t
+        if not path.reached:
+            pu.failures += 1
+            self._event("plan", f"no path to track {pu.track_id} ({path.message}); "
+                        f"failure {pu.failures}/{self.opt.max_plan_failures}")
+            if pu.failures >= self.opt.max_plan_failures:
+                self._give_up(pu.track_id, f"unreachable: {path.message}")
+            return
+        pu.path, pu.goal_enu_m = path, goal
+        pu.mode = self._fly_path(path.path_enu_m, prefer_upload=False)
+        pu.wp_index = 1
+        self._event("plan", f"{reason}: {path.algorithm} path of {path.length_m:.0f} m, "
+                    f"{len(path.path_enu_m)} waypoints, flown by {pu.mode}")
+
+    def _follow_guided(self) -> None:
+        pu = self.pursuit
+        assert pu is not None and pu.path is not None
+        pts = pu.path.path_enu_m
+        while pu.wp_index < len(pts) - 1 and np.linalg.norm(pts[pu.wp_index] - self.pos) < \
+                self.opt.waypoint_accept_m:
+            pu.wp_index += 1
+        wp = pts[min(pu.wp_index, len(pts) - 1)]
+        if pu.last_goto_enu_m is None or np.linalg.norm(wp - pu.last_goto_enu_m) > 0.1:
+            self._goto(wp)
+            pu.last_goto_enu_m = wp
+
+    def _give_up(self, track_id: int, reason: str) -> None:
+        self.given_up[track_id] = reason
+        self._event("pursue", f"track {track_id} given up: {reason}")
+        self.pursuit = None
+        self._start_search()
+
+    def _on_capture(self, cap: Capture) -> None:
+        # Which track was it? The live track nearest the capture point (what the payload would report).
+        best, best_d = None, math.inf
+        for s in self.tracker.confirmed():
+            d = float(np.linalg.norm(s.pos_enu_m - cap.uav_pos_enu_m))
+            if d < best_d:
+                best, best_d = s, d
+        self._event("capture", f"{cap.target_id} captured at t = {cap.time_s:.1f} s "
+                    f"({cap.distance_m:.1f} m from the UAV)")
+        if best is not None and best_d < 3 * self.uav.capture_radius_m + 3 * self.sensor.noise_sigma_m + 5:
+            self.captured_tracks[best.track_id] = cap.target_id
+            self.estimates_at_capture[cap.target_id] = best.pos_enu_m.copy()
+            self.track_at_capture[cap.target_id] = best.track_id
+        self.captured_places.append(cap.uav_pos_enu_m.copy())
+        if self.pursuit is not None and (best is None or best.track_id == self.pursuit.track_id):
+            self.pursuit = None
+            if len(self.referee.captures) < len(self.world.targets):
+                self._start_search()
+            else:
+                self.phase = DONE
+
+    # ================================================================================== flying
+    def _fly_path(self, path_enu_m: np.ndarray, *, prefer_upload: bool) -> str:
+        """Upload and start a mission along the path, or follow it by GUIDED repositions; -> mode."""
+        n_items = len(path_enu_m) + 3
+        est_upload_s = n_items * self._upload_s_per_item * max(self.vehicle.speedup, 1.0)
+        length = float(np.linalg.norm(np.diff(path_enu_m, axis=0), axis=1).sum())
+        time_to_go = length / self.uav.speed_m_s
+        if prefer_upload or est_upload_s <= self.opt.upload_fraction * time_to_go:
+            mission = mission_from_path(path_enu_m, self.origin, flavour=self.opt.flavour, home=self.home,
+                                        speed_m_s=self.uav.speed_m_s, acceptance_radius_m=2.0,
+                                        end=MissionEnd.LOITER)
+            st = self.vehicle.upload_mission(mission)
+            self.stats.uploads += 1
+            self.stats.upload_items += st.items
+            self.stats.upload_wall_s += st.wall_s
+            self._upload_s_per_item = 0.5 * self._upload_s_per_item + 0.5 * st.wall_s / max(st.items, 1)
+            self.last_mission = mission
+            self.vehicle.start_mission()
+            self._mission_end_enu_m = np.asarray(path_enu_m[-1], dtype=float)
+            return "auto"
+        if self.pursuit is not None:
+            self.pursuit.last_goto_enu_m = None
+            self.pursuit.wp_index = 1
+            self.pursuit.path = PlannedPath(path_enu_m, True, self.planner.algorithm, length, 0, 0.0,
+                                            path_enu_m[-1])
+            self._follow_guided()
+        return "guided"
+
+    def _goto(self, enu: np.ndarray) -> None:
+        lat, lon, _ = self.origin.to_geodetic(np.asarray(enu, dtype=float))
+        self.vehicle.goto(float(lat), float(lon), float(enu[2]))
+        self.stats.repositions += 1
+
+    def _mission_finished(self) -> bool:
+        """The uploaded mission is on its last item (the loiter) and the UAV is at that point."""
+        cur, total = self.vehicle.mission_current()
+        end = self._mission_end_enu_m
+        return total > 0 and cur >= total - 1 and end is not None and \
+            float(np.linalg.norm(end - self.pos)) < max(2 * self.opt.waypoint_accept_m, 5.0)
+
+    # ================================================================================== helpers
+    def _planning_occ(self) -> np.ndarray:
+        if self._plan_occ is None:
+            self._plan_occ = planning_occupancy(self.known.occupancy, self.uav.safety_margin_m,
+                                                self.grid.cell_size_m)
+        return self._plan_occ
+
+    def _blocks_ahead(self, path_enu_m: np.ndarray, new_cells: np.ndarray) -> bool:
+        """Does any newly occupied cell lie within the safety margin (plus half a cell diagonal) of the
+        part of the path still ahead? Cells that were never near the path do not trigger a replan."""
+        if new_cells is None or len(new_cells) == 0:
+            return False
+        pts = np.asarray(path_enu_m, dtype=float)
+        k = int(np.argmin(np.linalg.norm(pts - self.pos, axis=1)))
+        ahead = np.vstack([self.pos, pts[k + 1:]]) if k + 1 < len(pts) else np.vstack([self.pos, pts[-1:]])
+        reach = self.uav.safety_margin_m + self.grid.cell_size_m * math.sqrt(3) / 2
+        centres = self.grid.cell_to_enu(new_cells)
+        return bool((segments_distance_m(ahead, centres) <= reach).any())
+
+    def _line_of_sight(self, occ: np.ndarray, goal: np.ndarray) -> bool:
+        """Straight flight to the goal is safe: clear of the margin band up to the free cell nearest the
+        goal, and clear of known obstacles on the last hop (a target may sit inside the band)."""
+        snap = free_cell_near(occ, self.grid.enu_to_cell(goal), 2)
+        if snap is None:
+            return False
+        mid = self.grid.cell_to_enu(snap)
+        return segment_is_free(occ, self.grid, self.pos, mid) and \
+            segment_is_free(self.known.occupancy, self.grid, mid, goal)
+
+    def _clip_goal(self, p: np.ndarray) -> np.ndarray:
+        half = self.grid.cell_size_m / 2
+        hi = self.grid.extent_m - half - 0.01
+        g = np.clip(np.asarray(p, dtype=float), -half + 0.01, hi)
+        g[2] = max(g[2], 1.0)          # never aim below 1 m above the ground
+        return g
+
+    def _count_plan(self, path: PlannedPath) -> None:
+        self.stats.plans += 1
+        self.stats.plan_wall_s += path.elapsed_s
+        if path.reached:
+            self.stats.planned_length_m += path.length_m
+            self.stats.planned_turns += path.turns
+        else:
+            self.stats.plan_failures += 1
+
+    def _replan_reason(self, reason: str) -> None:
+        self.stats.replans += 1
+        self.stats.replan_reasons[reason] = self.stats.replan_reasons.get(reason, 0) + 1
+
+    def _anchor(self, tel: Telemetry) -> None:
+        """Tie the scenario's ENU frame to the vehicle: home is the start cell's ground point.
+
+        With the bundled mock the home is set there; an external vehicle's home re-anchors the geodetic
+        origin so that its home is the start cell (the world keeps its ENU geometry).
+        """
+        o = self.grid.origin
+        start = self.grid.cell_to_enu(self.uav.start_cell)
+        ground = np.array([start[0], start[1], 0.0])
+        home_amsl = float(tel.alt_amsl_m - tel.relative_alt_m)
+        got = o.to_enu(np.array([tel.lat_deg, tel.lon_deg, o.alt_m]))
+        offset_m = float(np.linalg.norm(got[:2] - ground[:2]))
+        lat0, lon0 = o.lat_deg, o.lon_deg
+        if offset_m > 5.0:
+            import pymap3d
+
+            lat0, lon0, _ = pymap3d.enu2geodetic(-ground[0], -ground[1], 0.0, tel.lat_deg, tel.lon_deg,
+                                                 o.alt_m)
+            self._event("anchor", f"vehicle home is {offset_m:.0f} m from the scenario's start cell; the "
+                        "scenario is re-anchored on the vehicle's home")
+        # ENU up is height above home (the vehicle's relative altitude), so the origin takes home's AMSL
+        self.origin = GeoOrigin(float(lat0), float(lon0), home_amsl)
+        lat_h, lon_h, _ = self.origin.to_geodetic(ground)
+        self.home = GeoOrigin(float(lat_h), float(lon_h), home_amsl)
+
+    def _enu(self, tel: Telemetry) -> np.ndarray:
+        e, n, _ = self.origin.to_enu(np.array([tel.lat_deg, tel.lon_deg, self.origin.alt_m]))
+        return np.array([float(e), float(n), tel.relative_alt_m])
+
+    def _wait_altitude(self, alt_m: float) -> None:
+        deadline = self.t + self.opt.takeoff_timeout_s
+        while self.pos[2] < alt_m:
+            if self.t > deadline:
+                raise LinkError(f"the vehicle did not climb to {alt_m:.1f} m within "
+                                f"{self.opt.takeoff_timeout_s:.0f} s of takeoff")
+            self.vehicle.wait_newer(self._t_boot0 + self.t, self._wall_timeout())
+            self._ingest()
+
+    def _wall_timeout(self) -> float:
+        return self.opt.link_timeout_wall_s
+
+    def _event(self, kind: str, text: str) -> None:
+        self.events.append((round(self.t, 2), kind, text))
+        log.info("t=%.1f %s: %s", self.t, kind, text)
+
+    def _report_progress(self) -> None:
+        if self.progress is None:
+            return
+        msg = self.events[-1][2] if self.events else ""
+        self.progress(Progress(self.t, self.phase, self.pos.copy(), len(self.referee.captures),
+                               len(self.world.targets), len(self.tracker.confirmed()),
+                               self.pursuit.track_id if self.pursuit else None, self.stats.replans,
+                               self.stats.uploads, msg))
+
+    def _result(self, status: str, message: str) -> RunResult:
+        true_tracks: dict[str, np.ndarray] = {}
+        ts = np.array([t for t, _ in self.referee.flown]) if self.referee.flown else np.zeros(1)
+        tt = np.linspace(0.0, float(ts.max()), 200)
+        for g in self.world.targets:
+            pts = [np.r_[t, g.position_enu_m(t)] for t in tt if g.present(t)]
+            true_tracks[g.id] = np.array(pts).reshape(-1, 4)
+        return RunResult(status, message, self.world, self.referee, self.estimates_at_capture,
+                         self.track_at_capture, {str(k): v for k, v in self.given_up.items()},
+                         vars(self.stats), true_tracks,
+                         {k: np.array(v) for k, v in self.est_tracks.items()}, self.last_mission,
+                         self.events, self.t, time.perf_counter() - self._wall0)
+
+
+def _fmt(p: np.ndarray) -> str:
+    return "(" + ", ".join(f"{v:.0f}" for v in p) + ") m"

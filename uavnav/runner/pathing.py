@@ -1,0 +1,125 @@
+"""One planning step of the runner: known map → planning map (safety margin) → plan → smooth → ENU path.
+
+The planner is uavnav.planning.plan (hGSO by default, any algorithm by name) on the dilated known map;
+the Catmull-Rom smoother of uavnav.planning turns the cell path into the ENU waypoints a mission or a
+sequence of GUIDED repositions flies. Start and goal are snapped to the nearest free cell of the
+planning map (the UAV may be inside the margin band of a newly seen obstacle; a target may sit close to
+a wall), and the exact start and goal points are kept at the ends when the segments to them are clear of
+known obstacles.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from uavnav.runner.geometry import free_cell_near, path_is_free, segment_is_free
+from uavnav.world.grid import GridSpec
+
+
+@dataclass(frozen=True)
+class PlannedPath:
+    """A path to fly, in ENU metres, with what the planner said about it."""
+
+    path_enu_m: np.ndarray
+    reached: bool
+    algorithm: str
+    length_m: float
+    turns: int
+    elapsed_s: float
+    goal_enu_m: np.ndarray
+    message: str = ""
+
+
+@dataclass
+class PathPlanner:
+    """Plans legs on a planning occupancy with a fixed algorithm, seed stream and parameters."""
+
+    grid: GridSpec
+    algorithm: str = "hgso"
+    seed: int = 0
+    params: dict[str, Any] = field(default_factory=dict)
+    calls: int = 0
+
+    def plan(self, plan_occ: np.ndarray, known_occ: np.ndarray, start_enu_m: np.ndarray,
+             goal_enu_m: np.ndarray) -> PlannedPath:
+        """Plan from the UAV's position to a goal point (both ENU metres)."""
+        from uavnav.planning import plan as plan_cells
+
+        t0 = time.perf_counter()
+        grid = self.grid
+        start_enu_m = np.asarray(start_enu_m, dtype=float)
+        goal_enu_m = np.asarray(goal_enu_m, dtype=float)
+        start = free_cell_near(plan_occ, grid.enu_to_cell(start_enu_m))
+        goal = free_cell_near(plan_occ, grid.enu_to_cell(goal_enu_m))
+        if start is None or goal is None:
+            which = "start" if start is None else "goal"
+            return self._failed(goal_enu_m, t0, f"no free cell near the {which} in the planning map")
+        self.calls += 1
+        if np.array_equal(start, goal):
+            cells = np.array([start, goal], dtype=float)
+            reached = True
+        else:
+            res = plan_cells(plan_occ, tuple(int(v) for v in start), tuple(int(v) for v in goal),
+                             algorithm=self.algorithm, seed=self.seed + self.calls, **self.params)
+            if not res.reached:
+                return self._failed(goal_enu_m, t0, f"{self.algorithm} did not reach the goal")
+            cells, reached = np.asarray(res.path, dtype=float), True
+        pts = smooth_cells(plan_occ, cells, grid)
+        # keep the exact end points where the short hop to them is clear of known obstacles
+        if segment_is_free(known_occ, grid, start_enu_m, pts[0]):
+            pts = np.vstack([start_enu_m, pts])
+        if segment_is_free(known_occ, grid, pts[-1], goal_enu_m):
+            pts = np.vstack([pts, goal_enu_m])
+        pts = _dedupe(pts)
+        length = float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
+        from uavnav.runner.geometry import count_turns
+
+        return PlannedPath(pts, reached, self.algorithm, length,
+                           count_turns(pts, grid.cell_size_m) if len(pts) > 2 else 0,
+                           time.perf_counter() - t0, goal_enu_m)
+
+    def plan_through(self, plan_occ: np.ndarray, known_occ: np.ndarray, start_enu_m: np.ndarray,
+                     points_enu_m: np.ndarray) -> PlannedPath:
+        """A path from the start through each point in order (legs that fail are skipped)."""
+        t0 = time.perf_counter()
+        pieces = [np.asarray(start_enu_m, dtype=float)[None]]
+        cur = np.asarray(start_enu_m, dtype=float)
+        skipped = 0
+        for p in np.asarray(points_enu_m, dtype=float):
+            leg = self.plan(plan_occ, known_occ, cur, p)
+            if not leg.reached:
+                skipped += 1
+                continue
+            pieces.append(leg.path_enu_m[1:])
+            cur = leg.path_enu_m[-1]
+        pts = _dedupe(np.vstack(pieces))
+        length = float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
+        return PlannedPath(pts, len(pts) > 1, self.algorithm, length, 0, time.perf_counter() - t0,
+                           pts[-1], f"{skipped} legs skipped" if skipped else "")
+
+    def _failed(self, goal: np.ndarray, t0: float, msg: str) -> PlannedPath:
+        return PlannedPath(np.zeros((0, 3)), False, self.algorithm, 0.0, 0, time.perf_counter() - t0, goal,
+                           msg)
+
+
+def smooth_cells(plan_occ: np.ndarray, cells: np.ndarray, grid: GridSpec) -> np.ndarray:
+    """Cell path → smoothed, collision-checked, thinned waypoints in ENU metres (uavnav.planning)."""
+    from uavnav.planning.smoothing import smooth_path
+
+    sp = smooth_path(plan_occ, cells, cell_size_m=grid.cell_size_m)
+    pts = np.asarray(sp.waypoints_enu_m, dtype=float)
+    if not path_is_free(plan_occ, grid, pts):   # the smoother guarantees it; the runner checks anyway
+        pts = grid.cell_to_enu(cells)
+    return pts
+
+
+def _dedupe(pts: np.ndarray, tol_m: float = 0.05) -> np.ndarray:
+    keep = [0]
+    for i in range(1, len(pts)):
+        if np.linalg.norm(pts[i] - pts[keep[-1]]) > tol_m:
+            keep.append(i)
+    return pts[keep]

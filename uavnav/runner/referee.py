@@ -1,0 +1,112 @@
+"""The referee: judges the run against ground truth, which the runner's decisions never see.
+
+It is fed every position the vehicle reported (not the plan) and the tracker's estimates, and keeps:
+- captures: a target is captured the first time a reported UAV position is within the capture radius of
+  the target's true position at that report's time while the target is present;
+- safety: the minimum distance from a reported position to any static obstacle present at that time
+  (FIO, density fill and the FRO cubes that have appeared: the ground truth, a superset of the known
+  map), and to the dynamic obstacles;
+- tracking quality: OSPA per scan between the tracks and the present targets inside the sensor's range,
+  and the position error of each converged track paired with its target (for RMSE per target).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+from uavnav.runner.geometry import distance_to_occupied_m
+from uavnav.tracking import TrackingScore, TrackSnapshot, rmse
+from uavnav.world import World
+
+
+@dataclass(frozen=True)
+class Capture:
+    """A target reached: when, where the target truly was, how close the UAV got at that report."""
+
+    target_id: str
+    time_s: float
+    true_pos_enu_m: np.ndarray
+    uav_pos_enu_m: np.ndarray
+    distance_m: float
+
+
+@dataclass
+class Referee:
+    """Ground-truth bookkeeping of one run (see the module docstring)."""
+
+    world: World
+    capture_radius_m: float
+    sensor_radius_m: float
+    converged_hits: int = 10          # a track counts for RMSE once it has this many updates
+    ospa_c_m: float = 10.0
+    ospa_p: float = 2.0
+    captures: dict[str, Capture] = field(default_factory=dict)
+    flown: list[tuple[float, np.ndarray]] = field(default_factory=list)
+    min_obstacle_m: float = float("inf")
+    min_obstacle_at: tuple[float, np.ndarray] | None = None
+    min_dynamic_m: float = float("inf")
+    score: TrackingScore = field(init=False)
+    errors_by_target: dict[str, list[np.ndarray]] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.score = TrackingScore(self.ospa_c_m, self.ospa_p)
+
+    # -- vehicle reports ---------------------------------------------------------------------------
+    def observe_uav(self, t_s: float, pos_enu_m: np.ndarray, *, airborne: bool = True) -> list[Capture]:
+        """One reported position; returns the captures it made."""
+        pos = np.asarray(pos_enu_m, dtype=float)
+        self.flown.append((t_s, pos))
+        if airborne:
+            reach = 4.0 * self.world.cell_size_m
+            d = distance_to_occupied_m(self.world.static_occupancy, self.world.grid, pos, reach)
+            if d < self.min_obstacle_m:
+                self.min_obstacle_m, self.min_obstacle_at = d, (t_s, pos)
+            dyn = self.world.dynamic_positions_enu_m(t_s)
+            if len(dyn):
+                self.min_dynamic_m = min(self.min_dynamic_m, float(np.linalg.norm(dyn - pos, axis=1).min()))
+        new = []
+        for g in self.world.targets:
+            if g.id in self.captures or not g.present(t_s):
+                continue
+            true = g.position_enu_m(t_s)
+            dist = float(np.linalg.norm(true - pos))
+            if dist <= self.capture_radius_m:
+                cap = Capture(g.id, t_s, true, pos, dist)
+                self.captures[g.id] = cap
+                new.append(cap)
+        return new
+
+    # -- tracker output ----------------------------------------------------------------------------
+    def observe_tracks(self, t_s: float, uav_pos_enu_m: np.ndarray,
+                       tracks: tuple[TrackSnapshot, ...]) -> float:
+        """Score one scan; returns its OSPA (metres)."""
+        r = self.sensor_radius_m
+        uav = np.asarray(uav_pos_enu_m, dtype=float)
+        truths = [(g.id, g.position_enu_m(t_s)) for g in self.world.targets if g.present(t_s)]
+        truths = [(i, p) for i, p in truths if np.linalg.norm(p - uav) <= r]
+        est = [s for s in tracks if np.linalg.norm(s.pos_enu_m - uav) <= r]
+        value = self.score.add([s.pos_enu_m for s in est], [p for _, p in truths], count_error=False)
+        conv = [s for s in est if s.hits >= self.converged_hits]
+        if conv and truths:
+            e = np.array([s.pos_enu_m for s in conv])
+            tp = np.array([p for _, p in truths])
+            dist = np.linalg.norm(e[:, None] - tp[None], axis=-1)
+            rows, cols = linear_sum_assignment(np.minimum(dist, self.ospa_c_m))
+            for ri, ci in zip(rows, cols, strict=True):
+                if dist[ri, ci] < self.ospa_c_m:
+                    self.errors_by_target.setdefault(truths[ci][0], []).append(e[ri] - tp[ci])
+        return value
+
+    # -- summaries ---------------------------------------------------------------------------------
+    def flown_track(self) -> np.ndarray:
+        return np.array([p for _, p in self.flown]).reshape(-1, 3)
+
+    def rmse_by_target(self) -> dict[str, float]:
+        return {k: rmse(np.array(v)) for k, v in self.errors_by_target.items()}
+
+    def rmse_all(self) -> float:
+        allv = [e for v in self.errors_by_target.values() for e in v]
+        return rmse(np.array(allv)) if allv else float("nan")

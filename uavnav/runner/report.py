@@ -1,0 +1,141 @@
+"""The run report (report.json), the 3D picture and the last mission, written into ``--out-dir``.
+
+report.json (all positions ENU metres from the scenario origin, times world seconds from the start of the
+run, i.e. the vehicle's clock):
+
+    status            completed | time_budget_spent | link_lost | error
+    exit_code         0 completed, 1 otherwise (2 is bad input, refused before a run starts)
+    message           one line saying what happened
+    scenario, source, seed, algorithm, vehicle {url, flavour, speedup}
+    sim_time_s, wall_time_s
+    targets[]         id, kind, captured, capture_time_s, true_position_enu_m and
+                      estimated_position_enu_m at capture (null if not captured), capture_distance_m,
+                      track_id, tracker_rmse_m (converged track vs truth)
+    totals            captured, targets, path_length_m (flown, from the vehicle's reports), turns (of the
+                      flown track: direction changes > 30° at cell-size spacing), planned_path_length_m,
+                      planned_turns, plans, plan_failures, replans, replan_reasons, uploads, upload_items,
+                      repositions, tracker_rmse_m, tracker_rmse_by_kind_m, ospa_mean_m, ospa_c_m, ospa_p,
+                      sensor_sigma_m, min_obstacle_distance_m (to static obstacles present at the time:
+                      FIO, fill, appeared FRO), min_dynamic_obstacle_distance_m, safety_margin_m,
+                      reports (position reports received)
+    given_up          track id -> why the runner stopped chasing it
+    events[]          [time_s, kind, text] — the run's log
+    files             report, picture, mission (names inside the out dir; null if not written)
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from uavnav.runner.geometry import count_turns, flown_length_m
+from uavnav.runner.loop import RunResult
+from uavnav.tracking import rmse
+
+REPORT_NAME, PICTURE_NAME, MISSION_NAME = "report.json", "trajectory.png", "last_mission.plan"
+
+
+def exit_code_for(status: str) -> int:
+    return 0 if status == "completed" else 1
+
+
+def _num(x: float | None) -> float | None:
+    if x is None or not math.isfinite(x):
+        return None
+    return round(float(x), 4)
+
+
+def _vec(v: np.ndarray | None) -> list[float] | None:
+    return None if v is None else [round(float(a), 3) for a in v]
+
+
+def build_report(result: RunResult, *, scenario_name: str, source: str, seed: int, algorithm: str,
+                 vehicle: dict[str, Any]) -> dict[str, Any]:
+    """The report as a JSON-ready dict (schema in the module docstring)."""
+    ref = result.referee
+    world = result.world
+    rm = ref.rmse_by_target()
+    targets = []
+    by_kind: dict[str, list[np.ndarray]] = {}
+    for g in world.targets:
+        cap = ref.captures.get(g.id)
+        est = result.estimates_at_capture.get(g.id)
+        targets.append({
+            "id": g.id, "kind": g.kind, "captured": cap is not None,
+            "capture_time_s": _num(cap.time_s) if cap else None,
+            "true_position_enu_m": _vec(cap.true_pos_enu_m) if cap else None,
+            "estimated_position_enu_m": _vec(est),
+            "capture_distance_m": _num(cap.distance_m) if cap else None,
+            "track_id": result.track_at_capture.get(g.id),
+            "tracker_rmse_m": _num(rm.get(g.id)),
+        })
+        by_kind.setdefault(g.kind, []).extend(ref.errors_by_target.get(g.id, []))
+    flown = ref.flown_track()
+    airborne = flown[flown[:, 2] > 1.0] if len(flown) else flown
+    st = result.stats
+    totals = {
+        "captured": len(ref.captures), "targets": len(world.targets),
+        "path_length_m": _num(flown_length_m(flown)),
+        "turns": count_turns(airborne, world.cell_size_m),
+        "planned_path_length_m": _num(st["planned_length_m"]), "planned_turns": st["planned_turns"],
+        "plans": st["plans"], "plan_failures": st["plan_failures"], "plan_wall_s": _num(st["plan_wall_s"]),
+        "replans": st["replans"], "replan_reasons": st["replan_reasons"],
+        "uploads": st["uploads"], "upload_items": st["upload_items"],
+        "upload_wall_s": _num(st["upload_wall_s"]),
+        "repositions": st["repositions"],
+        "tracker_rmse_m": _num(ref.rmse_all()),
+        "tracker_rmse_by_kind_m": {k: _num(rmse(np.array(v)) if v else None) for k, v in by_kind.items()},
+        "ospa_mean_m": _num(ref.score.mean_ospa_m), "ospa_c_m": ref.ospa_c_m, "ospa_p": ref.ospa_p,
+        "sensor_sigma_m": world.scenario.uav.sensor_noise_sigma_m,
+        "min_obstacle_distance_m": _num(ref.min_obstacle_m),
+        "min_dynamic_obstacle_distance_m": _num(ref.min_dynamic_m),
+        "safety_margin_m": world.scenario.uav.safety_margin_m,
+        "reports": len(flown),
+    }
+    return {
+        "status": result.status, "exit_code": exit_code_for(result.status), "message": result.message,
+        "scenario": scenario_name, "source": source, "seed": seed, "algorithm": algorithm,
+        "vehicle": vehicle, "sim_time_s": _num(result.sim_time_s), "wall_time_s": _num(result.wall_time_s),
+        "targets": targets, "totals": totals, "given_up": result.given_up,
+        "events": [[t, k, m] for t, k, m in result.events],
+    }
+
+
+def write_outputs(result: RunResult, report: dict[str, Any], out_dir: Path, *, picture: bool = True) -> dict:
+    """Write report.json, the picture and the last mission; returns the report with ``files`` filled."""
+    from uavnav.mission import save_mission
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    files: dict[str, str | None] = {"report": REPORT_NAME, "picture": None, "mission": None}
+    if result.last_mission is not None:
+        save_mission(result.last_mission, out_dir / MISSION_NAME)
+        files["mission"] = MISSION_NAME
+    if picture:
+        save_picture(result, out_dir / PICTURE_NAME)
+        files["picture"] = PICTURE_NAME
+    report = {**report, "files": files}
+    (out_dir / REPORT_NAME).write_text(json.dumps(report, indent=2) + "\n")
+    return report
+
+
+def save_picture(result: RunResult, path: Path) -> Path:
+    """3D PNG: the world, the flown trajectory, true target tracks and estimated tracks (uavnav.viz)."""
+    from uavnav.viz import save_world_png
+
+    flown = result.referee.flown_track()
+    paths = {"flown (vehicle reports)": flown} if len(flown) > 1 else {}
+    tracks: dict[str, np.ndarray] = {}
+    for tid, arr in result.true_tracks.items():
+        if len(arr) > 1:
+            tracks[f"{tid} true"] = arr[:, 1:]
+    for tid, arr in result.est_tracks.items():
+        if len(arr) > 1:
+            tracks[f"track {tid} estimate"] = arr[:, 1:]
+    title = f"{result.world.scenario.name}: {len(result.referee.captures)}/{len(result.world.targets)} " \
+            f"captured, t = {result.sim_time_s:.0f} s"
+    return save_world_png(result.world, path, paths=paths, tracks=tracks, title=title,
+                          t_s=result.sim_time_s)

@@ -1,0 +1,110 @@
+"""One run end to end: the vehicle (the bundled mock started at a speed-up, or ``--connect URL``), the
+loop, and the outputs. This is what ``uavnav run`` and ``uavnav demo`` call.
+
+The mock is started with its home on the scenario's start cell (on the ground) and stopped by PID when the
+run ends, whatever the outcome; ``record`` asks it for its own record of the true flight (JSON lines).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from uavnav.errors import LinkError
+from uavnav.runner.loop import Progress, RunOptions, RunResult, SearchAndCapture
+from uavnav.runner.report import build_report, exit_code_for, write_outputs
+from uavnav.world import Scenario
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class SessionOutcome:
+    exit_code: int
+    report: dict[str, Any]
+    result: RunResult | None
+
+
+def mock_home(scenario: Scenario) -> tuple[float, float, float]:
+    """(lat, lon, alt AMSL) of the ground point under the scenario's start cell."""
+    start = scenario.grid.cell_to_enu(scenario.uav.start_cell)
+    lat, lon, alt = scenario.grid.origin.to_geodetic(np.array([start[0], start[1], 0.0]))
+    return float(lat), float(lon), float(alt)
+
+
+def run_session(scenario: Scenario, *, connect: str | None = None, speedup: float = 10.0,
+                options: RunOptions | None = None, out_dir: Path | None = None,
+                progress: Callable[[Progress], None] | None = None, record: Path | None = None,
+                picture: bool = True, on_mock: Callable[[Any], None] | None = None,
+                connect_timeout_s: float = 10.0) -> SessionOutcome:
+    """Run the loop once and write the outputs; never raises for a run-time failure (it is reported)."""
+    from uavnav.runner.link_vehicle import LinkVehicle
+
+    opt = options or RunOptions()
+    mock = None
+    vehicle = None
+    url = connect
+    effective_speedup = speedup if connect is None else 1.0
+    try:
+        if connect is None:
+            from sitl_mock.process import MockStartError, start_mock
+
+            try:
+                mock = start_mock(flavor=opt.flavour, speedup=speedup, home=mock_home(scenario),
+                                  record=str(record) if record else None)
+            except MockStartError as exc:
+                raise LinkError(f"could not start the bundled SITL mock: {exc}") from exc
+            url = mock.gcs_url
+            if on_mock is not None:
+                on_mock(mock)
+        assert url is not None
+        vehicle = LinkVehicle.connect(url, speedup=effective_speedup, speed_m_s=scenario.uav.speed_m_s,
+                                      timeout_s=connect_timeout_s)
+        if connect is not None:
+            opt = _with_flavour(opt, vehicle.v.flavour)
+        runner = SearchAndCapture(scenario, vehicle, opt, progress=progress)
+        result = runner.run()
+        algorithm = runner.planner.algorithm
+        seed = runner.seed
+    except LinkError as exc:
+        report = {"status": "link_lost", "exit_code": 1, "message": f"no vehicle: {exc}",
+                  "scenario": scenario.name, "source": scenario.source,
+                  "vehicle": {"url": url, "flavour": opt.flavour, "speedup": effective_speedup},
+                  "targets": [], "totals": {}, "events": []}
+        _write_bare(report, out_dir)
+        return SessionOutcome(1, report, None)
+    finally:
+        if vehicle is not None:
+            with contextlib.suppress(Exception):
+                vehicle.close()
+        if mock is not None:
+            mock.stop()
+    report = build_report(result, scenario_name=scenario.name, source=scenario.source, seed=seed,
+                          algorithm=algorithm,
+                          vehicle={"url": url, "flavour": opt.flavour, "speedup": effective_speedup,
+                                   "bundled_mock": connect is None})
+    if out_dir is not None:
+        report = write_outputs(result, report, out_dir, picture=picture)
+    return SessionOutcome(exit_code_for(result.status), report, result)
+
+
+def _with_flavour(opt: RunOptions, flavour: str) -> RunOptions:
+    import dataclasses
+
+    return dataclasses.replace(opt, flavour=flavour)
+
+
+def _write_bare(report: dict[str, Any], out_dir: Path | None) -> None:
+    if out_dir is None:
+        return
+    import json
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "report.json").write_text(json.dumps({**report, "files": {"report": "report.json"}},
+                                                    indent=2) + "\n")

@@ -1,0 +1,83 @@
+"""What the runner needs from a vehicle, and the telemetry it gets back.
+
+The runner speaks to the vehicle only through :class:`VehicleIO`; :mod:`uavnav.runner.link_vehicle`
+implements it over uavnav.link (pymavlink) for the bundled mock or any PX4 / ArduPilot. The vehicle's
+telemetry is the truth about where the UAV is; its clock (``time_boot_ms``) is the world's clock, so the
+world and the vehicle stay in step at any simulator speed-up.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Protocol
+
+from uavnav.mission.mission import Mission
+
+
+@dataclass(frozen=True)
+class Telemetry:
+    """One position report: GLOBAL_POSITION_INT (lat/lon degE7, alt AMSL mm) stamped with time_boot_ms."""
+
+    time_boot_s: float
+    lat_deg: float
+    lon_deg: float
+    alt_amsl_m: float
+    relative_alt_m: float
+    armed: bool = False
+    mode: str = ""
+
+
+@dataclass(frozen=True)
+class UploadStats:
+    """A verified mission upload: how many items and how long it took (wall clock)."""
+
+    items: int
+    wall_s: float
+
+
+class VehicleIO(Protocol):
+    """The vehicle as the runner sees it. Every call is bounded in time; a dead link raises LinkError."""
+
+    @property
+    def speedup(self) -> float:
+        """Simulated seconds per wall second (1.0 for a real vehicle); sizes wall-clock timeouts."""
+        ...
+
+    def latest(self) -> Telemetry:
+        """The newest position report (LinkError if the link is down, LinkTimeout if none comes)."""
+        ...
+
+    def drain(self) -> Sequence[Telemetry]:
+        """Every position report received since the last call, oldest first."""
+        ...
+
+    def wait_newer(self, time_boot_s: float, timeout_wall_s: float) -> Telemetry:
+        """Block until a report newer than ``time_boot_s`` arrives (LinkTimeout after the timeout)."""
+        ...
+
+    def arm_and_takeoff(self, alt_m: float) -> None:
+        """GUIDED, arm, take off to ``alt_m`` above home; returns once the command is accepted."""
+        ...
+
+    def upload_mission(self, mission: Mission) -> UploadStats:
+        """Upload and read back; raises MissionError / LinkError when the vehicle does not hold it."""
+        ...
+
+    def start_mission(self) -> None:
+        """Fly the uploaded mission from its first item (AUTO)."""
+        ...
+
+    def goto(self, lat_deg: float, lon_deg: float, rel_alt_m: float) -> None:
+        """GUIDED reposition to a point ``rel_alt_m`` above home (fast retargeting, no upload)."""
+        ...
+
+    def mission_current(self) -> tuple[int, int]:
+        """(current seq, total items) as the vehicle last reported; (-1, 0) if unknown."""
+        ...
+
+    def return_to_launch(self) -> None:
+        ...
+
+    def close(self) -> None:
+        ...
