@@ -17,7 +17,7 @@ wait is bounded; a dead link ends the run with status ``link_lost`` (exit code 1
 
 from __future__ import annotations
 
-import contextlib
+import copy
 import logging
 import math
 import time
@@ -36,7 +36,7 @@ from uavnav.runner.geometry import (
     segment_is_free,
     segments_distance_m,
 )
-from uavnav.runner.pathing import PathPlanner, PlannedPath
+from uavnav.runner.pathing import PathPlanner, PlannedPath, path_ahead
 from uavnav.runner.referee import Capture, Referee
 from uavnav.runner.search import lawnmower
 from uavnav.runner.vehicle import Telemetry, VehicleIO
@@ -61,12 +61,19 @@ class RunOptions:
     intercept_shift_fraction: float = 0.2   # replan when the intercept moves > this × distance to go ...
     intercept_shift_min_m: float = 8.0      # ... and more than this
     direct_range_m: float = 45.0            # GUIDED straight at the intercept when in line of sight
-    waypoint_accept_m: float = 3.0          # GUIDED path following: next waypoint when this close
+    waypoint_accept_m: float = 1.0          # GUIDED path following: next waypoint when this close (a
+                                            # larger radius cuts corners into the safety margin)
+    mission_accept_m: float = 1.0           # NAV_WAYPOINT acceptance radius of uploaded missions
     max_plan_failures: int = 3              # per target, then it is given up as unreachable
     upload_fraction: float = 0.15           # upload only if it takes < this share of the time to go
     link_timeout_wall_s: float = 5.0
     takeoff_timeout_s: float = 60.0         # world seconds
     intercept_horizon_s: float = 300.0
+    max_pursuit_s: float = 180.0            # world seconds on one track before it is dropped
+    upload_min_time_to_go_s: float = 15.0   # pursuit paths shorter than this are flown by GUIDED
+    hold_range_m: float = 20.0              # stop first when a blocking obstacle is this close, plus
+                                            # the distance flown during a plan at the current speed-up
+    ceiling_margin_m: float = 9.0           # paths stay below max(search alt, UAV, goal) + this
 
 
 @dataclass(frozen=True)
@@ -119,6 +126,7 @@ class _Pursuit:
     last_plan_s: float = -math.inf
     last_goto_enu_m: np.ndarray | None = None
     failures: int = 0
+    started_s: float = 0.0
 
 
 @dataclass
@@ -156,9 +164,12 @@ class SearchAndCapture:
         self.sensor = SensorModel.from_uav(uav)
         self.rng = np.random.default_rng([seed, 1])
         self.tracker = Tracker.default(max(uav.sensor_noise_sigma_m, 0.05))
-        self.referee = Referee(self.world, uav.capture_radius_m, uav.sensor_radius_m)
+        self.referee = Referee(self.world, uav.capture_radius_m, uav.sensor_radius_m,
+                               prior=self.known.prior.copy())
         algo = self.opt.algorithm or scenario.planner.algorithm
-        params = dict(scenario.planner.params)
+        from uavnav.planning.api import scenario_params
+
+        params = scenario_params(scenario)
         self.planner = PathPlanner(self.grid, algo, seed, params)
         self.stats = _Stats()
         self.events: list[tuple[float, str, str]] = []
@@ -166,6 +177,9 @@ class SearchAndCapture:
         self.pursuit: _Pursuit | None = None
         self.captured_tracks: dict[int, str] = {}          # track id -> target id
         self.given_up: dict[int, str] = {}                 # track id -> reason
+        self.banned: set[int] = set()                      # never chased again (reached, unreachable)
+        self.dropped: dict[int, int] = {}                  # lost tracks -> their hits when dropped
+        self.captured_filters: dict[str, Any] = {}         # target id -> copy of its track's filter
         self.captured_places: list[np.ndarray] = []
         self.estimates_at_capture: dict[str, np.ndarray] = {}
         self.track_at_capture: dict[str, int] = {}
@@ -175,9 +189,14 @@ class SearchAndCapture:
         self.pos = np.zeros(3)
         self._t_boot0 = 0.0
         self._plan_occ: np.ndarray | None = None
+        self._pending_new: list[np.ndarray] = []       # newly occupied cells not yet checked against paths
+        self._last_new: np.ndarray | None = None
+        self._plan_wall_ema_s = 0.5                    # wall seconds a plan takes (measured as we go)
+        self._ceiling_cache: dict[int, np.ndarray] = {}
         self._search_points = np.zeros((0, 3))
         self._search_next = 0
         self._search_active = False
+        self._search_retry_s = math.inf
         self._search_path: np.ndarray | None = None
         self._mission_end_enu_m: np.ndarray | None = None
         self._upload_s_per_item = 0.02                   # wall; refined by every upload
@@ -241,18 +260,29 @@ class SearchAndCapture:
                 self._on_capture(cap)
             self.t, self.pos = t, pos
 
-    def _step(self) -> None:
-        t, pos = self.t, self.pos
-        dt = t - self.world.time_s
-        change = self.world.step(dt, pos) if dt > 0 else None
-        obs = self.sensor.sense(self.world, pos, self.rng)
-        upd = self.known.integrate(obs)
-        map_changed = len(upd.new_occupied) > 0 or len(upd.cleared) > 0
-        if map_changed:
-            self._plan_occ = None
+    def _sense(self) -> tuple[Any, Any]:
+        """Bring the world to the vehicle's time, sense from where the vehicle is, update the known map."""
+        dt = self.t - self.world.time_s
+        change = self.world.step(dt, self.pos) if dt > 0 else None
         if change is not None and change.appeared:
             self.stats.fro_appeared += len(change.appeared)
-        dets = [Detection(t, d.pos_enu_m) for d in obs.detections]
+        obs = self.sensor.sense(self.world, self.pos, self.rng)
+        upd = self.known.integrate(obs)
+        if len(upd.new_occupied) or len(upd.cleared):
+            self._plan_occ = None
+            self._pending_new.append(upd.new_occupied)
+            self.referee.note_known_change(self.t, upd.new_occupied, upd.cleared)
+        return obs, upd
+
+    def _step(self) -> None:
+        t, pos = self.t, self.pos
+        obs, _ = self._sense()
+        new = np.vstack(self._pending_new) if self._pending_new else None
+        self._pending_new = []
+        # A captured target is out of play (caught): the sensor no longer reports it. This is the world's
+        # rule, applied to the sensor's output; the tracker and the runner's choices never see identities.
+        dets = [Detection(t, d.pos_enu_m) for d, tid in zip(obs.detections, obs.truth_ids, strict=True)
+                if tid not in self.referee.captures]
         r2 = self.sensor.radius_m ** 2
         tracks = self.tracker.step(t, dets, in_view=lambda p: float(((p - pos) ** 2).sum()) <= r2)
         conf = tuple(s for s in tracks if s.status in (TrackStatus.CONFIRMED, TrackStatus.LOST))
@@ -260,9 +290,9 @@ class SearchAndCapture:
         for s in conf:
             self.est_tracks.setdefault(s.track_id, []).append(np.r_[t, s.pos_enu_m])
         if self.phase == SEARCH:
-            self._search_step(conf, upd.new_occupied if map_changed else None)
+            self._search_step(conf, new)
         elif self.phase == PURSUE and self.pursuit is not None:
-            self._pursue_step(conf, upd.new_occupied if map_changed else None)
+            self._pursue_step(conf, new)
         self._report_progress()
 
     # ================================================================================== search
@@ -283,11 +313,15 @@ class SearchAndCapture:
         k = int(np.argmin(np.linalg.norm(rest[:2] - self.pos, axis=1)))
         self._search_next += k
         rest = pts[self._search_next:]
-        path = self.planner.plan_through(self._planning_occ(), self.known.occupancy, self.pos, rest)
+        path = self.planner.plan_through(self._planning_occ(self._search_ceiling_m()), self.known.occupancy,
+                                         self.pos, rest)
         self._count_plan(path)
         if not path.reached:
-            self._event("search", f"no search path from here ({path.message}); holding")
+            self._event("search", f"no search path from here ({path.message}); holding, retrying")
             self._search_active = False
+            self._search_retry_s = self.t + 5.0
+            # skip the lane point that could not be reached so the next try goes on with the pattern
+            self._search_next += 1
             return
         self._search_path = path.path_enu_m
         self._fly_path(path.path_enu_m, prefer_upload=True)
@@ -298,7 +332,7 @@ class SearchAndCapture:
         # lane points passed
         pts = self._search_points
         while self._search_next < len(pts) and \
-                np.linalg.norm(pts[self._search_next] - self.pos) < max(6.0, 2 * self.opt.waypoint_accept_m):
+                np.linalg.norm(pts[self._search_next] - self.pos) < 6.0:
             self._search_next += 1
         target = self._choose_target(conf)
         if target is not None:
@@ -310,38 +344,56 @@ class SearchAndCapture:
             return
         if self._search_path is not None and self._blocks_ahead(self._search_path, new_occupied):
             self._replan_reason("search path blocked")
-            self._start_search()
+            self._hold_if_close(self._search_path, new_occupied)
+            path = self.planner.repair(self._planning_occ(self._search_ceiling_m()), self.known.occupancy,
+                                       self.pos, self._search_path)
+            self._count_plan(path)
+            if path.reached:
+                self._search_path = path.path_enu_m
+                self._fly_path(path.path_enu_m, prefer_upload=True)
+            else:
+                self._start_search()
             return
-        if self._search_active and self._mission_finished():
+        if (self._search_active and self._mission_finished()) or \
+                (not self._search_active and self.t >= self._search_retry_s):
             self._start_search()
 
     # ================================================================================== pursuit
     def _choose_target(self, conf: tuple[TrackSnapshot, ...]) -> TrackSnapshot | None:
-        best, best_t = None, math.inf
+        """The confirmed track to chase: soonest reached, tracks that may be a captured target last."""
+        best, best_key = None, (True, math.inf)
         for s in conf:
             if s.status is not TrackStatus.CONFIRMED or s.track_id in self.captured_tracks:
                 continue
-            if s.track_id in self.given_up:
+            if s.track_id in self.banned:
                 continue
-            if any(np.linalg.norm(s.pos_enu_m - p) < 2 * self.uav.capture_radius_m for p in
-                   self._captured_positions()):
-                continue
-            eta = np.linalg.norm(s.pos_enu_m - self.pos) / self.uav.speed_m_s
-            if eta < best_t:
-                best, best_t = s, eta
+            dropped_at = self.dropped.get(s.track_id)
+            if dropped_at is not None and s.hits < dropped_at + self.tracker.initiator.m:
+                continue                       # dropped as lost: only again once clearly re-acquired
+            key = (self._maybe_captured(s), float(np.linalg.norm(s.pos_enu_m - self.pos)))
+            if key < best_key:
+                best, best_key = s, key
         return best
 
-    def _captured_positions(self) -> list[np.ndarray]:
-        """Where captured targets are believed to be now: their live tracks, else where they were taken."""
-        out = list(self.captured_places)
-        for tid in self.captured_tracks:
-            with contextlib.suppress(UavnavError):
-                out.append(self.tracker.filter_of(tid).estimate()[0])
-        return out
+    def _maybe_captured(self, s: TrackSnapshot) -> bool:
+        """Could this track be a target already captured? Inside the 99.9 % gate of a captured target's
+        last filter predicted to now, or at a place where a capture happened (static targets)."""
+        if any(np.linalg.norm(s.pos_enu_m - p) < 2 * self.uav.capture_radius_m
+               for p in self.captured_places):
+            return True
+        from scipy.stats import chi2
+
+        gamma = chi2.ppf(0.999, 3)
+        for f in self.captured_filters.values():
+            pos, _, cov = f.forecast(max(self.t, f.time_s))
+            d = s.pos_enu_m - pos
+            if float(d @ np.linalg.solve(cov + s.pos_cov_m2, d)) <= gamma:
+                return True
+        return False
 
     def _begin_pursuit(self, s: TrackSnapshot) -> None:
         self.phase = PURSUE
-        self.pursuit = _Pursuit(s.track_id)
+        self.pursuit = _Pursuit(s.track_id, started_s=self.t)
         self._search_active = False
         self._event("pursue", f"pursuing track {s.track_id} at {_fmt(s.pos_enu_m)}")
         self._pursue_step((s,), None, force=True)
@@ -355,6 +407,14 @@ class SearchAndCapture:
             self._give_up(pu.track_id, "track deleted (target not seen again)")
             return
         filt = self.tracker.filter_of(pu.track_id)
+        if np.linalg.norm(snap.pos_enu_m - self.pos) < 0.75 * self.uav.capture_radius_m:
+            # at the track and no capture: a target captured before (re-detected) or a false track
+            self._give_up(pu.track_id, "reached it without a new capture (already captured or false)",
+                          ban=True)
+            return
+        if self.t - pu.started_s > self.opt.max_pursuit_s:
+            self._give_up(pu.track_id, f"not reached within {self.opt.max_pursuit_s:.0f} s")
+            return
         if snap.status is TrackStatus.LOST:
             # Coasting: go where it should be; if we are there and it is not, stop chasing a ghost.
             pred = filt.forecast(self.t)[0]
@@ -365,13 +425,14 @@ class SearchAndCapture:
                                 horizon_s=self.opt.intercept_horizon_s)
         goal = self._clip_goal(icpt.point_enu_m)
         dist = float(np.linalg.norm(goal - self.pos))
-        occ = self._planning_occ()
+        occ = self._planning_occ(self._pursuit_ceiling_m(goal))
         # Close in directly once the intercept is near and in line of sight.
-        if dist <= self.opt.direct_range_m and self._line_of_sight(occ, goal):
+        aim = self._aim_point(occ, goal)
+        if dist <= self.opt.direct_range_m and self._line_of_sight(occ, aim):
             if pu.mode != "direct" or pu.last_goto_enu_m is None or \
-                    np.linalg.norm(goal - pu.last_goto_enu_m) > 0.5:
-                self._goto(goal)
-                pu.last_goto_enu_m = goal
+                    np.linalg.norm(aim - pu.last_goto_enu_m) > 0.5:
+                self._goto(aim)
+                pu.last_goto_enu_m = aim
             pu.mode = "direct"
             pu.goal_enu_m = goal
             return
@@ -381,6 +442,7 @@ class SearchAndCapture:
         elif pu.mode == "direct":
             reason = "left line of sight"
         elif self._blocks_ahead(pu.path.path_enu_m, new_occupied):
+            self._last_new = new_occupied
             reason = "path blocked by a newly seen obstacle"
         elif pu.goal_enu_m is not None and np.linalg.norm(goal - pu.goal_enu_m) > max(
                 self.opt.intercept_shift_min_m, self.opt.intercept_shift_fraction * dist):
@@ -398,7 +460,13 @@ class SearchAndCapture:
         assert pu is not None
         if not first:
             self._replan_reason(reason)
-        path = self.planner.plan(self._planning_occ(), self.known.occupancy, self.pos, goal)
+        occ = self._planning_occ(self._pursuit_ceiling_m(goal))
+        if reason.startswith("path blocked") and pu.path is not None:
+            self._hold_if_close(pu.path.path_enu_m, self._last_new)
+            old = np.vstack([pu.path.path_enu_m[:-1], goal])
+            path = self.planner.repair(occ, self.known.occupancy, self.pos, old)
+        else:
+            path = self.planner.plan(occ, self.known.occupancy, self.pos, goal)
         self._count_plan(path)
         pu.last_plan_s = self.t
         if not path.reached:
@@ -406,7 +474,7 @@ class SearchAndCapture:
             self._event("plan", f"no path to track {pu.track_id} ({path.message}); "
                         f"failure {pu.failures}/{self.opt.max_plan_failures}")
             if pu.failures >= self.opt.max_plan_failures:
-                self._give_up(pu.track_id, f"unreachable: {path.message}")
+                self._give_up(pu.track_id, f"unreachable: {path.message}", ban=True)
             return
         pu.path, pu.goal_enu_m = path, goal
         pu.mode = self._fly_path(path.path_enu_m, prefer_upload=False)
@@ -426,8 +494,13 @@ class SearchAndCapture:
             self._goto(wp)
             pu.last_goto_enu_m = wp
 
-    def _give_up(self, track_id: int, reason: str) -> None:
+    def _give_up(self, track_id: int, reason: str, *, ban: bool = False) -> None:
         self.given_up[track_id] = reason
+        if ban:
+            self.banned.add(track_id)
+        else:
+            snap = next((s for s in self.tracker.tracks() if s.track_id == track_id), None)
+            self.dropped[track_id] = snap.hits if snap is not None else 0
         self._event("pursue", f"track {track_id} given up: {reason}")
         self.pursuit = None
         self._start_search()
@@ -443,6 +516,7 @@ class SearchAndCapture:
                     f"({cap.distance_m:.1f} m from the UAV)")
         if best is not None and best_d < 3 * self.uav.capture_radius_m + 3 * self.sensor.noise_sigma_m + 5:
             self.captured_tracks[best.track_id] = cap.target_id
+            self.captured_filters[cap.target_id] = copy.deepcopy(self.tracker.filter_of(best.track_id))
             self.estimates_at_capture[cap.target_id] = best.pos_enu_m.copy()
             self.track_at_capture[cap.target_id] = best.track_id
         self.captured_places.append(cap.uav_pos_enu_m.copy())
@@ -460,9 +534,11 @@ class SearchAndCapture:
         est_upload_s = n_items * self._upload_s_per_item * max(self.vehicle.speedup, 1.0)
         length = float(np.linalg.norm(np.diff(path_enu_m, axis=0), axis=1).sum())
         time_to_go = length / self.uav.speed_m_s
-        if prefer_upload or est_upload_s <= self.opt.upload_fraction * time_to_go:
+        if prefer_upload or (time_to_go >= self.opt.upload_min_time_to_go_s and
+                             est_upload_s <= self.opt.upload_fraction * time_to_go):
             mission = mission_from_path(path_enu_m, self.origin, flavour=self.opt.flavour, home=self.home,
-                                        speed_m_s=self.uav.speed_m_s, acceptance_radius_m=2.0,
+                                        speed_m_s=self.uav.speed_m_s,
+                                        acceptance_radius_m=self.opt.mission_accept_m,
                                         end=MissionEnd.LOITER)
             st = self.vehicle.upload_mission(mission)
             self.stats.uploads += 1
@@ -494,23 +570,70 @@ class SearchAndCapture:
             float(np.linalg.norm(end - self.pos)) < max(2 * self.opt.waypoint_accept_m, 5.0)
 
     # ================================================================================== helpers
-    def _planning_occ(self) -> np.ndarray:
+    def _planning_occ(self, ceiling_m: float | None = None) -> np.ndarray:
+        """The known map grown by the safety margin; with ``ceiling_m`` also everything above it closed.
+
+        The ceiling keeps paths in the band where the sensor sees the ground: an optimizer left free in
+        3D happily climbs over a building, and from 100 m up a 45 m sensor sees nothing.
+        """
         if self._plan_occ is None:
             self._plan_occ = planning_occupancy(self.known.occupancy, self.uav.safety_margin_m,
                                                 self.grid.cell_size_m)
-        return self._plan_occ
+            self._ceiling_cache = {}
+        if ceiling_m is None:
+            return self._plan_occ
+        kz = int(np.clip(np.floor(ceiling_m / self.grid.cell_size_m + 0.5) + 1, 1, self.grid.size_cells[2]))
+        occ = self._ceiling_cache.get(kz)
+        if occ is None:
+            occ = self._plan_occ.copy()
+            occ[:, :, kz:] = True
+            self._ceiling_cache = {kz: occ}
+        return occ
 
-    def _blocks_ahead(self, path_enu_m: np.ndarray, new_cells: np.ndarray) -> bool:
+    def _search_ceiling_m(self) -> float:
+        return max(self.uav.takeoff_alt_m, float(self.pos[2])) + self.opt.ceiling_margin_m
+
+    def _pursuit_ceiling_m(self, goal: np.ndarray) -> float:
+        return max(self.uav.takeoff_alt_m, float(goal[2]), float(self.pos[2])) + self.opt.ceiling_margin_m
+
+    def _hold_if_close(self, path_enu_m: np.ndarray, new_cells: np.ndarray | None) -> None:
+        """Stop (GUIDED hold here) before replanning when the new obstacle is within the distance the UAV
+        would fly while the planner works: replanning takes wall time, and the vehicle flies on."""
+        if new_cells is None or len(new_cells) == 0:
+            return
+        ahead = path_ahead(path_enu_m, self.pos)
+        near = self.grid.cell_to_enu(new_cells)
+        reach = self.uav.safety_margin_m + self.grid.cell_size_m * math.sqrt(3) / 2
+        close = segments_distance_m(ahead, near) <= reach
+        # what the UAV would fly while the planner works (measured plan time × speed-up), plus braking
+        latency_s = self._plan_wall_ema_s * max(self.vehicle.speedup, 1.0)
+        hold_range = self.opt.hold_range_m + 1.5 * latency_s * self.uav.speed_m_s
+        if close.any() and float(np.linalg.norm(near[close] - self.pos, axis=1).min()) <= hold_range:
+            self._goto(self.pos)
+
+    def _blocks_ahead(self, path_enu_m: np.ndarray, new_cells: np.ndarray | None) -> bool:
         """Does any newly occupied cell lie within the safety margin (plus half a cell diagonal) of the
         part of the path still ahead? Cells that were never near the path do not trigger a replan."""
         if new_cells is None or len(new_cells) == 0:
             return False
-        pts = np.asarray(path_enu_m, dtype=float)
-        k = int(np.argmin(np.linalg.norm(pts - self.pos, axis=1)))
-        ahead = np.vstack([self.pos, pts[k + 1:]]) if k + 1 < len(pts) else np.vstack([self.pos, pts[-1:]])
+        ahead = path_ahead(path_enu_m, self.pos)
         reach = self.uav.safety_margin_m + self.grid.cell_size_m * math.sqrt(3) / 2
         centres = self.grid.cell_to_enu(new_cells)
         return bool((segments_distance_m(ahead, centres) <= reach).any())
+
+    def _aim_point(self, occ: np.ndarray, goal: np.ndarray) -> np.ndarray:
+        """Where to fly to catch a target at ``goal``: the goal itself when it lies outside the safety band,
+        else the nearest cell centre outside the band if that is well inside the capture radius (a target
+        next to a wall is caught from the open side without entering the margin)."""
+        c = self.grid.enu_to_cell(goal)
+        if not self.grid.in_bounds(c) or not occ[tuple(c)]:
+            return goal
+        snap = free_cell_near(occ, c, 2)
+        if snap is not None:
+            centre = self.grid.cell_to_enu(snap)
+            if np.linalg.norm(centre - goal) <= 0.8 * self.uav.capture_radius_m:
+                return centre
+        return goal
 
     def _line_of_sight(self, occ: np.ndarray, goal: np.ndarray) -> bool:
         """Straight flight to the goal is safe: clear of the margin band up to the free cell nearest the
@@ -531,6 +654,7 @@ class SearchAndCapture:
 
     def _count_plan(self, path: PlannedPath) -> None:
         self.stats.plans += 1
+        self._plan_wall_ema_s = 0.7 * self._plan_wall_ema_s + 0.3 * path.elapsed_s
         self.stats.plan_wall_s += path.elapsed_s
         if path.reached:
             self.stats.planned_length_m += path.length_m
@@ -579,6 +703,7 @@ class SearchAndCapture:
                                 f"{self.opt.takeoff_timeout_s:.0f} s of takeoff")
             self.vehicle.wait_newer(self._t_boot0 + self.t, self._wall_timeout())
             self._ingest()
+            self._sense()
 
     def _wall_timeout(self) -> float:
         return self.opt.link_timeout_wall_s

@@ -61,13 +61,17 @@ class PathPlanner:
         self.calls += 1
         if np.array_equal(start, goal):
             cells = np.array([start, goal], dtype=float)
-            reached = True
         else:
             res = plan_cells(plan_occ, tuple(int(v) for v in start), tuple(int(v) for v in goal),
                              algorithm=self.algorithm, seed=self.seed + self.calls, **self.params)
             if not res.reached:
                 return self._failed(goal_enu_m, t0, f"{self.algorithm} did not reach the goal")
-            cells, reached = np.asarray(res.path, dtype=float), True
+            cells = np.asarray(res.path, dtype=float)
+        return self._finish(plan_occ, known_occ, cells, start_enu_m, goal_enu_m, t0)
+
+    def _finish(self, plan_occ: np.ndarray, known_occ: np.ndarray, cells: np.ndarray,
+                start_enu_m: np.ndarray, goal_enu_m: np.ndarray, t0: float) -> PlannedPath:
+        grid = self.grid
         pts = smooth_cells(plan_occ, cells, grid)
         # keep the exact end points where the short hop to them is clear of known obstacles
         if segment_is_free(known_occ, grid, start_enu_m, pts[0]):
@@ -78,9 +82,35 @@ class PathPlanner:
         length = float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
         from uavnav.runner.geometry import count_turns
 
-        return PlannedPath(pts, reached, self.algorithm, length,
+        return PlannedPath(pts, True, self.algorithm, length,
                            count_turns(pts, grid.cell_size_m) if len(pts) > 2 else 0,
                            time.perf_counter() - t0, goal_enu_m)
+
+    def repair(self, plan_occ: np.ndarray, known_occ: np.ndarray, start_enu_m: np.ndarray,
+               path_enu_m: np.ndarray) -> PlannedPath:
+        """Repair a path that the map change blocked: uavnav.planning.replan keeps the free parts and
+        replans only the blocked stretch (A* has no local repair: it plans the whole way again)."""
+        from uavnav.planning import replan
+
+        goal_enu_m = np.asarray(path_enu_m[-1], dtype=float)
+        if self.algorithm == "astar":
+            return self.plan(plan_occ, known_occ, start_enu_m, goal_enu_m)
+        t0 = time.perf_counter()
+        grid = self.grid
+        start = free_cell_near(plan_occ, grid.enu_to_cell(start_enu_m))
+        goal = free_cell_near(plan_occ, grid.enu_to_cell(goal_enu_m))
+        if start is None or goal is None:
+            return self._failed(goal_enu_m, t0, "no free cell near the start or goal in the planning map")
+        ahead = path_ahead(np.asarray(path_enu_m, dtype=float), np.asarray(start_enu_m, dtype=float))
+        prev = grid.enu_to_fcell(ahead)
+        prev[0], prev[-1] = start, goal
+        self.calls += 1
+        res = replan(plan_occ, prev, start=tuple(int(v) for v in start), goal=tuple(int(v) for v in goal),
+                     algorithm=self.algorithm, seed=self.seed + self.calls, **self.params)
+        if not res.reached:
+            return self.plan(plan_occ, known_occ, start_enu_m, goal_enu_m)
+        return self._finish(plan_occ, known_occ, np.asarray(res.path, dtype=float), start_enu_m,
+                            goal_enu_m, t0)
 
     def plan_through(self, plan_occ: np.ndarray, known_occ: np.ndarray, start_enu_m: np.ndarray,
                      points_enu_m: np.ndarray) -> PlannedPath:
@@ -90,6 +120,10 @@ class PathPlanner:
         cur = np.asarray(start_enu_m, dtype=float)
         skipped = 0
         for p in np.asarray(points_enu_m, dtype=float):
+            if segment_is_free(plan_occ, self.grid, cur, p):     # a clear straight leg needs no planner
+                pieces.append(p[None])
+                cur = p
+                continue
             leg = self.plan(plan_occ, known_occ, cur, p)
             if not leg.reached:
                 skipped += 1
@@ -104,6 +138,19 @@ class PathPlanner:
     def _failed(self, goal: np.ndarray, t0: float, msg: str) -> PlannedPath:
         return PlannedPath(np.zeros((0, 3)), False, self.algorithm, 0.0, 0, time.perf_counter() - t0, goal,
                            msg)
+
+
+def path_ahead(path_enu_m: np.ndarray, pos_enu_m: np.ndarray) -> np.ndarray:
+    """The part of a polyline still ahead of a point: the point, then the vertices after the segment
+    nearest to it."""
+    pts = np.asarray(path_enu_m, dtype=float)
+    if len(pts) < 2:
+        return np.vstack([pos_enu_m, pts[-1:]])
+    a, b = pts[:-1], pts[1:]
+    ab = b - a
+    u = np.clip(((pos_enu_m - a) * ab).sum(1) / np.maximum((ab**2).sum(1), 1e-12), 0.0, 1.0)
+    k = int(np.argmin(np.linalg.norm(a + u[:, None] * ab - pos_enu_m, axis=1)))
+    return np.vstack([pos_enu_m, pts[k + 1:]])
 
 
 def smooth_cells(plan_occ: np.ndarray, cells: np.ndarray, grid: GridSpec) -> np.ndarray:

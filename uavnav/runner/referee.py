@@ -5,7 +5,9 @@ It is fed every position the vehicle reported (not the plan) and the tracker's e
   the target's true position at that report's time while the target is present;
 - safety: the minimum distance from a reported position to any static obstacle present at that time
   (FIO, density fill and the FRO cubes that have appeared: the ground truth, a superset of the known
-  map), and to the dynamic obstacles;
+  map); the same to the static obstacles the runner had known for at least ``react_s`` (an FRO cube
+  that pops up closer than the braking distance cannot be avoided: the first number shows those, the
+  second judges the runner); and to the dynamic obstacles;
 - tracking quality: OSPA per scan between the tracks and the present targets inside the sensor's range,
   and the position error of each converged track paired with its target (for RMSE per target).
 """
@@ -48,11 +50,28 @@ class Referee:
     min_obstacle_m: float = float("inf")
     min_obstacle_at: tuple[float, np.ndarray] | None = None
     min_dynamic_m: float = float("inf")
+    react_s: float = 5.0              # an obstacle counts as known once it has been known this long
+    min_known_obstacle_m: float = float("inf")
+    min_known_obstacle_at: tuple[float, np.ndarray] | None = None
     score: TrackingScore = field(init=False)
+    known_since_s: np.ndarray = field(init=False, repr=False)
+    prior: np.ndarray | None = None   # obstacles known before the run (the FIO)
     errors_by_target: dict[str, list[np.ndarray]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         self.score = TrackingScore(self.ospa_c_m, self.ospa_p)
+        self.known_since_s = np.full(self.world.grid.size_cells, np.inf)
+        if self.prior is not None:
+            self.known_since_s[self.prior] = -np.inf
+
+    def note_known_change(self, t_s: float, new_occupied: np.ndarray, cleared: np.ndarray) -> None:
+        """The runner's known map changed at ``t_s`` (for the known-obstacle distance)."""
+        if len(new_occupied):
+            c = new_occupied
+            self.known_since_s[c[:, 0], c[:, 1], c[:, 2]] = t_s
+        if len(cleared):
+            c = cleared
+            self.known_since_s[c[:, 0], c[:, 1], c[:, 2]] = np.inf
 
     # -- vehicle reports ---------------------------------------------------------------------------
     def observe_uav(self, t_s: float, pos_enu_m: np.ndarray, *, airborne: bool = True) -> list[Capture]:
@@ -64,6 +83,11 @@ class Referee:
             d = distance_to_occupied_m(self.world.static_occupancy, self.world.grid, pos, reach)
             if d < self.min_obstacle_m:
                 self.min_obstacle_m, self.min_obstacle_at = d, (t_s, pos)
+            if d < self.min_known_obstacle_m:   # only then can a known obstacle be nearer than d
+                known = (self.known_since_s <= t_s - self.react_s) & self.world.static_occupancy
+                dk = distance_to_occupied_m(known, self.world.grid, pos, reach)
+                if dk < self.min_known_obstacle_m:
+                    self.min_known_obstacle_m, self.min_known_obstacle_at = dk, (t_s, pos)
             dyn = self.world.dynamic_positions_enu_m(t_s)
             if len(dyn):
                 self.min_dynamic_m = min(self.min_dynamic_m, float(np.linalg.norm(dyn - pos, axis=1).min()))
@@ -89,7 +113,8 @@ class Referee:
         truths = [(i, p) for i, p in truths if np.linalg.norm(p - uav) <= r]
         est = [s for s in tracks if np.linalg.norm(s.pos_enu_m - uav) <= r]
         value = self.score.add([s.pos_enu_m for s in est], [p for _, p in truths], count_error=False)
-        conv = [s for s in est if s.hits >= self.converged_hits]
+        # RMSE: tracks that have converged and were updated in this scan (not coasting on prediction)
+        conv = [s for s in est if s.hits >= self.converged_hits and s.last_update_s >= t_s - 1e-9]
         if conv and truths:
             e = np.array([s.pos_enu_m for s in conv])
             tp = np.array([p for _, p in truths])

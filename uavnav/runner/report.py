@@ -16,7 +16,9 @@ run, i.e. the vehicle's clock):
                       planned_turns, plans, plan_failures, replans, replan_reasons, uploads, upload_items,
                       repositions, tracker_rmse_m, tracker_rmse_by_kind_m, ospa_mean_m, ospa_c_m, ospa_p,
                       sensor_sigma_m, min_obstacle_distance_m (to static obstacles present at the time:
-                      FIO, fill, appeared FRO), min_dynamic_obstacle_distance_m, safety_margin_m,
+                      FIO, fill, appeared FRO) and min_obstacle_at, min_known_obstacle_distance_m (to those
+                      the runner had known for known_react_s or more) and min_known_obstacle_at,
+                      min_dynamic_obstacle_distance_m, safety_margin_m,
                       reports (position reports received)
     given_up          track id -> why the runner stopped chasing it
     events[]          [time_s, kind, text] — the run's log
@@ -92,6 +94,12 @@ def build_report(result: RunResult, *, scenario_name: str, source: str, seed: in
         "ospa_mean_m": _num(ref.score.mean_ospa_m), "ospa_c_m": ref.ospa_c_m, "ospa_p": ref.ospa_p,
         "sensor_sigma_m": world.scenario.uav.sensor_noise_sigma_m,
         "min_obstacle_distance_m": _num(ref.min_obstacle_m),
+        "min_obstacle_at": None if ref.min_obstacle_at is None else
+        {"time_s": _num(ref.min_obstacle_at[0]), "uav_enu_m": _vec(ref.min_obstacle_at[1])},
+        "min_known_obstacle_distance_m": _num(ref.min_known_obstacle_m),
+        "known_react_s": ref.react_s,
+        "min_known_obstacle_at": None if ref.min_known_obstacle_at is None else
+        {"time_s": _num(ref.min_known_obstacle_at[0]), "uav_enu_m": _vec(ref.min_known_obstacle_at[1])},
         "min_dynamic_obstacle_distance_m": _num(ref.min_dynamic_m),
         "safety_margin_m": world.scenario.uav.safety_margin_m,
         "reports": len(flown),
