@@ -173,8 +173,13 @@ def _iterate_ray(tasks: Sequence[Task], address: str,
                           expected="pip install 'uavnav[ray]'") from exc
     started = False
     if not ray.is_initialized():
-        ray.init(address=None if address == "local" else address, include_dashboard=False,
-                 log_to_driver=False)
+        try:
+            ray.init(address=None if address == "local" else address, include_dashboard=False,
+                     log_to_driver=False)
+        except (ConnectionError, RuntimeError, ValueError) as exc:
+            raise ConfigError(f"cannot start or reach Ray at {address!r}: {exc}", source="<args>",
+                              field="--ray", expected="'local', 'auto' with a running cluster, or "
+                              "a reachable cluster address") from exc
         started = True
     try:
         remote = ray.remote(fn)

@@ -49,6 +49,7 @@ class SwarmParams:
     repair: bool = True           # repair still-blocked legs locally at the end
     repair_attempts: int = 4      # rounds of repair, each over longer blocked spans than the last
     geodesic_left: bool = True    # top level (if coarse): C_left measured around obstacles
+    extra_passes: int = 0         # soft pyramid: more level-0 corridor passes around the finished path
     stall_fraction: float = 0.5   # a level stops after this share of its budget without improvement
     fallback_any: bool = True     # soft pyramid failed -> plan again on the any-child pyramid
     pyramid: str = "soft"         # "soft": coarse levels score occupied fractions; "any": any-child rule
@@ -230,7 +231,7 @@ def plan_swarm(problem: PlanProblem, optimizer: Optimizer, *, hierarchical: bool
         min_size = min(params.top_size, max(4, min(occ.shape) // 4))
         levels = build_pyramid(occ, min_size=min_size, max_levels=params.max_levels)
         soft = density_pyramid(occ, len(levels), params.density_measure)
-        order = list(range(len(levels) - 1, -1, -1))
+        order = list(range(len(levels) - 1, -1, -1)) + [0] * params.extra_passes
     elif hierarchical:
         levels = build_pyramid(occ, min_size=params.min_level_size, max_levels=params.max_levels)
         top = top_level(levels, problem.start, problem.goal, params.max_top_occupancy)
