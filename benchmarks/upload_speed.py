@@ -3,8 +3,9 @@
     python benchmarks/upload_speed.py [--repeats 7] [--flavour ardupilot|px4|both] [--lossy-repeats 7]
 
 1. 700 items, clean link: our upload (to the vehicle's MISSION_ACK, no read-back) and MAVSDK 4.1's
-   ``MissionRaw.upload_mission`` of the same items to the same mock in the same run, interleaved, plus
-   our verified upload (upload + read-back + compare). Target: ours no slower than MAVSDK.
+   ``MissionRaw.upload_mission`` of the same items to the same mock in the same run, in alternating
+   blocks (each client alone on the link while it is timed), plus our verified upload (upload +
+   read-back + compare). Target: ours no slower than MAVSDK.
 2. 120 items with the mock's fault injection at 30 % loss in each direction (all messages), seeded:
    our verified upload (what ``uavnav upload`` does). Target: <= 5 s. MAVSDK's upload on the same lossy
    link is shown next to it, with its own timeouts (a failure is reported, not hidden).
@@ -49,27 +50,31 @@ def _fmt(samples: list[float | None]) -> str:
 
 
 def clean_700(flavour: str, repeats: int) -> dict[str, list[float | None]]:
+    """Alternating blocks: our client alone on the link, then MAVSDK alone (a second GCS on the same
+    udpin endpoint would receive, and decode, the other's whole transfer)."""
     mock = MockProcess(flavor=flavour, speedup=10, capacity=1000, gps_delay_s=0.2).start()
+    out: dict[str, list[float | None]] = {"ours": [], "mavsdk": [], "ours_verified": []}
+    errors: list[str] = []
     try:
-        with Vehicle.connect(mock.gcs_url) as vehicle, MavsdkMissions.connect(mock.gcs_url) as ms:
-            vehicle.wait_ready(20)
-            mission = mission_of(700, vehicle.flavour)
-            items = list(mission.items)
-            out: dict[str, list[float | None]] = {"ours": [], "mavsdk": [], "ours_verified": []}
-            errors: list[str] = []
-            for _ in range(repeats):  # interleaved, so drifting machine load hits both alike
-                for name, fn in (("ours", lambda: vehicle.missions.upload_items(items)),
-                                 ("mavsdk", lambda: ms.upload_items(items)),
-                                 ("ours_verified", lambda: vehicle.upload_mission(mission))):
+        for _ in range(repeats):
+            with Vehicle.connect(mock.gcs_url) as vehicle:
+                vehicle.wait_ready(20)
+                mission = mission_of(700, vehicle.flavour)
+                items = list(mission.items)
+                for name, fn in (("ours", lambda v=vehicle, i=items: v.missions.upload_items(i)),
+                                 ("ours_verified", lambda v=vehicle, m=mission: v.upload_mission(m))):
                     dt, err = _timed(fn)
                     out[name].append(dt)
-                    if err:
-                        errors.append(f"{name}: {err}")
-            for e in errors:
-                print("   ", e)
-            return out
+                    errors += [f"{name}: {err}"] if err else []
+            with MavsdkMissions.connect(mock.gcs_url) as ms:
+                dt, err = _timed(lambda s=ms, i=items: s.upload_items(i))
+                out["mavsdk"].append(dt)
+                errors += [f"mavsdk: {err}"] if err else []
     finally:
         mock.stop()
+    for e in errors:
+        print("   ", e)
+    return out
 
 
 def lossy_120(flavour: str, repeats: int, loss: float = 0.3) -> dict[str, list[float | None]]:
