@@ -379,6 +379,8 @@ class MockServer:
             for link in self.links:  # a real autopilot's next heartbeat shows it; send it now
                 self._last_heartbeat_wall[link.id] = -math.inf
         if self.recorder and kind != "text":
+            if kind == "mode_changed":
+                data = {**data, "mode_name": self.flavor.mode_name(data["mode"])}
             self.recorder.event(v.sim_s, kind, data)
 
     def _on_commit(self, mission_type: int, plan: Plan) -> None:
