@@ -20,7 +20,8 @@ Counting (for the paper's "expanded nodes" column):
 * ``expanded_nodes`` — A*: the nodes taken off the open list and expanded (their successors
   generated), each at most once. Swarm planners: the number of distinct grid cells, summed over the
   pyramid levels used, whose occupancy the planner examined while scoring candidate paths (every cell
-  an evaluated segment's exact voxel traversal passed through, including local repair).
+  an evaluated segment's exact voxel traversal passed through, including local repair; the soft
+  coarse levels score an occupied-fraction field, not occupancy, and add none).
 * ``evaluations`` — swarm planners: objective evaluations (one per candidate path scored). A*: successor
   nodes whose cost was computed (pushes onto the open list).
 """
