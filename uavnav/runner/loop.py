@@ -18,6 +18,7 @@ wait is bounded; a dead link ends the run with status ``link_lost`` (exit code 1
 from __future__ import annotations
 
 import copy
+import itertools
 import logging
 import math
 import time
@@ -73,6 +74,11 @@ class RunOptions:
     upload_min_time_to_go_s: float = 15.0   # pursuit paths shorter than this are flown by GUIDED
     hold_range_m: float = 20.0              # stop first when a blocking obstacle is this close, plus
                                             # the distance flown during a plan at the current speed-up
+    tracking_allowance_m: float = 0.0       # how far the vehicle may stray from a straight leg (its
+                                            # acceleration limit, the acceptance radius): added to the
+                                            # safety margin when the known map is grown for planning
+    carrot_h_m: float = 12.0                # GUIDED steps: at most this far ahead horizontally ...
+    carrot_v_m: float = 3.0                 # ... and vertically
     ceiling_margin_m: float = 9.0           # paths stay below max(search alt, UAV, goal) + this
 
 
@@ -429,10 +435,11 @@ class SearchAndCapture:
         # Close in directly once the intercept is near and in line of sight.
         aim = self._aim_point(occ, goal)
         if dist <= self.opt.direct_range_m and self._line_of_sight(occ, aim):
+            carrot = self._carrot(aim)
             if pu.mode != "direct" or pu.last_goto_enu_m is None or \
-                    np.linalg.norm(aim - pu.last_goto_enu_m) > 0.5:
-                self._goto(aim)
-                pu.last_goto_enu_m = aim
+                    np.linalg.norm(carrot - pu.last_goto_enu_m) > 0.5:
+                self._goto(carrot)
+                pu.last_goto_enu_m = carrot
             pu.mode = "direct"
             pu.goal_enu_m = goal
             return
@@ -489,10 +496,21 @@ class SearchAndCapture:
         while pu.wp_index < len(pts) - 1 and np.linalg.norm(pts[pu.wp_index] - self.pos) < \
                 self.opt.waypoint_accept_m:
             pu.wp_index += 1
-        wp = pts[min(pu.wp_index, len(pts) - 1)]
-        if pu.last_goto_enu_m is None or np.linalg.norm(wp - pu.last_goto_enu_m) > 0.1:
+        wp = self._carrot(pts[min(pu.wp_index, len(pts) - 1)])
+        if pu.last_goto_enu_m is None or np.linalg.norm(wp - pu.last_goto_enu_m) > 0.5:
             self._goto(wp)
             pu.last_goto_enu_m = wp
+
+    def _carrot(self, target: np.ndarray) -> np.ndarray:
+        """A point on the straight line to ``target``, at most ``carrot_h_m`` ahead horizontally and
+        ``carrot_v_m`` vertically. An autopilot flies a far GUIDED target with its horizontal and vertical
+        speeds limited apart, so the flown track bends away from the straight (checked) line; re-issued
+        short steps keep it on the line."""
+        d = np.asarray(target, dtype=float) - self.pos
+        dh, dz = float(np.linalg.norm(d[:2])), abs(float(d[2]))
+        f = min(1.0, self.opt.carrot_h_m / dh if dh > 1e-9 else 1.0,
+                self.opt.carrot_v_m / dz if dz > 1e-9 else 1.0)
+        return self.pos + f * d
 
     def _give_up(self, track_id: int, reason: str, *, ban: bool = False) -> None:
         self.given_up[track_id] = reason
@@ -536,7 +554,8 @@ class SearchAndCapture:
         time_to_go = length / self.uav.speed_m_s
         if prefer_upload or (time_to_go >= self.opt.upload_min_time_to_go_s and
                              est_upload_s <= self.opt.upload_fraction * time_to_go):
-            mission = mission_from_path(path_enu_m, self.origin, flavour=self.opt.flavour, home=self.home,
+            mission = mission_from_path(densify_climbs(path_enu_m, self.opt.carrot_v_m), self.origin,
+                                        flavour=self.opt.flavour, home=self.home,
                                         speed_m_s=self.uav.speed_m_s,
                                         acceptance_radius_m=self.opt.mission_accept_m,
                                         end=MissionEnd.LOITER)
@@ -577,7 +596,8 @@ class SearchAndCapture:
         3D happily climbs over a building, and from 100 m up a 45 m sensor sees nothing.
         """
         if self._plan_occ is None:
-            self._plan_occ = planning_occupancy(self.known.occupancy, self.uav.safety_margin_m,
+            self._plan_occ = planning_occupancy(self.known.occupancy,
+                                                self.uav.safety_margin_m + self.opt.tracking_allowance_m,
                                                 self.grid.cell_size_m)
             self._ceiling_cache = {}
         if ceiling_m is None:
@@ -733,6 +753,16 @@ class SearchAndCapture:
                          vars(self.stats), true_tracks,
                          {k: np.array(v) for k, v in self.est_tracks.items()}, self.last_mission,
                          self.events, self.t, time.perf_counter() - self._wall0)
+
+
+def densify_climbs(path_enu_m: np.ndarray, max_dz_m: float) -> np.ndarray:
+    """Split every leg that climbs or descends more than ``max_dz_m`` into equal parts that do not: the
+    vehicle stops at each waypoint, so short climbing legs keep its track close to the straight line."""
+    out = [path_enu_m[0]]
+    for a, b in itertools.pairwise(np.asarray(path_enu_m, dtype=float)):
+        n = max(1, math.ceil(abs(b[2] - a[2]) / max_dz_m))
+        out.extend(a + (b - a) * k / n for k in range(1, n + 1))
+    return np.array(out)
 
 
 def _fmt(p: np.ndarray) -> str:

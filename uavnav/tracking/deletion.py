@@ -4,10 +4,12 @@ and reappears is re-acquired under the same id.
 A CONFIRMED track that misses ``lost_after_misses`` consecutive scans *while it is in the sensor's view*
 becomes LOST: it keeps coasting on its motion model and stays in association, its gate widening with its
 covariance. A LOST track is DELETED when it has not been updated for ``lost_timeout_s`` or when its
-position uncertainty (largest one-sigma axis) exceeds ``max_pos_std_m``; the covariance rule also ends a
-CONFIRMED track that has coasted out of view for too long — at that point a detection
-inside its gate says little about it being the same target (Stone Soup's UpdateTimeDeleter and
-CovarianceBasedDeleter, combined).
+position uncertainty (largest one-sigma axis) exceeds ``max_pos_std_m``. A CONFIRMED track out of the
+sensor's view gets no misses; it too is deleted after ``lost_timeout_s`` without an update. (The
+covariance rule is not applied to CONFIRMED tracks: one long gap between scans — a slow planner at a
+high simulator speed-up — swells a manoeuvre model's covariance without the target being lost.) At
+that point a detection inside its gate says little about it being the same target (Stone Soup's
+UpdateTimeDeleter and CovarianceBasedDeleter, combined).
 """
 
 from __future__ import annotations
@@ -39,11 +41,11 @@ class MissAndCovarianceDeleter:
         status = track.status
         if status is TrackStatus.CONFIRMED and track.misses >= self.lost_after_misses:
             status = TrackStatus.LOST
-        if status in (TrackStatus.CONFIRMED, TrackStatus.LOST):
+        if status is TrackStatus.LOST:
             _, _, cov = track.filter.estimate()
             worst_std = float(np.sqrt(np.max(np.linalg.eigvalsh(cov))))
             if worst_std > self.max_pos_std_m:
                 return TrackStatus.DELETED
-        if status is TrackStatus.LOST and time_s - track.last_update_s > self.lost_timeout_s:
+        if time_s - track.last_update_s > self.lost_timeout_s:
             return TrackStatus.DELETED
         return status
