@@ -393,7 +393,8 @@ class UploadMachine(Machine):
 class DownloadMachine(Machine):
     """Download all items of one mission type. ``count_only`` stops after MISSION_COUNT (plan id check)."""
 
-    MESSAGE_TYPES = frozenset({"MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_ACK"})
+    MESSAGE_TYPES = frozenset({"MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_ACK",
+                               "MISSION_REQUEST", "MISSION_REQUEST_INT"})
 
     def __init__(self, send: Any, *, mission_type: int = MISSION_TYPE_MISSION,
                  progress: ProgressCallback | None = None, count_only: bool = False,
@@ -412,6 +413,15 @@ class DownloadMachine(Machine):
         self._error_acks = 0
         self.resends = 0
         self.invalid_sequence_seen = False
+        # busy vehicle (DENIED): when it first said so, when we ask again, how long we wait before that
+        self._denied_since: float | None = None
+        self._busy_retry_at: float | None = None
+        self._busy_delay_s = 0.0
+        self.denied = 0
+        # mission types of upload requests addressed to us that no upload of ours asked for (a late
+        # duplicate MISSION_COUNT opened them on the vehicle), not yet cancelled; and how many we cancelled
+        self._strays: set[int] = set()
+        self.cancelled_strays = 0
 
     def _list_message(self) -> Any:
         return MAV.MAVLink_mission_request_list_message(self.target_system, self.target_component,
@@ -421,9 +431,9 @@ class DownloadMachine(Machine):
         return MAV.MAVLink_mission_request_int_message(self.target_system, self.target_component, seq,
                                                        self.mission_type)
 
-    def _ack_message(self, result: int) -> Any:
+    def _ack_message(self, result: int, mission_type: int | None = None) -> Any:
         return MAV.MAVLink_mission_ack_message(self.target_system, self.target_component, result,
-                                               self.mission_type)
+                                               self.mission_type if mission_type is None else mission_type)
 
     def start(self, now: float) -> None:
         self.state = "list_sent"
@@ -432,12 +442,16 @@ class DownloadMachine(Machine):
         self._arm(now, self.config.timeout_s)
 
     def handle(self, msg: Any, now: float) -> None:
+        mtype = msg.get_type()
+        if mtype in ("MISSION_REQUEST", "MISSION_REQUEST_INT"):
+            self._on_stray_request(msg)
+            return
         if not self._is_from_target(msg) or _mission_type_of(msg) != self.mission_type:
             return
-        mtype = msg.get_type()
         if mtype == "MISSION_COUNT":
             if self.state != "list_sent":
                 return  # a duplicate; we already know the count
+            self._busy_done()
             self._answered(now)
             self._error_acks = 0
             self.count, self.opaque_id = int(msg.count), opaque_id_of(msg)
@@ -462,6 +476,7 @@ class DownloadMachine(Machine):
             if mtype == "MISSION_ITEM" and msg.frame in _GLOBAL_FRAMES:
                 log.warning("vehicle answered MISSION_REQUEST_INT with float MISSION_ITEM (seq %d): "
                             "positions lose precision", msg.seq)
+            self._busy_done()
             self._answered(now)
             self._error_acks = 0
             self.items.append(message_to_item(msg))
@@ -478,6 +493,9 @@ class DownloadMachine(Machine):
                 return  # stale: a download ends with *our* ACK
             if result == INVALID_SEQUENCE:
                 self.invalid_sequence_seen = True
+                return
+            if result == MAV.MAV_MISSION_DENIED:
+                self._on_denied(now)
                 return
             # A download has no ACK of its own until ours, so an error ACK may be a late leftover of
             # the previous transfer (PX4 acks ERROR to an upload item that arrives after the end). A real
@@ -500,10 +518,85 @@ class DownloadMachine(Machine):
         self._sent_fresh(now)
         self._arm(now, self.config.item_timeout_s)
 
+    # A vehicle refuses a download with DENIED while it is receiving an upload of that type (ArduPilot;
+    # PX4 ignores the request instead). That upload may be a phantom of ours: on a link that duplicates
+    # and delays, a copy of our MISSION_COUNT can reach the vehicle after our upload finished, and the
+    # vehicle (rightly, per the protocol) opens a new upload, sends us MISSION_REQUEST(0) and re-requests
+    # on its timer until it gives up (ArduPilot 8 s). The spec's way out is the GCS cancelling the
+    # transfer it did not start: MISSION_ACK(OPERATION_CANCELLED, mission_type). So DENIED means "busy":
+    # cancel any such upload addressed to us, ask again with a growing delay, and surface DENIED only
+    # if it persists for as long as the whole wait for a first answer (``(retries + 1) · timeout_s``).
+    def _on_stray_request(self, msg: Any) -> None:
+        """An upload request addressed to us: we upload nothing, so it belongs to an upload the vehicle
+        opened on a late duplicate of an old MISSION_COUNT (or a late copy of an old request)."""
+        if (msg.get_srcSystem() != self.target_system
+                or (self.target_component and msg.get_srcComponent() != self.target_component)
+                or getattr(msg, "target_system", 0) != self.own_system
+                or getattr(msg, "target_component", 0) not in (0, self.own_component)):
+            return
+        self._strays.add(_mission_type_of(msg))
+        if self._denied_since is not None:  # the vehicle is busy and not serving us: cancel now
+            self._cancel_strays()
+
+    def _cancel_strays(self) -> None:
+        # Only once the vehicle has shown it is not serving our download (DENIED, or REQUEST_LIST
+        # ignored): a late copy of an old request looks the same as a phantom upload's, and a MISSION_ACK
+        # from us in the middle of a download would end that download on PX4.
+        for mission_type in sorted(self._strays):
+            log.info("cancelling a %s upload we did not start (a late duplicate MISSION_COUNT opened it)",
+                     MISSION_TYPE_NAMES.get(mission_type, mission_type))
+            self._send(self._ack_message(OPERATION_CANCELLED, mission_type))
+            self.cancelled_strays += 1
+        self._strays.clear()
+
+    def _on_denied(self, now: float) -> None:
+        self.denied += 1
+        if self._denied_since is None:
+            self._denied_since, self._busy_delay_s = now, 0.0
+        if now - self._denied_since >= (self.config.retries + 1) * self.config.timeout_s - 1e-9:
+            self._fail(self._denied_error())
+            return
+        self._cancel_strays()
+        if self._busy_retry_at is not None:
+            return  # a retry is already scheduled (this DENIED answers an earlier copy)
+        # back off: the first retry after a per-item timeout, doubling up to the first-answer timeout
+        floor_s = min(self.config.item_timeout_s, self.config.timeout_s)
+        self._busy_delay_s = min(self.config.timeout_s, max(floor_s, 2 * self._busy_delay_s))
+        self._busy_retry_at = self.deadline = now + self._busy_delay_s
+
+    def _denied_error(self) -> MissionRejected:
+        return MissionRejected(MAV.MAV_MISSION_DENIED, len(self.items) if self.state == "items" else None)
+
+    def _busy_done(self) -> None:
+        self._denied_since = self._busy_retry_at = None
+
+    def _ask_again(self, now: float) -> None:
+        """Resend what we are waiting on (REQUEST_LIST or the next item's request)."""
+        self.resends += 1
+        self._retransmitted = True  # Karn: the answer's round trip is ambiguous
+        if self.state == "list_sent":
+            self._send(self._list_message())
+            self._arm(now, self.config.timeout_s)
+        else:
+            self._send(self._request_message(len(self.items)))
+            self._arm(now, self.config.item_timeout_s)
+
+    def poll(self, now: float) -> None:
+        if self._busy_retry_at is not None and not self.done:
+            if now < self._busy_retry_at:
+                return
+            self._busy_retry_at = None
+            self._waited_s = 0.0  # the vehicle answered: the wait for an answer starts again
+            self._ask_again(now)
+            return
+        super().poll(now)
+
     def _result_value(self) -> DownloadResult:
         return DownloadResult(tuple(self.items), self.mission_type, self.opaque_id, self.resends, self.count)
 
     def _on_timeout(self, now: float) -> None:
+        if self.state == "list_sent" and self._strays:
+            self._cancel_strays()  # REQUEST_LIST unanswered: the vehicle may be busy with them (PX4)
         self.resends += 1
         if self.state == "list_sent":
             self._send(self._list_message())
@@ -513,6 +606,10 @@ class DownloadMachine(Machine):
             self._arm(now, self.config.item_timeout_s)
 
     def _give_up(self, now: float) -> None:
+        if self._denied_since is not None:
+            # still refusing when our patience ran out: the vehicle is busy, say so
+            self._fail(self._denied_error())
+            return
         if self.state == "list_sent":
             what = "no MISSION_COUNT after MISSION_REQUEST_LIST"
         else:

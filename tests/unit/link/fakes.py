@@ -121,7 +121,8 @@ class FakeVehicle:
         elif mtype == "MISSION_ITEM_INT":
             self._on_item(msg, now)
         elif mtype == "MISSION_REQUEST_LIST":
-            if self.busy:  # another GCS's transfer in progress
+            # another GCS's transfer in progress, or (ArduPilot) an upload of this type being received
+            if self.busy or (self.flavour == "ardupilot" and self.receiving == mt):
                 self._ack(mav.MAV_MISSION_DENIED, mt)
                 return
             n = len(self.stored[mt])

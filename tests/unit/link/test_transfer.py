@@ -393,13 +393,72 @@ def test_download_count_only_cancels_after_the_count() -> None:
     assert "MISSION_REQUEST_INT" not in sim.gcs_tx.sent
 
 
-def test_download_refused_is_mission_rejected() -> None:
+def test_a_persistent_denied_download_is_mission_rejected_within_the_first_answer_wait() -> None:
+    # DENIED means busy (another GCS's upload): asked again with a growing delay, and surfaced as
+    # DENIED once it has lasted the whole wait for a first answer ((retries + 1) * timeout_s = 9 s)
     sim = Sim()
     sim.vehicle.busy = True
     with pytest.raises(MissionRejected) as info:
         download(sim)
     assert info.value.result == mav.MAV_MISSION_DENIED
-    assert sim.gcs_tx.sent["MISSION_REQUEST_LIST"] == 2  # asked twice: a refusal repeats, a leftover not
+    asked = sim.gcs_tx.sent["MISSION_REQUEST_LIST"]
+    assert 3 <= asked <= 12  # backed off: 0.25 s doubling to 1.5 s, not a storm
+    assert 9.0 <= sim.now <= 9.0 + 1.5 + 0.01
+    assert "MISSION_ACK" not in sim.gcs_tx.sent  # no upload request addressed to us: nothing cancelled
+
+
+def test_a_denied_download_succeeds_once_the_vehicle_is_free() -> None:
+    sim = Sim()
+    sim.vehicle.busy = True
+    sim.vehicle.stored[0] = waypoints(3)
+    machine = DownloadMachine(sim.gcs_send, **sim.kw())
+    sim.inject_to_gcs = []
+    free_at = 2.0
+    orig = sim.vehicle.handle
+
+    def handle(msg, now):
+        sim.vehicle.busy = now < free_at
+        orig(msg, now)
+
+    sim.vehicle.handle = handle
+    assert list(sim.run(machine).items) == waypoints(3)
+    assert machine.denied >= 2 and free_at <= sim.now < free_at + 1.5 + 0.01
+
+
+def test_a_late_duplicate_count_after_an_upload_is_cancelled_and_the_verify_download_succeeds() -> None:
+    # The phantom upload (seen on sitl_mock ArduPilot under load): a copy of our MISSION_COUNT, delayed
+    # on the link, reaches the vehicle after the upload it belonged to finished. The vehicle takes it
+    # as a new upload, requests seq 0 from us (re-requesting each second) and DENIES downloads until
+    # that upload times out. The download cancels it (MISSION_ACK OPERATION_CANCELLED) and reads back.
+    sim = Sim()
+    v = sim.vehicle
+    v.flavour, v.legacy_requests, v.item_timeout_s = "ardupilot", True, 1.0  # ArduPilot re-requests at 1 s
+    items = waypoints(6)
+    upload(sim, items)
+    assert v.stored[0] == items and v.receiving is None
+    # the late duplicate crosses the link after the upload's ACK: the vehicle opens an upload nobody runs
+    late_count = mav.MAVLink_mission_count_message(VEH_SYS, 1, len(items), 0)
+    sim._schedule("vehicle", bytes(late_count.pack(sim._gcs_enc)), sim.up)
+    machine = DownloadMachine(sim.gcs_send, **sim.kw())
+    got = sim.run(machine)
+    assert list(got.items) == items  # the plan the vehicle holds is the one we uploaded
+    assert machine.cancelled_strays == 1 and machine.denied >= 1
+    assert v.receiving is None  # the phantom upload was cancelled, not timed out
+    assert sim.gcs_tx.sent["MISSION_ACK"] == 2  # our OPERATION_CANCELLED, then the download's ACCEPTED
+    assert sim.vehicle.rx.sent["MISSION_COUNT"] == 2  # ours and its late duplicate
+    assert sim.now < 1.0  # cancelled at once, not waited out (ArduPilot: 8 s)
+
+
+def test_a_late_copy_of_an_old_request_during_a_download_is_not_answered() -> None:
+    # without a sign that the vehicle is busy, a stray request may just be a late duplicate of our last
+    # upload's; a MISSION_ACK from us would end a PX4 download in progress, so none is sent
+    sim = Sim()
+    sim.vehicle.stored[0] = waypoints(4)
+    stale = mav.MAVLink_mission_request_int_message(GCS_SYS, GCS_COMP, 3, 0)
+    sim.inject_to_gcs = [(0.0015, stale)]
+    machine = DownloadMachine(sim.gcs_send, **sim.kw())
+    assert list(sim.run(machine).items) == waypoints(4)
+    assert sim.gcs_tx.sent["MISSION_ACK"] == 1 and machine.cancelled_strays == 0
 
 
 def test_download_shrugs_off_a_leftover_error_ack() -> None:
