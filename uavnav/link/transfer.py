@@ -563,6 +563,8 @@ class DownloadMachine(Machine):
         floor_s = min(self.config.item_timeout_s, self.config.timeout_s)
         self._busy_delay_s = min(self.config.timeout_s, max(floor_s, 2 * self._busy_delay_s))
         self._busy_retry_at = self.deadline = now + self._busy_delay_s
+        log.info("%s download: vehicle busy (DENIED); asking again in %.2f s",
+                 MISSION_TYPE_NAMES.get(self.mission_type, self.mission_type), self._busy_delay_s)
 
     def _denied_error(self) -> MissionRejected:
         return MissionRejected(MAV.MAV_MISSION_DENIED, len(self.items) if self.state == "items" else None)
