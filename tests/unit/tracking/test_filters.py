@@ -102,3 +102,28 @@ def test_detection_refuses_non_finite_positions() -> None:
         Detection(0.0, [0.0, np.nan, 1.0])
     with pytest.raises(TrackingError, match="pos_enu_m"):
         Detection(0.0, [0.0, 1.0])
+
+
+def _static_rmse(factory, *, runs: int = 60, n: int = 24, dt: float = 0.5, sigma: float = 1.0) -> float:
+    """3D RMSE of a static target's estimate over updates 10..n, pooled over ``runs`` noise draws."""
+    rng = np.random.default_rng(5)
+    truth = np.array([40.0, -20.0, 6.0])
+    errors = []
+    for _ in range(runs):
+        filt = factory(Detection(0.0, truth + rng.normal(0.0, sigma, 3)))
+        for k in range(1, n):
+            filt.predict(k * dt)
+            filt.update(truth + rng.normal(0.0, sigma, 3))
+            if k + 1 >= 10:
+                errors.append(filt.estimate()[0] - truth)
+    return rmse(errors)
+
+
+def test_static_target_at_the_loops_rate_and_update_count_reaches_half_sigma() -> None:
+    # search-and-capture: 2 Hz scans, σ = 1 m, ~10-25 updates before the capture. Estimating a velocity
+    # costs position accuracy (end point of a line fit: ≈ 4σ²/n per axis), so the two-mode IMM stays far
+    # above σ/2 this early; the stationary mode brings it close to the σ/√n of averaging a fixed point.
+    with_stationary = _static_rmse(IMMFilterFactory(1.0))
+    two_mode = _static_rmse(IMMFilterFactory(1.0, initial_stationary_prob=0.0))
+    assert with_stationary <= 0.5
+    assert two_mode > 0.7

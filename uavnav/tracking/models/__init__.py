@@ -10,6 +10,7 @@ from uavnav.tracking.models.filters import (
     KalmanMotionFilter,
     MotionFilter,
     MotionModel,
+    Stationary,
 )
 
 __all__ = [
@@ -22,4 +23,5 @@ __all__ = [
     "KalmanMotionFilter",
     "MotionFilter",
     "MotionModel",
+    "Stationary",
 ]

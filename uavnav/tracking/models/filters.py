@@ -13,9 +13,17 @@ Constant acceleration (ibid. §6.3.3, piecewise-constant Wiener acceleration):
     F = [[I, dt·I, dt²/2·I], [0, I, dt·I], [0, 0, I]],
     Q = q · [[dt⁴/4, dt³/2, dt²/2], [dt³/2, dt², dt], [dt²/2, dt, 1]] ⊗ I
 
+Stationary (a position random walk; velocity and acceleration forced to zero each step):
+
+    F = diag(I, 0, 0),   Q = diag(q_s·dt·I, ε·I, ε·I)
+
 The IMM (Blom & Bar-Shalom 1988; filterpy.kalman.IMMEstimator) mixes a quiet CV model — embedded in the
-9-state so both models share one state space, its acceleration forced to zero each step — with the CA
-model that absorbs turns and speed changes. Q is built with filterpy.common.Q_discrete_white_noise.
+9-state so all models share one state space, its acceleration forced to zero each step — with the CA
+model that absorbs turns and speed changes and a stationary model. Q is built with
+filterpy.common.Q_discrete_white_noise. Why the stationary mode: a filter that estimates velocity pays for
+it in position, the variance of a straight-line fit's end point over n scans being ≈ 4σ²/n per axis
+against σ²/n for a fixed point; in the search-and-capture loop a track gets only ~10–15 updates before
+the capture, so without it a static target's 3D RMSE cannot get below ≈ √(12/n)·σ ≈ 0.9σ.
 """
 
 from __future__ import annotations
@@ -69,6 +77,26 @@ class ConstantVelocity:
         q = np.zeros((9, 9))
         q[:6, :6] = q6
         q[6:, 6:] = 1e-6 * _I3  # keeps P positive definite; the acceleration itself is reset to 0 by F
+        return f, q
+
+
+@dataclass(frozen=True)
+class Stationary:
+    """A target that stays put, in the 9-state [p, v, a]; ``pos_var_m2_s`` is the position random walk's
+    diffusion (m²/s), kept tiny so the mode can average the noise down like σ/√n."""
+
+    pos_var_m2_s: float = 1e-4
+
+    @property
+    def dim_x(self) -> int:
+        return 9
+
+    def matrices(self, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
+        f = np.zeros((9, 9))
+        f[:3, :3] = _I3
+        q = np.zeros((9, 9))
+        q[:3, :3] = self.pos_var_m2_s * dt_s * _I3
+        q[3:, 3:] = 1e-6 * np.eye(6)  # keeps P positive definite; v and a are reset to 0 by F
         return f, q
 
 
@@ -235,14 +263,24 @@ class CVFilterFactory:
 
 @dataclass(frozen=True)
 class IMMFilterFactory:
-    """IMM of a quiet CV model and a CA manoeuvre model (the tracker's default).
+    """IMM of a quiet CV model, a CA manoeuvre model and a stationary model (the tracker's default).
 
-    The Markov transition matrix per step is [[1 − a, a], [b, 1 − b]] with a = ``cv_to_ca_prob`` (a
-    manoeuvre starts) and b = ``ca_to_cv_prob`` (it ends). Small switching probabilities are what let the
-    quiet CV mode average the noise down on a straight leg; measured at 2 Hz, σ = 2 m, mean of 5 seeds:
-    a = b = 0.005 gives 3D RMSE ≈ 0.44 σ on a CV target and ≈ 1.1 σ in a 0.3 m/s² turn; a = b = 0.02
-    gives 0.56 σ and 1.04 σ; a = 0.005, b = 0.05 gives 0.52 σ.
-    ``initial_cv_prob`` is the prior weight of the CV mode.
+    Modes in this order: CV, CA, stationary. Between CV and CA the per-step Markov switching
+    probabilities are a = ``cv_to_ca_prob`` (a manoeuvre starts) and b = ``ca_to_cv_prob`` (it ends);
+    every mode enters or leaves the stationary mode with probability s = ``stationary_switch_prob``:
+
+        [[1 − a − s, a, s], [b, 1 − b − s, s], [s, s, 1 − 2s]]
+
+    Small switching probabilities are what let the quiet CV mode average the noise down on a straight leg;
+    measured at 2 Hz, σ = 2 m, mean of 5 seeds, two modes: a = b = 0.005 gives 3D RMSE ≈ 0.44 σ on a CV
+    target and ≈ 1.1 σ in a 0.3 m/s² turn; a = b = 0.02 gives 0.56 σ and 1.04 σ; a = 0.005, b = 0.05
+    gives 0.52 σ. The stationary mode serves the static targets of the search-and-capture mission (they do
+    not move at all; the moving ones walk at 1.5 m/s, far from stationary for the likelihoods): at 2 Hz,
+    σ = 1 m, 300 runs, hits 10–15, it takes a static target's 3D RMSE from 0.93 σ to 0.52 σ and costs a
+    1.5 m/s CV target 0.93 σ → 0.96 σ. Its prior weight is 0.2, not more: at 0.4 a 2.2 m/s target seen
+    with p_D = 0.6 split into two tracks in 1 of 6 seeds. ``initial_stationary_prob`` = 0 gives the
+    two-mode IMM.
+    ``initial_cv_prob`` splits the rest of the prior between CV and CA.
     """
 
     sigma_m: float
@@ -253,12 +291,21 @@ class IMMFilterFactory:
     initial_cv_prob: float = 0.8
     vel_std_m_s: float = 5.0
     acc_std_m_s2: float = 1.0
+    initial_stationary_prob: float = 0.2
+    stationary_switch_prob: float = 0.005
+    stationary_pos_var_m2_s: float = 1e-4
 
     def __call__(self, detection: Detection) -> IMMMotionFilter:
         a, b = self.cv_to_ca_prob, self.ca_to_cv_prob
-        return IMMMotionFilter(
-            (ConstantVelocity(self.cv_accel_var_m2_s4, with_acceleration=True),
-             ConstantAcceleration(self.ca_jerk_var)),
-            np.array([self.initial_cv_prob, 1.0 - self.initial_cv_prob]),
-            np.array([[1.0 - a, a], [b, 1.0 - b]]),
-            detection, self.sigma_m, self.vel_std_m_s, self.acc_std_m_s2)
+        ps = self.initial_stationary_prob
+        models: tuple[MotionModel, ...] = (ConstantVelocity(self.cv_accel_var_m2_s4, with_acceleration=True),
+                                           ConstantAcceleration(self.ca_jerk_var))
+        mu = np.array([self.initial_cv_prob, 1.0 - self.initial_cv_prob])
+        trans = np.array([[1.0 - a, a], [b, 1.0 - b]])
+        if ps > 0.0:
+            s = self.stationary_switch_prob
+            models = (*models, Stationary(self.stationary_pos_var_m2_s))
+            mu = np.r_[(1.0 - ps) * mu, ps]
+            trans = np.array([[1.0 - a - s, a, s], [b, 1.0 - b - s, s], [s, s, 1.0 - 2.0 * s]])
+        return IMMMotionFilter(models, mu, trans, detection, self.sigma_m, self.vel_std_m_s,
+                               self.acc_std_m_s2)
