@@ -773,7 +773,7 @@ class MockServer:
             if not v.landed:
                 return R.MAV_RESULT_DENIED
             v.set_mode(px4_mode(PX4_AUTO, PX4_AUTO_TAKEOFF))
-            v.target = (v.e, v.n, max(alt_rel, 1.0))
+            v.takeoff(max(alt_rel, 1.0))
             return R.MAV_RESULT_ACCEPTED
         # ArduCopter: a user takeoff needs an armed vehicle on the ground in a takeoff-capable mode
         if not v.armed or not v.landed or v.behaviour not in (Behaviour.GUIDED, Behaviour.HOLD):
@@ -829,7 +829,7 @@ class MockServer:
                 return R.MAV_RESULT_DENIED
             v.set_mode(guided_mode)
         f = frame if frame is not None else mavlink.MAV_FRAME_GLOBAL
-        v.target = v.target_from_global(f, p[4], p[5], p[6])
+        v.goto(v.target_from_global(f, p[4], p[5], p[6]))
         v.target_speed_m_s = p[0] if math.isfinite(p[0]) and p[0] > 0 else None
         return R.MAV_RESULT_ACCEPTED
 
@@ -936,7 +936,7 @@ class MockServer:
         lat, lon = m.lat_int / 1e7, m.lon_int / 1e7
         if not (-90 <= lat <= 90 and -180 <= lon <= 180) or not math.isfinite(m.alt):
             return
-        v.target = v.target_from_global(frame, lat, lon, m.alt)
+        v.goto(v.target_from_global(frame, lat, lon, m.alt))
         if v.landed and v.target[2] > 0.5:
             v.landed = False
 

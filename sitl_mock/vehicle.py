@@ -6,6 +6,15 @@ Point-mass kinematics, integrated with a fixed simulated step ``dt``:
     dv      = clip(v_des - v, |dv| <= a_max * dt)   separately for horizontal and vertical
     v      += dv ;  p += v * dt
 
+Waypoint legs (AUTO) and GUIDED position targets are flown along the straight segment from the leg's
+origin (the previous waypoint once reached, else where the vehicle was when the leg began) to its
+target, as ArduCopter's AC_WPNav ("advance the target along the track from origin to destination") and
+PX4's auto mode do, with s the distance covered along the unit direction u and x the cross-track error:
+
+    v_des   = u * min(v_track, sqrt(2 * a_track * (L - s))) + k_xt * x
+    v_track = the largest speed along u whose horizontal part is <= v_cruise and vertical part <= the
+              climb (descent) rate; a_track likewise from a_max
+
 Horizontal speed is limited by the cruise speed (ArduPilot ``WPNAV_SPEED``, PX4 ``MPC_XY_CRUISE``,
 changed by DO_CHANGE_SPEED), vertical by the climb and descent rates, both axes by the acceleration
 limit. Attitude is what a quadrotor needs to produce the commanded acceleration (small-angle), yaw
@@ -88,6 +97,7 @@ class Vehicle:
         self.gps_fix = False
         self.home: Home | None = None
         self.target: tuple[float, float, float] | None = None  # hold / guided target (ENU)
+        self.target_origin: tuple[float, float, float] | None = None  # where a GUIDED leg began
         self.target_speed_m_s: float | None = None  # guided speed override
         self.speed_override_m_s: float | None = None  # DO_CHANGE_SPEED in a mission
         self.climb_override_m_s: float | None = None
@@ -106,6 +116,8 @@ class Vehicle:
         self.mission_started = False
         self.mission_complete = False
         self.item_target: tuple[float, float, float] | None = None
+        self.leg_origin: tuple[float, float, float] | None = None  # start of the current waypoint leg
+        self.last_nav_point: tuple[float, float, float] | None = None  # the last waypoint reached
         self.reset_mission_position()
 
     # ------------------------------------------------------------ geometry
@@ -200,7 +212,7 @@ class Vehicle:
         self.custom_mode = custom_mode
         b = self.behaviour
         if b in (Behaviour.HOLD, Behaviour.GUIDED):
-            self.target = self._brake_point()
+            self.target, self.target_origin = self._brake_point(), None
             self.target_speed_m_s = None
         elif b is Behaviour.RTL:
             self.rtl_phase = "climb"
@@ -208,6 +220,7 @@ class Vehicle:
             self.land_target = (self.e, self.n)
         elif b is Behaviour.AUTO:
             self.mission_started = True
+            self.last_nav_point = None  # a resumed mission flies its leg from where the vehicle is
             if self.mission_complete:
                 pass  # stays complete until the current item is set again
             self.item_phase = "start"
@@ -232,7 +245,11 @@ class Vehicle:
 
     def takeoff(self, alt_rel_m: float) -> None:
         self.landed = False
-        self.target = (self.e, self.n, alt_rel_m)
+        self.target, self.target_origin = (self.e, self.n, alt_rel_m), None
+
+    def goto(self, target: tuple[float, float, float]) -> None:
+        """A GUIDED position target: flown along the segment from here to it."""
+        self.target, self.target_origin = target, (self.e, self.n, self.u)
 
     # ------------------------------------------------------------ mission
     @property
@@ -249,6 +266,7 @@ class Vehicle:
     def reset_mission_position(self) -> None:
         self._set_seq(self.first_seq if len(self.items) > self.first_seq else 0)
         self.item_phase = "start"
+        self.last_nav_point = None
 
     def _set_seq(self, seq: int) -> None:
         changed = seq != self.seq
@@ -265,6 +283,7 @@ class Vehicle:
         if reset_jumps:
             self.jump_counts = {}
         self.mission_complete = False
+        self.last_nav_point = None
         self.seq = -1  # force the change notification even for the same seq
         self._set_seq(seq)
         return True
@@ -287,7 +306,7 @@ class Vehicle:
         if self.flavor.is_px4 and not self.landed:
             self.set_mode(px4_mode(PX4_AUTO, PX4_AUTO_LOITER))
         else:
-            self.target = (self.e, self.n, self.u)
+            self.target, self.target_origin = (self.e, self.n, self.u), None
 
     def _item_reached(self, seq: int) -> None:
         self.events("item_reached", seq=seq)
@@ -317,7 +336,7 @@ class Vehicle:
         C = mavlink
         if self.item_phase == "start":
             self.item_phase = "go"
-            self.item_target = None
+            self.item_target = self.leg_origin = None
             if it.is_global and cmd in (
                 C.MAV_CMD_NAV_WAYPOINT,
                 C.MAV_CMD_NAV_LOITER_TIME,
@@ -327,6 +346,7 @@ class Vehicle:
                 lat, lon = it.lat_lon_deg()
                 z = it.z if cmd != C.MAV_CMD_NAV_LAND else float("nan")
                 self.item_target = self.target_from_global(it.frame, lat, lon, z)
+                self.leg_origin = self.last_nav_point or (self.e, self.n, self.u)
             if cmd == C.MAV_CMD_NAV_TAKEOFF:
                 z = it.z if math.isfinite(it.z) and it.z > 0 else self.takeoff_alt_default_m()
                 if it.frame in (C.MAV_FRAME_GLOBAL, C.MAV_FRAME_GLOBAL_INT):
@@ -343,6 +363,7 @@ class Vehicle:
                 self.landed = False
             self._fly_to(tgt[0], tgt[1], tgt[2], self.cruise_m_s(), dt)
             if self.u >= tgt[2] - 0.5:
+                self.last_nav_point = tgt
                 self._item_reached(self.seq)
                 self._advance()
                 return True
@@ -353,7 +374,7 @@ class Vehicle:
                     return False  # ArduPilot does not take off without a takeoff item
                 self.landed = False  # PX4 takes off on its own to fly the first waypoint
             tgt = self.item_target or (self.e, self.n, self.u)
-            self._fly_to(tgt[0], tgt[1], tgt[2], self.cruise_m_s(), dt)
+            self._fly_track(self.leg_origin or tgt, tgt, self.cruise_m_s(), dt)
             if self.item_phase == "go":
                 dh = math.hypot(tgt[0] - self.e, tgt[1] - self.n)
                 radius = self.acceptance_radius_m(it) if cmd == C.MAV_CMD_NAV_WAYPOINT else 1.0
@@ -364,6 +385,7 @@ class Vehicle:
                     self.item_phase = "hold"
                     self.hold_until_s = self.sim_s + max(it.param1, 0.0)
             if self.item_phase == "hold" and self.sim_s >= self.hold_until_s:
+                self.last_nav_point = tgt
                 self._item_reached(self.seq)
                 self._advance()
                 return True
@@ -428,8 +450,11 @@ class Vehicle:
     # ------------------------------------------------------------ behaviours
     def _hold_here(self, dt: float) -> None:
         if self.target is None:
-            self.target = (self.e, self.n, self.u)
-        self._fly_to(*self.target, self.cruise_m_s(), dt)
+            self.target, self.target_origin = (self.e, self.n, self.u), None
+        if self.target_origin is None:
+            self._fly_to(*self.target, self.cruise_m_s(), dt)
+        else:
+            self._fly_track(self.target_origin, self.target, self.cruise_m_s(), dt)
 
     def _step_rtl(self, dt: float) -> bool:
         """Climb to the RTL altitude (or stay higher), fly home, land. True once landed."""
@@ -482,13 +507,78 @@ class Vehicle:
             vde = vdn = 0.0
         up, down = self.climb_m_s(), (max_descent if max_descent is not None else self.descent_m_s())
         vz = math.copysign(min(math.sqrt(2.0 * a * abs(du)), up if du > 0 else down), du)
-        # horizontal acceleration limit
-        dve, dvn = vde - self.ve, vdn - self.vn
+        self._accelerate(vde, vdn, vz, (te, tn, tu), dt)
+
+    XT_GAIN_1_S = 2.0  # cross-track correction: metres per second of velocity per metre off the track
+
+    def _fly_track(
+        self, origin: tuple[float, float, float], target: tuple[float, float, float], speed: float, dt: float
+    ) -> None:
+        """Fly the segment origin -> target (see the module docstring), braking to stop on the target."""
+        oe, on, ou = origin
+        te, tn, tu = target
+        se, sn, su = te - oe, tn - on, tu - ou
+        length = math.sqrt(se * se + sn * sn + su * su)
+        if length < 0.05:
+            self._fly_to(te, tn, tu, speed, dt)
+            return
+        ue, un, uu = se / length, sn / length, su / length
+        s = min(max((self.e - oe) * ue + (self.n - on) * un + (self.u - ou) * uu, 0.0), length)
+        xe, xn, xu = oe + ue * s - self.e, on + un * s - self.n, ou + uu * s - self.u
+        guided_speed = self.target_speed_m_s and self.behaviour is not Behaviour.AUTO
+        sp = self.target_speed_m_s if guided_speed else speed
+        up, down = self.climb_m_s(), self.descent_m_s()
+        a = max(self.accel_m_s2(), 0.1)
+        uh = math.hypot(ue, un)
+        v_track, a_track = math.inf, math.inf
+        if uh > 1e-6:
+            v_track, a_track = sp / uh, a / uh
+        if abs(uu) > 1e-6:
+            v_track = min(v_track, (up if uu > 0 else down) / abs(uu))
+            a_track = min(a_track, a / abs(uu))
+        v = min(v_track, math.sqrt(2.0 * a_track * (length - s)))
+        k = self.XT_GAIN_1_S
+        vde, vdn, vz = ue * v + k * xe, un * v + k * xn, uu * v + k * xu
+        vh = math.hypot(vde, vdn)
+        if vh > sp:
+            vde, vdn = vde / vh * sp, vdn / vh * sp
+        vz = max(-down, min(up, vz))
+        self._accelerate(vde, vdn, vz, target, dt, along=(ue, un, uu))
+
+    def _accelerate(
+        self,
+        vde: float,
+        vdn: float,
+        vz: float,
+        target: tuple[float, float, float],
+        dt: float,
+        along: tuple[float, float, float] | None = None,
+    ) -> None:
+        """Move the velocity toward the desired one within the acceleration limit, then the position.
+
+        Off a track the horizontal and vertical changes are limited apart. On a track (unit direction
+        ``along``) the change across the track is served first and the change along it gets what is
+        left of the limit, as a position controller holding the vehicle on its line does.
+        """
+        a = max(self.accel_m_s2(), 0.1)
+        te, tn, tu = target
+        dve, dvn, dvu = vde - self.ve, vdn - self.vn, vz - self.vu
         dvh = math.hypot(dve, dvn)
         lim = a * dt
-        if dvh > lim:
-            dve, dvn = dve / dvh * lim, dvn / dvh * lim
-        dvu = max(-lim, min(lim, vz - self.vu))
+        if along is not None:
+            ue, un, uu = along
+            par = dve * ue + dvn * un + dvu * uu
+            pe, pn, pu = dve - par * ue, dvn - par * un, dvu - par * uu
+            perp = math.sqrt(pe * pe + pn * pn + pu * pu)
+            if perp > lim:
+                pe, pn, pu, par = pe / perp * lim, pn / perp * lim, pu / perp * lim, 0.0
+            else:
+                par = math.copysign(min(abs(par), math.sqrt(lim * lim - perp * perp)), par)
+            dve, dvn, dvu = pe + par * ue, pn + par * un, pu + par * uu
+        else:
+            if dvh > lim:
+                dve, dvn = dve / dvh * lim, dvn / dvh * lim
+            dvu = max(-lim, min(lim, dvu))
         self.ae, self.an = dve / dt, dvn / dt
         self.ve += dve
         self.vn += dvn
@@ -496,9 +586,9 @@ class Vehicle:
         self.e += self.ve * dt
         self.n += self.vn * dt
         self.u += self.vu * dt
-        if dh < 0.02 and math.hypot(self.ve, self.vn) < 0.05:
+        if math.hypot(te - self.e, tn - self.n) < 0.02 and math.hypot(self.ve, self.vn) < 0.05:
             self.e, self.n, self.ve, self.vn = te, tn, 0.0, 0.0
-        if abs(du) < 0.02 and abs(self.vu) < 0.05:
+        if abs(tu - self.u) < 0.02 and abs(self.vu) < 0.05:
             self.u, self.vu = tu, 0.0
         if self.speed_h_m_s > 0.5:
             self.yaw_rad = math.atan2(self.ve, self.vn)  # yaw from north, clockwise
