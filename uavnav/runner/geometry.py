@@ -106,6 +106,69 @@ def distance_to_occupied_m(occ: np.ndarray, grid: GridSpec, pos_enu_m: np.ndarra
     return float(min(reach_m, np.sqrt((gap**2).sum(1)).min()))
 
 
+def clearance_m(occ: np.ndarray, grid: GridSpec, points_enu_m: np.ndarray, reach_m: float) -> np.ndarray:
+    """:func:`distance_to_occupied_m` for many points at once (M, 3) -> (M,), each capped at ``reach_m``.
+
+    The occupied cells are taken from the block around the points' bounding box, so the cost is
+    (points × occupied cells in that block).
+    """
+    s = grid.cell_size_m
+    p = np.asarray(points_enu_m, dtype=float).reshape(-1, 3)
+    out = np.full(len(p), float(reach_m))
+    if len(p) == 0:
+        return out
+    k = math.ceil(reach_m / s) + 1
+    cells = grid.enu_to_cell(p)
+    lo = np.maximum(cells.min(0) - k, 0)
+    hi = np.minimum(cells.max(0) + k + 1, np.array(occ.shape))
+    if np.any(hi <= lo):
+        return out
+    occupied = np.argwhere(occ[lo[0]:hi[0], lo[1]:hi[1], lo[2]:hi[2]])
+    if len(occupied) == 0:
+        return out
+    centres = (occupied + lo) * s
+    for i in range(0, len(p), 512):            # bounded memory: 512 points × cells at a time
+        gap = np.maximum(np.abs(p[i:i + 512, None, :] - centres[None]) - s / 2.0, 0.0)
+        out[i:i + 512] = np.minimum(reach_m, np.sqrt((gap**2).sum(-1)).min(1))
+    return out
+
+
+def segment_clearance_m(occ: np.ndarray, grid: GridSpec, a_enu_m: np.ndarray, b_enu_m: np.ndarray,
+                        reach_m: float, step_m: float = 0.2) -> float:
+    """Least distance from the segment a→b to an occupied cell, sampled every ``step_m`` (so it
+    is exact to within ``step_m / 2``), capped at ``reach_m``."""
+    a = np.asarray(a_enu_m, dtype=float)
+    b = np.asarray(b_enu_m, dtype=float)
+    n = max(2, int(np.linalg.norm(b - a) / step_m) + 2)
+    pts = a + np.linspace(0.0, 1.0, n)[:, None] * (b - a)
+    return float(clearance_m(occ, grid, pts, reach_m).min())
+
+
+def safe_point_near(occ: np.ndarray, grid: GridSpec, p_enu_m: np.ndarray, margin_m: float,
+                    max_shift_m: float, step_m: float = 0.5) -> np.ndarray | None:
+    """The point nearest to ``p`` (on a lattice of ``step_m``) that is at least ``margin_m`` from every
+    occupied cell and inside the grid, no farther than ``max_shift_m``; None if there is none.
+
+    A target or a lane point inside the margin band is reached from the open side at the band's edge,
+    not at the nearest free cell centre (that is a whole cell farther out).
+    """
+    p = np.asarray(p_enu_m, dtype=float)
+    r = np.arange(-max_shift_m, max_shift_m + 1e-9, step_m)
+    off = np.stack(np.meshgrid(r, r, r, indexing="ij"), -1).reshape(-1, 3)
+    dist = np.linalg.norm(off, axis=1)
+    keep = dist <= max_shift_m + 1e-9
+    off, dist = off[keep], dist[keep]
+    order = np.argsort(dist, kind="stable")
+    cand = p + off[order]
+    half = grid.cell_size_m / 2.0
+    inside = np.all((cand > -half) & (cand < np.asarray(grid.extent_m) - half), axis=1)
+    cand = cand[inside]
+    if len(cand) == 0:
+        return None
+    ok = clearance_m(occ, grid, cand, margin_m + grid.cell_size_m) >= margin_m
+    return cand[np.argmax(ok)].copy() if ok.any() else None
+
+
 def flown_length_m(track_enu_m: np.ndarray) -> float:
     """Length of a polyline."""
     t = np.asarray(track_enu_m, dtype=float).reshape(-1, 3)

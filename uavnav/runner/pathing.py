@@ -16,7 +16,13 @@ from typing import Any
 
 import numpy as np
 
-from uavnav.runner.geometry import free_cell_near, path_is_free, segment_is_free
+from uavnav.runner.geometry import (
+    free_cell_near,
+    path_is_free,
+    safe_point_near,
+    segment_clearance_m,
+    segment_is_free,
+)
 from uavnav.world.grid import GridSpec
 
 
@@ -42,6 +48,8 @@ class PathPlanner:
     algorithm: str = "hgso"
     seed: int = 0
     params: dict[str, Any] = field(default_factory=dict)
+    margin_m: float = 0.0            # the safety margin: the exact goal is kept only outside this band
+    goal_shift_m: float = 0.0        # how far a goal inside the band may move to the band's edge
     calls: int = 0
 
     def plan(self, plan_occ: np.ndarray, known_occ: np.ndarray, start_enu_m: np.ndarray,
@@ -76,8 +84,9 @@ class PathPlanner:
         # keep the exact end points where the short hop to them is clear of known obstacles
         if segment_is_free(known_occ, grid, start_enu_m, pts[0]):
             pts = np.vstack([start_enu_m, pts])
-        if segment_is_free(known_occ, grid, pts[-1], goal_enu_m):
-            pts = np.vstack([pts, goal_enu_m])
+        end = self._safe_end(known_occ, pts[-1], goal_enu_m)
+        if end is not None:
+            pts = np.vstack([pts, end])
         pts = _dedupe(pts)
         length = float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
         from uavnav.runner.geometry import count_turns
@@ -85,6 +94,19 @@ class PathPlanner:
         return PlannedPath(pts, True, self.algorithm, length,
                            count_turns(pts, grid.cell_size_m) if len(pts) > 2 else 0,
                            time.perf_counter() - t0, goal_enu_m)
+
+    def _safe_end(self, known_occ: np.ndarray, last_enu_m: np.ndarray,
+                  goal_enu_m: np.ndarray) -> np.ndarray | None:
+        """The goal, or the nearest point to it outside the margin band (within ``goal_shift_m``), if
+        the hop to it from the path's last point keeps the margin; else None (the path ends at the free
+        cell the planner reached)."""
+        grid, m = self.grid, self.margin_m
+        if m <= 0.0:
+            return goal_enu_m if segment_is_free(known_occ, grid, last_enu_m, goal_enu_m) else None
+        end = safe_point_near(known_occ, grid, goal_enu_m, m, self.goal_shift_m)
+        if end is None or segment_clearance_m(known_occ, grid, last_enu_m, end, m + 1.0) < m:
+            return None
+        return end
 
     def repair(self, plan_occ: np.ndarray, known_occ: np.ndarray, start_enu_m: np.ndarray,
                path_enu_m: np.ndarray) -> PlannedPath:

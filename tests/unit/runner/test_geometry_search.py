@@ -12,12 +12,15 @@ from hypothesis import strategies as st
 from uavnav.errors import ConfigError
 from uavnav.geo import GeoOrigin
 from uavnav.runner.geometry import (
+    clearance_m,
     count_turns,
     distance_to_occupied_m,
     flown_length_m,
     free_cell_near,
     path_is_free,
     planning_occupancy,
+    safe_point_near,
+    segment_clearance_m,
     segments_distance_m,
 )
 from uavnav.runner.pathing import path_ahead
@@ -44,6 +47,51 @@ def test_distance_is_capped_at_the_reach() -> None:
     occ = GRID.empty()
     occ[19, 19, 9] = True
     assert distance_to_occupied_m(occ, GRID, np.zeros(3), reach_m=6.0) == 6.0
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.lists(st.floats(-1.0, 58.0), min_size=3, max_size=3), min_size=1, max_size=20),
+       st.integers(0, 2**32 - 1))
+def test_clearance_of_many_points_is_the_distance_of_each(points, seed) -> None:
+    occ = np.random.default_rng(seed).random(GRID.size_cells) < 0.02
+    pts = np.array(points)
+    got = clearance_m(occ, GRID, pts, reach_m=9.0)
+    want = [distance_to_occupied_m(occ, GRID, q, 9.0) for q in pts]
+    assert got == pytest.approx(want, abs=1e-9)
+
+
+def test_segment_clearance_is_the_least_along_the_segment() -> None:
+    occ = GRID.empty()
+    occ[10, 10, 2] = True                 # box [28.5, 31.5] x [28.5, 31.5] x [4.5, 7.5]
+    a, b = np.array([20.0, 33.5, 6.0]), np.array([40.0, 33.5, 6.0])   # passes 2 m north of it
+    assert segment_clearance_m(occ, GRID, a, b, 10.0) == pytest.approx(2.0, abs=0.1)
+    # moving away from the box: the least is at the start, sqrt(8.5² + 2²)
+    north = a + np.array([0.0, 5.0, 0.0])
+    assert segment_clearance_m(occ, GRID, a, north, 20.0) == pytest.approx(np.hypot(8.5, 2.0))
+    assert segment_clearance_m(occ, GRID, a, b, 1.0) == 1.0          # capped at the reach
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.floats(3.0, 54.0), st.floats(3.0, 54.0), st.floats(0.0, 24.0), st.floats(0.5, 3.0))
+def test_a_safe_point_keeps_the_margin_and_is_the_nearest_such_lattice_point(x, y, z, margin) -> None:
+    occ = GRID.empty()
+    occ[8:11, 8:11, 0:5] = True           # a block: many points near it are inside the band
+    pos = np.array([x, y, z])             # inside the grid, with room for the 4 m search
+    got = safe_point_near(occ, GRID, pos, margin, max_shift_m=4.0)
+    here = distance_to_occupied_m(occ, GRID, pos, margin + 3.0)
+    if here >= margin:
+        assert got is not None and np.allclose(got, pos)       # outside the band: the point itself
+        return
+    if got is None:      # nothing within 4 m: then the point is deep in the block or the band
+        assert here < margin
+        return
+    assert distance_to_occupied_m(occ, GRID, got, margin + 3.0) >= margin - 1e-9
+    assert np.linalg.norm(got - pos) <= 4.0 + 1e-9
+    # no point of the lattice nearer to p keeps the margin
+    r = np.arange(-4.0, 4.0 + 1e-9, 0.5)
+    off = np.stack(np.meshgrid(r, r, r, indexing="ij"), -1).reshape(-1, 3)
+    nearer = pos + off[np.linalg.norm(off, axis=1) < np.linalg.norm(got - pos) - 1e-9]
+    assert (clearance_m(occ, GRID, nearer, margin + 3.0) < margin).all()
 
 
 def test_a_free_path_on_the_planning_map_keeps_the_margin_from_known_obstacles() -> None:
@@ -105,3 +153,24 @@ def test_lawnmower_covers_the_area_with_overlapping_swaths() -> None:
 def test_a_sensor_that_cannot_see_the_ground_is_refused() -> None:
     with pytest.raises(ConfigError, match="sensor_radius_m"):
         lawnmower(GRID, 40.0, 30.0)
+
+
+def test_a_goal_inside_the_margin_band_is_reached_at_the_band_edge() -> None:
+    from uavnav.runner.pathing import PathPlanner
+
+    occ = GRID.empty()
+    occ[10:12, 8:12, 0:6] = True          # a block with its west face at x = 28.5 m
+    plan = planning_occupancy(occ, 2.5, 3.0)
+    goal = np.array([28.0, 30.0, 9.0])    # 0.5 m from the face: inside the 2.5 m band
+    pp = PathPlanner(GRID, "astar", margin_m=2.5, goal_shift_m=3.2)
+    res = pp.plan(plan, occ, np.array([6.0, 30.0, 9.0]), goal)
+    assert res.reached
+    end = res.path_enu_m[-1]
+    assert distance_to_occupied_m(occ, GRID, end, 10.0) >= 2.5
+    assert np.linalg.norm(end - goal) <= 3.2
+    pts = np.vstack([a + (b - a) * u for a, b in itertools.pairwise(res.path_enu_m)
+                     for u in np.linspace(0, 1, 100)])
+    assert min(distance_to_occupied_m(occ, GRID, q, 10.0) for q in pts) >= 2.5 - 1e-6
+    # without a margin the exact goal is kept (the old behaviour a target next to a wall relied on)
+    bare = PathPlanner(GRID, "astar").plan(plan, occ, np.array([6.0, 30.0, 9.0]), goal)
+    assert np.allclose(bare.path_enu_m[-1], goal)
