@@ -62,7 +62,8 @@ class LinkVehicle:
                 self._last_hb = time.monotonic()
                 return
             tel = Telemetry(msg.time_boot_ms / 1000.0, msg.lat / 1e7, msg.lon / 1e7, msg.alt / 1000.0,
-                            msg.relative_alt / 1000.0, self.v.telemetry.armed, self.v.mode or "")
+                            msg.relative_alt / 1000.0, self.v.telemetry.armed, self.v.mode or "",
+                            (msg.vy / 100.0, msg.vx / 100.0, -msg.vz / 100.0))
             if self._last is not None and tel.time_boot_s < self._last.time_boot_s - 5.0:
                 log.warning("vehicle clock went back from %.1f to %.1f s (reboot?)", self._last.time_boot_s,
                             tel.time_boot_s)

@@ -18,6 +18,7 @@ wait is bounded; a dead link ends the run with status ``link_lost`` (exit code 1
 from __future__ import annotations
 
 import copy
+import dataclasses
 import itertools
 import logging
 import math
@@ -34,6 +35,8 @@ from uavnav.mission import Mission, MissionEnd, mission_from_path
 from uavnav.runner.geometry import (
     free_cell_near,
     planning_occupancy,
+    safe_point_near,
+    segment_clearance_m,
     segment_is_free,
     segments_distance_m,
 )
@@ -74,12 +77,16 @@ class RunOptions:
     upload_min_time_to_go_s: float = 15.0   # pursuit paths shorter than this are flown by GUIDED
     hold_range_m: float = 20.0              # stop first when a blocking obstacle is this close, plus
                                             # the distance flown during a plan at the current speed-up
-    tracking_allowance_m: float = 0.0       # how far the vehicle may stray from a straight leg (its
+    tracking_allowance_m: float = 1.0       # how far the vehicle may stray from a straight leg (its
                                             # acceleration limit, the acceptance radius): added to the
                                             # safety margin when the known map is grown for planning
     carrot_h_m: float = 12.0                # GUIDED steps: at most this far ahead horizontally ...
     carrot_v_m: float = 3.0                 # ... and vertically
     ceiling_margin_m: float = 9.0           # paths stay below max(search alt, UAV, goal) + this
+    brake_accel_m_s2: float = 2.5           # the deceleration the vehicle stops with (ArduCopter
+                                            # WPNAV_ACCEL 2.5, PX4 MPC_ACC_HOR 3): new paths start
+                                            # where it comes to rest, not where it is
+    lead_in_overshoot_m: float = 0.5        # ... unless it can turn onto the path overshooting less
 
 
 @dataclass(frozen=True)
@@ -176,7 +183,8 @@ class SearchAndCapture:
         from uavnav.planning.api import scenario_params
 
         params = scenario_params(scenario)
-        self.planner = PathPlanner(self.grid, algo, seed, params)
+        self.planner = PathPlanner(self.grid, algo, seed, params, margin_m=self._clear_m,
+                                   goal_shift_m=max(0.8 * uav.capture_radius_m, self.grid.cell_size_m))
         self.stats = _Stats()
         self.events: list[tuple[float, str, str]] = []
         self.phase = SEARCH
@@ -193,6 +201,7 @@ class SearchAndCapture:
         self.last_mission: Mission | None = None
         self.t = 0.0
         self.pos = np.zeros(3)
+        self.vel = np.zeros(3)
         self._t_boot0 = 0.0
         self._plan_occ: np.ndarray | None = None
         self._pending_new: list[np.ndarray] = []       # newly occupied cells not yet checked against paths
@@ -265,6 +274,7 @@ class SearchAndCapture:
             for cap in self.referee.observe_uav(t, pos, airborne=rep.relative_alt_m > 1.0):
                 self._on_capture(cap)
             self.t, self.pos = t, pos
+            self.vel = np.asarray(rep.vel_enu_m_s, dtype=float)
 
     def _sense(self) -> tuple[Any, Any]:
         """Bring the world to the vehicle's time, sense from where the vehicle is, update the known map."""
@@ -319,8 +329,9 @@ class SearchAndCapture:
         k = int(np.argmin(np.linalg.norm(rest[:2] - self.pos, axis=1)))
         self._search_next += k
         rest = pts[self._search_next:]
-        path = self.planner.plan_through(self._planning_occ(self._search_ceiling_m()), self.known.occupancy,
-                                         self.pos, rest)
+        occ = self._planning_occ(self._search_ceiling_m())
+        stop = self._stop_point()
+        path = self._lead_in(occ, stop, self.planner.plan_through(occ, self.known.occupancy, stop, rest))
         self._count_plan(path)
         if not path.reached:
             self._event("search", f"no search path from here ({path.message}); holding, retrying")
@@ -351,8 +362,10 @@ class SearchAndCapture:
         if self._search_path is not None and self._blocks_ahead(self._search_path, new_occupied):
             self._replan_reason("search path blocked")
             self._hold_if_close(self._search_path, new_occupied)
-            path = self.planner.repair(self._planning_occ(self._search_ceiling_m()), self.known.occupancy,
-                                       self.pos, self._search_path)
+            occ = self._planning_occ(self._search_ceiling_m())
+            stop = self._stop_point()
+            path = self._lead_in(occ, stop, self.planner.repair(occ, self.known.occupancy, stop,
+                                                                self._search_path))
             self._count_plan(path)
             if path.reached:
                 self._search_path = path.path_enu_m
@@ -433,8 +446,8 @@ class SearchAndCapture:
         dist = float(np.linalg.norm(goal - self.pos))
         occ = self._planning_occ(self._pursuit_ceiling_m(goal))
         # Close in directly once the intercept is near and in line of sight.
-        aim = self._aim_point(occ, goal)
-        if dist <= self.opt.direct_range_m and self._line_of_sight(occ, aim):
+        aim = self._aim_point(goal)
+        if aim is not None and dist <= self.opt.direct_range_m and self._line_of_sight(occ, aim):
             carrot = self._carrot(aim)
             if pu.mode != "direct" or pu.last_goto_enu_m is None or \
                     np.linalg.norm(carrot - pu.last_goto_enu_m) > 0.5:
@@ -471,9 +484,12 @@ class SearchAndCapture:
         if reason.startswith("path blocked") and pu.path is not None:
             self._hold_if_close(pu.path.path_enu_m, self._last_new)
             old = np.vstack([pu.path.path_enu_m[:-1], goal])
-            path = self.planner.repair(occ, self.known.occupancy, self.pos, old)
+            stop = self._stop_point()
+            path = self.planner.repair(occ, self.known.occupancy, stop, old)
         else:
-            path = self.planner.plan(occ, self.known.occupancy, self.pos, goal)
+            stop = self._stop_point()
+            path = self.planner.plan(occ, self.known.occupancy, stop, goal)
+        path = self._lead_in(occ, stop, path)
         self._count_plan(path)
         pu.last_plan_s = self.t
         if not path.reached:
@@ -629,7 +645,7 @@ class SearchAndCapture:
         latency_s = self._plan_wall_ema_s * max(self.vehicle.speedup, 1.0)
         hold_range = self.opt.hold_range_m + 1.5 * latency_s * self.uav.speed_m_s
         if close.any() and float(np.linalg.norm(near[close] - self.pos, axis=1).min()) <= hold_range:
-            self._goto(self.pos)
+            self._goto(self._stop_point())
 
     def _blocks_ahead(self, path_enu_m: np.ndarray, new_cells: np.ndarray | None) -> bool:
         """Does any newly occupied cell lie within the safety margin (plus half a cell diagonal) of the
@@ -641,29 +657,71 @@ class SearchAndCapture:
         centres = self.grid.cell_to_enu(new_cells)
         return bool((segments_distance_m(ahead, centres) <= reach).any())
 
-    def _aim_point(self, occ: np.ndarray, goal: np.ndarray) -> np.ndarray:
-        """Where to fly to catch a target at ``goal``: the goal itself when it lies outside the safety band,
-        else the nearest cell centre outside the band if that is well inside the capture radius (a target
-        next to a wall is caught from the open side without entering the margin)."""
-        c = self.grid.enu_to_cell(goal)
-        if not self.grid.in_bounds(c) or not occ[tuple(c)]:
-            return goal
-        snap = free_cell_near(occ, c, 2)
-        if snap is not None:
-            centre = self.grid.cell_to_enu(snap)
-            if np.linalg.norm(centre - goal) <= 0.8 * self.uav.capture_radius_m:
-                return centre
-        return goal
+    @property
+    def _clear_m(self) -> float:
+        """The clearance paths keep from known obstacles: the safety margin plus the tracking allowance."""
+        return self.uav.safety_margin_m + self.opt.tracking_allowance_m
 
-    def _line_of_sight(self, occ: np.ndarray, goal: np.ndarray) -> bool:
-        """Straight flight to the goal is safe: clear of the margin band up to the free cell nearest the
-        goal, and clear of known obstacles on the last hop (a target may sit inside the band)."""
-        snap = free_cell_near(occ, self.grid.enu_to_cell(goal), 2)
+    def _aim_point(self, goal: np.ndarray) -> np.ndarray | None:
+        """Where to fly to catch a target at ``goal``: the goal itself when it lies outside the safety band,
+        else the nearest point at the band's edge if that is well inside the capture radius (a target next
+        to a wall is caught from the open side without entering the margin); None if there is none."""
+        return safe_point_near(self.known.occupancy, self.grid, goal, self._clear_m,
+                               0.8 * self.uav.capture_radius_m)
+
+    def _line_of_sight(self, occ: np.ndarray, aim: np.ndarray) -> bool:
+        """Straight flight to the aim point is safe: clear of the margin band up to the free cell nearest
+        it, and at least the clearance from known obstacles on the last hop."""
+        snap = free_cell_near(occ, self.grid.enu_to_cell(aim), 2)
         if snap is None:
             return False
         mid = self.grid.cell_to_enu(snap)
+        clear = self._clear_m
+        stop = self._stop_point()
         return segment_is_free(occ, self.grid, self.pos, mid) and \
-            segment_is_free(self.known.occupancy, self.grid, mid, goal)
+            segment_is_free(occ, self.grid, stop, mid) and \
+            segment_clearance_m(self.known.occupancy, self.grid, mid, aim, clear + 1.0) >= clear
+
+    def _stop_point(self) -> np.ndarray:
+        """Where the vehicle comes to rest if it brakes now, along its velocity: v·|v| / (2·a).
+
+        A vehicle at speed cannot turn onto a path that starts where it is: it overshoots by up to its
+        braking distance (12.8 m at 8 m/s and 2.5 m/s²), off every line that was checked. So paths are
+        planned from here, and flown from the UAV's position through this point.
+        """
+        v = self.vel
+        speed = float(np.linalg.norm(v))
+        if speed < 0.3:
+            return self.pos.copy()
+        stop = self._clip_goal(self.pos + v * speed / (2.0 * self.opt.brake_accel_m_s2))
+        if not segment_is_free(self.known.occupancy, self.grid, self.pos, stop):
+            return self.pos.copy()     # it will fly that far anyway; a plan from here is all that is left
+        return stop
+
+    def _lead_in(self, occ: np.ndarray, stop: np.ndarray, path: PlannedPath) -> PlannedPath:
+        """A path planned from the stop point, flown from the UAV's position: [pos, stop, path...].
+
+        The stop vertex is dropped when the vehicle can head for the next one directly: the part of its
+        velocity across that line would carry it less than ``lead_in_overshoot_m`` off it, and the line
+        is clear of the margin band.
+        """
+        if not path.reached or float(np.linalg.norm(stop - self.pos)) < 0.5:
+            return path
+        pts = np.vstack([self.pos, stop, path.path_enu_m])
+        keep = [0]
+        for i in range(1, len(pts)):
+            if np.linalg.norm(pts[i] - pts[keep[-1]]) > 0.05:
+                keep.append(i)
+        pts = pts[keep]
+        if len(pts) > 2:
+            d = pts[2] - pts[0]
+            u = d / max(float(np.linalg.norm(d)), 1e-9)
+            v_across = float(np.linalg.norm(self.vel - (self.vel @ u) * u))
+            overshoot = v_across**2 / (2.0 * self.opt.brake_accel_m_s2)
+            if overshoot < self.opt.lead_in_overshoot_m and segment_is_free(occ, self.grid, pts[0], pts[2]):
+                pts = np.delete(pts, 1, axis=0)
+        length = float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
+        return dataclasses.replace(path, path_enu_m=pts, length_m=length)
 
     def _clip_goal(self, p: np.ndarray) -> np.ndarray:
         half = self.grid.cell_size_m / 2

@@ -17,7 +17,8 @@ from uavnav.mission.mission import Mission
 
 @dataclass(frozen=True)
 class Telemetry:
-    """One position report: GLOBAL_POSITION_INT (lat/lon degE7, alt AMSL mm) stamped with time_boot_ms."""
+    """One position report: GLOBAL_POSITION_INT (lat/lon degE7, alt AMSL mm, velocity cm/s NED) stamped
+    with time_boot_ms."""
 
     time_boot_s: float
     lat_deg: float
@@ -26,6 +27,7 @@ class Telemetry:
     relative_alt_m: float
     armed: bool = False
     mode: str = ""
+    vel_enu_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)   # GLOBAL_POSITION_INT vx, vy, vz
 
 
 @dataclass(frozen=True)

@@ -4,9 +4,11 @@ judges captures from the vehicle's reports, and stops at the time budget."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from uavnav.geo import GeoOrigin
 from uavnav.runner.loop import RunOptions, SearchAndCapture
+from uavnav.runner.pathing import PlannedPath
 from uavnav.runner.report import build_report
 
 from ...integration.test_runner import small_scenario
@@ -55,3 +57,39 @@ def test_a_dead_link_ends_the_run_as_link_lost() -> None:
     res = SearchAndCapture(sc, _vehicle(sc, die_at_s=20.0), RunOptions()).run()
     assert res.status == "link_lost"
     assert "link" in res.message
+
+
+def _runner_at(pos, vel, fio=None) -> SearchAndCapture:
+    sc = small_scenario([{"id": "s", "kind": "static", "cell": [26, 24, 2]}], fio=fio)
+    run = SearchAndCapture(sc, _vehicle(sc), RunOptions())
+    run.pos, run.vel = np.array(pos, dtype=float), np.array(vel, dtype=float)
+    return run
+
+
+def _path(points) -> PlannedPath:
+    pts = np.array(points, dtype=float)
+    return PlannedPath(pts, True, "test", 0.0, 0, 0.0, pts[-1])
+
+
+def test_a_new_path_is_flown_through_the_point_where_the_vehicle_stops() -> None:
+    # 8 m/s east, braking at 2.5 m/s²: it comes to rest 12.8 m on; a path north from there is flown
+    # from the UAV's position through that point, not cut across from where the UAV is
+    run = _runner_at([20.0, 20.0, 12.0], [8.0, 0.0, 0.0])
+    stop = run._stop_point()
+    assert stop == pytest.approx([32.8, 20.0, 12.0])
+    occ = run._planning_occ()
+    north = run._lead_in(occ, stop, _path([stop, stop + np.array([0.0, 30.0, 0.0])]))
+    assert north.path_enu_m[:2] == pytest.approx(np.array([run.pos, stop]))
+    # straight on east the vehicle needs no stop: the stop vertex is dropped
+    east = run._lead_in(occ, stop, _path([stop, stop + np.array([30.0, 0.0, 0.0])]))
+    assert east.path_enu_m == pytest.approx(np.array([run.pos, stop + np.array([30.0, 0.0, 0.0])]))
+    # at rest there is nothing to lead in
+    still = _runner_at([20.0, 20.0, 12.0], [0.0, 0.0, 0.0])
+    assert still._stop_point() == pytest.approx(still.pos)
+
+
+def test_a_stop_point_behind_a_known_obstacle_is_not_planned_from() -> None:
+    # a wall 6 m ahead (cells x = 10..11): the vehicle cannot be planned to pass it while braking
+    run = _runner_at([24.0, 30.0, 12.0], [8.0, 0.0, 0.0],
+                     fio=[{"min_cell": [10, 5, 0], "size_cells": [2, 10, 16]}])
+    assert run._stop_point() == pytest.approx(run.pos)

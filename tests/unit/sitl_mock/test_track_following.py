@@ -4,7 +4,7 @@ and after a corner the vehicle converges onto the next leg from the waypoint, no
 
 from __future__ import annotations
 
-import math
+import itertools
 
 import numpy as np
 import pytest
@@ -78,7 +78,7 @@ def test_mission_legs_stay_on_their_segments(flavor):
     # track is on the segment; the old point-to-target model bent the climb by ~10 m
     worst_leg, worst_corner = 0.0, 0.0
     for p in track[track[:, 2] > CORNERS[0][2] - 0.5]:
-        d_leg = min(_segment_distance(p, a, b) for a, b in zip(corners[:-1], corners[1:], strict=True))
+        d_leg = min(_segment_distance(p, a, b) for a, b in itertools.pairwise(corners))
         near_corner = np.linalg.norm(corners[1:-1] - p, axis=1).min() < 3 * radius + 3.0
         if near_corner:
             worst_corner = max(worst_corner, d_leg)
