@@ -163,7 +163,7 @@ def mission_from_path(path_enu_m: np.ndarray, origin: GeoOrigin, *,
                       flavour: Flavour | str = Flavour.PX4, home: GeoOrigin | None = None,
                       frame: int = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
                       takeoff_alt_m: float | None = None, speed_m_s: float | None = 5.0,
-                      acceptance_radius_m: float = 2.0, hold_time_s: float = 0.0,
+                      acceptance_radius_m: float = 2.0, hold_time_s: float | Sequence[float] = 0.0,
                       yaw_deg: float = math.nan, end: MissionEnd | str = MissionEnd.RTL,
                       loiter_time_s: float | None = None,
                       geofence_polygons: Sequence[FencePolygon] = (),
@@ -174,6 +174,7 @@ def mission_from_path(path_enu_m: np.ndarray, origin: GeoOrigin, *,
 
     ``home`` (default: the origin) is the planned home and the reference of relative altitudes.
     ``takeoff_alt_m`` defaults to the first point's altitude; ``speed_m_s=None`` omits DO_CHANGE_SPEED.
+    ``hold_time_s`` is one hold for every waypoint or one per waypoint (the path's points after the first).
     """
     lla = path_to_geodetic(path_enu_m, origin)
     home_pos = home or origin
@@ -186,8 +187,13 @@ def mission_from_path(path_enu_m: np.ndarray, origin: GeoOrigin, *,
     b.takeoff(lla[0, 0], lla[0, 1], float(alt[0]) if takeoff_alt_m is None else takeoff_alt_m)
     if speed_m_s is not None:
         b.change_speed(speed_m_s)
-    for (lat, lon, _), a in zip(lla[1:], alt[1:], strict=True):
-        b.waypoint(lat, lon, float(a), hold_time_s=hold_time_s, acceptance_radius_m=acceptance_radius_m,
+    holds = np.broadcast_to(np.asarray(hold_time_s, dtype=float), (len(lla) - 1,)) \
+        if np.ndim(hold_time_s) == 0 else np.asarray(hold_time_s, dtype=float)
+    if holds.shape != (len(lla) - 1,):
+        raise MissionError(f"hold_time_s has {holds.size} values for {len(lla) - 1} waypoints; expected one "
+                           "per waypoint (the path's points after the first) or a single value")
+    for (lat, lon, _), a, hold in zip(lla[1:], alt[1:], holds, strict=True):
+        b.waypoint(lat, lon, float(a), hold_time_s=float(hold), acceptance_radius_m=acceptance_radius_m,
                    yaw_deg=yaw_deg)
     last_lat, last_lon, last_alt = lla[-1, 0], lla[-1, 1], float(alt[-1])
     match MissionEnd(end):
