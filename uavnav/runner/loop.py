@@ -33,6 +33,7 @@ from uavnav.errors import LinkError, MissionError, UavnavError
 from uavnav.geo import GeoOrigin
 from uavnav.mission import Mission, MissionEnd, mission_from_path
 from uavnav.runner.geometry import (
+    clearance_m,
     free_cell_near,
     planning_occupancy,
     safe_point_near,
@@ -87,6 +88,10 @@ class RunOptions:
                                             # WPNAV_ACCEL 2.5, PX4 MPC_ACC_HOR 3): new paths start
                                             # where it comes to rest, not where it is
     lead_in_overshoot_m: float = 0.5        # ... unless it can turn onto the path overshooting less
+    corner_radius_m: float = 2.0            # an autopilot turns for the next leg this far from a
+                                            # waypoint (ArduCopter WPNAV_RADIUS; PX4 the item's radius)
+    corner_hold_s: float = 1.0              # so missions stop (hold) at corners nearer an obstacle than
+                                            # the clearance plus that radius (ArduPilot: whole seconds)
 
 
 @dataclass(frozen=True)
@@ -335,6 +340,8 @@ class SearchAndCapture:
         self._count_plan(path)
         if not path.reached:
             self._event("search", f"no search path from here ({path.message}); holding, retrying")
+            self._goto(stop)          # the old path may be the one that is blocked: stop, do not fly on
+            self._search_path = None
             self._search_active = False
             self._search_retry_s = self.t + 5.0
             # skip the lane point that could not be reached so the next try goes on with the pattern
@@ -495,7 +502,11 @@ class SearchAndCapture:
         if not path.reached:
             pu.failures += 1
             self._event("plan", f"no path to track {pu.track_id} ({path.message}); "
-                        f"failure {pu.failures}/{self.opt.max_plan_failures}")
+                        f"failure {pu.failures}/{self.opt.max_plan_failures}; holding")
+            # the old path may be the one a new obstacle blocks: stop rather than fly on along it, and
+            # plan again (reason "no path") after the replan interval
+            self._goto(stop)
+            pu.path, pu.mode = None, "none"
             if pu.failures >= self.opt.max_plan_failures:
                 self._give_up(pu.track_id, f"unreachable: {path.message}", ban=True)
             return
@@ -570,11 +581,11 @@ class SearchAndCapture:
         time_to_go = length / self.uav.speed_m_s
         if prefer_upload or (time_to_go >= self.opt.upload_min_time_to_go_s and
                              est_upload_s <= self.opt.upload_fraction * time_to_go):
-            mission = mission_from_path(densify_climbs(path_enu_m, self.opt.carrot_v_m), self.origin,
-                                        flavour=self.opt.flavour, home=self.home,
+            flown = densify_climbs(path_enu_m, self.opt.carrot_v_m)
+            mission = mission_from_path(flown, self.origin, flavour=self.opt.flavour, home=self.home,
                                         speed_m_s=self.uav.speed_m_s,
                                         acceptance_radius_m=self.opt.mission_accept_m,
-                                        end=MissionEnd.LOITER)
+                                        hold_time_s=self._corner_holds(flown), end=MissionEnd.LOITER)
             st = self.vehicle.upload_mission(mission)
             self.stats.uploads += 1
             self.stats.upload_items += st.items
@@ -591,6 +602,26 @@ class SearchAndCapture:
                                             path_enu_m[-1])
             self._follow_guided()
         return "guided"
+
+    def _corner_holds(self, path_enu_m: np.ndarray) -> np.ndarray:
+        """Hold time per waypoint (the path's points after the first).
+
+        An autopilot passing a waypoint turns for the next leg within its waypoint radius, cutting the
+        corner by up to that radius; where the corner is nearer a known obstacle than the clearance plus
+        that radius, the mission holds there instead, so the vehicle stops on the corner and turns in
+        place. Straight-on points (turn < 20°) never hold.
+        """
+        pts = np.asarray(path_enu_m, dtype=float)
+        holds = np.zeros(max(len(pts) - 1, 0))
+        if len(pts) < 3:
+            return holds
+        a, b = pts[1:-1] - pts[:-2], pts[2:] - pts[1:-1]
+        na, nb = np.linalg.norm(a, axis=1), np.linalg.norm(b, axis=1)
+        cos = (a * b).sum(1) / np.maximum(na * nb, 1e-12)
+        need = self._clear_m + self.opt.corner_radius_m
+        near = clearance_m(self.known.occupancy, self.grid, pts[1:-1], need + 1.0) < need
+        holds[:-1][(cos < math.cos(math.radians(20.0))) & near] = self.opt.corner_hold_s
+        return holds
 
     def _goto(self, enu: np.ndarray) -> None:
         lat, lon, _ = self.origin.to_geodetic(np.asarray(enu, dtype=float))

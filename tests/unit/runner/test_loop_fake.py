@@ -6,7 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from uavnav.errors import MissionError
 from uavnav.geo import GeoOrigin
+from uavnav.mission import mission_from_path
 from uavnav.runner.loop import RunOptions, SearchAndCapture
 from uavnav.runner.pathing import PlannedPath
 from uavnav.runner.report import build_report
@@ -93,3 +95,20 @@ def test_a_stop_point_behind_a_known_obstacle_is_not_planned_from() -> None:
     run = _runner_at([24.0, 30.0, 12.0], [8.0, 0.0, 0.0],
                      fio=[{"min_cell": [10, 5, 0], "size_cells": [2, 10, 16]}])
     assert run._stop_point() == pytest.approx(run.pos)
+
+
+def test_missions_stop_at_corners_that_a_cut_would_take_into_the_margin() -> None:
+    # a block over x 28.5-34.5 m, y 13.5-43.5 m; clearance 1.5 + 1 m, corner radius 2 m: hold nearer 4.5 m
+    run = _runner_at([6.0, 11.0, 12.0], [0.0, 0.0, 0.0],
+                     fio=[{"min_cell": [10, 5, 0], "size_cells": [2, 10, 16]}])
+    path = np.array([[6.0, 11.0, 12.0],
+                     [26.0, 11.0, 12.0],     # turns north 3.5 m from the block's corner: holds
+                     [26.0, 50.0, 12.0],     # turns east 7 m from it: passes
+                     [40.0, 50.0, 12.0],     # straight on: passes
+                     [60.0, 50.0, 12.0]])    # the last waypoint (the mission loiters there)
+    holds = run._corner_holds(path)
+    assert holds.tolist() == [1.0, 0.0, 0.0, 0.0]
+    mission = mission_from_path(path, GeoOrigin(47.0, 8.0, 400.0), hold_time_s=holds, flavour="px4")
+    assert [it.param1 for it in mission.items if it.command == 16] == [1.0, 0.0, 0.0, 0.0]
+    with pytest.raises(MissionError, match="hold_time_s has 2 values for 4 waypoints"):
+        mission_from_path(path, GeoOrigin(47.0, 8.0, 400.0), hold_time_s=[1.0, 0.0])
