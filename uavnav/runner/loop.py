@@ -189,6 +189,7 @@ class SearchAndCapture:
 
         params = scenario_params(scenario)
         self.planner = PathPlanner(self.grid, algo, seed, params, margin_m=self._clear_m,
+                                   min_margin_m=uav.safety_margin_m,
                                    goal_shift_m=max(0.8 * uav.capture_radius_m, self.grid.cell_size_m))
         self.stats = _Stats()
         self.events: list[tuple[float, str, str]] = []
@@ -697,8 +698,12 @@ class SearchAndCapture:
         """Where to fly to catch a target at ``goal``: the goal itself when it lies outside the safety band,
         else the nearest point at the band's edge if that is well inside the capture radius (a target next
         to a wall is caught from the open side without entering the margin); None if there is none."""
-        return safe_point_near(self.known.occupancy, self.grid, goal, self._clear_m,
-                               0.8 * self.uav.capture_radius_m)
+        for clear in (self._clear_m, self.uav.safety_margin_m):    # with the allowance if it can be
+            aim = safe_point_near(self.known.occupancy, self.grid, goal, clear,
+                                  0.8 * self.uav.capture_radius_m)
+            if aim is not None:
+                return aim
+        return None
 
     def _line_of_sight(self, occ: np.ndarray, aim: np.ndarray) -> bool:
         """Straight flight to the aim point is safe: clear of the margin band up to the free cell nearest
@@ -707,7 +712,9 @@ class SearchAndCapture:
         if snap is None:
             return False
         mid = self.grid.cell_to_enu(snap)
-        clear = self._clear_m
+        clear = self._clear_m          # ... or the margin alone where the aim point had to make do with it
+        if clearance_m(self.known.occupancy, self.grid, aim, clear)[0] < clear:
+            clear = self.uav.safety_margin_m
         stop = self._stop_point()
         return segment_is_free(occ, self.grid, self.pos, mid) and \
             segment_is_free(occ, self.grid, stop, mid) and \

@@ -48,7 +48,8 @@ class PathPlanner:
     algorithm: str = "hgso"
     seed: int = 0
     params: dict[str, Any] = field(default_factory=dict)
-    margin_m: float = 0.0            # the safety margin: the exact goal is kept only outside this band
+    margin_m: float = 0.0            # the clearance: the exact goal is kept only outside this band ...
+    min_margin_m: float | None = None  # ... or, failing that, outside this narrower one (the safety margin)
     goal_shift_m: float = 0.0        # how far a goal inside the band may move to the band's edge
     calls: int = 0
 
@@ -97,16 +98,20 @@ class PathPlanner:
 
     def _safe_end(self, known_occ: np.ndarray, last_enu_m: np.ndarray,
                   goal_enu_m: np.ndarray) -> np.ndarray | None:
-        """The goal, or the nearest point to it outside the margin band (within ``goal_shift_m``), if
-        the hop to it from the path's last point keeps the margin; else None (the path ends at the free
-        cell the planner reached)."""
-        grid, m = self.grid, self.margin_m
-        if m <= 0.0:
+        """The goal, or the nearest point to it outside the band (within ``goal_shift_m``), if the hop to
+        it from the path's last point keeps the band's width; the clearance band first, then the safety
+        margin's; else None (the path ends at the free cell the planner reached)."""
+        grid = self.grid
+        if self.margin_m <= 0.0:
             return goal_enu_m if segment_is_free(known_occ, grid, last_enu_m, goal_enu_m) else None
-        end = safe_point_near(known_occ, grid, goal_enu_m, m, self.goal_shift_m)
-        if end is None or segment_clearance_m(known_occ, grid, last_enu_m, end, m + 1.0) < m:
-            return None
-        return end
+        margins = [self.margin_m]
+        if self.min_margin_m is not None and self.min_margin_m < self.margin_m:
+            margins.append(self.min_margin_m)
+        for m in margins:
+            end = safe_point_near(known_occ, grid, goal_enu_m, m, self.goal_shift_m)
+            if end is not None and segment_clearance_m(known_occ, grid, last_enu_m, end, m + 1.0) >= m:
+                return end
+        return None
 
     def repair(self, plan_occ: np.ndarray, known_occ: np.ndarray, start_enu_m: np.ndarray,
                path_enu_m: np.ndarray) -> PlannedPath:
