@@ -78,9 +78,9 @@ class RunOptions:
     upload_min_time_to_go_s: float = 15.0   # pursuit paths shorter than this are flown by GUIDED
     hold_range_m: float = 20.0              # stop first when a blocking obstacle is this close, plus
                                             # the distance flown during a plan at the current speed-up
-    tracking_allowance_m: float = 1.0       # how far the vehicle may stray from a straight leg (its
-                                            # acceleration limit, the acceptance radius): added to the
-                                            # safety margin when the known map is grown for planning
+    tracking_allowance_m: float = 1.0       # how far the vehicle may stray from a straight leg: added
+                                            # to the safety margin for the planning map, band-edge
+                                            # goals and mission corners (the clearance)
     carrot_h_m: float = 12.0                # GUIDED steps: at most this far ahead horizontally ...
     carrot_v_m: float = 3.0                 # ... and vertically
     ceiling_margin_m: float = 9.0           # paths stay below max(search alt, UAV, goal) + this
