@@ -510,6 +510,7 @@ class Vehicle:
         self._accelerate(vde, vdn, vz, (te, tn, tu), dt)
 
     XT_GAIN_1_S = 2.0  # cross-track correction: metres per second of velocity per metre off the track
+    XT_SHARE = 0.9  # most of the acceleration limit the cross-track correction may take
 
     def _fly_track(
         self, origin: tuple[float, float, float], target: tuple[float, float, float], speed: float, dt: float
@@ -557,8 +558,10 @@ class Vehicle:
         """Move the velocity toward the desired one within the acceleration limit, then the position.
 
         Off a track the horizontal and vertical changes are limited apart. On a track (unit direction
-        ``along``) the change across the track is served first and the change along it gets what is
-        left of the limit, as a position controller holding the vehicle on its line does.
+        ``along``) the change across the track is served first, with at most ``XT_SHARE`` of the limit,
+        and the change along it gets what is left, as a position controller holding the vehicle on its
+        line does; the along-track part is never starved, so a vehicle carried backwards along the track
+        by its momentum still brakes.
         """
         a = max(self.accel_m_s2(), 0.1)
         te, tn, tu = target
@@ -570,10 +573,10 @@ class Vehicle:
             par = dve * ue + dvn * un + dvu * uu
             pe, pn, pu = dve - par * ue, dvn - par * un, dvu - par * uu
             perp = math.sqrt(pe * pe + pn * pn + pu * pu)
-            if perp > lim:
-                pe, pn, pu, par = pe / perp * lim, pn / perp * lim, pu / perp * lim, 0.0
-            else:
-                par = math.copysign(min(abs(par), math.sqrt(lim * lim - perp * perp)), par)
+            cap = self.XT_SHARE * lim
+            if perp > cap:
+                pe, pn, pu, perp = pe / perp * cap, pn / perp * cap, pu / perp * cap, cap
+            par = math.copysign(min(abs(par), math.sqrt(lim * lim - perp * perp)), par)
             dve, dvn, dvu = pe + par * ue, pn + par * un, pu + par * uu
         else:
             if dvh > lim:
