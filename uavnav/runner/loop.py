@@ -34,7 +34,6 @@ from uavnav.geo import GeoOrigin
 from uavnav.mission import Mission, MissionEnd, mission_from_path
 from uavnav.runner.geometry import (
     clearance_m,
-    free_cell_near,
     planning_occupancy,
     safe_point_near,
     segment_clearance_m,
@@ -215,6 +214,7 @@ class SearchAndCapture:
         self._plan_wall_ema_s = 0.5                    # wall seconds a plan takes (measured as we go)
         self._ceiling_cache: dict[int, np.ndarray] = {}
         self._search_points = np.zeros((0, 3))
+        self._sweeps = 0                                 # full sweeps flown
         self._search_next = 0
         self._search_active = False
         self._search_retry_s = math.inf
@@ -319,15 +319,26 @@ class SearchAndCapture:
 
     # ================================================================================== search
     def _lawnmower(self) -> np.ndarray:
-        pts = lawnmower(self.grid, self.uav.takeoff_alt_m, self.sensor.radius_m)
-        return pts
+        return lawnmower(self.grid, self._sweep_alt_m(), self.sensor.radius_m)
+
+    def _sweep_alt_m(self) -> float:
+        """The search altitude: the take-off altitude, and on every second repeat sweep a higher one
+        (h + R/2, below 0.9 R), which a moving target that has climbed out of the first band is seen
+        from (the sensor is a sphere: from height h it sees heights h ± √(R² − r²))."""
+        h, r = self.uav.takeoff_alt_m, self.sensor.radius_m
+        high = min(h + r / 2.0, 0.9 * r)
+        return high if self._sweeps % 2 == 1 and high > h + 1.0 else h
 
     def _start_search(self) -> None:
         """(Re)start the sweep from the nearest remaining lane point (wrapping around the pattern)."""
         self.phase = SEARCH
         if self._search_next >= len(self._search_points):
-            # a full sweep done: fly the pattern back the other way (lanes end where the last one did)
-            self._search_points = self._search_points[::-1].copy()
+            # a full sweep done: the next at the other altitude, flown the other way (its lanes begin
+            # at the end where the last sweep ended)
+            self._sweeps += 1
+            self._search_points = self._lawnmower()
+            if self._sweeps % 2 == 1:
+                self._search_points = self._search_points[::-1].copy()
             self._search_next = 0
         pts = self._search_points
         rest = pts[self._search_next:]
@@ -452,10 +463,9 @@ class SearchAndCapture:
                                 horizon_s=self.opt.intercept_horizon_s)
         goal = self._clip_goal(icpt.point_enu_m)
         dist = float(np.linalg.norm(goal - self.pos))
-        occ = self._planning_occ(self._pursuit_ceiling_m(goal))
         # Close in directly once the intercept is near and in line of sight.
         aim = self._aim_point(goal)
-        if aim is not None and dist <= self.opt.direct_range_m and self._line_of_sight(occ, aim):
+        if aim is not None and dist <= self.opt.direct_range_m and self._line_of_sight(aim):
             carrot = self._carrot(aim)
             if pu.mode != "direct" or pu.last_goto_enu_m is None or \
                     np.linalg.norm(carrot - pu.last_goto_enu_m) > 0.5:
@@ -659,7 +669,7 @@ class SearchAndCapture:
         return occ
 
     def _search_ceiling_m(self) -> float:
-        return max(self.uav.takeoff_alt_m, float(self.pos[2])) + self.opt.ceiling_margin_m
+        return max(self._sweep_alt_m(), float(self.pos[2])) + self.opt.ceiling_margin_m
 
     def _pursuit_ceiling_m(self, goal: np.ndarray) -> float:
         return max(self.uav.takeoff_alt_m, float(goal[2]), float(self.pos[2])) + self.opt.ceiling_margin_m
@@ -705,20 +715,16 @@ class SearchAndCapture:
                 return aim
         return None
 
-    def _line_of_sight(self, occ: np.ndarray, aim: np.ndarray) -> bool:
-        """Straight flight to the aim point is safe: clear of the margin band up to the free cell nearest
-        it, and at least the clearance from known obstacles on the last hop."""
-        snap = free_cell_near(occ, self.grid.enu_to_cell(aim), 2)
-        if snap is None:
-            return False
-        mid = self.grid.cell_to_enu(snap)
-        clear = self._clear_m          # ... or the margin alone where the aim point had to make do with it
-        if clearance_m(self.known.occupancy, self.grid, aim, clear)[0] < clear:
+    def _line_of_sight(self, aim: np.ndarray) -> bool:
+        """Straight flight to the aim point is safe: the lines to it from the UAV and from where the UAV
+        would stop (it cannot turn at once) keep the clearance from known obstacles, or the margin alone
+        where the aim point had to make do with it."""
+        known = self.known.occupancy
+        clear = self._clear_m
+        if clearance_m(known, self.grid, aim, clear)[0] < clear:
             clear = self.uav.safety_margin_m
-        stop = self._stop_point()
-        return segment_is_free(occ, self.grid, self.pos, mid) and \
-            segment_is_free(occ, self.grid, stop, mid) and \
-            segment_clearance_m(self.known.occupancy, self.grid, mid, aim, clear + 1.0) >= clear
+        return all(segment_clearance_m(known, self.grid, a, aim, clear + 1.0, step_m=0.5) >= clear
+                   for a in (self.pos, self._stop_point()))
 
     def _stop_point(self) -> np.ndarray:
         """Where the vehicle comes to rest if it brakes now, along its velocity: v·|v| / (2·a).

@@ -112,3 +112,14 @@ def test_missions_stop_at_corners_that_a_cut_would_take_into_the_margin() -> Non
     assert [it.param1 for it in mission.items if it.command == 16] == [1.0, 0.0, 0.0, 0.0]
     with pytest.raises(MissionError, match="hold_time_s has 2 values for 4 waypoints"):
         mission_from_path(path, GeoOrigin(47.0, 8.0, 400.0), hold_time_s=[1.0, 0.0])
+
+
+def test_repeat_sweeps_alternate_with_a_higher_one_that_sees_targets_that_climbed() -> None:
+    run = _runner_at([6.0, 11.0, 12.0], [0.0, 0.0, 0.0])     # take-off 12 m, sensor radius 40 m
+    assert run._sweep_alt_m() == 12.0
+    run._sweeps = 1
+    assert run._sweep_alt_m() == 32.0                          # h + R/2, below 0.9 R = 36 m
+    high = run._lawnmower()
+    assert np.all(high[:, 2] == 32.0) and len(high) > 2
+    run._sweeps = 2
+    assert run._sweep_alt_m() == 12.0
