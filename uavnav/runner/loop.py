@@ -380,9 +380,9 @@ class SearchAndCapture:
             return
         if self._search_path is not None and self._blocks_ahead(self._search_path, new_occupied):
             self._replan_reason("search path blocked")
-            hold = self._hold_if_close(self._search_path, new_occupied)
+            self._hold_if_close(self._search_path, new_occupied)
             occ = self._planning_occ(self._search_ceiling_m())
-            via, stop = (np.zeros((0, 3)), hold) if hold is not None else self._plan_start(self._search_path)
+            via, stop = self._plan_start(self._search_path)
             path = self._lead_in(occ, via, stop, self.planner.repair(occ, self.known.occupancy, stop,
                                                                 self._search_path))
             self._count_plan(path)
@@ -500,9 +500,9 @@ class SearchAndCapture:
             self._replan_reason(reason)
         occ = self._planning_occ(self._pursuit_ceiling_m(goal))
         if reason.startswith("path blocked") and pu.path is not None:
-            hold = self._hold_if_close(pu.path.path_enu_m, self._last_new)
+            self._hold_if_close(pu.path.path_enu_m, self._last_new)
             old = np.vstack([pu.path.path_enu_m[:-1], goal])
-            via, stop = (np.zeros((0, 3)), hold) if hold is not None else self._plan_start(pu.path.path_enu_m)
+            via, stop = self._plan_start(pu.path.path_enu_m)
             path = self.planner.repair(occ, self.known.occupancy, stop, old)
         else:
             on = pu.path.path_enu_m if pu.path is not None and pu.mode in ("auto", "guided") else None
@@ -677,12 +677,11 @@ class SearchAndCapture:
     def _pursuit_ceiling_m(self, goal: np.ndarray) -> float:
         return max(self.uav.takeoff_alt_m, float(goal[2]), float(self.pos[2])) + self.opt.ceiling_margin_m
 
-    def _hold_if_close(self, path_enu_m: np.ndarray, new_cells: np.ndarray | None) -> np.ndarray | None:
-        """Stop (GUIDED hold at the stop point) before replanning when the new obstacle is within the
-        distance the UAV would fly while the planner works: replanning takes wall time, and the vehicle
-        flies on. Returns the hold point (where the new path must start), or None."""
+    def _hold_if_close(self, path_enu_m: np.ndarray, new_cells: np.ndarray | None) -> None:
+        """Stop (GUIDED hold here) before replanning when the new obstacle is within the distance the UAV
+        would fly while the planner works: replanning takes wall time, and the vehicle flies on."""
         if new_cells is None or len(new_cells) == 0:
-            return None
+            return
         ahead = path_ahead(path_enu_m, self.pos)
         near = self.grid.cell_to_enu(new_cells)
         reach = self.uav.safety_margin_m + self.grid.cell_size_m * math.sqrt(3) / 2
@@ -691,10 +690,7 @@ class SearchAndCapture:
         latency_s = self._plan_wall_ema_s * max(self.vehicle.speedup, 1.0)
         hold_range = self.opt.hold_range_m + 1.5 * latency_s * self.uav.speed_m_s
         if close.any() and float(np.linalg.norm(near[close] - self.pos, axis=1).min()) <= hold_range:
-            hold = self._stop_point()
-            self._goto(hold)
-            return hold
-        return None
+            self._goto(self._stop_point())
 
     def _blocks_ahead(self, path_enu_m: np.ndarray, new_cells: np.ndarray | None) -> bool:
         """Does any newly occupied cell lie within the safety margin (plus half a cell diagonal) of the
