@@ -347,8 +347,8 @@ class SearchAndCapture:
         self._search_next += k
         rest = pts[self._search_next:]
         occ = self._planning_occ(self._search_ceiling_m())
-        via, stop = self._plan_start(None)
-        path = self._lead_in(occ, via, stop, self.planner.plan_through(occ, self.known.occupancy, stop, rest))
+        stop = self._stop_point()
+        path = self._lead_in(occ, stop, self.planner.plan_through(occ, self.known.occupancy, stop, rest))
         self._count_plan(path)
         if not path.reached:
             self._event("search", f"no search path from here ({path.message}); holding, retrying")
@@ -382,8 +382,8 @@ class SearchAndCapture:
             self._replan_reason("search path blocked")
             self._hold_if_close(self._search_path, new_occupied)
             occ = self._planning_occ(self._search_ceiling_m())
-            via, stop = self._plan_start(self._search_path)
-            path = self._lead_in(occ, via, stop, self.planner.repair(occ, self.known.occupancy, stop,
+            stop = self._stop_point()
+            path = self._lead_in(occ, stop, self.planner.repair(occ, self.known.occupancy, stop,
                                                                 self._search_path))
             self._count_plan(path)
             if path.reached:
@@ -502,15 +502,12 @@ class SearchAndCapture:
         if reason.startswith("path blocked") and pu.path is not None:
             self._hold_if_close(pu.path.path_enu_m, self._last_new)
             old = np.vstack([pu.path.path_enu_m[:-1], goal])
-            via, stop = self._plan_start(pu.path.path_enu_m)
+            stop = self._stop_point()
             path = self.planner.repair(occ, self.known.occupancy, stop, old)
         else:
-            on = pu.path.path_enu_m if pu.path is not None and pu.mode in ("auto", "guided") else None
-            if pu.mode == "direct" and pu.last_goto_enu_m is not None:
-                on = np.vstack([self.pos, pu.last_goto_enu_m])
-            via, stop = self._plan_start(on)
+            stop = self._stop_point()
             path = self.planner.plan(occ, self.known.occupancy, stop, goal)
-        path = self._lead_in(occ, via, stop, path)
+        path = self._lead_in(occ, stop, path)
         self._count_plan(path)
         pu.last_plan_s = self.t
         if not path.reached:
@@ -745,63 +742,28 @@ class SearchAndCapture:
             return self.pos.copy()     # it will fly that far anyway; a plan from here is all that is left
         return stop
 
-    def _plan_start(self, along: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
-        """(via, stop): where a path planned now should start, and what the vehicle flies before it.
-
-        While the planner works (its measured wall time × the speed-up: 2–5 s of flight at speed-up 10)
-        the vehicle flies on along ``along``, the path it is on (None: straight on), through ``via``;
-        then it can only brake, to ``stop``. A new path is planned from ``stop`` and flown
-        [pos, *via, stop, ...], so the track stays on lines that were checked whenever the plan lands.
-        """
-        none = np.zeros((0, 3))
-        v = self.vel
-        speed = float(np.linalg.norm(v))
-        if speed < 0.3:
-            return none, self.pos.copy()
-        known = self.known.occupancy
-        fly_m = speed * self._plan_wall_ema_s * max(self.vehicle.speedup, 1.0)
-        brake_m = speed**2 / (2.0 * self.opt.brake_accel_m_s2)
-        if along is not None and len(along) >= 2:
-            via, q, heading, ended = _walk(path_ahead(np.asarray(along, dtype=float), self.pos), fly_m)
-        else:
-            heading = v / speed
-            q = self._clip_goal(self.pos + heading * fly_m)
-            via, ended = q[None], False
-            if not segment_is_free(known, self.grid, self.pos, q):
-                return none, self._stop_point()
-        stop = q if ended else self._clip_goal(q + heading * brake_m)
-        if not segment_is_free(known, self.grid, q, stop):
-            return none, self._stop_point()
-        return via, stop
-
-    def _lead_in(self, occ: np.ndarray, via: np.ndarray, stop: np.ndarray, path: PlannedPath) -> PlannedPath:
-        """A path planned from the stop point, flown from the UAV's position: [pos, *via, stop, path...].
+    def _lead_in(self, occ: np.ndarray, stop: np.ndarray, path: PlannedPath) -> PlannedPath:
+        """A path planned from the stop point, flown from the UAV's position: [pos, stop, path...].
 
         The stop vertex is dropped when the vehicle can head for the next one directly: the part of its
         velocity across that line would carry it less than ``lead_in_overshoot_m`` off it, and the line
         is clear of the margin band.
         """
-        if not path.reached or (len(via) == 0 and float(np.linalg.norm(stop - self.pos)) < 0.5):
+        if not path.reached or float(np.linalg.norm(stop - self.pos)) < 0.5:
             return path
-        pts = np.vstack([self.pos, via, stop, path.path_enu_m])
+        pts = np.vstack([self.pos, stop, path.path_enu_m])
         keep = [0]
         for i in range(1, len(pts)):
             if np.linalg.norm(pts[i] - pts[keep[-1]]) > 0.05:
                 keep.append(i)
-        # the stop vertex, or the one it merged into
-        k = max(j for j, orig in enumerate(keep) if orig <= len(via) + 1)
         pts = pts[keep]
-        if 0 < k < len(pts) - 1:
-            before = pts[k] - pts[k - 1]
-            vel = self.vel if k == 1 else before / max(float(np.linalg.norm(before)), 1e-9) * \
-                float(np.linalg.norm(self.vel))
-            d = pts[k + 1] - pts[k - 1]
+        if len(pts) > 2:
+            d = pts[2] - pts[0]
             u = d / max(float(np.linalg.norm(d)), 1e-9)
-            v_across = float(np.linalg.norm(vel - (vel @ u) * u))
+            v_across = float(np.linalg.norm(self.vel - (self.vel @ u) * u))
             overshoot = v_across**2 / (2.0 * self.opt.brake_accel_m_s2)
-            if overshoot < self.opt.lead_in_overshoot_m and \
-                    segment_is_free(occ, self.grid, pts[k - 1], pts[k + 1]):
-                pts = np.delete(pts, k, axis=0)
+            if overshoot < self.opt.lead_in_overshoot_m and segment_is_free(occ, self.grid, pts[0], pts[2]):
+                pts = np.delete(pts, 1, axis=0)
         length = float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
         return dataclasses.replace(path, path_enu_m=pts, length_m=length)
 
@@ -893,28 +855,6 @@ class SearchAndCapture:
                          vars(self.stats), true_tracks,
                          {k: np.array(v) for k, v in self.est_tracks.items()}, self.last_mission,
                          self.events, self.t, time.perf_counter() - self._wall0)
-
-
-def _walk(polyline_enu_m: np.ndarray, dist_m: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
-    """Walk ``dist_m`` along a polyline from its first point: (the vertices passed and the point
-    reached, (K, 3); the point reached; the unit direction there; whether the polyline ended first)."""
-    pts = np.asarray(polyline_enu_m, dtype=float)
-    passed: list[np.ndarray] = []
-    left = float(dist_m)
-    heading = np.zeros(3)
-    for a, b in itertools.pairwise(pts):
-        seg = b - a
-        n = float(np.linalg.norm(seg))
-        if n < 1e-9:
-            continue
-        heading = seg / n
-        if left <= n:
-            q = a + heading * left
-            return np.array([*passed, q]), q, heading, False
-        left -= n
-        passed.append(b)
-    end = pts[-1]
-    return np.array(passed).reshape(-1, 3), end, heading, True
 
 
 def densify_climbs(path_enu_m: np.ndarray, max_dz_m: float) -> np.ndarray:

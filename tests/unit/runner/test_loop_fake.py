@@ -80,10 +80,10 @@ def test_a_new_path_is_flown_through_the_point_where_the_vehicle_stops() -> None
     stop = run._stop_point()
     assert stop == pytest.approx([32.8, 20.0, 12.0])
     occ = run._planning_occ()
-    north = run._lead_in(occ, np.zeros((0, 3)), stop, _path([stop, stop + np.array([0.0, 30.0, 0.0])]))
+    north = run._lead_in(occ, stop, _path([stop, stop + np.array([0.0, 30.0, 0.0])]))
     assert north.path_enu_m[:2] == pytest.approx(np.array([run.pos, stop]))
     # straight on east the vehicle needs no stop: the stop vertex is dropped
-    east = run._lead_in(occ, np.zeros((0, 3)), stop, _path([stop, stop + np.array([30.0, 0.0, 0.0])]))
+    east = run._lead_in(occ, stop, _path([stop, stop + np.array([30.0, 0.0, 0.0])]))
     assert east.path_enu_m == pytest.approx(np.array([run.pos, stop + np.array([30.0, 0.0, 0.0])]))
     # at rest there is nothing to lead in
     still = _runner_at([20.0, 20.0, 12.0], [0.0, 0.0, 0.0])
@@ -123,20 +123,3 @@ def test_repeat_sweeps_alternate_with_a_higher_one_that_sees_targets_that_climbe
     assert np.all(high[:, 2] == 32.0) and len(high) > 2
     run._sweeps = 2
     assert run._sweep_alt_m() == 12.0
-
-
-def test_a_path_planned_now_starts_where_the_vehicle_stops_after_flying_on_while_planning() -> None:
-    run = _runner_at([20.0, 20.0, 12.0], [8.0, 0.0, 0.0])
-    run._plan_wall_ema_s = 2.0                      # 2 s of planning (speed-up 1): 16 m flown on
-    on = np.array([[20.0, 20.0, 12.0], [30.0, 20.0, 12.0], [30.0, 60.0, 12.0]])   # east 10 m, then north
-    via, stop = run._plan_start(on)
-    assert via == pytest.approx(np.array([[30.0, 20.0, 12.0], [30.0, 26.0, 12.0]]))
-    assert stop == pytest.approx([30.0, 26.0 + 12.8, 12.0])          # then brakes along the path
-    # the path ends before the planner would be done: the vehicle stops at its end
-    via, stop = run._plan_start(on[:2])
-    assert stop == pytest.approx([30.0, 20.0, 12.0])
-    # no path: straight on, 16 m and then 12.8 m of braking
-    via, stop = run._plan_start(None)
-    assert stop == pytest.approx([20.0 + 16.0 + 12.8, 20.0, 12.0])
-    flown = run._lead_in(run._planning_occ(), via, stop, _path([stop, stop + np.array([0.0, 20.0, 0.0])]))
-    assert flown.path_enu_m[:3] == pytest.approx(np.array([run.pos, via[-1], stop]))
