@@ -6,7 +6,7 @@ import itertools
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from uavnav.errors import ConfigError
@@ -73,6 +73,7 @@ def test_segment_clearance_is_the_least_along_the_segment() -> None:
 
 @settings(max_examples=40, deadline=None)
 @given(st.floats(3.0, 54.0), st.floats(3.0, 54.0), st.floats(0.0, 24.0), st.floats(0.5, 3.0))
+@example(25.0, 25.0, 0.0, 1.0)            # inside the block at the ground: the way out is not downwards
 def test_a_safe_point_keeps_the_margin_and_is_the_nearest_such_lattice_point(x, y, z, margin) -> None:
     occ = GRID.empty()
     occ[8:11, 8:11, 0:5] = True           # a block: many points near it are inside the band
@@ -91,7 +92,9 @@ def test_a_safe_point_keeps_the_margin_and_is_the_nearest_such_lattice_point(x, 
     r = np.arange(-4.0, 4.0 + 1e-9, 0.5)
     off = np.stack(np.meshgrid(r, r, r, indexing="ij"), -1).reshape(-1, 3)
     nearer = pos + off[np.linalg.norm(off, axis=1) < np.linalg.norm(got - pos) - 1e-9]
-    assert (clearance_m(occ, GRID, nearer, margin + 3.0) < margin).all()
+    half = GRID.cell_size_m / 2
+    nearer = nearer[np.all((nearer > -half) & (nearer < np.asarray(GRID.extent_m) - half), axis=1)]
+    assert (clearance_m(occ, GRID, nearer, margin + 3.0) < margin).all()    # (inside the grid)
 
 
 def test_a_free_path_on_the_planning_map_keeps_the_margin_from_known_obstacles() -> None:
