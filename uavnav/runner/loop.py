@@ -360,9 +360,7 @@ class SearchAndCapture:
             self._search_next += 1
             return
         self._search_path = path.path_enu_m
-        if self._fly_path(path.path_enu_m, prefer_upload=True) == "held":
-            self._search_path, self._search_active, self._search_retry_s = None, False, self.t
-            return
+        self._fly_path(path.path_enu_m, prefer_upload=True)
         self._search_active = True
         self._event("search", f"sweeping {len(rest)} lane points ({path.length_m:.0f} m)")
 
@@ -390,8 +388,7 @@ class SearchAndCapture:
             self._count_plan(path)
             if path.reached:
                 self._search_path = path.path_enu_m
-                if self._fly_path(path.path_enu_m, prefer_upload=True) == "held":
-                    self._search_path, self._search_active, self._search_retry_s = None, False, self.t
+                self._fly_path(path.path_enu_m, prefer_upload=True)
             else:
                 self._start_search()
             return
@@ -526,9 +523,6 @@ class SearchAndCapture:
             return
         pu.path, pu.goal_enu_m = path, goal
         pu.mode = self._fly_path(path.path_enu_m, prefer_upload=False)
-        if pu.mode == "held":
-            pu.path, pu.mode = None, "none"
-            return
         pu.wp_index = 1
         self._event("plan", f"{reason}: {path.algorithm} path of {path.length_m:.0f} m, "
                     f"{len(path.path_enu_m)} waypoints, flown by {pu.mode}")
@@ -609,13 +603,9 @@ class SearchAndCapture:
             self.stats.upload_wall_s += st.wall_s
             self._upload_s_per_item = 0.5 * self._upload_s_per_item + 0.5 * st.wall_s / max(st.items, 1)
             self.last_mission = mission
-            if not self._first_leg_clear(flown):
-                return "held"
             self.vehicle.start_mission()
             self._mission_end_enu_m = np.asarray(path_enu_m[-1], dtype=float)
             return "auto"
-        if not self._first_leg_clear(path_enu_m):
-            return "held"
         if self.pursuit is not None:
             self.pursuit.last_goto_enu_m = None
             self.pursuit.wp_index = 1
@@ -643,28 +633,6 @@ class SearchAndCapture:
         near = clearance_m(self.known.occupancy, self.grid, pts[1:-1], need + 1.0) < need
         holds[:-1][(cos < math.cos(math.radians(20.0))) & near] = self.opt.corner_hold_s
         return holds
-
-    def _first_leg_clear(self, path_enu_m: np.ndarray) -> bool:
-        """The vehicle flew on while the path was planned (and uploaded): its first leg now starts from
-        wherever the vehicle has got to, a line nothing checked. Fly it only if that line, and the one
-        from where the vehicle would stop, come no nearer known obstacles than the margin (or than the
-        vehicle already is); else hold at the stop point and say so (the caller plans again)."""
-        tel = self.vehicle.latest()
-        pos = self._enu(tel)
-        vel = np.asarray(tel.vel_enu_m_s, dtype=float)
-        speed = float(np.linalg.norm(vel))
-        stop = pos + vel * speed / (2.0 * self.opt.brake_accel_m_s2)
-        first = np.asarray(path_enu_m[1] if len(path_enu_m) > 1 else path_enu_m[0], dtype=float)
-        known, m = self.known.occupancy, self.uav.safety_margin_m
-        need = min(m, float(clearance_m(known, self.grid, pos, m)[0])) - 0.05
-        if all(segment_clearance_m(known, self.grid, a, first, m + 1.0, step_m=0.5) >= need
-               for a in (pos, stop)):
-            return True
-        self._event("plan", "the vehicle flew on while the path was planned: its first leg is not clear; "
-                    "holding to plan again")
-        self._goto(self._clip_goal(stop) if segment_is_free(known, self.grid, pos, self._clip_goal(stop))
-                   else pos)
-        return False
 
     def _goto(self, enu: np.ndarray) -> None:
         lat, lon, _ = self.origin.to_geodetic(np.asarray(enu, dtype=float))
