@@ -60,14 +60,16 @@ class ReflectingMotion(Motion):
     """Constant speed along a heading; the heading random-walks (``turn_sigma`` > 0) or stays fixed.
 
     ``turn_sigma_rad_s`` is the heading noise per sqrt(second); ``vertical_scale`` damps the vertical
-    part of the random turns (things mostly move level). On a blocked step the offending velocity
-    components flip (a bounce); if every bounce is blocked it waits one sample, reversed.
+    part of the random turns (things mostly move level), and ``z_band_m`` (lo, hi) bounds the height
+    (a car, a boat, a walker or a low-flying drone keeps to its band; a free 3D random walk drifts up
+    and down the whole grid). On a blocked step the offending velocity components flip (a bounce); if
+    every bounce is blocked it waits one sample, reversed.
     """
 
     def __init__(self, grid: GridSpec, blocked: np.ndarray, start_enu_m: Sequence[float],
                  velocity_enu_m_s: Sequence[float], *, turn_sigma_rad_s: float = 0.0,
-                 vertical_scale: float = 0.3, rng: np.random.Generator | None = None,
-                 dt_s: float | None = None) -> None:
+                 vertical_scale: float = 0.3, z_band_m: tuple[float, float] | None = None,
+                 rng: np.random.Generator | None = None, dt_s: float | None = None) -> None:
         v = [float(x) for x in velocity_enu_m_s]
         self.speed_m_s = math.sqrt(sum(x * x for x in v))
         cs = grid.cell_size_m
@@ -76,7 +78,10 @@ class ReflectingMotion(Motion):
         super().__init__(start_enu_m, dt)
         self._grid = grid
         self._blocked = blocked
+        self._lo = [0.0, 0.0, 0.0]
         self._hi = [(n - 1) * cs for n in grid.size_cells]
+        if z_band_m is not None:
+            self._lo[2], self._hi[2] = max(0.0, float(z_band_m[0])), min(self._hi[2], float(z_band_m[1]))
         self._cs = cs
         self._v = v
         self._sigma = float(turn_sigma_rad_s)
@@ -87,7 +92,7 @@ class ReflectingMotion(Motion):
         cs = self._cs
         idx = []
         for a in range(3):
-            if p[a] < 0.0 or p[a] > self._hi[a]:
+            if p[a] < self._lo[a] or p[a] > self._hi[a]:
                 return False
             idx.append(math.floor(p[a] / cs + 0.5))
         return not self._blocked[idx[0], idx[1], idx[2]]

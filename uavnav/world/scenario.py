@@ -415,6 +415,12 @@ def _parse_target(t: _Table, hi_cell: int) -> TargetSpec:
             kw["speed_m_s"] = float(t.number("speed_m_s", lo=0, lo_open=True, hi=100))
         if motion == "random_walk":
             kw["turn_sigma_rad_s"] = float(t.number("turn_sigma_rad_s", 0.5, lo=0, hi=10))
+        if motion in ("random_walk", "constant_velocity") and t.raw("altitude_band_cells", None) is not None:
+            band = tuple(int(v) for v in t.vector("altitude_band_cells", 2, integer=True, lo=0, hi=hi_cell))
+            if not band[0] <= cell[2] <= band[1]:
+                raise t.error(t.f("altitude_band_cells"), f"is {list(band)} with the start cell at z = "
+                              f"{cell[2]}", "[lowest, highest] z cells with lowest <= cell z <= highest")
+            kw["altitude_band_cells"] = band
         if motion == "waypoints":
             wps = t.raw("waypoints_cells", expected="an array of [x, y, z] cells")
             if not isinstance(wps, list) or not wps:
@@ -479,6 +485,9 @@ def validate(s: Scenario) -> None:
             raise err(f"{base}.id", f"{t.id!r} is used twice", "unique target ids")
         seen.add(t.id)
         check_cell(f"{base}.cell", t.cell)
+        if t.altitude_band_cells is not None and t.altitude_band_cells[1] >= grid.size_cells[2]:
+            raise err(f"{base}.altitude_band_cells", f"{list(t.altitude_band_cells)} leaves the grid",
+                      f"z cells in 0..{grid.size_cells[2] - 1}")
         for k, w in enumerate(t.waypoints_cells):
             check_cell(f"{base}.waypoints_cells[{k}]", w)
         for k, j in enumerate(t.jumps):

@@ -32,7 +32,8 @@ class TargetSpec:
 
     - static: ``cell``.
     - moving: ``cell`` (start) and ``motion``: ``constant_velocity`` (``velocity_m_s``), ``random_walk``
-      (``speed_m_s``, ``turn_sigma_rad_s``) or ``waypoints`` (``waypoints_cells``, ``speed_m_s``, ``loop``).
+      (``speed_m_s``, ``turn_sigma_rad_s``) or ``waypoints`` (``waypoints_cells``, ``speed_m_s``, ``loop``);
+      the first two optionally keep to ``altitude_band_cells`` (lowest, highest z cell).
     - time_varying: ``cell``; ``windows_s`` (present only inside these [start, end) windows; empty =
       always) and/or ``jumps`` (moves to a new cell at given times).
     """
@@ -46,6 +47,7 @@ class TargetSpec:
     turn_sigma_rad_s: float = 0.5
     waypoints_cells: tuple[tuple[int, int, int], ...] = ()
     loop: bool = True
+    altitude_band_cells: tuple[int, int] | None = None
     windows_s: tuple[tuple[float, float], ...] = ()
     jumps: tuple[JumpSpec, ...] = ()
 
@@ -138,13 +140,15 @@ def make_target(spec: TargetSpec, grid: GridSpec, static_all: np.ndarray, rng: n
     if spec.motion == "waypoints":
         wp = grid.cell_to_enu(np.array([spec.cell, *spec.waypoints_cells]))
         return MovingTarget(spec.id, WaypointMotion(wp, spec.speed_m_s, loop=spec.loop), "waypoints")
+    band = None if spec.altitude_band_cells is None else \
+        tuple(float(k) * grid.cell_size_m for k in spec.altitude_band_cells)
     if spec.motion == "constant_velocity":
-        m = ReflectingMotion(grid, static_all, start, spec.velocity_m_s)
+        m = ReflectingMotion(grid, static_all, start, spec.velocity_m_s, z_band_m=band)
         return MovingTarget(spec.id, m, "constant_velocity")
     # random walk: a random initial heading, mostly level
     h = rng.normal(size=3)
     h[2] *= 0.3
     h /= np.linalg.norm(h) or 1.0
     m = ReflectingMotion(grid, static_all, start, h * spec.speed_m_s, turn_sigma_rad_s=spec.turn_sigma_rad_s,
-                         rng=np.random.default_rng(rng.integers(2**63)))
+                         z_band_m=band, rng=np.random.default_rng(rng.integers(2**63)))
     return MovingTarget(spec.id, m, "random_walk")

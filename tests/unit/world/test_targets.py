@@ -41,6 +41,21 @@ def test_constant_velocity_target_bounces_off_a_fixed_obstacle() -> None:
     assert xs.max() > 12.0 and xs[-20:].min() < 10.0   # reached it and came back
 
 
+def test_random_walk_target_keeps_to_its_altitude_band() -> None:
+    # climbing at the start; the band of z cells 2..4 (4-8 m) is its floor and ceiling all the same
+    free = TargetSpec("R", "moving", (8, 8, 3), motion="random_walk", speed_m_s=1.5, turn_sigma_rad_s=0.8)
+    banded = TargetSpec("R", "moving", (8, 8, 3), motion="random_walk", speed_m_s=1.5,
+                        turn_sigma_rad_s=0.8, altitude_band_cells=(2, 4))
+    ts = np.arange(0, 300, 0.5)
+    heights = {}
+    for name, spec in (("free", free), ("banded", banded)):
+        g = _world(spec).target("R")
+        heights[name] = np.array([g.position_enu_m(t)[2] for t in ts])
+    assert heights["banded"].min() >= 4.0 and heights["banded"].max() <= 8.0
+    assert np.ptp(heights["banded"]) > 2.0               # it does move up and down inside the band
+    assert np.ptp(heights["free"]) > np.ptp(heights["banded"])
+
+
 def test_random_walk_target_keeps_its_speed_stays_free_and_turns() -> None:
     w = _world(TargetSpec("R", "moving", (8, 8, 3), motion="random_walk", speed_m_s=1.5,
                           turn_sigma_rad_s=0.8),
