@@ -11,8 +11,10 @@
 
 World time is the vehicle's clock (``time_boot_ms`` of its position reports, from the first report of
 the run), so the world and the vehicle stay in step at any speed-up; while the runner plans, the vehicle
-flies on and the world moves with it. The vehicle's reports, not the plan, are where the UAV is. Every
-wait is bounded; a dead link ends the run with status ``link_lost`` (exit code 1).
+flies on and the world moves with it. So before every plan the vehicle is sent braking to its stop point
+along a checked line, the plan starts there, and the new path is flown from the newest report through
+it. The vehicle's reports, not the plan, are where the UAV is. Every wait is bounded; a dead link ends
+the run with status ``link_lost`` (exit code 1).
 """
 
 from __future__ import annotations
@@ -75,8 +77,6 @@ class RunOptions:
     intercept_horizon_s: float = 300.0
     max_pursuit_s: float = 180.0            # world seconds on one track before it is dropped
     upload_min_time_to_go_s: float = 15.0   # pursuit paths shorter than this are flown by GUIDED
-    hold_range_m: float = 20.0              # stop first when a blocking obstacle is this close, plus
-                                            # the distance flown during a plan at the current speed-up
     tracking_allowance_m: float = 1.0       # how far the vehicle may stray from a straight leg: added
                                             # to the safety margin for the planning map, band-edge
                                             # goals and mission corners (the clearance)
@@ -86,7 +86,6 @@ class RunOptions:
     brake_accel_m_s2: float = 2.5           # the deceleration the vehicle stops with (ArduCopter
                                             # WPNAV_ACCEL 2.5, PX4 MPC_ACC_HOR 3): new paths start
                                             # where it comes to rest, not where it is
-    lead_in_overshoot_m: float = 0.5        # ... unless it can turn onto the path overshooting less
     corner_radius_m: float = 2.0            # an autopilot turns for the next leg this far from a
                                             # waypoint (ArduCopter WPNAV_RADIUS; PX4 the item's radius)
     corner_hold_s: float = 1.0              # so missions stop (hold) at corners nearer an obstacle than
@@ -210,7 +209,6 @@ class SearchAndCapture:
         self._t_boot0 = 0.0
         self._plan_occ: np.ndarray | None = None
         self._pending_new: list[np.ndarray] = []       # newly occupied cells not yet checked against paths
-        self._last_new: np.ndarray | None = None
         self._plan_wall_ema_s = 0.5                    # wall seconds a plan takes (measured as we go)
         self._ceiling_cache: dict[int, np.ndarray] = {}
         self._search_points = np.zeros((0, 3))
@@ -347,12 +345,11 @@ class SearchAndCapture:
         self._search_next += k
         rest = pts[self._search_next:]
         occ = self._planning_occ(self._search_ceiling_m())
-        stop = self._stop_point()
+        stop = self._brake()
         path = self._lead_in(occ, stop, self.planner.plan_through(occ, self.known.occupancy, stop, rest))
         self._count_plan(path)
         if not path.reached:
             self._event("search", f"no search path from here ({path.message}); holding, retrying")
-            self._goto(stop)          # the old path may be the one that is blocked: stop, do not fly on
             self._search_path = None
             self._search_active = False
             self._search_retry_s = self.t + 5.0
@@ -380,9 +377,8 @@ class SearchAndCapture:
             return
         if self._search_path is not None and self._blocks_ahead(self._search_path, new_occupied):
             self._replan_reason("search path blocked")
-            self._hold_if_close(self._search_path, new_occupied)
             occ = self._planning_occ(self._search_ceiling_m())
-            stop = self._stop_point()
+            stop = self._brake()
             path = self._lead_in(occ, stop, self.planner.repair(occ, self.known.occupancy, stop,
                                                                 self._search_path))
             self._count_plan(path)
@@ -480,7 +476,6 @@ class SearchAndCapture:
         elif pu.mode == "direct":
             reason = "left line of sight"
         elif self._blocks_ahead(pu.path.path_enu_m, new_occupied):
-            self._last_new = new_occupied
             reason = "path blocked by a newly seen obstacle"
         elif pu.goal_enu_m is not None and np.linalg.norm(goal - pu.goal_enu_m) > max(
                 self.opt.intercept_shift_min_m, self.opt.intercept_shift_fraction * dist):
@@ -499,13 +494,11 @@ class SearchAndCapture:
         if not first:
             self._replan_reason(reason)
         occ = self._planning_occ(self._pursuit_ceiling_m(goal))
+        stop = self._brake()
         if reason.startswith("path blocked") and pu.path is not None:
-            self._hold_if_close(pu.path.path_enu_m, self._last_new)
             old = np.vstack([pu.path.path_enu_m[:-1], goal])
-            stop = self._stop_point()
             path = self.planner.repair(occ, self.known.occupancy, stop, old)
         else:
-            stop = self._stop_point()
             path = self.planner.plan(occ, self.known.occupancy, stop, goal)
         path = self._lead_in(occ, stop, path)
         self._count_plan(path)
@@ -514,9 +507,8 @@ class SearchAndCapture:
             pu.failures += 1
             self._event("plan", f"no path to track {pu.track_id} ({path.message}); "
                         f"failure {pu.failures}/{self.opt.max_plan_failures}; holding")
-            # the old path may be the one a new obstacle blocks: stop rather than fly on along it, and
-            # plan again (reason "no path") after the replan interval
-            self._goto(stop)
+            # braking to the stop point, not flying on along a path a new obstacle may block; plan
+            # again (reason "no path") after the replan interval
             pu.path, pu.mode = None, "none"
             if pu.failures >= self.opt.max_plan_failures:
                 self._give_up(pu.track_id, f"unreachable: {path.message}", ban=True)
@@ -674,21 +666,6 @@ class SearchAndCapture:
     def _pursuit_ceiling_m(self, goal: np.ndarray) -> float:
         return max(self.uav.takeoff_alt_m, float(goal[2]), float(self.pos[2])) + self.opt.ceiling_margin_m
 
-    def _hold_if_close(self, path_enu_m: np.ndarray, new_cells: np.ndarray | None) -> None:
-        """Stop (GUIDED hold here) before replanning when the new obstacle is within the distance the UAV
-        would fly while the planner works: replanning takes wall time, and the vehicle flies on."""
-        if new_cells is None or len(new_cells) == 0:
-            return
-        ahead = path_ahead(path_enu_m, self.pos)
-        near = self.grid.cell_to_enu(new_cells)
-        reach = self.uav.safety_margin_m + self.grid.cell_size_m * math.sqrt(3) / 2
-        close = segments_distance_m(ahead, near) <= reach
-        # what the UAV would fly while the planner works (measured plan time × speed-up), plus braking
-        latency_s = self._plan_wall_ema_s * max(self.vehicle.speedup, 1.0)
-        hold_range = self.opt.hold_range_m + 1.5 * latency_s * self.uav.speed_m_s
-        if close.any() and float(np.linalg.norm(near[close] - self.pos, axis=1).min()) <= hold_range:
-            self._goto(self._stop_point())
-
     def _blocks_ahead(self, path_enu_m: np.ndarray, new_cells: np.ndarray | None) -> bool:
         """Does any newly occupied cell lie within the safety margin (plus half a cell diagonal) of the
         part of the path still ahead? Cells that were never near the path do not trigger a replan."""
@@ -742,27 +719,44 @@ class SearchAndCapture:
             return self.pos.copy()     # it will fly that far anyway; a plan from here is all that is left
         return stop
 
-    def _lead_in(self, occ: np.ndarray, stop: np.ndarray, path: PlannedPath) -> PlannedPath:
-        """A path planned from the stop point, flown from the UAV's position: [pos, stop, path...].
+    def _brake(self) -> np.ndarray:
+        """Before planning: brake (GUIDED) to the stop point; -> that point, where the new path starts.
 
-        The stop vertex is dropped when the vehicle can head for the next one directly: the part of its
-        velocity across that line would carry it less than ``lead_in_overshoot_m`` off it, and the line
-        is clear of the margin band.
+        The planner and the upload take wall time while the vehicle flies on (2-5 s of flight at speed-up
+        10). Left on its old mission it could be anywhere along it when the new one takes over (past the
+        new obstacle that made the replan, on a path it blocks), and the new first leg from there would
+        be checked by nothing. Braking puts it on the line to the stop point, or at rest at its end; no
+        other command stops it sooner. (ArduCopter pauses a mission the same way, at its stopping point
+        along the velocity.)
         """
-        if not path.reached or float(np.linalg.norm(stop - self.pos)) < 0.5:
+        stop = self._stop_point()
+        self._goto(stop)
+        return stop
+
+    def _lead_in(self, occ: np.ndarray, stop: np.ndarray, path: PlannedPath,
+                 here: np.ndarray | None = None) -> PlannedPath:
+        """A path planned from the stop point, flown from where the braking vehicle is now:
+        [here, stop, path...].
+
+        ``here`` defaults to the newest report. The stop vertex is dropped when the next point lies
+        straight on (within 10°) and the line to it is clear of the margin band: the vehicle keeps going
+        instead of stopping to go on the same way.
+        """
+        if not path.reached:
             return path
-        pts = np.vstack([self.pos, stop, path.path_enu_m])
+        if here is None:
+            here = self._enu(self.vehicle.latest())
+        pts = np.vstack([here, stop, path.path_enu_m])
         keep = [0]
         for i in range(1, len(pts)):
             if np.linalg.norm(pts[i] - pts[keep[-1]]) > 0.05:
                 keep.append(i)
         pts = pts[keep]
-        if len(pts) > 2:
-            d = pts[2] - pts[0]
-            u = d / max(float(np.linalg.norm(d)), 1e-9)
-            v_across = float(np.linalg.norm(self.vel - (self.vel @ u) * u))
-            overshoot = v_across**2 / (2.0 * self.opt.brake_accel_m_s2)
-            if overshoot < self.opt.lead_in_overshoot_m and segment_is_free(occ, self.grid, pts[0], pts[2]):
+        if len(pts) > 2 and float(np.linalg.norm(stop - here)) > 0.05:
+            w, d = pts[1] - pts[0], pts[2] - pts[0]
+            straight_on = float(w @ d) >= math.cos(math.radians(10.0)) * float(np.linalg.norm(w) *
+                                                                                np.linalg.norm(d))
+            if straight_on and segment_is_free(occ, self.grid, pts[0], pts[2]):
                 pts = np.delete(pts, 1, axis=0)
         length = float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
         return dataclasses.replace(path, path_enu_m=pts, length_m=length)

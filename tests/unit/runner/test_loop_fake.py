@@ -80,14 +80,55 @@ def test_a_new_path_is_flown_through_the_point_where_the_vehicle_stops() -> None
     stop = run._stop_point()
     assert stop == pytest.approx([32.8, 20.0, 12.0])
     occ = run._planning_occ()
-    north = run._lead_in(occ, stop, _path([stop, stop + np.array([0.0, 30.0, 0.0])]))
+    north = run._lead_in(occ, stop, _path([stop, stop + np.array([0.0, 30.0, 0.0])]), here=run.pos)
     assert north.path_enu_m[:2] == pytest.approx(np.array([run.pos, stop]))
     # straight on east the vehicle needs no stop: the stop vertex is dropped
-    east = run._lead_in(occ, stop, _path([stop, stop + np.array([30.0, 0.0, 0.0])]))
+    east = run._lead_in(occ, stop, _path([stop, stop + np.array([30.0, 0.0, 0.0])]), here=run.pos)
     assert east.path_enu_m == pytest.approx(np.array([run.pos, stop + np.array([30.0, 0.0, 0.0])]))
     # at rest there is nothing to lead in
     still = _runner_at([20.0, 20.0, 12.0], [0.0, 0.0, 0.0])
     assert still._stop_point() == pytest.approx(still.pos)
+
+
+class _Recorder(FakeVehicle):
+    def __init__(self, *a, **kw) -> None:
+        super().__init__(*a, **kw)
+        self.sent: list[tuple[float, float, float]] = []
+
+    def goto(self, lat_deg: float, lon_deg: float, rel_alt_m: float) -> None:
+        self.sent.append((lat_deg, lon_deg, rel_alt_m))
+        super().goto(lat_deg, lon_deg, rel_alt_m)
+
+
+def _recorded_runner_at(pos, vel, fio=None) -> tuple[SearchAndCapture, _Recorder]:
+    sc = small_scenario([{"id": "s", "kind": "static", "cell": [26, 24, 2]}], fio=fio)
+    start = sc.grid.cell_to_enu(sc.uav.start_cell)
+    lat, lon, _ = sc.grid.origin.to_geodetic(np.array([start[0], start[1], 0.0]))
+    v = _Recorder(GeoOrigin(float(lat), float(lon), sc.grid.origin.alt_m), dt_s=0.25)
+    run = SearchAndCapture(sc, v, RunOptions())
+    run._anchor(v.latest())
+    run.pos, run.vel = np.array(pos, dtype=float), np.array(vel, dtype=float)
+    return run, v
+
+
+def test_before_planning_it_brakes_and_the_new_path_starts_where_the_vehicle_has_got_to() -> None:
+    # The planner takes wall time while the vehicle flies on: it is first sent to its stop point along
+    # a checked line, and the new path is flown from its newest report on that line through that point.
+    run, v = _recorded_runner_at([20.0, 20.0, 12.0], [8.0, 0.0, 0.0])
+    stop = run._brake()
+    assert stop == pytest.approx([32.8, 20.0, 12.0])
+    lat, lon, alt = v.sent[-1]
+    sent = run.origin.to_enu(np.array([lat, lon, run.origin.alt_m]))
+    assert np.array([sent[0], sent[1], alt]) == pytest.approx(stop, abs=1e-3)
+    occ = run._planning_occ()
+    here = np.array([27.0, 20.0, 12.0])             # where the newest report puts it, on the way
+    north = run._lead_in(occ, stop, _path([stop, stop + np.array([0.0, 30.0, 0.0])]), here=here)
+    assert north.path_enu_m[:2] == pytest.approx(np.array([here, stop]))
+    # a point straight on needs no stop vertex; one off to the side keeps it
+    on = run._lead_in(occ, stop, _path([stop, stop + np.array([30.0, 1.0, 0.0])]), here=here)
+    assert len(on.path_enu_m) == 2
+    side = run._lead_in(occ, stop, _path([stop, stop + np.array([20.0, 20.0, 0.0])]), here=here)
+    assert side.path_enu_m[:2] == pytest.approx(np.array([here, stop]))
 
 
 def test_a_stop_point_behind_a_known_obstacle_is_not_planned_from() -> None:
