@@ -208,6 +208,8 @@ class SearchAndCapture:
         self.vel = np.zeros(3)
         self._t_boot0 = 0.0
         self._plan_occ: np.ndarray | None = None
+        self._guided_enu_m: np.ndarray | None = None     # the last GUIDED target, while it is flown
+        self._step_s = self.opt.tick_s                    # world seconds between steps (measured)
         self._pending_new: list[np.ndarray] = []       # newly occupied cells not yet checked against paths
         self._plan_wall_ema_s = 0.5                    # wall seconds a plan takes (measured as we go)
         self._ceiling_cache: dict[int, np.ndarray] = {}
@@ -257,6 +259,8 @@ class SearchAndCapture:
             if self.t - last_step < self.opt.tick_s:
                 self.vehicle.wait_newer(self._t_boot0 + self.t, self._wall_timeout())
                 continue
+            if last_step > -math.inf:
+                self._step_s = 0.8 * self._step_s + 0.2 * (self.t - last_step)
             last_step = self.t
             self._step()
             if self.referee.captures.keys() >= {g.id for g in self.world.targets}:
@@ -596,6 +600,7 @@ class SearchAndCapture:
             self._upload_s_per_item = 0.5 * self._upload_s_per_item + 0.5 * st.wall_s / max(st.items, 1)
             self.last_mission = mission
             self.vehicle.start_mission()
+            self._guided_enu_m = None
             self._mission_end_enu_m = np.asarray(path_enu_m[-1], dtype=float)
             return "auto"
         if self.pursuit is not None:
@@ -627,6 +632,7 @@ class SearchAndCapture:
         return holds
 
     def _goto(self, enu: np.ndarray) -> None:
+        self._guided_enu_m = np.asarray(enu, dtype=float).copy()
         lat, lon, _ = self.origin.to_geodetic(np.asarray(enu, dtype=float))
         self.vehicle.goto(float(lat), float(lon), float(enu[2]))
         self.stats.repositions += 1
@@ -701,20 +707,31 @@ class SearchAndCapture:
         if clearance_m(known, self.grid, aim, clear)[0] < clear:
             clear = self.uav.safety_margin_m
         return all(segment_clearance_m(known, self.grid, a, aim, clear + 1.0, step_m=0.5) >= clear
-                   for a in (self.pos, self._stop_point()))
+                   for a in (self.pos, self._stop_point(lag_s=self._step_s)))
 
-    def _stop_point(self) -> np.ndarray:
-        """Where the vehicle comes to rest if it brakes now, along its velocity: v·|v| / (2·a).
+    def _stop_point(self, lag_s: float = 0.0) -> np.ndarray:
+        """Where the vehicle comes to rest if it brakes ``lag_s`` from now, along its velocity.
 
         A vehicle at speed cannot turn onto a path that starts where it is: it overshoots by up to its
-        braking distance (12.8 m at 8 m/s and 2.5 m/s²), off every line that was checked. So paths are
-        planned from here, and flown from the UAV's position through this point.
+        braking distance, off every line that was checked. So paths are planned from here, and flown
+        from the UAV's position through this point. The distance is v·|v| / (2·0.8·a): the vehicle
+        brakes at up to a (``brake_accel_m_s2``), and the fifth held back covers the age of the report
+        and of the command, so that it can stop at this point. When it is flying GUIDED straight at a
+        target it can stop at, it stops there.
         """
         v = self.vel
         speed = float(np.linalg.norm(v))
         if speed < 0.3:
             return self.pos.copy()
-        stop = self._clip_goal(self.pos + v * speed / (2.0 * self.opt.brake_accel_m_s2))
+        g = self._guided_enu_m
+        if g is not None and lag_s == 0.0:
+            d = g - self.pos
+            dist = float(np.linalg.norm(d))
+            if dist < 0.05 or (float(d @ v) >= 0.97 * dist * speed and
+                               dist >= speed**2 / (2.0 * self.opt.brake_accel_m_s2)):
+                return g.copy()
+        reach = speed * lag_s + speed**2 / (2.0 * 0.8 * self.opt.brake_accel_m_s2)
+        stop = self._clip_goal(self.pos + v / speed * reach)
         if not segment_is_free(self.known.occupancy, self.grid, self.pos, stop):
             return self.pos.copy()     # it will fly that far anyway; a plan from here is all that is left
         return stop

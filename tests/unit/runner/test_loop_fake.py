@@ -74,11 +74,13 @@ def _path(points) -> PlannedPath:
 
 
 def test_a_new_path_is_flown_through_the_point_where_the_vehicle_stops() -> None:
-    # 8 m/s east, braking at 2.5 m/s²: it comes to rest 12.8 m on; a path north from there is flown
-    # from the UAV's position through that point, not cut across from where the UAV is
+    # 8 m/s east, braking at 2.5 m/s² less a fifth: it comes to rest 16 m on; a path north from there
+    # is flown from the UAV's position through that point, not cut across from where the UAV is
     run = _runner_at([20.0, 20.0, 12.0], [8.0, 0.0, 0.0])
     stop = run._stop_point()
-    assert stop == pytest.approx([32.8, 20.0, 12.0])
+    assert stop == pytest.approx([36.0, 20.0, 12.0])
+    # half a second of lag on top: 4 m further
+    assert run._stop_point(lag_s=0.5) == pytest.approx([40.0, 20.0, 12.0])
     occ = run._planning_occ()
     north = run._lead_in(occ, stop, _path([stop, stop + np.array([0.0, 30.0, 0.0])]), here=run.pos)
     assert north.path_enu_m[:2] == pytest.approx(np.array([run.pos, stop]))
@@ -116,7 +118,7 @@ def test_before_planning_it_brakes_and_the_new_path_starts_where_the_vehicle_has
     # a checked line, and the new path is flown from its newest report on that line through that point.
     run, v = _recorded_runner_at([20.0, 20.0, 12.0], [8.0, 0.0, 0.0])
     stop = run._brake()
-    assert stop == pytest.approx([32.8, 20.0, 12.0])
+    assert stop == pytest.approx([36.0, 20.0, 12.0])
     lat, lon, alt = v.sent[-1]
     sent = run.origin.to_enu(np.array([lat, lon, run.origin.alt_m]))
     assert np.array([sent[0], sent[1], alt]) == pytest.approx(stop, abs=1e-3)
@@ -129,6 +131,12 @@ def test_before_planning_it_brakes_and_the_new_path_starts_where_the_vehicle_has
     assert len(on.path_enu_m) == 2
     side = run._lead_in(occ, stop, _path([stop, stop + np.array([20.0, 20.0, 0.0])]), here=here)
     assert side.path_enu_m[:2] == pytest.approx(np.array([here, stop]))
+    # braking again it keeps to the point it is braking to, which it can still stop at (not 16 m on)
+    run.pos, run.vel = here, np.array([6.0, 0.0, 0.0])
+    assert run._brake() == pytest.approx(stop)
+    # a GUIDED target nearer than it can stop at is not where it stops
+    run._guided_enu_m = here + np.array([5.0, 0.0, 0.0])
+    assert run._stop_point() == pytest.approx(here + np.array([9.0, 0.0, 0.0]))
 
 
 def test_a_stop_point_behind_a_known_obstacle_is_not_planned_from() -> None:
