@@ -94,9 +94,22 @@ def predict_position(filt: MotionFilter, time_s: float) -> tuple[np.ndarray, np.
 
 
 def intercept_filter(filt: MotionFilter, pursuer_enu_m: np.ndarray, speed_m_s: float,
-                     time_s: float, *, horizon_s: float = 600.0) -> Intercept:
-    """Intercept of the target a filter tracks, from the filter's own forecast (CV or IMM)."""
-    _, vel, _ = filt.forecast(max(time_s, filt.time_s))
-    return solve_intercept(pursuer_enu_m, speed_m_s,
-                           lambda t: filt.forecast(max(t, filt.time_s))[0], vel, time_s,
-                           horizon_s=horizon_s)
+                     time_s: float, *, horizon_s: float = 600.0,
+                     manoeuvre_horizon_s: float = 5.0) -> Intercept:
+    """Intercept of the target a filter tracks, from the filter's own forecast (CV or IMM).
+
+    The forecast is the filter's for ``manoeuvre_horizon_s``, then straight on at the velocity estimated
+    now: an acceleration the IMM's CA mode estimates holds for seconds, not minutes (carried over a
+    minute, 0.1 m/s² alone puts the target 180 m off, and a circling target's centripetal one kilometres).
+    """
+    t0 = max(time_s, filt.time_s)
+    _, vel, _ = filt.forecast(t0)
+    t_h = t0 + manoeuvre_horizon_s
+    pos_h = filt.forecast(t_h)[0]
+
+    def position_at(t: float) -> np.ndarray:
+        if t <= t_h:
+            return filt.forecast(max(t, t0))[0]
+        return pos_h + vel * (t - t_h)
+
+    return solve_intercept(pursuer_enu_m, speed_m_s, position_at, vel, time_s, horizon_s=horizon_s)

@@ -59,8 +59,10 @@ def test_intercept_from_a_track_matches_the_closed_form(factory) -> None:
     pursuer = np.array([0.0, 0.0, 0.0])
     sol = intercept_filter(f, pursuer, 8.0, t0)
     assert sol.feasible
-    # self-consistent: the track's own forecast is at the point when the pursuer gets there
-    np.testing.assert_allclose(f.forecast(sol.time_s)[0], sol.point_enu_m, atol=0.05)
+    # self-consistent: the track's forecast (5 s, then straight on at today's velocity) is at the point
+    # when the pursuer gets there
+    p5, v0 = f.forecast(t0 + 5.0)[0], f.estimate()[1]
+    np.testing.assert_allclose(p5 + v0 * (sol.time_s - t0 - 5.0), sol.point_enu_m, atol=0.05)
     assert np.linalg.norm(sol.point_enu_m - pursuer) == pytest.approx(8.0 * (sol.time_s - t0), abs=0.05)
     # and close to where the real target is then (a ~20 s extrapolation of a 40 s track)
     true_point = np.array([50.0, 50.0, 0.0]) + v * sol.time_s
@@ -69,6 +71,26 @@ def test_intercept_from_a_track_matches_the_closed_form(factory) -> None:
     pos, vel_est, _ = f.estimate()
     ref = solve_intercept_cv(pursuer, 8.0, pos, vel_est, t0)
     assert sol.time_s == pytest.approx(ref.time_s, abs=0.5)
+
+
+def test_an_estimated_acceleration_is_not_carried_to_a_far_intercept() -> None:
+    # a target circling at 1.5 m/s (radius 10 m): the IMM's CA mode holds its centripetal acceleration
+    # (0.225 m/s²); carried to an intercept a minute away it would put the target hundreds of metres
+    # off, where a target that never goes faster than 1.5 m/s cannot be
+    f = IMMFilterFactory(0.3)(Detection(0.0, [10.0, 0.0, 0.0]))
+    rng = np.random.default_rng(1)
+    w, r = 0.15, 10.0
+    for k in range(1, 121):
+        t = 0.5 * k
+        f.predict(t)
+        f.update(np.array([r * np.cos(w * t), r * np.sin(w * t), 0.0]) + rng.normal(0, 0.3, 3))
+    now = f.estimate()[0]
+    pursuer = now + np.array([-450.0, 0.0, 0.0])
+    sol = intercept_filter(f, pursuer, 8.0, f.time_s)
+    tau = sol.time_s - f.time_s
+    assert tau > 40.0
+    # 5 s of the manoeuvre, then straight on at today's speed: within reach of a 1.5 m/s target
+    assert np.linalg.norm(sol.point_enu_m - now) < 1.5 * tau + 10.0
 
 
 def test_ospa_known_values() -> None:
