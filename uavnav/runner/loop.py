@@ -210,6 +210,7 @@ class SearchAndCapture:
         self._plan_occ: np.ndarray | None = None
         self._guided_enu_m: np.ndarray | None = None     # the last GUIDED target, while it is flown
         self._step_s = self.opt.tick_s                    # world seconds between steps (measured)
+        self._report_dt_s = 0.1                           # ... and between position reports
         self._pending_new: list[np.ndarray] = []       # newly occupied cells not yet checked against paths
         self._plan_wall_ema_s = 0.5                    # wall seconds a plan takes (measured as we go)
         self._ceiling_cache: dict[int, np.ndarray] = {}
@@ -279,10 +280,13 @@ class SearchAndCapture:
             if t < self.t - 1e-6:                 # stale or duplicated report
                 continue
             pos = self._enu(rep)
-            for cap in self.referee.observe_uav(t, pos, airborne=rep.relative_alt_m > 1.0):
-                self._on_capture(cap)
+            if t > self.t:
+                self._report_dt_s = 0.9 * self._report_dt_s + 0.1 * min(t - self.t, 2.0)
             self.t, self.pos = t, pos
             self.vel = np.asarray(rep.vel_enu_m_s, dtype=float)
+            # after the state is this report's: a capture starts the next search from here
+            for cap in self.referee.observe_uav(t, pos, airborne=rep.relative_alt_m > 1.0):
+                self._on_capture(cap)
 
     def _sense(self) -> tuple[Any, Any]:
         """Bring the world to the vehicle's time, sense from where the vehicle is, update the known map."""
@@ -486,7 +490,9 @@ class SearchAndCapture:
             reason = "intercept moved"
         elif pu.mode == "auto" and self._mission_finished():
             reason = "path flown, target not reached"
-        if reason is not None and (force or reason.startswith("path blocked") or
+        # a blocked path and a lost line of sight are flown no further: replan (braking first) at once
+        urgent = reason is not None and (reason.startswith("path blocked") or reason == "left line of sight")
+        if reason is not None and (force or urgent or
                                    self.t - pu.last_plan_s >= self.opt.replan_min_interval_s):
             self._plan_pursuit(goal, reason, first=force)
         elif pu.mode == "guided":
@@ -691,7 +697,8 @@ class SearchAndCapture:
         """Where to fly to catch a target at ``goal``: the goal itself when it lies outside the safety band,
         else the nearest point at the band's edge if that is well inside the capture radius (a target next
         to a wall is caught from the open side without entering the margin); None if there is none."""
-        for clear in (self._clear_m, self.uav.safety_margin_m):    # with the allowance if it can be
+        m = self.uav.safety_margin_m
+        for clear in (self._clear_m, 0.5 * (self._clear_m + m), m):   # with the allowance if it can be
             aim = safe_point_near(self.known.occupancy, self.grid, goal, clear,
                                   0.8 * self.uav.capture_radius_m)
             if aim is not None:
@@ -699,38 +706,43 @@ class SearchAndCapture:
         return None
 
     def _line_of_sight(self, aim: np.ndarray) -> bool:
-        """Straight flight to the aim point is safe: the lines to it from the UAV and from where the UAV
-        would stop (it cannot turn at once) keep the clearance from known obstacles, or the margin alone
-        where the aim point had to make do with it."""
+        """Straight flight to the aim point is safe: the line to it from the UAV, the line the UAV would
+        brake along (from the next step on: it cannot turn at once) and the line from its stop point to
+        the aim point keep the clearance from known obstacles, or the margin alone where the aim point
+        had to make do with it."""
         known = self.known.occupancy
         clear = self._clear_m
         if clearance_m(known, self.grid, aim, clear)[0] < clear:
             clear = self.uav.safety_margin_m
-        return all(segment_clearance_m(known, self.grid, a, aim, clear + 1.0, step_m=0.5) >= clear
-                   for a in (self.pos, self._stop_point(lag_s=self._step_s)))
+        stop = self._stop_point(lag_s=self._step_s + self._report_dt_s)
+        return all(segment_clearance_m(known, self.grid, a, b, clear + 1.0, step_m=0.5) >= clear
+                   for a, b in ((self.pos, aim), (self.pos, stop), (stop, aim)))
 
-    def _stop_point(self, lag_s: float = 0.0) -> np.ndarray:
-        """Where the vehicle comes to rest if it brakes ``lag_s`` from now, along its velocity.
+    def _stop_point(self, lag_s: float | None = None) -> np.ndarray:
+        """Where the vehicle comes to rest if it brakes ``lag_s`` after the last report (default: one
+        report interval, the age of a report plus the command's way back), along its velocity.
 
         A vehicle at speed cannot turn onto a path that starts where it is: it overshoots by up to its
         braking distance, off every line that was checked. So paths are planned from here, and flown
-        from the UAV's position through this point. The distance is v·|v| / (2·0.8·a): the vehicle
-        brakes at up to a (``brake_accel_m_s2``), and the fifth held back covers the age of the report
-        and of the command, so that it can stop at this point. When it is flying GUIDED straight at a
-        target it can stop at, it stops there.
+        from the UAV's position through this point: v·lag + v·|v| / (2·a), a = ``brake_accel_m_s2``.
+        When it is flying GUIDED straight (within 5°) at a target it can stop at, it stops there; not
+        when the target is off its heading, since the autopilot then spends part of its acceleration
+        limit on turning (the mock, like a position controller, serves the cross-track part first).
         """
+        if lag_s is None:
+            lag_s = self._report_dt_s
         v = self.vel
         speed = float(np.linalg.norm(v))
         if speed < 0.3:
             return self.pos.copy()
+        reach = speed * lag_s + speed**2 / (2.0 * self.opt.brake_accel_m_s2)
         g = self._guided_enu_m
-        if g is not None and lag_s == 0.0:
+        if g is not None:
             d = g - self.pos
             dist = float(np.linalg.norm(d))
-            if dist < 0.05 or (float(d @ v) >= 0.97 * dist * speed and
-                               dist >= speed**2 / (2.0 * self.opt.brake_accel_m_s2)):
+            if dist < 0.05 or (float(d @ v) >= math.cos(math.radians(5.0)) * dist * speed and
+                               dist >= reach):
                 return g.copy()
-        reach = speed * lag_s + speed**2 / (2.0 * 0.8 * self.opt.brake_accel_m_s2)
         stop = self._clip_goal(self.pos + v / speed * reach)
         if not segment_is_free(self.known.occupancy, self.grid, self.pos, stop):
             return self.pos.copy()     # it will fly that far anyway; a plan from here is all that is left

@@ -73,25 +73,6 @@ def _path(points) -> PlannedPath:
     return PlannedPath(pts, True, "test", 0.0, 0, 0.0, pts[-1])
 
 
-def test_a_new_path_is_flown_through_the_point_where_the_vehicle_stops() -> None:
-    # 8 m/s east, braking at 2.5 m/s² less a fifth: it comes to rest 16 m on; a path north from there
-    # is flown from the UAV's position through that point, not cut across from where the UAV is
-    run = _runner_at([20.0, 20.0, 12.0], [8.0, 0.0, 0.0])
-    stop = run._stop_point()
-    assert stop == pytest.approx([36.0, 20.0, 12.0])
-    # half a second of lag on top: 4 m further
-    assert run._stop_point(lag_s=0.5) == pytest.approx([40.0, 20.0, 12.0])
-    occ = run._planning_occ()
-    north = run._lead_in(occ, stop, _path([stop, stop + np.array([0.0, 30.0, 0.0])]), here=run.pos)
-    assert north.path_enu_m[:2] == pytest.approx(np.array([run.pos, stop]))
-    # straight on east the vehicle needs no stop: the stop vertex is dropped
-    east = run._lead_in(occ, stop, _path([stop, stop + np.array([30.0, 0.0, 0.0])]), here=run.pos)
-    assert east.path_enu_m == pytest.approx(np.array([run.pos, stop + np.array([30.0, 0.0, 0.0])]))
-    # at rest there is nothing to lead in
-    still = _runner_at([20.0, 20.0, 12.0], [0.0, 0.0, 0.0])
-    assert still._stop_point() == pytest.approx(still.pos)
-
-
 class _Recorder(FakeVehicle):
     def __init__(self, *a, **kw) -> None:
         super().__init__(*a, **kw)
@@ -114,11 +95,14 @@ def _recorded_runner_at(pos, vel, fio=None) -> tuple[SearchAndCapture, _Recorder
 
 
 def test_before_planning_it_brakes_and_the_new_path_starts_where_the_vehicle_has_got_to() -> None:
-    # The planner takes wall time while the vehicle flies on: it is first sent to its stop point along
-    # a checked line, and the new path is flown from its newest report on that line through that point.
+    # The planner takes wall time while the vehicle flies on: it is first sent braking to its stop
+    # point, and the new path is flown from its newest report on that line through that point.
     run, v = _recorded_runner_at([20.0, 20.0, 12.0], [8.0, 0.0, 0.0])
+    run._report_dt_s = 0.25
+    # 8 m/s east: 2 m in the age of the report, then 12.8 m braking at 2.5 m/s²
+    assert run._stop_point(lag_s=0.5) == pytest.approx([36.8, 20.0, 12.0])
     stop = run._brake()
-    assert stop == pytest.approx([36.0, 20.0, 12.0])
+    assert stop == pytest.approx([34.8, 20.0, 12.0])
     lat, lon, alt = v.sent[-1]
     sent = run.origin.to_enu(np.array([lat, lon, run.origin.alt_m]))
     assert np.array([sent[0], sent[1], alt]) == pytest.approx(stop, abs=1e-3)
@@ -128,15 +112,20 @@ def test_before_planning_it_brakes_and_the_new_path_starts_where_the_vehicle_has
     assert north.path_enu_m[:2] == pytest.approx(np.array([here, stop]))
     # a point straight on needs no stop vertex; one off to the side keeps it
     on = run._lead_in(occ, stop, _path([stop, stop + np.array([30.0, 1.0, 0.0])]), here=here)
-    assert len(on.path_enu_m) == 2
+    assert on.path_enu_m == pytest.approx(np.array([here, stop + np.array([30.0, 1.0, 0.0])]))
     side = run._lead_in(occ, stop, _path([stop, stop + np.array([20.0, 20.0, 0.0])]), here=here)
     assert side.path_enu_m[:2] == pytest.approx(np.array([here, stop]))
-    # braking again it keeps to the point it is braking to, which it can still stop at (not 16 m on)
-    run.pos, run.vel = here, np.array([6.0, 0.0, 0.0])
+    # braking again it keeps to the point it is braking to while it can stop there (not 6.25 m on)
+    run.pos, run.vel = here, np.array([5.0, 0.0, 0.0])
     assert run._brake() == pytest.approx(stop)
-    # a GUIDED target nearer than it can stop at is not where it stops
+    # a GUIDED target nearer than it can stop at, or off its heading, is not where it stops
     run._guided_enu_m = here + np.array([5.0, 0.0, 0.0])
-    assert run._stop_point() == pytest.approx(here + np.array([9.0, 0.0, 0.0]))
+    assert run._stop_point() == pytest.approx(here + np.array([6.25, 0.0, 0.0]))
+    run._guided_enu_m = here + np.array([11.0, 2.0, 0.0])
+    assert run._stop_point() == pytest.approx(here + np.array([6.25, 0.0, 0.0]))
+    # at rest it stops where it is
+    run.vel = np.zeros(3)
+    assert run._stop_point() == pytest.approx(here)
 
 
 def test_a_stop_point_behind_a_known_obstacle_is_not_planned_from() -> None:
