@@ -706,28 +706,36 @@ class SearchAndCapture:
         return None
 
     def _line_of_sight(self, aim: np.ndarray) -> bool:
-        """Straight flight to the aim point is safe: the line to it from the UAV, the line the UAV would
-        brake along (from the next step on: it cannot turn at once) and the line from its stop point to
-        the aim point keep the clearance from known obstacles, or the margin alone where the aim point
-        had to make do with it."""
+        """Straight flight to the aim point is safe: it keeps the clearance from known obstacles, and so
+        do the line to it from the UAV, the line the UAV would brake along (from the next step on: it
+        cannot turn at once) and the line from that stop point to the aim point.
+
+        An aim point beside an obstacle (with less than the clearance) is approached along a planned
+        path instead: re-aimed GUIDED steps turn the vehicle at speed, the autopilot spends its
+        acceleration limit on the turn before the braking, and it overshoots into the margin band;
+        at a path's fixed end it brakes straight along the last leg.
+        """
         known = self.known.occupancy
         clear = self._clear_m
         if clearance_m(known, self.grid, aim, clear)[0] < clear:
-            clear = self.uav.safety_margin_m
-        stop = self._stop_point(lag_s=self._step_s + self._report_dt_s)
+            return False
+        stop = self._stop_point(lag_s=self._step_s + self._report_dt_s, physical=True)
         return all(segment_clearance_m(known, self.grid, a, b, clear + 1.0, step_m=0.5) >= clear
                    for a, b in ((self.pos, aim), (self.pos, stop), (stop, aim)))
 
-    def _stop_point(self, lag_s: float | None = None) -> np.ndarray:
+    def _stop_point(self, lag_s: float | None = None, *, physical: bool = False) -> np.ndarray:
         """Where the vehicle comes to rest if it brakes ``lag_s`` after the last report (default: one
         report interval, the age of a report plus the command's way back), along its velocity.
 
         A vehicle at speed cannot turn onto a path that starts where it is: it overshoots by up to its
         braking distance, off every line that was checked. So paths are planned from here, and flown
         from the UAV's position through this point: v·lag + v·|v| / (2·a), a = ``brake_accel_m_s2``.
-        When it is flying GUIDED straight (within 5°) at a target it can stop at, it stops there; not
-        when the target is off its heading, since the autopilot then spends part of its acceleration
-        limit on turning (the mock, like a position controller, serves the cross-track part first).
+        With ``physical`` it is that point even behind a known obstacle (for checks of the line); else a
+        plan starts where the vehicle is then. When it is flying GUIDED straight (within 5°) at a target
+        it can stop at, it stops there (that
+        command is under way: no lag); not when the target is off its heading, since the autopilot then
+        spends part of its acceleration limit on turning (the mock, like a position controller, serves
+        the cross-track part first).
         """
         if lag_s is None:
             lag_s = self._report_dt_s
@@ -741,10 +749,10 @@ class SearchAndCapture:
             d = g - self.pos
             dist = float(np.linalg.norm(d))
             if dist < 0.05 or (float(d @ v) >= math.cos(math.radians(5.0)) * dist * speed and
-                               dist >= reach):
+                               dist >= 0.9 * speed**2 / (2.0 * self.opt.brake_accel_m_s2)):
                 return g.copy()
         stop = self._clip_goal(self.pos + v / speed * reach)
-        if not segment_is_free(self.known.occupancy, self.grid, self.pos, stop):
+        if not physical and not segment_is_free(self.known.occupancy, self.grid, self.pos, stop):
             return self.pos.copy()     # it will fly that far anyway; a plan from here is all that is left
         return stop
 

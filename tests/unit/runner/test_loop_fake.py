@@ -119,7 +119,7 @@ def test_before_planning_it_brakes_and_the_new_path_starts_where_the_vehicle_has
     run.pos, run.vel = here, np.array([5.0, 0.0, 0.0])
     assert run._brake() == pytest.approx(stop)
     # a GUIDED target nearer than it can stop at, or off its heading, is not where it stops
-    run._guided_enu_m = here + np.array([5.0, 0.0, 0.0])
+    run._guided_enu_m = here + np.array([4.0, 0.0, 0.0])      # 5 m braking at 5 m/s
     assert run._stop_point() == pytest.approx(here + np.array([6.25, 0.0, 0.0]))
     run._guided_enu_m = here + np.array([11.0, 2.0, 0.0])
     assert run._stop_point() == pytest.approx(here + np.array([6.25, 0.0, 0.0]))
@@ -161,3 +161,16 @@ def test_repeat_sweeps_alternate_with_a_higher_one_that_sees_targets_that_climbe
     assert np.all(high[:, 2] == 32.0) and len(high) > 2
     run._sweeps = 2
     assert run._sweep_alt_m() == 12.0
+
+
+def test_a_target_beside_an_obstacle_is_approached_along_a_planned_path_not_directly() -> None:
+    # block faces at x = 28.5 m; clearance 2.5 m: an aim 2 m off it is not flown at directly, 5 m off is
+    run = _runner_at([6.0, 30.0, 12.0], [0.0, 0.0, 0.0],
+                     fio=[{"min_cell": [10, 5, 0], "size_cells": [2, 10, 16]}])
+    assert not run._line_of_sight(np.array([26.5, 30.0, 12.0]))
+    assert run._line_of_sight(np.array([23.5, 30.0, 12.0]))
+    # nor when the line it would brake along runs into the band: at 8 m/s east it stops 15.6 m on
+    run.pos, run.vel = np.array([12.0, 30.0, 12.0]), np.array([8.0, 0.0, 0.0])
+    assert not run._line_of_sight(np.array([12.0, 40.0, 12.0]))
+    run.pos = np.array([10.0, 30.0, 12.0])
+    assert run._line_of_sight(np.array([10.0, 40.0, 12.0]))
