@@ -72,6 +72,8 @@ def test_all_targets_captured_and_report_agrees_with_the_mock_record(tmp_path: P
                 "min_obstacle_distance_m", "min_known_obstacle_distance_m"):
         assert tot[key] is not None, key
     assert "tracker_rmse_m" in tot and "tracker_rmse_by_kind_m" in tot   # null when no track converged
+    # the flown track (the vehicle's reports) kept the safety margin from every obstacle it knew of
+    assert tot["min_known_obstacle_distance_m"] >= sc.uav.safety_margin_m, tot["min_known_obstacle_at"]
     assert tot["uploads"] >= 1 and (tmp_path / "last_mission.plan").exists()
     assert (tmp_path / "trajectory.png").stat().st_size > 10_000
     assert json.loads((tmp_path / "report.json").read_text())["status"] == "completed"

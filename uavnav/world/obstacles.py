@@ -54,6 +54,7 @@ class FroSpec:
     initial_share: float = 0.5                  # share of the FRO cubes present at t = 0
     appear_window_s: tuple[float, float] = (10.0, 120.0)
     size_cells: tuple[int, int] = (1, 3)        # min, max cube side
+    min_uav_distance_m: float = 0.0             # a due cube waits while the UAV is nearer than this
 
 
 @dataclass(frozen=True)

@@ -360,7 +360,8 @@ def parse_scenario(data: dict[str, Any], *, source: str = "<scenario>",
                 raise f.error(f.f("appear_window_s"), f"[{w0}, {w1}]", "[start, end] with start <= end")
             fro = FroSpec(float(f.number("fraction", 0.04, lo=0, hi=FRO_CAP)),
                           float(f.number("initial_share", 0.5, lo=0, hi=1)),
-                          (float(w0), float(w1)), (lo_s, hi_s))
+                          (float(w0), float(w1)), (lo_s, hi_s),
+                          float(f.number("min_uav_distance_m", 0.0, lo=0, hi=10_000)))
             f.done()
         dyn = None
         if (dy := ob.table("dynamic")) is not None:

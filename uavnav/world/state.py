@@ -103,6 +103,8 @@ class World:
             self.static_all[c.cube.slices()] = True
         self.static_all.setflags(write=False)
         self._fro_pending = [c for c in self.fro if c.appear_s > 0.0]
+        fro_spec = scenario.obstacles.fro
+        self._fro_min_uav_m = fro_spec.min_uav_distance_m if fro_spec is not None else 0.0
         self.fro_appeared: list[FroCube] = [c for c in self.fro if c.appear_s <= 0.0]
         self.static_occupancy = static_base.copy()                  # static truth now
         for c in self.fro_appeared:
@@ -207,7 +209,9 @@ class World:
         """Advance time by ``dt_s``: move the dynamic obstacles, let due FRO cubes appear.
 
         A due FRO cube that would cover (or touch) the UAV's cell waits until the UAV has left it, so the
-        world never drops an obstacle onto the vehicle.
+        world never drops an obstacle onto the vehicle; with ``obstacles.fro.min_uav_distance_m`` it
+        waits while the UAV is nearer than that to it (run-time obstacles stand for ones found during
+        the flight, which a sensor finds at range, not inside the vehicle's stopping distance).
         """
         if not dt_s >= 0:
             raise WorldError(f"World.step: dt_s must be >= 0, got {dt_s!r}")
@@ -224,7 +228,8 @@ class World:
             if uav_cell is not None:
                 lo = np.array(c.cube.min_cell) - 1
                 hi = np.array(c.cube.max_cell) + 1
-                if np.all(uav_cell >= lo) and np.all(uav_cell < hi):
+                if (np.all(uav_cell >= lo) and np.all(uav_cell < hi)) or \
+                        self._box_distance_m(c, uav_pos_enu_m) < self._fro_min_uav_m:
                     still.append(c)
                     continue
             appeared.append(c)
@@ -246,6 +251,14 @@ class World:
         cells = np.unique(np.vstack(changed), axis=0) if changed else np.zeros((0, 3), np.intp)
         self.pyramid.update(cells)
         return WorldChange(t, tuple(appeared), cells)
+
+    def _box_distance_m(self, c: FroCube, p_enu_m: np.ndarray) -> float:
+        """Distance from a point to a cube's box (0 inside)."""
+        cs = self.grid.cell_size_m
+        lo = np.array(c.cube.min_cell) * cs - cs / 2
+        hi = np.array(c.cube.max_cell) * cs - cs / 2
+        p = np.asarray(p_enu_m, dtype=float)
+        return float(np.linalg.norm(np.maximum(np.maximum(lo - p, p - hi), 0.0)))
 
     # ------------------------------------------------------------------ coordinates
     def cell_to_enu(self, cells: np.ndarray) -> np.ndarray:

@@ -106,6 +106,28 @@ def test_fro_cube_waits_while_the_uav_is_in_its_place() -> None:
     assert w.occupancy[cube.slices()].all()
 
 
+def test_fro_cube_waits_while_the_uav_is_nearer_than_its_minimum_distance() -> None:
+    s = small_scenario(obstacles=ObstacleSpec(fro=FroSpec(fraction=0.06, initial_share=0.0,
+                                                          appear_window_s=(1.0, 1.0),
+                                                          min_uav_distance_m=12.0)))
+    w = s.build_world(5)
+    cube = w.fro[0].cube
+    cs = w.cell_size_m
+    # 10 m beyond the cube's face along x (its box ends half a cell past the last cell centre)
+    face_x = (cube.max_cell[0] - 0.5) * cs
+    centre = w.cell_to_enu(np.array(cube.min_cell))
+    near = np.array([face_x + 10.0, centre[1], centre[2]])
+    w.step(2.0, uav_pos_enu_m=near)
+    assert not w.occupancy[cube.slices()].any()
+    w.step(0.1, uav_pos_enu_m=near + np.array([3.0, 0.0, 0.0]))      # 13 m: it appears
+    assert w.occupancy[cube.slices()].all()
+
+
+def test_fro_min_uav_distance_is_read_from_the_scenario_file() -> None:
+    s = load_scenario(MISSIONS / "search_and_capture.toml")
+    assert s.obstacles.fro is not None and s.obstacles.fro.min_uav_distance_m == 20.0
+
+
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_dynamic_obstacles_are_always_slower_than_the_uav(seed) -> None:
     s = small_scenario(obstacles=ObstacleSpec(fio=(CuboidSpec((6, 6, 0), (4, 4, 6)),),
