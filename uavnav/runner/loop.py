@@ -42,7 +42,7 @@ from uavnav.runner.geometry import (
     segment_is_free,
     segments_distance_m,
 )
-from uavnav.runner.pathing import PathPlanner, PlannedPath, path_ahead
+from uavnav.runner.pathing import PathPlanner, PlannedPath, dedupe_points, path_ahead
 from uavnav.runner.referee import Capture, Referee
 from uavnav.runner.search import lawnmower
 from uavnav.runner.vehicle import Telemetry, VehicleIO
@@ -86,6 +86,9 @@ class RunOptions:
     brake_accel_m_s2: float = 2.5           # the deceleration the vehicle stops with (ArduCopter
                                             # WPNAV_ACCEL 2.5, PX4 MPC_ACC_HOR 3): new paths start
                                             # where it comes to rest, not where it is
+    hold_range_m: float = 20.0              # a block nearer than this, plus the flight during a plan,
+                                            # stops the vehicle before replanning; a farther one is
+                                            # replanned round while it flies on along the old path
     corner_radius_m: float = 2.0            # an autopilot turns for the next leg this far from a
                                             # waypoint (ArduCopter WPNAV_RADIUS; PX4 the item's radius)
     corner_hold_s: float = 1.0              # so missions stop (hold) at corners nearer an obstacle than
@@ -209,6 +212,7 @@ class SearchAndCapture:
         self._t_boot0 = 0.0
         self._plan_occ: np.ndarray | None = None
         self._guided_enu_m: np.ndarray | None = None     # the last GUIDED target, while it is flown
+        self._handover: tuple[np.ndarray, np.ndarray, float] | None = None   # see _start_point
         self._step_s = self.opt.tick_s                    # world seconds between steps (measured)
         self._report_dt_s = 0.1                           # ... and between position reports
         self._pending_new: list[np.ndarray] = []       # newly occupied cells not yet checked against paths
@@ -386,9 +390,9 @@ class SearchAndCapture:
         if self._search_path is not None and self._blocks_ahead(self._search_path, new_occupied):
             self._replan_reason("search path blocked")
             occ = self._planning_occ(self._search_ceiling_m())
-            stop = self._brake()
-            path = self._lead_in(occ, stop, self.planner.repair(occ, self.known.occupancy, stop,
-                                                                self._search_path))
+            start = self._start_point(self._search_path, new_occupied)
+            path = self._lead_in(occ, start, self.planner.repair(occ, self.known.occupancy, start,
+                                                                 self._search_path))
             self._count_plan(path)
             if path.reached:
                 self._search_path = path.path_enu_m
@@ -494,23 +498,29 @@ class SearchAndCapture:
         urgent = reason is not None and (reason.startswith("path blocked") or reason == "left line of sight")
         if reason is not None and (force or urgent or
                                    self.t - pu.last_plan_s >= self.opt.replan_min_interval_s):
-            self._plan_pursuit(goal, reason, first=force)
+            self._plan_pursuit(goal, reason, first=force, new_cells=new_occupied)
         elif pu.mode == "guided":
             self._follow_guided()
 
-    def _plan_pursuit(self, goal: np.ndarray, reason: str, *, first: bool) -> None:
+    def _plan_pursuit(self, goal: np.ndarray, reason: str, *, first: bool,
+                      new_cells: np.ndarray | None = None) -> None:
         pu = self.pursuit
         assert pu is not None
         if not first:
             self._replan_reason(reason)
         occ = self._planning_occ(self._pursuit_ceiling_m(goal))
-        stop = self._brake()
-        if reason.startswith("path blocked") and pu.path is not None:
-            old = np.vstack([pu.path.path_enu_m[:-1], goal])
-            path = self.planner.repair(occ, self.known.occupancy, stop, old)
+        blocked = reason.startswith("path blocked")
+        if pu.path is not None and pu.mode in ("auto", "guided") and \
+                (blocked or reason.startswith(("intercept moved", "path flown"))):
+            start = self._start_point(pu.path.path_enu_m, new_cells if blocked else None)
         else:
-            path = self.planner.plan(occ, self.known.occupancy, stop, goal)
-        path = self._lead_in(occ, stop, path)
+            start = self._brake()
+        if blocked and pu.path is not None:
+            old = np.vstack([pu.path.path_enu_m[:-1], goal])
+            path = self.planner.repair(occ, self.known.occupancy, start, old)
+        else:
+            path = self.planner.plan(occ, self.known.occupancy, start, goal)
+        path = self._lead_in(occ, start, path)
         self._count_plan(path)
         pu.last_plan_s = self.t
         if not path.reached:
@@ -768,7 +778,37 @@ class SearchAndCapture:
         """
         stop = self._stop_point()
         self._goto(stop)
+        self._handover = None
         return stop
+
+    def _start_point(self, old_path_enu_m: np.ndarray, new_cells: np.ndarray | None) -> np.ndarray:
+        """Where a replan of a path the vehicle is flying starts; -> that point.
+
+        Far from a block (or with none: the intercept moved), the vehicle flies on along the old path,
+        which is still clear there, while the planner and the upload work; the new path starts where it
+        is expected by then (plus its stopping distance) and is handed over to along the old path (see
+        :meth:`_lead_in`). A block nearer than the hold range plus that flight, an old path that ends
+        sooner, or a vehicle at rest, and it brakes first (:meth:`_brake`): at speed-up 10 a plan
+        takes 2-5 s of flight, and braking before every replan cost whole sweeps where moving
+        obstacles kept brushing the path.
+        """
+        speed = float(np.linalg.norm(self.vel))
+        if speed < 0.5:
+            return self._brake()
+        ahead = path_ahead(np.asarray(old_path_enu_m, dtype=float), self.pos)
+        cum = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(ahead, axis=0), axis=1))])
+        latency_s = (self._plan_wall_ema_s + (len(ahead) + 3) * self._upload_s_per_item) * \
+            max(self.vehicle.speedup, 1.0)
+        d = speed * latency_s + speed**2 / (2.0 * self.opt.brake_accel_m_s2) + 2.0
+        if d >= cum[-1] - 1.0:
+            return self._brake()
+        if new_cells is not None and len(new_cells):
+            near = _arc_points(ahead, cum, 0.0, min(d + self.opt.hold_range_m, cum[-1]))
+            reach = self.uav.safety_margin_m + self.grid.cell_size_m * math.sqrt(3) / 2
+            if (segments_distance_m(near, self.grid.cell_to_enu(new_cells)) <= reach).any():
+                return self._brake()
+        self._handover = (ahead, cum, d)
+        return _arc_points(ahead, cum, d, d)[-1]
 
     def _lead_in(self, occ: np.ndarray, stop: np.ndarray, path: PlannedPath,
                  here: np.ndarray | None = None) -> PlannedPath:
@@ -783,12 +823,19 @@ class SearchAndCapture:
             return path
         if here is None:
             here = self._enu(self.vehicle.latest())
-        pts = np.vstack([here, stop, path.path_enu_m])
-        keep = [0]
-        for i in range(1, len(pts)):
-            if np.linalg.norm(pts[i] - pts[keep[-1]]) > 0.05:
-                keep.append(i)
-        pts = pts[keep]
+        if self._handover is not None:
+            # along the old path from where the vehicle is now to the start, forward or (if it got
+            # further than expected) back: every leg of it was checked when the old path was planned
+            ahead, cum, d = self._handover
+            self._handover = None
+            seg = ahead[1:] - ahead[:-1]
+            u = np.clip(((here - ahead[:-1]) * seg).sum(1) / np.maximum((seg**2).sum(1), 1e-12), 0, 1)
+            k = int(np.argmin(np.linalg.norm(ahead[:-1] + u[:, None] * seg - here, axis=1)))
+            s_here = cum[k] + u[k] * (cum[k + 1] - cum[k])
+            pts = dedupe_points(np.vstack([here, _arc_points(ahead, cum, s_here, d), path.path_enu_m]))
+            length = float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
+            return dataclasses.replace(path, path_enu_m=pts, length_m=length)
+        pts = dedupe_points(np.vstack([here, stop, path.path_enu_m]))
         if len(pts) > 2 and float(np.linalg.norm(stop - here)) > 0.05:
             w, d = pts[1] - pts[0], pts[2] - pts[0]
             straight_on = float(w @ d) >= math.cos(math.radians(10.0)) * float(np.linalg.norm(w) *
@@ -900,3 +947,18 @@ def densify_climbs(path_enu_m: np.ndarray, max_dz_m: float) -> np.ndarray:
 
 def _fmt(p: np.ndarray) -> str:
     return "(" + ", ".join(f"{v:.0f}" for v in p) + ") m"
+
+
+def _arc_points(poly: np.ndarray, cum: np.ndarray, s0: float, s1: float) -> np.ndarray:
+    """The polyline's points from arc length ``s0`` to ``s1`` (backwards if s1 < s0): the point at s0,
+    the vertices passed, the point at s1."""
+    def at(s: float) -> np.ndarray:
+        k = int(np.clip(np.searchsorted(cum, s, side="right") - 1, 0, len(cum) - 2))
+        f = (s - cum[k]) / max(cum[k + 1] - cum[k], 1e-12)
+        return poly[k] + min(max(f, 0.0), 1.0) * (poly[k + 1] - poly[k])
+
+    inner = np.nonzero((cum > min(s0, s1)) & (cum < max(s0, s1)))[0]
+    if s1 < s0:
+        inner = inner[::-1]
+    return np.vstack([at(s0), poly[inner].reshape(-1, 3), at(s1)])
+

@@ -88,7 +88,7 @@ class PathPlanner:
         end = self._safe_end(known_occ, pts[-1], goal_enu_m)
         if end is not None:
             pts = np.vstack([pts, end])
-        pts = _dedupe(pts)
+        pts = dedupe_points(pts)
         length = float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
         from uavnav.runner.geometry import count_turns
 
@@ -157,7 +157,7 @@ class PathPlanner:
                 continue
             pieces.append(leg.path_enu_m[1:])
             cur = leg.path_enu_m[-1]
-        pts = _dedupe(np.vstack(pieces))
+        pts = dedupe_points(np.vstack(pieces))
         length = float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
         return PlannedPath(pts, len(pts) > 1, self.algorithm, length, 0, time.perf_counter() - t0,
                            pts[-1], f"{skipped} legs skipped" if skipped else "")
@@ -191,7 +191,8 @@ def smooth_cells(plan_occ: np.ndarray, cells: np.ndarray, grid: GridSpec) -> np.
     return pts
 
 
-def _dedupe(pts: np.ndarray, tol_m: float = 0.05) -> np.ndarray:
+def dedupe_points(pts: np.ndarray, tol_m: float = 0.05) -> np.ndarray:
+    """The points without those within ``tol_m`` of the one kept before them."""
     keep = [0]
     for i in range(1, len(pts)):
         if np.linalg.norm(pts[i] - pts[keep[-1]]) > tol_m:

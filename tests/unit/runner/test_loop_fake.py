@@ -174,3 +174,30 @@ def test_a_target_beside_an_obstacle_is_approached_along_a_planned_path_not_dire
     assert not run._line_of_sight(np.array([12.0, 40.0, 12.0]))
     run.pos = np.array([10.0, 30.0, 12.0])
     assert run._line_of_sight(np.array([10.0, 40.0, 12.0]))
+
+
+def test_a_replan_far_from_the_block_hands_over_along_the_old_path() -> None:
+    # flying east at 8 m/s along a path that turns north at x = 60 m; the planner and the upload are
+    # expected to take 3.5 s of flight: the new path starts 28 + 12.8 + 2 m along the old one, round
+    # the corner, and is reached from wherever the vehicle then is along the old path, never across
+    run, v = _recorded_runner_at([20.0, 20.0, 12.0], [8.0, 0.0, 0.0])
+    run._plan_wall_ema_s, run._upload_s_per_item = 3.5, 0.0      # the fake's speed-up is 1
+    old = np.array([[10.0, 20.0, 12.0], [60.0, 20.0, 12.0], [60.0, 90.0, 12.0]])
+    far = run.grid.enu_to_cell(np.array([[60.0, 85.0, 12.0]]))
+    start = run._start_point(old, far)
+    assert v.sent == []                                        # no brake
+    assert start == pytest.approx([60.0, 22.8, 12.0])
+    occ = run._planning_occ()
+    new = _path([start, start + np.array([-20.0, 10.0, 0.0])])
+    here = np.array([45.0, 20.0, 12.0])                        # not yet at the corner
+    lead = run._lead_in(occ, start, new, here=here).path_enu_m
+    assert lead[:3] == pytest.approx(np.array([here, [60.0, 20.0, 12.0], start]))
+    # further than expected: back along the old path to the start, not across the corner
+    run._start_point(old, far)
+    here = np.array([60.0, 30.0, 12.0])
+    lead = run._lead_in(occ, start, new, here=here).path_enu_m
+    assert lead[:2] == pytest.approx(np.array([here, start]))
+    # a block within the hold range of that start: it brakes first
+    near = run.grid.enu_to_cell(np.array([[60.0, 40.0, 12.0]]))
+    run._start_point(old, near)
+    assert len(v.sent) == 1 and run._handover is None
