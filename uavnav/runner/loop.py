@@ -76,6 +76,7 @@ class RunOptions:
     takeoff_timeout_s: float = 60.0         # world seconds
     intercept_horizon_s: float = 300.0
     max_pursuit_s: float = 180.0            # world seconds on one track before it is dropped
+    stall_s: float = 20.0                   # a sweep that gets the UAV nowhere for this long is flown anew
     upload_min_time_to_go_s: float = 15.0   # pursuit paths shorter than this are flown by GUIDED
     tracking_allowance_m: float = 1.0       # how far the vehicle may stray from a straight leg: added
                                             # to the safety margin for the planning map, band-edge
@@ -213,6 +214,7 @@ class SearchAndCapture:
         self._plan_occ: np.ndarray | None = None
         self._guided_enu_m: np.ndarray | None = None     # the last GUIDED target, while it is flown
         self._handover: tuple[np.ndarray, np.ndarray, float] | None = None   # see _start_point
+        self._moved_from, self._moved_t = np.zeros(3), 0.0   # where and when the UAV last got 3 m on
         self._step_s = self.opt.tick_s                    # world seconds between steps (measured)
         self._report_dt_s = 0.1                           # ... and between position reports
         self._pending_new: list[np.ndarray] = []       # newly occupied cells not yet checked against paths
@@ -321,6 +323,8 @@ class SearchAndCapture:
         self.referee.observe_tracks(t, pos, conf)
         for s in conf:
             self.est_tracks.setdefault(s.track_id, []).append(np.r_[t, s.pos_enu_m])
+        if np.linalg.norm(pos - self._moved_from) > 3.0 or self.phase != SEARCH:
+            self._moved_from, self._moved_t = pos.copy(), t
         if self.phase == SEARCH:
             self._search_step(conf, new)
         elif self.phase == PURSUE and self.pursuit is not None:
@@ -402,6 +406,12 @@ class SearchAndCapture:
             return
         if (self._search_active and self._mission_finished()) or \
                 (not self._search_active and self.t >= self._search_retry_s):
+            self._start_search()
+            return
+        if self._search_active and self.t - self._moved_t > self.opt.stall_s:
+            # a mission that does not get the vehicle anywhere (not started, lost, held): fly anew
+            self._event("search", f"no progress for {self.opt.stall_s:.0f} s; replanning the sweep")
+            self._moved_t = self.t
             self._start_search()
 
     # ================================================================================== pursuit

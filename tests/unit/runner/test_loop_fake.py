@@ -201,3 +201,26 @@ def test_a_replan_far_from_the_block_hands_over_along_the_old_path() -> None:
     near = run.grid.enu_to_cell(np.array([[60.0, 40.0, 12.0]]))
     run._start_point(old, near)
     assert len(v.sent) == 1 and run._handover is None
+
+
+class _DeafToTheFirstStart(FakeVehicle):
+    """Accepts the first mission start but never flies it (a lost command, a mode the pilot took)."""
+
+    def __init__(self, *a, **kw) -> None:
+        super().__init__(*a, **kw)
+        self.starts = 0
+
+    def start_mission(self) -> None:
+        self.starts += 1
+        if self.starts > 1:
+            super().start_mission()
+
+
+def test_a_sweep_that_gets_nowhere_is_flown_anew() -> None:
+    sc = small_scenario([{"id": "s", "kind": "static", "cell": [26, 24, 2]}])
+    start = sc.grid.cell_to_enu(sc.uav.start_cell)
+    lat, lon, _ = sc.grid.origin.to_geodetic(np.array([start[0], start[1], 0.0]))
+    v = _DeafToTheFirstStart(GeoOrigin(float(lat), float(lon), sc.grid.origin.alt_m), dt_s=0.25)
+    res = SearchAndCapture(sc, v, RunOptions()).run()
+    assert any("no progress for 20 s" in text for _, _, text in res.events)
+    assert res.status == "completed", res.message
