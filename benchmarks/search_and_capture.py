@@ -1,10 +1,13 @@
 """Benchmark of the closed loop: ``uavnav demo``'s scenario over many world seeds on the bundled mock.
 
     python benchmarks/search_and_capture.py --seeds 20 [--speedup 10] [--algo hgso] [--csv out.csv]
+                                            [--reports-dir DIR]
 
 Per seed: targets captured, world time to the last capture, wall time of the whole run (mock start to
 report), minimum distance of the reported track to static obstacles (all, and those known for >= 5 s)
-against the safety margin, tracker RMSE per target kind against the sensor sigma, mean OSPA. Runs are
+against the safety margin, tracker RMSE per target kind against the sensor sigma, mean OSPA. With
+``--reports-dir`` the report.json of every run that did not capture everything or broke the margin is
+kept there (events, given-up tracks, where the least distance was), to trace it. Runs are
 sequential: the wall time is what one `uavnav demo` takes on this machine (2 cores shared with other
 work, so it is noisy — medians are reported).
 """
@@ -13,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import json
 import statistics
 import sys
 import time
@@ -28,12 +32,17 @@ from uavnav.runner.session import run_session
 from uavnav.world.scenario import load_scenario, resolve_scenario_path
 
 
-def one(scenario, seed: int, speedup: float, algo: str | None) -> dict:
+def one(scenario, seed: int, speedup: float, algo: str | None, reports_dir: Path | None = None) -> dict:
     t0 = time.perf_counter()
     out = run_session(scenario, speedup=speedup, options=RunOptions(seed=seed, algorithm=algo), picture=False)
     wall = time.perf_counter() - t0
     r = out.report
     tot = r.get("totals", {})
+    kept = tot.get("min_known_obstacle_distance_m")
+    if reports_dir is not None and (r["status"] != "completed" or
+                                    (kept is not None and kept < scenario.uav.safety_margin_m)):
+        reports_dir.mkdir(parents=True, exist_ok=True)
+        (reports_dir / f"seed_{seed}.json").write_text(json.dumps(r, indent=1, default=str))
     kinds = tot.get("tracker_rmse_by_kind_m", {})
     return {
         "seed": seed, "status": r["status"], "captured": tot.get("captured", 0),
@@ -61,12 +70,13 @@ def main() -> int:
     ap.add_argument("--speedup", type=float, default=10.0)
     ap.add_argument("--algo", default=None)
     ap.add_argument("--csv", type=Path)
+    ap.add_argument("--reports-dir", type=Path)
     args = ap.parse_args()
     sc = load_scenario(resolve_scenario_path(args.scenario))
     con = Console()
     rows = []
     for seed in range(args.first_seed, args.first_seed + args.seeds):
-        row = one(sc, seed, args.speedup, args.algo)
+        row = one(sc, seed, args.speedup, args.algo, args.reports_dir)
         rows.append(row)
         con.print(row)
     if args.csv:
