@@ -29,3 +29,36 @@ def sitl_mock() -> Iterator[Callable[..., MockProcess]]:
     yield start
     for mock in started:
         mock.stop()
+
+
+# ---------------------------------------------------------------------------- real autopilots
+def _real(kind: str) -> Iterator[Any]:
+    from tests import autopilots
+
+    if kind == "ardupilot":
+        path, env = autopilots.ardupilot_binary(), autopilots.ARDUPILOT_ENV
+    else:
+        path, env = autopilots.px4_start_script(), autopilots.PX4_ENV
+    if path is None:
+        pytest.skip(autopilots.skip_reason(env))
+    if not path.exists():
+        pytest.fail(f"{env}={path}: no such file")
+    ap = autopilots.ardupilot(path) if kind == "ardupilot" else autopilots.px4(path)
+    with autopilots.started(ap):
+        yield ap
+
+
+@pytest.fixture(scope="module")
+def real_ardupilot() -> Iterator[Any]:
+    """The real ArduCopter SITL (``UAVNAV_ARDUPILOT_SITL``), one per test module, in its own netns.
+
+    Skipped with the reason when the variable is unset; a firmware that is named but fails to start
+    fails the test. Talk to it through ``ap.call(...)`` / ``ap.run([...])`` (tests/autopilots.py).
+    """
+    yield from _real("ardupilot")
+
+
+@pytest.fixture(scope="module")
+def real_px4() -> Iterator[Any]:
+    """The real PX4 SITL with SIH (``UAVNAV_PX4_SITL``), one per test module; as ``real_ardupilot``."""
+    yield from _real("px4")
