@@ -13,8 +13,8 @@ from pymavlink.dialects.v20 import ardupilotmega as mav
 
 from tests.integration.link_helpers import HOME, fence_and_rally, mission_of, vehicle_on_mock
 from uavnav.errors import LinkTimeout, MissionRejected, VehicleNotReady
+from uavnav.link.client import MissionClient
 from uavnav.link.connection import MavConnection
-from uavnav.link.transfer import MissionClient
 from uavnav.mission import compare_missions
 from uavnav.mission.items import MissionItem
 

@@ -98,7 +98,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 # ------------------------------------------------------------------------------------------ helpers
 def _types(choice: str) -> list[int]:
-    from uavnav.link.transfer import MISSION_TYPES
+    from uavnav.link.wire import MISSION_TYPES
 
     return [0, 1, 2] if choice == "all" else [MISSION_TYPES[choice]]
 
@@ -173,7 +173,7 @@ def _failure(args: argparse.Namespace, exc: UavnavError) -> int:
 
 # ------------------------------------------------------------------------------------------ commands
 def cmd_upload(args: argparse.Namespace) -> int:
-    from uavnav.link.transfer import MISSION_TYPE_NAMES
+    from uavnav.link.wire import MISSION_TYPE_NAMES
     from uavnav.mission import load_mission
 
     try:
@@ -206,7 +206,7 @@ def cmd_upload(args: argparse.Namespace) -> int:
 
 
 def cmd_download(args: argparse.Namespace) -> int:
-    from uavnav.link.transfer import MISSION_TYPE_NAMES
+    from uavnav.link.wire import MISSION_TYPE_NAMES
     from uavnav.mission import save_mission
 
     try:
@@ -234,7 +234,7 @@ def cmd_download(args: argparse.Namespace) -> int:
 
 def cmd_clear(args: argparse.Namespace) -> int:
     from uavnav.errors import MissionVerifyError
-    from uavnav.link.transfer import MISSION_TYPE_NAMES
+    from uavnav.link.wire import MISSION_TYPE_NAMES
 
     try:
         types = _types(args.mission_type)

@@ -28,6 +28,7 @@ from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from uavnav.errors import ConfigError, LinkError, LinkTimeout
+from uavnav.mission.mission import Flavour
 
 log = logging.getLogger(__name__)
 
@@ -54,13 +55,10 @@ class VehicleIdentity:
     vehicle_type: int    # MAV_TYPE (2 quadrotor, ...)
 
     @property
-    def flavour(self) -> str:
-        """``"ardupilot"``, ``"px4"`` or ``"generic"``: decides modes, home at seq 0, mission start."""
-        if self.autopilot == mavlink2.MAV_AUTOPILOT_ARDUPILOTMEGA:
-            return "ardupilot"
-        if self.autopilot == mavlink2.MAV_AUTOPILOT_PX4:
-            return "px4"
-        return "generic"
+    def flavour(self) -> Flavour:
+        """Whose conventions the vehicle follows (modes, home at seq 0, mission start): ArduPilot, else
+        PX4 (a generic MAVLink autopilot is driven as PX4, as QGroundControl does)."""
+        return Flavour.from_firmware_type(self.autopilot)
 
 
 def parse_signing_key(key: str | bytes) -> bytes:

@@ -14,6 +14,7 @@ import logging
 import re
 import time
 from collections.abc import Sequence
+from dataclasses import replace
 from typing import Any
 
 from uavnav.errors import (
@@ -25,16 +26,16 @@ from uavnav.errors import (
     MissionVerifyError,
 )
 from uavnav.link.connection import MAV
-from uavnav.link.transfer import (
+from uavnav.link.plan import PlanProgress, PlanUploadReport, plan_flavour
+from uavnav.link.wire import MISSION_TYPE_NAMES
+from uavnav.mission.items import (
     MISSION_TYPE_FENCE,
     MISSION_TYPE_MISSION,
-    MISSION_TYPE_NAMES,
     MISSION_TYPE_RALLY,
-    PlanProgress,
-    PlanUploadReport,
-    plan_flavour,
+    MissionItem,
+    from_message,
 )
-from uavnav.mission.items import MissionItem
+from uavnav.mission.mission import Flavour
 
 log = logging.getLogger(__name__)
 
@@ -79,10 +80,7 @@ def _to_mavsdk(item: MissionItem) -> Any:
 
 
 def _from_mavsdk(raw: Any) -> MissionItem:
-    return MissionItem(seq=int(raw.seq), frame=int(raw.frame), command=int(raw.command), current=0,
-                       autocontinue=int(raw.autocontinue), param1=float(raw.param1), param2=float(raw.param2),
-                       param3=float(raw.param3), param4=float(raw.param4), x=int(raw.x), y=int(raw.y),
-                       z=float(raw.z), mission_type=int(raw.mission_type))
+    return replace(from_message(raw), current=0)  # "current" is vehicle state, not content
 
 
 def _translate(exc: Exception, what: str, url: str) -> Exception:
@@ -106,7 +104,7 @@ class MavsdkMissions:
     """Mission transfers through MAVSDK's MissionRaw, synchronous. Use :meth:`connect` and ``with``."""
 
     def __init__(self, url: str, loop: asyncio.AbstractEventLoop, mavsdk: Any, system: Any,
-                 flavour: str) -> None:
+                 flavour: str | Flavour) -> None:
         self.url = url
         self._loop = loop
         self._mavsdk = mavsdk
@@ -133,7 +131,7 @@ class MavsdkMissions:
                     raise LinkTimeout(f"MAVSDK found no autopilot on {murl} within {timeout_s:g} s")
                 autopilot = await system.autopilot_type()
                 name = str(getattr(autopilot, "name", autopilot)).upper()
-                return system, "ardupilot" if "ARDU" in name else "px4"
+                return system, Flavour.ARDUPILOT if "ARDU" in name else Flavour.PX4
 
             system, flavour = loop.run_until_complete(_connect())
         except LinkTimeout:
@@ -173,8 +171,8 @@ class MavsdkMissions:
         # MAVSDK insists that exactly one item is marked current (CURRENT_INVALID otherwise): the first,
         # as QGroundControl does; the vehicle treats it as vehicle state, not content
         first_current = not any(it.current for it in items) or sum(1 for it in items if it.current) > 1
-        raw = [_to_mavsdk(MissionItem(**{**it.__dict__, "mission_type": mission_type,
-                                         "current": int(i == 0) if first_current else it.current}))
+        raw = [_to_mavsdk(replace(it, mission_type=mission_type,
+                                  current=int(i == 0) if first_current else it.current))
                for i, it in enumerate(items)]
         op = {MISSION_TYPE_MISSION: self._raw.upload_mission, MISSION_TYPE_FENCE: self._raw.upload_geofence,
               MISSION_TYPE_RALLY: self._raw.upload_rally_points}[mission_type]
@@ -201,7 +199,7 @@ class MavsdkMissions:
         from uavnav.mission import compare_missions, convert_flavour
 
         t0 = time.monotonic()
-        if str(mission.flavour) != self.flavour:
+        if mission.flavour is not self.flavour:
             mission = convert_flavour(mission, self.flavour)
         if mission_types is None:
             mission_types = [MISSION_TYPE_MISSION] + [t for t in (MISSION_TYPE_FENCE, MISSION_TYPE_RALLY)
@@ -239,7 +237,7 @@ class MavsdkMissions:
                 progress(f"download {MISSION_TYPE_NAMES[mtype]}", len(lists[mtype]), len(lists[mtype]))
         items = lists.get(MISSION_TYPE_MISSION, ())
         home = None
-        if self.flavour == "ardupilot" and items:
+        if self.flavour.reserves_home and items:
             home = HomePosition(items[0].lat_deg, items[0].lon_deg, items[0].z)
         return Mission(items=items, flavour=self.flavour, home=home,
                        fence_items=lists.get(MISSION_TYPE_FENCE, ()),

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from typing import Any
 
 from pymavlink.dialects.v20 import common as _mavlink
 
@@ -112,10 +113,23 @@ def to_message(item: MissionItem, target_system: int, target_component: int
         item.mission_type)
 
 
-def from_message(msg: object) -> MissionItem:
-    """A MissionItem from a received MISSION_ITEM_INT (any object with its fields)."""
+#: Frames whose x/y are degrees (float MISSION_ITEM) or degE7 (MISSION_ITEM_INT); in the others they are
+#: metres (float) or metres x 1e4 (int), per the MISSION_ITEM_INT field description.
+GLOBAL_FRAMES = ALTITUDE_FRAMES
+
+
+def from_message(msg: Any) -> MissionItem:
+    """A MissionItem from a received MISSION_ITEM_INT, the legacy float MISSION_ITEM (scaled to the
+    integer encoding), or any object with MISSION_ITEM_INT's fields (e.g. MAVSDK's MissionRaw items)."""
+    x, y = msg.x, msg.y
+    get_type = getattr(msg, "get_type", None)
+    if get_type is not None and get_type() == "MISSION_ITEM":
+        scale = 1e7 if msg.frame in GLOBAL_FRAMES else 1e4
+        x, y = round(x * scale), round(y * scale)
     return MissionItem(
-        seq=int(msg.seq), frame=int(msg.frame), command=int(msg.command), current=int(msg.current),
-        autocontinue=int(msg.autocontinue), param1=float(msg.param1), param2=float(msg.param2),
-        param3=float(msg.param3), param4=float(msg.param4), x=int(msg.x), y=int(msg.y), z=float(msg.z),
-        mission_type=int(getattr(msg, "mission_type", MISSION_TYPE_MISSION)))
+        seq=int(msg.seq), frame=int(msg.frame), command=int(msg.command),
+        current=int(msg.current), autocontinue=int(msg.autocontinue),
+        param1=float(msg.param1), param2=float(msg.param2),
+        param3=float(msg.param3), param4=float(msg.param4),
+        x=int(x), y=int(y), z=float(msg.z),
+        mission_type=int(getattr(msg, "mission_type", MISSION_TYPE_MISSION) or 0))

@@ -20,8 +20,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mav
 from pymavlink.generator.mavcrc import x25crc
 
 from uavnav.link.machine import Machine
-from uavnav.link.transfer import item_to_message, message_to_item
-from uavnav.mission.items import MissionItem
+from uavnav.mission.items import MissionItem, from_message, to_message
 
 GCS_SYS, GCS_COMP = 255, 190
 VEH_SYS, VEH_COMP = 1, 1
@@ -131,7 +130,7 @@ class FakeVehicle:
         elif mtype == "MISSION_REQUEST_INT":
             items = self.stored[mt]
             if msg.seq < len(items):
-                self.send(item_to_message(items[msg.seq], GCS_SYS, GCS_COMP))
+                self.send(to_message(items[msg.seq], GCS_SYS, GCS_COMP))
             else:
                 self._ack(mav.MAV_MISSION_INVALID_SEQUENCE, mt)
         elif (mtype == "MISSION_ACK" and self.receiving == mt
@@ -202,7 +201,7 @@ class FakeVehicle:
             self.receiving, self.deadline = None, None
             self._ack(self.reject_with, mt)
             return
-        self.buffer.append(message_to_item(msg))
+        self.buffer.append(from_message(msg))
         self.expected += 1
         self.retries_left = self.retries
         if self.expected == self.count:

@@ -18,16 +18,13 @@ from uavnav.errors import (
     MissionVerifyError,
     VehicleNotReady,
 )
+from uavnav.link.clear_current import ClearMachine, SetCurrentMachine
+from uavnav.link.client import MissionClient
+from uavnav.link.download import DownloadMachine
 from uavnav.link.machine import RttEstimator
-from uavnav.link.transfer import (
-    ClearMachine,
-    DownloadMachine,
-    MissionClient,
-    PlanTransfer,
-    SetCurrentMachine,
-    UploadMachine,
-    mission_type_from_name,
-)
+from uavnav.link.plan import PlanTransfer
+from uavnav.link.upload import UploadMachine
+from uavnav.link.wire import mission_type_from_name
 from uavnav.mission import Mission
 from uavnav.mission.items import MissionItem
 

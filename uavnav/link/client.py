@@ -1,0 +1,164 @@
+"""The mission client: upload / download / clear / set current over one link, with whole-transfer retries.
+
+Wire level: lists of :class:`~uavnav.mission.items.MissionItem`; whole plans are uavnav.link.plan's.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Callable, Sequence
+from typing import Any
+
+from uavnav.errors import LinkTimeout, MissionRejected, VehicleNotReady
+from uavnav.link.clear_current import ClearMachine, SetCurrentMachine
+from uavnav.link.connection import MAV
+from uavnav.link.download import DownloadMachine, DownloadResult
+from uavnav.link.machine import Machine, RttEstimator, TransferConfig, drive
+from uavnav.link.upload import UploadMachine, UploadResult
+from uavnav.link.wire import OPERATION_CANCELLED, ProgressCallback
+from uavnav.mission.items import MISSION_TYPE_MISSION, MissionItem
+
+log = logging.getLogger(__name__)
+
+
+class MissionClient:
+    """Mission upload / download / clear / set current over one link, with whole-transfer retries.
+
+    Wire level: lists of :class:`MissionItem`. The round-trip estimate is shared by all transfers on the
+    link, so a transfer's retransmit timeout starts from what the previous ones measured. Build it on a
+    :class:`MavConnection` (``MissionClient(conn)``) or, for tests, on any ``send`` / ``run`` pair
+    (``MissionClient.on(send, run, target_system=..., ...)``).
+    """
+
+    def __init__(self, conn: Any = None, config: TransferConfig | None = None, *,
+                 clock: Callable[[], float] = time.monotonic, sleep: Callable[[float], None] = time.sleep
+                 ) -> None:
+        self.conn = conn
+        self.config = config or TransferConfig()
+        self.rtt = RttEstimator()
+        self.clock = clock
+        self.sleep = sleep
+        self._send: Callable[[Any], None] | None = conn.send if conn is not None else None
+        self._runner: Callable[[Machine], Any] | None = (
+            (lambda m: drive(conn, m, clock=clock)) if conn is not None else None)
+        self._ids: dict[str, Any] = {}
+
+    @classmethod
+    def on(cls, send: Callable[[Any], None], run: Callable[[Machine], Any], *, target_system: int,
+           target_component: int, own_system: int = 255, own_component: int = 190,
+           config: TransferConfig | None = None, clock: Callable[[], float] = time.monotonic,
+           sleep: Callable[[float], None] = time.sleep, link_name: str = "the link") -> MissionClient:
+        client = cls(None, config, clock=clock, sleep=sleep)
+        client._send, client._runner = send, run
+        client._ids = {"target_system": target_system, "target_component": target_component,
+                       "own_system": own_system, "own_component": own_component, "link_name": link_name}
+        return client
+
+    def _kw(self) -> dict[str, Any]:
+        conn = self.conn
+        ids = self._ids or {"target_system": conn.target_system, "target_component": conn.target_component,
+                            "own_system": conn.source_system, "own_component": conn.source_component,
+                            "link_name": conn.url}
+        return {**ids, "config": self.config, "rtt": self.rtt}
+
+    @property
+    def target_system(self) -> int:
+        """The vehicle's MAVLink system id."""
+        return int(self._kw()["target_system"])
+
+    def _run(self, machine: Machine) -> Any:
+        assert self._runner is not None
+        return self._runner(machine)
+
+    def _cancel(self, mission_type: int) -> None:
+        kw = self._kw()
+        assert self._send is not None
+        self._send(MAV.MAVLink_mission_ack_message(kw["target_system"], kw["target_component"],
+                                                   OPERATION_CANCELLED, mission_type))
+
+    def upload_items(self, items: Sequence[MissionItem], *, mission_type: int = MISSION_TYPE_MISSION,
+                     progress: ProgressCallback | None = None, wait_ready_s: float = 0.0,
+                     attempts: int = 3) -> UploadResult:
+        """Upload ``items``; returns when the vehicle ACKs ACCEPTED, raises otherwise.
+
+        A transfer lost to the link (LinkTimeout before the last item, or the vehicle's
+        OPERATION_CANCELLED after its own timeout) is cancelled and started again; it gives up after
+        ``attempts`` consecutive rounds that got no further than the best one before. The vehicle keeps
+        its previous plan until an upload completes. ``wait_ready_s``: how long to keep retrying while
+        the vehicle says it is not ready (no home yet).
+        """
+        assert self._send is not None
+        ready_deadline = self.clock() + wait_ready_s
+        best, idle_rounds = -2, 0
+        while True:
+            machine = UploadMachine(self._send, items, mission_type=mission_type, progress=progress,
+                                    **self._kw())
+            try:
+                return self._run(machine)
+            except VehicleNotReady:
+                if self.clock() >= ready_deadline:
+                    raise
+                log.info("vehicle not ready for a mission yet; asking again")
+                self.sleep(min(1.0, max(0.0, ready_deadline - self.clock())))
+                continue
+            except LinkTimeout as exc:
+                if getattr(exc, "ack_missing", False):
+                    raise
+                error: Exception = exc
+                self._cancel(mission_type)
+            except MissionRejected as exc:
+                # the vehicle's own timeout, or a stall after INVALID_SEQUENCE: both are the link's doing
+                if exc.result != OPERATION_CANCELLED and not getattr(exc, "stalled", False):
+                    raise
+                error = exc
+            idle_rounds = 0 if machine.max_requested > best else idle_rounds + 1
+            best = max(best, machine.max_requested)
+            if idle_rounds >= attempts:
+                raise error
+            log.warning("upload interrupted at item %d of %d (%s); starting again", machine.max_requested,
+                        len(items), error)
+
+    def download_items(self, mission_type: int = MISSION_TYPE_MISSION, *,
+                       progress: ProgressCallback | None = None, attempts: int = 3) -> DownloadResult:
+        """All items of ``mission_type`` as the vehicle holds them (ArduPilot: seq 0 is its home).
+
+        When a download times out it is started again and continues where it stopped if the vehicle
+        still reports the same plan (count and opaque id); it gives up after ``attempts`` consecutive
+        rounds that brought no new item.
+        """
+        assert self._send is not None
+        resume: DownloadResult | None = None
+        idle_rounds = 0
+        while True:
+            try:
+                return self._run(DownloadMachine(self._send, mission_type=mission_type, progress=progress,
+                                                 resume=resume, **self._kw()))
+            except LinkTimeout as exc:
+                partial = getattr(exc, "partial", None)
+                gained = partial is not None and (resume is None or len(partial.items) > len(resume.items))
+                idle_rounds = 0 if gained else idle_rounds + 1
+                if idle_rounds >= attempts:
+                    raise
+                resume = partial if partial is not None else resume
+                log.warning("download interrupted (%s); asking again", exc)
+                self._cancel(mission_type)
+
+    def plan_id(self, mission_type: int = MISSION_TYPE_MISSION) -> tuple[int, int]:
+        """(count, opaque_id) the vehicle reports for its current plan, without downloading it."""
+        assert self._send is not None
+        result = self._run(DownloadMachine(self._send, mission_type=mission_type, count_only=True,
+                                           **self._kw()))
+        return result.count, result.opaque_id
+
+    def clear(self, mission_type: int = MISSION_TYPE_MISSION) -> None:
+        """MISSION_CLEAR_ALL for ``mission_type`` (255: all types)."""
+        assert self._send is not None
+        self._run(ClearMachine(self._send, mission_type=mission_type, **self._kw()))
+
+    def set_current(self, seq: int, *, reset_jumps: bool = False) -> bool:
+        """Make ``seq`` the current mission item; True when the legacy MISSION_SET_CURRENT was needed."""
+        assert self._send is not None
+        machine = SetCurrentMachine(self._send, seq, reset_jumps=reset_jumps, **self._kw())
+        self._run(machine)
+        return machine.used_legacy

@@ -1,0 +1,272 @@
+"""Mission download (GCS side), as a state machine: MISSION_REQUEST_LIST → vehicle MISSION_COUNT(n) →
+MISSION_REQUEST_INT(seq) for each seq in order → vehicle MISSION_ITEM_INT → our final MISSION_ACK(ACCEPTED).
+
+Timeouts and retries are the spec's (https://mavlink.io/en/services/mission.html), adaptive to the
+measured round trip (machine.py). A busy vehicle (DENIED) is asked again with a growing delay; an
+interrupted download can resume from its partial result if the vehicle still reports the same plan.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from typing import Any
+
+from uavnav.errors import LinkTimeout, MissionRejected
+from uavnav.link.connection import MAV
+from uavnav.link.machine import Machine
+from uavnav.link.wire import (
+    ACCEPTED,
+    INVALID_SEQUENCE,
+    OPERATION_CANCELLED,
+    ProgressCallback,
+    mission_type_of,
+    opaque_id_of,
+    type_name,
+)
+from uavnav.mission.items import GLOBAL_FRAMES, MISSION_TYPE_MISSION, MissionItem, from_message
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class DownloadResult:
+    items: tuple[MissionItem, ...]
+    mission_type: int
+    opaque_id: int
+    resends: int
+    count: int                # what MISSION_COUNT said (== len(items) unless count_only)
+
+
+
+class DownloadMachine(Machine):
+    """Download all items of one mission type. ``count_only`` stops after MISSION_COUNT (plan id check)."""
+
+    MESSAGE_TYPES = frozenset({"MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_ACK",
+                               "MISSION_REQUEST", "MISSION_REQUEST_INT"})
+
+    def __init__(self, send: Any, *, mission_type: int = MISSION_TYPE_MISSION,
+                 progress: ProgressCallback | None = None, count_only: bool = False,
+                 resume: DownloadResult | None = None, **kw: Any) -> None:
+        super().__init__(send, **kw)
+        self.mission_type = mission_type
+        self.progress = progress
+        self.count_only = count_only
+        self.state = "idle"
+        self.count = 0
+        self.opaque_id = 0
+        self.items: list[MissionItem] = []
+        # items of an interrupted download of the same plan: kept if the vehicle reports the same
+        # count and plan id again, so a retry continues instead of starting over
+        self.resume = resume
+        self._error_acks = 0
+        self.resends = 0
+        self.invalid_sequence_seen = False
+        # busy vehicle (DENIED): when it first said so, when we ask again, how long we wait before that
+        self._denied_since: float | None = None
+        self._busy_retry_at: float | None = None
+        self._busy_delay_s = 0.0
+        self.denied = 0
+        # mission types of upload requests addressed to us that no upload of ours asked for (a late
+        # duplicate MISSION_COUNT opened them on the vehicle), not yet cancelled; and how many we cancelled
+        self._strays: set[int] = set()
+        self.cancelled_strays = 0
+
+    def _list_message(self) -> Any:
+        return MAV.MAVLink_mission_request_list_message(self.target_system, self.target_component,
+                                                        self.mission_type)
+
+    def _request_message(self, seq: int) -> Any:
+        return MAV.MAVLink_mission_request_int_message(self.target_system, self.target_component, seq,
+                                                       self.mission_type)
+
+    def _ack_message(self, result: int, mission_type: int | None = None) -> Any:
+        return MAV.MAVLink_mission_ack_message(self.target_system, self.target_component, result,
+                                               self.mission_type if mission_type is None else mission_type)
+
+    def start(self, now: float) -> None:
+        self.state = "list_sent"
+        self._send(self._list_message())
+        self._sent_fresh(now)
+        self._arm(now, self.config.timeout_s)
+
+    def handle(self, msg: Any, now: float) -> None:
+        mtype = msg.get_type()
+        if mtype in ("MISSION_REQUEST", "MISSION_REQUEST_INT"):
+            self._on_stray_request(msg)
+            return
+        if not self._is_from_target(msg) or mission_type_of(msg) != self.mission_type:
+            return
+        if mtype == "MISSION_COUNT":
+            if self.state != "list_sent":
+                return  # a duplicate; we already know the count
+            self._busy_done()
+            self._answered(now)
+            self._error_acks = 0
+            self.count, self.opaque_id = int(msg.count), opaque_id_of(msg)
+            if (self.resume is not None and self.resume.count == self.count
+                    and self.resume.opaque_id == self.opaque_id and len(self.resume.items) < self.count):
+                self.items = list(self.resume.items)
+            if self.progress:
+                self.progress(len(self.items), self.count)
+            if self.count_only:
+                # tell the vehicle we are done so it does not wait for requests (spec: cancel)
+                self._send(self._ack_message(OPERATION_CANCELLED))
+                self._finish(self._result_value())
+            elif self.count == 0:
+                self._send(self._ack_message(ACCEPTED))
+                self._finish(self._result_value())
+            else:
+                self.state = "items"
+                self._request(len(self.items), now)
+        elif mtype in ("MISSION_ITEM_INT", "MISSION_ITEM"):
+            if self.state != "items" or msg.seq != len(self.items):
+                return  # duplicate, stale or out of order: we ask for each seq until we have it
+            if mtype == "MISSION_ITEM" and msg.frame in GLOBAL_FRAMES:
+                log.warning("vehicle answered MISSION_REQUEST_INT with float MISSION_ITEM (seq %d): "
+                            "positions lose precision", msg.seq)
+            self._busy_done()
+            self._answered(now)
+            self._error_acks = 0
+            self.items.append(from_message(msg))
+            if self.progress:
+                self.progress(len(self.items), self.count)
+            if len(self.items) == self.count:
+                self._send(self._ack_message(ACCEPTED))
+                self._finish(self._result_value())
+            else:
+                self._request(len(self.items), now)
+        elif mtype == "MISSION_ACK":
+            result = int(msg.type)
+            if result == ACCEPTED:
+                return  # stale: a download ends with *our* ACK
+            if result == INVALID_SEQUENCE:
+                self.invalid_sequence_seen = True
+                return
+            if result == MAV.MAV_MISSION_DENIED:
+                self._on_denied(now)
+                return
+            # A download has no ACK of its own until ours, so an error ACK may be a late leftover of
+            # the previous transfer (PX4 acks ERROR to an upload item that arrives after the end). A real
+            # refusal repeats when we ask again; a leftover does not.
+            self._error_acks += 1
+            # PX4 sends ERROR for each late upload item (a lossy link leaves several behind), so
+            # tolerate as many of those as we would resend; other codes are believed the second time
+            limit = self.config.retries + 1 if result == MAV.MAV_MISSION_ERROR else 2
+            if self._error_acks >= limit:
+                self._fail(MissionRejected(result, len(self.items) if self.state == "items" else None))
+                return
+            self.resends += 1
+            if self.state == "list_sent":
+                self._send(self._list_message())
+            else:
+                self._send(self._request_message(len(self.items)))
+
+    def _request(self, seq: int, now: float) -> None:
+        self._send(self._request_message(seq))
+        self._sent_fresh(now)
+        self._arm(now, self.config.item_timeout_s)
+
+    # A vehicle refuses a download with DENIED while it is receiving an upload of that type (ArduPilot;
+    # PX4 ignores the request instead). That upload may be a phantom of ours: on a link that duplicates
+    # and delays, a copy of our MISSION_COUNT can reach the vehicle after our upload finished, and the
+    # vehicle (rightly, per the protocol) opens a new upload, sends us MISSION_REQUEST(0) and re-requests
+    # on its timer until it gives up (ArduPilot 8 s). The spec's way out is the GCS cancelling the
+    # transfer it did not start: MISSION_ACK(OPERATION_CANCELLED, mission_type). So DENIED means "busy":
+    # cancel any such upload addressed to us, ask again with a growing delay, and surface DENIED only
+    # if it persists for as long as the whole wait for a first answer (``(retries + 1) · timeout_s``).
+    def _on_stray_request(self, msg: Any) -> None:
+        """An upload request addressed to us: we upload nothing, so it belongs to an upload the vehicle
+        opened on a late duplicate of an old MISSION_COUNT (or a late copy of an old request)."""
+        if (msg.get_srcSystem() != self.target_system
+                or (self.target_component and msg.get_srcComponent() != self.target_component)
+                or getattr(msg, "target_system", 0) != self.own_system
+                or getattr(msg, "target_component", 0) not in (0, self.own_component)):
+            return
+        self._strays.add(mission_type_of(msg))
+        if self._denied_since is not None:  # the vehicle is busy and not serving us: cancel now
+            self._cancel_strays()
+
+    def _cancel_strays(self) -> None:
+        # Only once the vehicle has shown it is not serving our download (DENIED, or REQUEST_LIST
+        # ignored): a late copy of an old request looks the same as a phantom upload's, and a MISSION_ACK
+        # from us in the middle of a download would end that download on PX4.
+        for mission_type in sorted(self._strays):
+            log.info("cancelling a %s upload we did not start (a late duplicate MISSION_COUNT opened it)",
+                     type_name(mission_type))
+            self._send(self._ack_message(OPERATION_CANCELLED, mission_type))
+            self.cancelled_strays += 1
+        self._strays.clear()
+
+    def _on_denied(self, now: float) -> None:
+        self.denied += 1
+        if self._denied_since is None:
+            self._denied_since, self._busy_delay_s = now, 0.0
+        if now - self._denied_since >= (self.config.retries + 1) * self.config.timeout_s - 1e-9:
+            self._fail(self._denied_error())
+            return
+        self._cancel_strays()
+        if self._busy_retry_at is not None:
+            return  # a retry is already scheduled (this DENIED answers an earlier copy)
+        # back off: the first retry after a per-item timeout, doubling up to the first-answer timeout
+        floor_s = min(self.config.item_timeout_s, self.config.timeout_s)
+        self._busy_delay_s = min(self.config.timeout_s, max(floor_s, 2 * self._busy_delay_s))
+        self._busy_retry_at = self.deadline = now + self._busy_delay_s
+        log.info("%s download: vehicle busy (DENIED); asking again in %.2f s",
+                 type_name(self.mission_type), self._busy_delay_s)
+
+    def _denied_error(self) -> MissionRejected:
+        return MissionRejected(MAV.MAV_MISSION_DENIED, len(self.items) if self.state == "items" else None)
+
+    def _busy_done(self) -> None:
+        self._denied_since = self._busy_retry_at = None
+
+    def _ask_again(self, now: float) -> None:
+        """Resend what we are waiting on (REQUEST_LIST or the next item's request)."""
+        self.resends += 1
+        self._retransmitted = True  # Karn: the answer's round trip is ambiguous
+        if self.state == "list_sent":
+            self._send(self._list_message())
+            self._arm(now, self.config.timeout_s)
+        else:
+            self._send(self._request_message(len(self.items)))
+            self._arm(now, self.config.item_timeout_s)
+
+    def poll(self, now: float) -> None:
+        if self._busy_retry_at is not None and not self.done:
+            if now < self._busy_retry_at:
+                return
+            self._busy_retry_at = None
+            self._waited_s = 0.0  # the vehicle answered: the wait for an answer starts again
+            self._ask_again(now)
+            return
+        super().poll(now)
+
+    def _result_value(self) -> DownloadResult:
+        return DownloadResult(tuple(self.items), self.mission_type, self.opaque_id, self.resends, self.count)
+
+    def _on_timeout(self, now: float) -> None:
+        if self.state == "list_sent" and self._strays:
+            self._cancel_strays()  # REQUEST_LIST unanswered: the vehicle may be busy with them (PX4)
+        self.resends += 1
+        if self.state == "list_sent":
+            self._send(self._list_message())
+            self._arm(now, self.config.timeout_s)
+        else:
+            self._send(self._request_message(len(self.items)))
+            self._arm(now, self.config.item_timeout_s)
+
+    def _give_up(self, now: float) -> None:
+        if self._denied_since is not None:
+            # still refusing when our patience ran out: the vehicle is busy, say so
+            self._fail(self._denied_error())
+            return
+        if self.state == "list_sent":
+            what = "no MISSION_COUNT after MISSION_REQUEST_LIST"
+        else:
+            what = f"no MISSION_ITEM_INT for seq {len(self.items)} of {self.count}"
+        err = LinkTimeout(f"{type_name(self.mission_type)} download "
+                          f"from system {self.target_system} on {self.link_name}: {what}, "
+                          f"{self.config.retries} retries")
+        err.partial = self._result_value() if self.state == "items" else None  # type: ignore[attr-defined]
+        self._fail(err)

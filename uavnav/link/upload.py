@@ -1,0 +1,286 @@
+"""Mission upload (GCS side), as a state machine: MISSION_COUNT(n) → vehicle MISSION_REQUEST_INT(seq)
+(ArduPilot: legacy MISSION_REQUEST) → MISSION_ITEM_INT(seq) … → vehicle MISSION_ACK.
+
+The vehicle drives: we answer whatever seq it asks for (duplicates and out-of-order requests included),
+send a few items ahead of its requests, resend when it goes quiet, and accept the ACK only once every
+item has been sent (an earlier ACCEPTED is a stale duplicate, never a silent partial). Timeouts and
+retries are the spec's (https://mavlink.io/en/services/mission.html), adaptive to the measured round trip
+(machine.py). Any non-zero MISSION_ACK ends the upload with :class:`MissionRejected`, except
+INVALID_SEQUENCE, which ArduPilot sends mid-stream when it sees an item it did not ask for and then
+carries on; it only becomes the error if the transfer then stalls.
+"""
+
+from __future__ import annotations
+
+import logging
+import re
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+from typing import Any
+
+from uavnav.errors import LinkTimeout, MissionError, MissionRejected, VehicleNotReady, mission_result_name
+from uavnav.link.connection import MAV
+from uavnav.link.machine import Machine
+from uavnav.link.wire import (
+    ACCEPTED,
+    INVALID_SEQUENCE,
+    NO_SPACE,
+    ProgressCallback,
+    mission_type_of,
+    opaque_id_of,
+    type_name,
+)
+from uavnav.mission.items import MISSION_TYPE_MISSION, MissionItem, to_message
+
+log = logging.getLogger(__name__)
+
+UPLOAD_ITEM_PATIENCE_S = 3.0
+
+
+@dataclass(frozen=True)
+class UploadResult:
+    count: int
+    mission_type: int
+    opaque_id: int            # the vehicle's id for the plan it now holds (0: it does not say)
+    legacy_requests: int      # how many requests came as the deprecated MISSION_REQUEST
+    resends: int              # messages we sent again after a timeout
+
+
+
+class UploadMachine(Machine):
+    """Upload ``items`` (seq 0..n-1) of one mission type."""
+
+    MESSAGE_TYPES = frozenset({"MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK", "STATUSTEXT"})
+
+    def __init__(self, send: Any, items: Sequence[MissionItem], *, mission_type: int = MISSION_TYPE_MISSION,
+                 progress: ProgressCallback | None = None, **kw: Any) -> None:
+        super().__init__(send, **kw)
+        for i, item in enumerate(items):
+            if item.seq != i:
+                raise MissionError(f"item {i} has seq {item.seq}; items must be numbered 0..n-1 in order")
+        self.items = [item if item.mission_type == mission_type else replace(item, mission_type=mission_type)
+                      for item in items]
+        self.mission_type = mission_type
+        self.progress = progress
+        self.state = "idle"
+        self.max_requested = -1
+        self.max_sent = -1
+        self.last_sent_seq: int | None = None
+        self.legacy_requests = 0
+        self.implied_requests = 0
+        self._implied_at: float | None = None
+        self._error_acks = 0
+        self._sent_at_seq: dict[int, float] = {}  # when each item was last sent
+        self._messages: list[Any] = [None] * len(self.items)
+        self.resends = 0
+        self.invalid_sequence_seen = False
+        self.not_ready_text: str | None = None
+
+    @property
+    def count(self) -> int:
+        return len(self.items)
+
+    def _count_message(self) -> Any:
+        return MAV.MAVLink_mission_count_message(self.target_system, self.target_component, self.count,
+                                                 self.mission_type)
+
+    def start(self, now: float) -> None:
+        self.state = "count_sent"
+        self._send(self._count_message())
+        self._sent_fresh(now)
+        self._arm(now, self.config.timeout_s)
+        if self.progress:
+            self.progress(0, self.count)
+
+    def handle(self, msg: Any, now: float) -> None:
+        mtype = msg.get_type()
+        if mtype == "STATUSTEXT":
+            text = str(msg.text).strip("\0 ")
+            if msg.get_srcSystem() == self.target_system and re.search(r"only \d+ items", text.lower()):
+                self.not_ready_text = text
+                if self.state == "no_space":
+                    self._maybe_fail_no_space(final=False)
+            return
+        if not self._is_from_target(msg) or mission_type_of(msg) != self.mission_type:
+            return
+        if mtype in ("MISSION_REQUEST_INT", "MISSION_REQUEST"):
+            self._on_request(msg.seq, legacy=mtype == "MISSION_REQUEST", now=now)
+        elif mtype == "MISSION_ACK":
+            self._on_ack(msg, now)
+
+    def _on_request(self, seq: int, *, legacy: bool, now: float) -> None:
+        if seq >= self.count or self.state == "idle":
+            log.debug("ignoring request for seq %d of a %d-item upload (stale)", seq, self.count)
+            return
+        if legacy:
+            self.legacy_requests += 1
+        self.invalid_sequence_seen = False  # the vehicle carried on after it: it was not terminal
+        fresh = seq > self.max_requested
+        if fresh:
+            self._answered(now)  # the request for a new seq is the answer to our previous item/count
+        else:
+            self._retransmitted = True  # Karn: the next round trip is ambiguous
+        sent_at = self._sent_at_seq.get(seq)
+        crossing = (fresh and sent_at is not None
+                    and now - sent_at < self._timeout_s(self.config.item_timeout_s))
+        if not crossing:  # (a pipelined item already on its way crossed this request: do not repeat it)
+            self._send_item(seq, now)
+        self.state = "items"
+        if fresh:
+            self.max_requested = seq
+            self._error_acks = 0
+            self._sent_fresh(now)
+            if self.progress:
+                self.progress(seq, self.count)
+            # Send the next items now, before the vehicle asks: its request for each then crosses the
+            # item on the wire, and our latency per item is hidden (see TransferConfig.pipeline).
+            for ahead in range(seq + 1, min(seq + 1 + self.config.pipeline, self.count)):
+                if ahead not in self._sent_at_seq:
+                    self._send_item(ahead, now)
+        self._arm_after_item(now, seq)
+
+    def _send_item(self, seq: int, now: float | None = None) -> None:
+        msg = self._messages[seq]
+        if msg is None:  # built once per item: a resend or an answer costs only the framing
+            msg = self._messages[seq] = to_message(self.items[seq], self.target_system,
+                                                        self.target_component)
+        self._send(msg)
+        self.last_sent_seq = seq
+        self.max_sent = max(self.max_sent, seq)
+        if now is not None:
+            self._sent_at_seq[seq] = now
+
+    def _all_sent(self) -> bool:
+        return self.max_sent == self.count - 1
+
+    def _on_ack(self, msg: Any, now: float) -> None:
+        result = int(msg.type)
+        if result == ACCEPTED:
+            if self.count == 0 or self._all_sent():
+                self._answered(now)
+                if self.progress:
+                    self.progress(self.count, self.count)
+                self._finish(UploadResult(self.count, self.mission_type, opaque_id_of(msg),
+                                          self.legacy_requests, self.resends))
+            else:  # a duplicated / delayed ACK of an earlier transfer: never take it as success
+                log.debug("ignoring ACCEPTED before all %d items were requested", self.count)
+            return
+        if result == INVALID_SEQUENCE and self.state == "items":
+            # ArduPilot: an item it did not expect; the transfer goes on. If that item was our resend of
+            # the highest seq it asked for, it already holds that one (its expected seq only grows, one
+            # item at a time), so it expects the next: its request was lost. Answer the implied request
+            # now instead of waiting for the vehicle's own timer (250 ms per lost request).
+            # The hint is only as good as the guess (a late duplicate of an older item also draws this
+            # ack), so the retransmit timer keeps resending the item actually requested, and the hint is
+            # sent at most once per retransmit interval.
+            self.invalid_sequence_seen = True
+            nxt = self.max_sent + 1
+            interval = self._timeout_s(self.config.item_timeout_s)
+            in_window = nxt <= self.max_requested + self.config.upload_window - 1
+            if (0 < nxt < self.count and in_window
+                    and (self._implied_at is None or now - self._implied_at >= interval)):
+                self.implied_requests += 1
+                self._implied_at = now
+                self._send_item(nxt, now)
+            return
+        seq = self.max_requested if self.max_requested >= 0 else None
+        if result == NO_SPACE and self.state == "count_sent" and self.count > 0:
+            # ArduPilot explains NO_SPACE in a STATUSTEXT ("Only 0 items are supported" before it has a
+            # home), which may arrive just after the ACK: give it a moment before deciding what it meant
+            self.state = "no_space"
+            self.deadline = now + min(0.25, self.config.timeout_s)
+            self._maybe_fail_no_space(final=False)
+            return
+        if (result == MAV.MAV_MISSION_ERROR and not self._all_sent()
+                and self._error_acks < self.config.retries):
+            # possibly a leftover of the previous transfer (PX4 acks ERROR to each item that arrives
+            # after an upload ended); a real refusal repeats each time the vehicle sees our next message
+            self._error_acks += 1
+            if self.state == "count_sent":
+                self._send(self._count_message())
+            return
+        if self._all_sent() and result == MAV.MAV_MISSION_ERROR:
+            # Once every item is out, the vehicle may have finished (its ACK lost or overtaken) and now
+            # answers a late or resent item it no longer expects: PX4 acks ERROR ("IGN MISSION_ITEM: No
+            # transfer"). Whether it holds the plan only a read-back can tell; say so instead of
+            # claiming either outcome.
+            err = LinkTimeout(f"{type_name(self.mission_type)} upload to "
+                              f"system {self.target_system} on {self.link_name}: the final MISSION_ACK was "
+                              f"lost; the resent last item drew {mission_result_name(result)}")
+            err.ack_missing = True  # type: ignore[attr-defined]
+            self._fail(err)
+            return
+        self._fail(MissionRejected(result, seq))
+
+    def _maybe_fail_no_space(self, *, final: bool) -> None:
+        text = self.not_ready_text
+        if text is not None and re.search(r"\bonly 0 items\b", text.lower()):
+            self._fail(VehicleNotReady(NO_SPACE, None, (
+                f"vehicle is not ready for a mission: it has no home position yet "
+                f"(it answered MISSION_COUNT with NO_SPACE, {text!r}); "
+                "wait for a GPS fix and home, or use --wait-ready")))
+        elif text is not None or final:
+            why = f" ({text!r})" if text else ""
+            self._fail(MissionRejected(NO_SPACE, None, (
+                f"vehicle has no room for {self.count} {type_name(self.mission_type)} "
+                f"items: {mission_result_name(NO_SPACE)}{why}")))
+
+    def poll(self, now: float) -> None:
+        if self.state == "no_space" and self.deadline is not None and now >= self.deadline:
+            self._maybe_fail_no_space(final=True)
+            return
+        super().poll(now)
+
+    def _on_timeout(self, now: float) -> None:
+        self.resends += 1
+        if self.state == "count_sent":
+            self._send(self._count_message())
+            self._arm(now, self.config.timeout_s)
+            return
+        # Resend the newest item the vehicle asked for (an old request answered on the way must not
+        # become what we keep resending) and, up to ``upload_window`` items, the ones after it that we
+        # may have sent already, plus one more. Silence after item k means our item was lost or the
+        # vehicle's next request was; both firmwares take any item whose seq is the one they expect and
+        # drop (PX4) or INVALID_SEQUENCE-ack (ArduPilot) the others, and both wait on their own retry
+        # timer (PX4 250 ms, ArduPilot 1 s) after a lost request. The vehicle's expected seq lies in
+        # [highest requested, highest sent + 1], so this covers it whichever message was lost.
+        lo = max(self.max_requested, 0)
+        hi = min(self.max_sent + 1, lo + self.config.upload_window - 1, self.count - 1)
+        for seq in range(lo, max(lo, hi) + 1):
+            self._send_item(seq, now)
+        self.implied_requests += max(0, hi - lo)
+        seq = lo
+        self._arm_after_item(now, seq)
+
+    def _arm_after_item(self, now: float, seq: int) -> None:
+        if self._all_sent():  # (the last item may have gone out ahead of its request)
+            # Waiting for the final ACK. A vehicle that finished ignores (ArduPilot) or refuses (PX4) our
+            # resends, so a lost ACK never comes back: after ten retransmit timeouts (at most the spec's
+            # 1.5 s) stop and let a read-back decide (LinkTimeout with ack_missing) instead of waiting
+            # out every retry.
+            patience = min(self.config.timeout_s, max(0.25, 10 * self._timeout_s(self.config.item_timeout_s)))
+            self._arm(now, self.config.timeout_s, patience_s=patience)
+        else:
+            # The vehicle drives an upload and re-requests on its own timer (ArduPilot 1 s), so wait at
+            # least a few of those before calling the link dead; it cancels by itself much later (5-8 s).
+            self._arm(now, self.config.item_timeout_s,
+                      patience_s=max((self.config.retries + 1) * self.config.item_timeout_s,
+                                     UPLOAD_ITEM_PATIENCE_S))
+
+    def _give_up(self, now: float) -> None:
+        if self.invalid_sequence_seen and not self._all_sent():
+            # INVALID_SEQUENCE was the last word before the end: it was terminal after all
+            err = MissionRejected(INVALID_SEQUENCE, self.max_requested)
+            err.stalled = True  # type: ignore[attr-defined]
+            self._fail(err)
+            return
+        if self.state == "count_sent":
+            what = f"no MISSION_REQUEST after MISSION_COUNT({self.count})"
+        elif self._all_sent():
+            what = f"no MISSION_ACK after the last item (seq {self.count - 1})"
+        else:
+            what = f"no MISSION_REQUEST after item {self.last_sent_seq} of {self.count}"
+        err = LinkTimeout(f"{type_name(self.mission_type)} upload to system "
+                          f"{self.target_system} on {self.link_name}: {what}, {self.config.retries} retries")
+        err.ack_missing = self._all_sent()  # type: ignore[attr-defined]
+        self._fail(err)
