@@ -11,6 +11,13 @@ Flavour differences (MAVLINK_NOTES.md): ArduPilot copter custom modes (GUIDED 4,
 ``MAV_CMD_DO_SET_MODE(1, mode)``; PX4's ``custom_mode = main << 16 | sub << 24`` (AUTO.MISSION = 4, 4);
 ArduPilot retargets in GUIDED with SET_POSITION_TARGET_GLOBAL_INT (type_mask 3576, position only), PX4
 with MAV_CMD_DO_REPOSITION; PX4's MISSION_START arms and switches to mission, ArduPilot's only sets AUTO.
+
+Telemetry is asked for, as a ground station must: ArduPilot sends little more than HEARTBEAT, STATUSTEXT
+and TIMESYNC (and HOME_POSITION once, when home is set) until a GCS sets message intervals. On connect,
+:class:`TelemetryRequests` sets an interval for every message :class:`Telemetry` reads
+(MAV_CMD_SET_MESSAGE_INTERVAL; REQUEST_DATA_STREAM where that is unsupported), asks for HOME_POSITION
+until one arrives (MAV_CMD_REQUEST_MESSAGE; MAV_CMD_GET_HOME_POSITION where that is unsupported), and
+asks again after a link drop or a reboot of the vehicle.
 """
 
 from __future__ import annotations
@@ -31,6 +38,7 @@ from uavnav.link.connection import MAV, MavConnection, VehicleIdentity
 from uavnav.link.machine import TransferConfig, drive
 from uavnav.link.plan import PlanProgress, PlanTransfer, PlanUploadReport
 from uavnav.mission.items import MISSION_TYPE_MISSION
+from uavnav.mission.mission import Flavour
 
 log = logging.getLogger(__name__)
 
@@ -54,11 +62,28 @@ def px4_custom_mode(main: int, sub: int = 0) -> int:
     return (main << 16) | (sub << 24)
 
 
-def mode_number(flavour: str, name: str) -> tuple[int, tuple[float, float, float]]:
+def as_flavour(flavour: Flavour | str) -> Flavour:
+    """``Flavour`` from an enum member or its name ("ardupilot", "px4"); ConfigError otherwise."""
+    if isinstance(flavour, Flavour):
+        return flavour
+    try:
+        return Flavour(str(flavour).lower())
+    except ValueError:
+        raise ConfigError(f"unknown flavour {flavour!r}", field="flavour",
+                          expected=", ".join(f.value for f in Flavour)) from None
+
+
+def flavour_of(identity: VehicleIdentity) -> Flavour:
+    """How to drive the vehicle: a generic MAVLink autopilot is driven as PX4 (as QGroundControl does)."""
+    return Flavour.from_firmware_type(identity.autopilot)
+
+
+def mode_number(flavour: Flavour | str, name: str) -> tuple[int, tuple[float, float, float]]:
     """(custom_mode as HEARTBEAT shows it, DO_SET_MODE params 1-3) for a mode name of ``flavour``."""
-    key = name.upper().replace("_MISSION", ".MISSION") if flavour == "px4" else name.upper()
+    flavour = as_flavour(flavour)
+    key = name.upper().replace("_MISSION", ".MISSION") if flavour is Flavour.PX4 else name.upper()
     flag = float(MAV.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED)
-    if flavour == "ardupilot":
+    if flavour is Flavour.ARDUPILOT:
         key = ARDUPILOT_ALIASES.get(key, key)
         if key not in ARDUPILOT_COPTER_MODES:
             raise ConfigError(f"unknown ArduCopter mode {name!r}", field="mode",
@@ -75,8 +100,8 @@ def mode_number(flavour: str, name: str) -> tuple[int, tuple[float, float, float
     return px4_custom_mode(main, sub), (flag, float(main), float(sub))
 
 
-def mode_name(flavour: str, custom_mode: int) -> str:
-    if flavour == "ardupilot":
+def mode_name(flavour: Flavour | str, custom_mode: int) -> str:
+    if as_flavour(flavour) is Flavour.ARDUPILOT:
         for name, number in ARDUPILOT_COPTER_MODES.items():
             if number == custom_mode:
                 return name
@@ -132,7 +157,8 @@ class StatusText:
 @dataclass(frozen=True)
 class VehicleEvent:
     """Something that happened: kind ``"item_reached"`` (value seq), ``"current"`` (seq), ``"statustext"``
-    (StatusText), ``"mode"`` (name), ``"armed"`` (bool), ``"home"`` (Home)."""
+    (StatusText), ``"mode"`` (name), ``"armed"`` (bool), ``"home"`` (Home), ``"link_restored"`` and
+    ``"reboot"`` (None)."""
 
     kind: str
     value: Any
@@ -140,17 +166,38 @@ class VehicleEvent:
 
 
 class Telemetry:
-    """Latest vehicle state, updated on the receive thread; every read is a consistent snapshot."""
+    """Latest vehicle state, updated on the receive thread; every read is a consistent snapshot.
+
+    It also notices when the vehicle must be asked for its streams again: a HEARTBEAT after more than
+    ``link_gap_s`` (wall) of silence (a link drop, or a reboot), or ``time_boot_ms`` going backwards (a
+    reboot: streams, home and GPS state start afresh). Listeners added with :meth:`add_restart_listener`
+    hear ``"link_restored"`` or ``"reboot"``; a reboot also clears home, position and the GPS fix.
+    """
 
     TYPES = ("HEARTBEAT", "GLOBAL_POSITION_INT", "HOME_POSITION", "MISSION_CURRENT", "MISSION_ITEM_REACHED",
-             "STATUSTEXT", "GPS_RAW_INT", "EXTENDED_SYS_STATE", "SYS_STATUS")
+             "STATUSTEXT", "GPS_RAW_INT", "EXTENDED_SYS_STATE", "SYS_STATUS", "SYSTEM_TIME")
+    STREAMED = frozenset({"GLOBAL_POSITION_INT", "GPS_RAW_INT", "SYS_STATUS", "EXTENDED_SYS_STATE",
+                          "MISSION_CURRENT"})
+    """Types that arrive only while a stream is on (on ArduPilot: only when asked for)."""
+    BOOT_CLOCK_SLACK_MS = 1000  # reordered datagrams may step back a little; a reboot steps back more
 
-    def __init__(self, conn: MavConnection, identity: VehicleIdentity, *, max_events: int = 1000) -> None:
+    def __init__(self, conn: MavConnection, identity: VehicleIdentity, *, max_events: int = 1000,
+                 link_gap_s: float = 3.0) -> None:
         self._identity = identity
+        self._flavour = flavour_of(identity)
         self._cond = threading.Condition()
+        self.link_gap_s = link_gap_s
         self.position: Position | None = None
         self.home: Home | None = None
+        self.home_messages = 0  # HOME_POSITION messages received (a request's answer is a new one)
         self.gps_fix_type = 0
+        self.battery_remaining_pct: int | None = None
+        self.last_heartbeat_s: float | None = None
+        self.last_stream_s: float | None = None  # when a STREAMED message last arrived
+        self.time_boot_ms: int | None = None
+        self.link_drops = 0
+        self.reboots = 0
+        self._restart_listeners: list[Callable[[str], None]] = []
         self.custom_mode: int | None = None
         self.base_mode = 0
         self.system_status = 0
@@ -170,6 +217,34 @@ class Telemetry:
     @property
     def armed(self) -> bool:
         return bool(self.base_mode & MAV.MAV_MODE_FLAG_SAFETY_ARMED)
+
+    def add_restart_listener(self, listener: Callable[[str], None]) -> None:
+        """Call ``listener("link_restored" | "reboot")`` (on the receive thread; keep it quick)."""
+        with self._cond:
+            self._restart_listeners.append(listener)
+
+    def _restarted(self, kind: str, now: float) -> None:
+        if kind == "reboot":
+            self.reboots += 1
+            self.home = None  # the rebooted vehicle sets (and may move) its home anew
+            self.position = None
+            self.gps_fix_type = 0
+        else:
+            self.link_drops += 1
+        self._event(kind, None, now)
+        for listener in self._restart_listeners:
+            try:
+                listener(kind)
+            except Exception:
+                log.exception("telemetry restart listener raised")
+
+    def _boot_clock(self, time_boot_ms: int, now: float) -> None:
+        if self.time_boot_ms is not None and time_boot_ms < self.time_boot_ms - self.BOOT_CLOCK_SLACK_MS:
+            log.info("vehicle clock went back from %d to %d ms: it rebooted", self.time_boot_ms, time_boot_ms)
+            self.time_boot_ms = time_boot_ms
+            self._restarted("reboot", now)
+        self.time_boot_ms = time_boot_ms if self.time_boot_ms is None else max(self.time_boot_ms,
+                                                                                 time_boot_ms)
 
     def add_listener(self, listener: Callable[[VehicleEvent], None]) -> None:
         """Call ``listener(event)`` (on the receive thread; keep it quick) for each new event."""
@@ -191,7 +266,10 @@ class Telemetry:
         mtype = msg.get_type()
         now = time.monotonic()
         with self._cond:
+            if mtype in self.STREAMED:
+                self.last_stream_s = now
             if mtype == "GLOBAL_POSITION_INT":
+                self._boot_clock(int(msg.time_boot_ms), now)
                 self.position = Position(msg.lat / 1e7, msg.lon / 1e7, msg.alt / 1000.0,
                                          msg.relative_alt / 1000.0, msg.vx / 100.0, msg.vy / 100.0,
                                          msg.vz / 100.0, None if msg.hdg == 65535 else msg.hdg / 100.0,
@@ -199,15 +277,21 @@ class Telemetry:
             elif mtype == "HEARTBEAT":
                 if msg.get_srcComponent() != self._identity.component_id:
                     return
+                silent_s = None if self.last_heartbeat_s is None else now - self.last_heartbeat_s
+                self.last_heartbeat_s = now
+                if silent_s is not None and silent_s > self.link_gap_s:
+                    log.info("HEARTBEAT again after %.1f s of silence", silent_s)
+                    self._restarted("link_restored", now)
                 armed_before = self.armed
                 if self.custom_mode != msg.custom_mode:
-                    self._event("mode", mode_name(self._identity.flavour, msg.custom_mode), now)
+                    self._event("mode", mode_name(self._flavour, msg.custom_mode), now)
                 self.custom_mode, self.base_mode = int(msg.custom_mode), int(msg.base_mode)
                 self.system_status = int(msg.system_status)
                 if self.armed != armed_before:
                     self._event("armed", self.armed, now)
             elif mtype == "HOME_POSITION":
                 home = Home(msg.latitude / 1e7, msg.longitude / 1e7, msg.altitude / 1000.0)
+                self.home_messages += 1
                 if home != self.home:
                     self.home = home
                     self._event("home", home, now)
@@ -215,6 +299,11 @@ class Telemetry:
                 self.gps_fix_type = int(msg.fix_type)
             elif mtype == "EXTENDED_SYS_STATE":
                 self.landed_state = int(msg.landed_state)
+            elif mtype == "SYS_STATUS":
+                pct = int(msg.battery_remaining)
+                self.battery_remaining_pct = None if pct < 0 else pct  # -1: not estimated
+            elif mtype == "SYSTEM_TIME":
+                self._boot_clock(int(msg.time_boot_ms), now)
             elif mtype == "MISSION_CURRENT":
                 if self.current_seq != msg.seq:
                     self._event("current", int(msg.seq), now)
@@ -242,6 +331,184 @@ class Telemetry:
                 self._cond.wait(min(remaining, 0.5))
 
 
+# ------------------------------------------------------------------------------------- telemetry requests
+@dataclass(frozen=True)
+class StreamRequest:
+    """A message :class:`Telemetry` reads and the rate to ask for, in Hz of the vehicle's own clock
+    (a SITL at speedup 10 sends ten times as many per wall second)."""
+
+    message_id: int
+    rate_hz: float
+
+    @property
+    def interval_us(self) -> int:
+        return round(1e6 / self.rate_hz)
+
+
+TELEMETRY_STREAMS: tuple[StreamRequest, ...] = (
+    StreamRequest(MAV.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, 10.0),
+    StreamRequest(MAV.MAVLINK_MSG_ID_GPS_RAW_INT, 2.0),
+    StreamRequest(MAV.MAVLINK_MSG_ID_SYS_STATUS, 1.0),
+    StreamRequest(MAV.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, 2.0),
+    StreamRequest(MAV.MAVLINK_MSG_ID_MISSION_CURRENT, 2.0),
+    # home moves (ArduCopter sets it again where it arms); a slow stream keeps it current
+    StreamRequest(MAV.MAVLINK_MSG_ID_HOME_POSITION, 0.5),
+)
+"""What uavnav asks every vehicle for on connect."""
+
+LEGACY_STREAMS: tuple[tuple[int, float], ...] = (
+    (MAV.MAV_DATA_STREAM_POSITION, 10.0),         # ArduPilot: GLOBAL_POSITION_INT, LOCAL_POSITION_NED
+    (MAV.MAV_DATA_STREAM_EXTENDED_STATUS, 2.0),   # SYS_STATUS, GPS_RAW_INT, MISSION_CURRENT, ...
+)
+"""REQUEST_DATA_STREAM (stream id, Hz) for vehicles without SET_MESSAGE_INTERVAL. ArduCopter puts
+EXTENDED_SYS_STATE in no stream, so there the landed state stays unknown."""
+
+
+class TelemetryRequests:
+    """Asks the vehicle for the streams :class:`Telemetry` reads, on a thread of its own.
+
+    A round sets every interval with MAV_CMD_SET_MESSAGE_INTERVAL; a vehicle that answers UNSUPPORTED
+    (or nothing) gets REQUEST_DATA_STREAM instead. HOME_POSITION is then requested every
+    ``home_retry_s`` until one arrives (MAV_CMD_REQUEST_MESSAGE; MAV_CMD_GET_HOME_POSITION if that is
+    UNSUPPORTED): ArduPilot accepts the request before it has a home and simply sends nothing.
+    A new round starts after a link drop or a reboot (:class:`Telemetry` tells), and when heartbeats
+    arrive but no streamed message has for ``quiet_s`` (an answer lost, or a reboot we missed).
+    An interval set through :meth:`Vehicle.command_result` is remembered and asked for in later rounds.
+    """
+
+    def __init__(self, vehicle: Vehicle, streams: Sequence[StreamRequest] = TELEMETRY_STREAMS, *,
+                 home_retry_s: float = 1.0, quiet_s: float = 5.0) -> None:
+        self._vehicle = vehicle
+        self._telemetry = vehicle.telemetry
+        self.home_retry_s = home_retry_s
+        self.quiet_s = quiet_s
+        self.lock = threading.RLock()  # one SET_MESSAGE_INTERVAL at a time, so the newest wish wins
+        self._intervals_us: dict[int, int] = {s.message_id: s.interval_us for s in streams}
+        self.results: dict[int, int | None] = {}  # message id -> MAV_RESULT of its last request
+        self.method: str | None = None  # "message_interval" or "data_stream", once a round is done
+        self.rounds = 0
+        self.home_requests = 0
+        self._home_command = MAV.MAV_CMD_REQUEST_MESSAGE
+        self._home_pending = True
+        self._home_seen = 0  # Telemetry.home_messages when the current home request began
+        self._asked_s = -math.inf
+        self._home_asked_s = -math.inf
+        self._wanted = True
+        self._wake = threading.Event()
+        self._stop = threading.Event()
+        self.first_round = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True,
+                                        name=f"telemetry-requests {vehicle.conn.url}")
+        self._telemetry.add_restart_listener(self._on_restart)
+
+    def start(self) -> TelemetryRequests:
+        self._thread.start()
+        return self
+
+    def close(self) -> None:
+        self._stop.set()
+        self._wake.set()
+        if self._thread.is_alive() and self._thread is not threading.current_thread():
+            self._thread.join(timeout=2.0)
+
+    def remember(self, message_id: int, interval_us: float) -> None:
+        """Ask for ``message_id`` at ``interval_us`` in later rounds too (-1 off, 0 the default)."""
+        with self.lock:
+            self._intervals_us[int(message_id)] = round(interval_us)
+
+    def request_again(self, why: str = "asked") -> None:
+        """Start a new round soon (on the requests thread)."""
+        log.info("asking %s for telemetry again: %s", self._vehicle.conn.url, why)
+        self._wanted = True
+        self._wake.set()
+
+    def _on_restart(self, kind: str) -> None:
+        self.request_again(kind.replace("_", " "))
+
+    # ------------------------------------------------------------------ the thread
+    def _run(self) -> None:
+        try:
+            while not self._stop.is_set():
+                now = time.monotonic()
+                if self._wanted or self._quiet(now):
+                    self._wanted = False
+                    self._round()
+                    self.first_round.set()
+                    now = time.monotonic()
+                if self._home_pending and self._telemetry.home_messages > self._home_seen:
+                    self._home_pending = False
+                if self._home_pending and now - self._home_asked_s >= self.home_retry_s:
+                    self._ask_home()
+                self._wake.wait(0.25)
+                self._wake.clear()
+        except LinkError as exc:  # the connection closed under us: nothing more to ask
+            log.debug("telemetry requests on %s stop: %s", self._vehicle.conn.url, exc)
+        finally:
+            self.first_round.set()
+
+    def _quiet(self, now: float) -> bool:
+        """Heartbeats but no streams for ``quiet_s`` since the last round: ask again."""
+        t = self._telemetry
+        if now - self._asked_s < self.quiet_s or t.last_heartbeat_s is None:
+            return False
+        if now - t.last_heartbeat_s > t.link_gap_s:
+            return False  # nobody is there: the next heartbeat after the gap starts a round
+        return t.last_stream_s is None or now - t.last_stream_s > self.quiet_s
+
+    def _round(self) -> None:
+        self.rounds += 1
+        self._asked_s = time.monotonic()
+        self._home_pending = True
+        self._home_seen = self._telemetry.home_messages
+        self._home_asked_s = -math.inf
+        with self.lock:
+            wanted = dict(self._intervals_us)
+        method = "message_interval"
+        for message_id, interval_us in wanted.items():
+            if self._stop.is_set():
+                return
+            with self.lock:
+                interval_us = self._intervals_us.get(message_id, interval_us)
+                try:
+                    result: int | None = self._vehicle.command_result(
+                        MAV.MAV_CMD_SET_MESSAGE_INTERVAL, message_id, interval_us, remember=False)
+                except LinkTimeout:
+                    result = None
+            self.results[message_id] = result
+            if result in (None, MAV.MAV_RESULT_UNSUPPORTED):
+                method = "data_stream"  # no SET_MESSAGE_INTERVAL here: nothing else will do better
+                break
+            if result != MAV.MAV_RESULT_ACCEPTED:
+                log.info("vehicle on %s refused an interval for message %d: %s", self._vehicle.conn.url,
+                         message_id, mav_result_name(result))
+        if method == "data_stream":
+            self._request_data_streams()
+        self.method = method
+        self._asked_s = time.monotonic()
+
+    def _request_data_streams(self) -> None:
+        v = self._vehicle
+        for stream_id, rate_hz in LEGACY_STREAMS:  # no answer exists for it
+            v.conn.send(MAV.MAVLink_request_data_stream_message(
+                v.identity.system_id, v.identity.component_id, stream_id, max(1, round(rate_hz)), 1))
+
+    def _ask_home(self) -> None:
+        self.home_requests += 1
+        params: tuple[float, ...] = ((MAV.MAVLINK_MSG_ID_HOME_POSITION,)
+                                     if self._home_command == MAV.MAV_CMD_REQUEST_MESSAGE else ())
+        try:
+            result = self._vehicle.command_result(self._home_command, *params)
+        except LinkTimeout:
+            result = None  # asked again after home_retry_s
+        self._home_asked_s = time.monotonic()  # the retry period counts from the answer
+        if result == MAV.MAV_RESULT_UNSUPPORTED:
+            if self._home_command == MAV.MAV_CMD_REQUEST_MESSAGE:
+                self._home_command = MAV.MAV_CMD_GET_HOME_POSITION
+                self._home_asked_s = -math.inf
+            else:  # neither: home comes unasked or not at all
+                self._home_pending = False
+
+
 # ------------------------------------------------------------------------------------------ vehicle
 class Vehicle:
     """One connected autopilot. Build with :meth:`connect`; close it (or use ``with``)."""
@@ -254,17 +521,23 @@ class Vehicle:
         self.config = config or TransferConfig()
         self.telemetry = Telemetry(conn, self.identity)
         self.missions = MissionClient(conn, self.config)
-        self.plans = PlanTransfer(self.missions, self.identity.flavour, home=self._planned_home)
+        self.plans = PlanTransfer(self.missions, self.flavour, home=self._planned_home)
         self.capabilities: int | None = None
+        self.requests: TelemetryRequests | None = None
 
     @classmethod
     def connect(cls, url: str, *, timeout_s: float = 10.0, signing_key: str | bytes | None = None,
                 baud: int = 57600, config: TransferConfig | None = None, target_system: int | None = None,
                 source_system: int = 255, source_component: int = 190,
-                request_capabilities: bool = True) -> Vehicle:
-        """Open ``url`` (pymavlink syntax), wait for the vehicle's HEARTBEAT, ask for its capabilities.
+                request_capabilities: bool = True,
+                telemetry: Sequence[StreamRequest] | None = TELEMETRY_STREAMS,
+                first_request_wait_s: float = 1.0) -> Vehicle:
+        """Open ``url`` (pymavlink syntax), wait for the vehicle's HEARTBEAT, ask for its capabilities
+        and for ``telemetry`` (None: ask for nothing; see :class:`TelemetryRequests`).
 
-        Raises ConfigError (bad URL), LinkError (cannot open) or LinkTimeout (no vehicle in time).
+        The telemetry requests run on their own thread; connect waits at most ``first_request_wait_s``
+        for their first round (milliseconds on a vehicle that answers). Raises ConfigError (bad URL),
+        LinkError (cannot open) or LinkTimeout (no vehicle in time).
         """
         conn = MavConnection.open(url, baud=baud, signing_key=signing_key, timeout_s=timeout_s,
                                   target_system=target_system, source_system=source_system,
@@ -273,12 +546,25 @@ class Vehicle:
             vehicle = cls(conn, config=config)
             if request_capabilities:
                 vehicle._request_capabilities()
+            if telemetry is not None:
+                vehicle.request_telemetry(telemetry, wait_s=first_request_wait_s)
         except BaseException:
             conn.close()
             raise
         return vehicle
 
+    def request_telemetry(self, streams: Sequence[StreamRequest] = TELEMETRY_STREAMS, *,
+                          wait_s: float = 1.0) -> TelemetryRequests:
+        """Start asking for ``streams`` (and home), now and after every link drop or reboot; wait up to
+        ``wait_s`` for the first round of answers. Idempotent."""
+        if self.requests is None:
+            self.requests = TelemetryRequests(self, streams).start()
+        self.requests.first_round.wait(wait_s)
+        return self.requests
+
     def close(self) -> None:
+        if self.requests is not None:
+            self.requests.close()
         self.telemetry.close()
         self.conn.close()
 
@@ -289,9 +575,9 @@ class Vehicle:
         self.close()
 
     @property
-    def flavour(self) -> str:
-        """``"ardupilot"`` or ``"px4"`` (a generic MAVLink autopilot is driven as PX4)."""
-        return "ardupilot" if self.identity.flavour == "ardupilot" else "px4"
+    def flavour(self) -> Flavour:
+        """ARDUPILOT or PX4 (a generic MAVLink autopilot is driven as PX4); equal to its name."""
+        return flavour_of(self.identity)
 
     def _planned_home(self) -> Any:
         home = self.telemetry.home
@@ -327,8 +613,22 @@ class Vehicle:
 
     # ------------------------------------------------------------------ commands
     def command_result(self, command: int, *params: float, use_int: bool = False,
-                       frame: int = MAV.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT) -> int:
-        """Send a command (COMMAND_LONG, or COMMAND_INT with ``use_int``) with retries; its MAV_RESULT."""
+                       frame: int = MAV.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, remember: bool = True) -> int:
+        """Send a command (COMMAND_LONG, or COMMAND_INT with ``use_int``) with retries; its MAV_RESULT.
+
+        An accepted SET_MESSAGE_INTERVAL is remembered (unless ``remember=False``) and asked for again
+        after a link drop or a reboot, as the vehicle then forgets it.
+        """
+        requests = self.requests
+        if command == MAV.MAV_CMD_SET_MESSAGE_INTERVAL and remember and requests is not None and params:
+            with requests.lock:  # after any round in flight, so this wish is the one the vehicle keeps
+                result = self._command_result(command, params, use_int, frame)
+                if result == MAV.MAV_RESULT_ACCEPTED:
+                    requests.remember(int(params[0]), params[1] if len(params) > 1 else 0.0)
+                return result
+        return self._command_result(command, params, use_int, frame)
+
+    def _command_result(self, command: int, params: Sequence[float], use_int: bool, frame: int) -> int:
         machine = CommandMachine(self.conn.send, command, tuple(params), use_int=use_int, frame=frame,
                                  **self.missions._kw())
         return int(drive(self.conn, machine))
@@ -392,7 +692,7 @@ class Vehicle:
         relative); PX4: arm, NAV_TAKEOFF(param7 AMSL)."""
         if not (alt_m > 0 and math.isfinite(alt_m)):
             raise ConfigError(f"takeoff altitude must be > 0 m, got {alt_m}", field="alt_m")
-        if self.flavour == "ardupilot":
+        if self.flavour is Flavour.ARDUPILOT:
             self.set_mode("GUIDED")
             if not self.armed:
                 self.arm()
@@ -415,7 +715,7 @@ class Vehicle:
     def start_mission(self, *, first_seq: int = 0) -> None:
         """Fly the uploaded mission from ``first_seq``. PX4: MISSION_START (it arms and switches to
         AUTO.MISSION). ArduPilot: arm in GUIDED if needed, then MISSION_START, which selects AUTO."""
-        if self.flavour == "ardupilot" and not self.armed:
+        if self.flavour is Flavour.ARDUPILOT and not self.armed:
             self.set_mode("GUIDED")
             self.arm()
         self.command(MAV.MAV_CMD_MISSION_START, first_seq, 0, what="mission start")
@@ -436,9 +736,9 @@ class Vehicle:
         if not math.isfinite(alt_m):
             raise ConfigError(f"alt_m must be finite, got {alt_m}", field="alt_m")
         if method == "auto":
-            method = "setpoint" if self.flavour == "ardupilot" else "command"
+            method = "setpoint" if self.flavour is Flavour.ARDUPILOT else "command"
         if method == "setpoint":
-            if self.flavour == "ardupilot":
+            if self.flavour is Flavour.ARDUPILOT:
                 self.set_mode("GUIDED")
             boot_ms = self.telemetry.position.time_boot_ms if self.telemetry.position else 0
             self.conn.send(MAV.MAVLink_set_position_target_global_int_message(
