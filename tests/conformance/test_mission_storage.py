@@ -1,0 +1,137 @@
+"""What each autopilot stores: the corpus uploaded with ``uavnav upload``, read back independently.
+
+The same session runs on the mock and on the real firmware of each flavour (``ardupilot_vehicle`` /
+``px4_vehicle``): upload a corpus file (every command the storage table knows, both file formats, fence
+and rally) with the project's own CLI, which must exit 0 (its verify passes), then read every list back
+with raw pymavlink and require it to equal the file's items put through uavnav.mission.storage — the
+table must predict the firmware exactly. An over-capacity upload is refused and leaves the mission.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+from typing import Any
+
+import pytest
+from pymavlink import mavutil
+
+from tests.data.missions.corpus import HERE as CORPUS
+from tests.data.missions.corpus import HOMES
+from uavnav.mission import Flavour, Mission, convert_flavour, load_mission
+from uavnav.mission.formats.wpl import write_wpl
+from uavnav.mission.items import (
+    MISSION_TYPE_FENCE,
+    MISSION_TYPE_MISSION,
+    MISSION_TYPE_RALLY,
+    MissionItem,
+    canonical_frame,
+    from_message,
+)
+from uavnav.mission.mission import home_item
+from uavnav.mission.storage import stored_item
+
+pytestmark = pytest.mark.integration
+
+M = mavutil.mavlink
+CAPACITY = {Flavour.ARDUPILOT: 650, Flavour.PX4: 10000}  # the real firmwares' mission capacity
+
+
+# ------------------------------------------------------------------------------ independent read-back
+def _read_back(url: str, sysid: int, mission_type: int, timeout_s: float = 20.0) -> list[MissionItem]:
+    """Every item of one list, with plain pymavlink (MISSION_REQUEST_LIST / MISSION_REQUEST_INT)."""
+    conn = mavutil.mavlink_connection(url, source_system=246, source_component=190)
+    try:
+        deadline = time.monotonic() + timeout_s
+        while conn.recv_match(type="HEARTBEAT", blocking=True, timeout=1) is None:
+            assert time.monotonic() < deadline, "no HEARTBEAT"
+        count = None
+        while count is None:
+            assert time.monotonic() < deadline, "no MISSION_COUNT"
+            conn.mav.mission_request_list_send(sysid, 1, mission_type)
+            msg = conn.recv_match(type="MISSION_COUNT", blocking=True, timeout=1)
+            if msg is not None and getattr(msg, "mission_type", 0) == mission_type:
+                count = msg.count
+        items: list[MissionItem] = []
+        while len(items) < count:
+            assert time.monotonic() < deadline, f"item {len(items)} of {count} never came"
+            conn.mav.mission_request_int_send(sysid, 1, len(items), mission_type)
+            msg = conn.recv_match(type="MISSION_ITEM_INT", blocking=True, timeout=0.5)
+            if msg is not None and msg.seq == len(items) and msg.mission_type == mission_type:
+                items.append(from_message(msg))
+        conn.mav.mission_ack_send(sysid, 1, M.MAV_MISSION_ACCEPTED, mission_type)
+        return items
+    finally:
+        conn.close()
+
+
+def _key(it: MissionItem) -> tuple[Any, ...]:
+    """What must be equal: every field, frames in plain form, floats with NaN == NaN."""
+    def f(v: float) -> Any:
+        return "nan" if math.isnan(v) else v
+    return (it.seq, it.mission_type, it.command, canonical_frame(it.frame), it.autocontinue,
+            f(it.param1), f(it.param2), f(it.param3), f(it.param4), it.x, it.y, f(it.z))
+
+
+def _expect_stored(sent: tuple[MissionItem, ...], got: list[MissionItem], flavour: Flavour) -> None:
+    assert len(got) == len(sent)
+    start = 0
+    if flavour.reserves_home and sent and sent[0].mission_type == MISSION_TYPE_MISSION:
+        # ArduPilot answers seq 0 with its own home, an absolute NAV_WAYPOINT
+        assert (got[0].command, got[0].frame) == (M.MAV_CMD_NAV_WAYPOINT, M.MAV_FRAME_GLOBAL)
+        start = 1
+    wrong = [(_key(stored_item(s, flavour)), _key(g)) for s, g in zip(sent[start:], got[start:], strict=True)
+             if _key(stored_item(s, flavour)) != _key(g)]
+    assert wrong == [], "predicted != read back:\n" + "\n".join(f"{a}\n{b}" for a, b in wrong)
+
+
+def _upload(target: Any, path: Path, *extra: str) -> Any:
+    return target.run(["uavnav", "upload", str(path), "--connect", target.url, "--wait-ready", "90", *extra],
+                      timeout_s=180)
+
+
+def _vehicle_mission(path: Path, flavour: Flavour) -> Mission:
+    return convert_flavour(load_mission(path), flavour, default_home=HOMES[flavour])
+
+
+# ------------------------------------------------------------------------------ the session
+def _session(target: Any, flavour: Flavour, tmp_path: Path) -> None:
+    sysid = target.sysid
+    # .waypoints: the mission list
+    wpl = CORPUS / f"{flavour}_commands.waypoints"
+    r = _upload(target, wpl)
+    assert r.returncode == 0, r.stdout + r.stderr
+    sent = _vehicle_mission(wpl, flavour)
+    _expect_stored(sent.items, target.call(_read_back, target.url, sysid, MISSION_TYPE_MISSION), flavour)
+
+    # .plan: mission, fence and rally
+    plan = CORPUS / f"{flavour}_commands.plan"
+    r = _upload(target, plan)
+    assert r.returncode == 0, r.stdout + r.stderr
+    sent = _vehicle_mission(plan, flavour)
+    for mtype in (MISSION_TYPE_MISSION, MISSION_TYPE_FENCE, MISSION_TYPE_RALLY):
+        _expect_stored(sent.items_of(mtype), target.call(_read_back, target.url, sysid, mtype), flavour)
+
+    # one item over the capacity: refused, and the mission from the .plan stays
+    home = HOMES[flavour]
+    base = sent.items[1] if flavour.reserves_home else sent.items[0]
+    n = CAPACITY[flavour] + 1
+    items = [home_item(home)] if flavour.reserves_home else []
+    items += [MissionItem(seq=len(items) + k, frame=M.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+                          command=M.MAV_CMD_NAV_WAYPOINT, x=base.x, y=base.y, z=10.0 + k % 50)
+              for k in range(n - len(items))]
+    big = tmp_path / "over_capacity.waypoints"
+    write_wpl(Mission(items=tuple(items), flavour=flavour, home=home), big)
+    r = _upload(target, big, "--mission-type", "mission")
+    assert r.returncode == 1, r.stdout + r.stderr
+    assert "NO_SPACE" in r.stdout + r.stderr
+    _expect_stored(sent.items, target.call(_read_back, target.url, sysid, MISSION_TYPE_MISSION), flavour)
+
+
+def test_ardupilot_stores_the_corpus_as_the_table_says(ardupilot_vehicle: Any, tmp_path: Path) -> None:
+    _session(ardupilot_vehicle, Flavour.ARDUPILOT, tmp_path)
+
+
+def test_px4_stores_the_corpus_as_the_table_says(px4_vehicle: Any, tmp_path: Path) -> None:
+    _session(px4_vehicle, Flavour.PX4, tmp_path)
