@@ -75,23 +75,38 @@ def skip_reason(env: str) -> str:
             "autopilots')")
 
 
-def _free_px4_instance() -> int:
-    """The lowest PX4 instance number no running px4 holds (px4 flocks /tmp/px4_lock-N machine-wide)."""
+def _locked(path: str, lock: Callable[[int, int], Any]) -> bool:
+    try:
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
+    except OSError:
+        return True
+    try:
+        lock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        lock(fd, fcntl.LOCK_UN)
+        return False
+    except OSError:
+        return True
+    finally:
+        os.close(fd)
+
+
+def _reserve_px4_instance() -> tuple[int, int]:
+    """A PX4 instance number no px4 holds and no other test process has reserved: (number, lock fd).
+
+    px4 keeps a POSIX lock on /tmp/px4_lock-N while it runs; between choosing N and px4 taking that lock
+    another process could choose N too, so N is also reserved with our own flock until the fd is closed.
+    """
     for n in range(10):
-        path = f"/tmp/px4_lock-{n}"
-        try:
-            fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
-        except OSError:
+        if _locked(f"/tmp/px4_lock-{n}", fcntl.lockf):
             continue
+        fd = os.open(f"/tmp/uavnav-px4-instance-{n}", os.O_RDWR | os.O_CREAT, 0o666)
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            fcntl.flock(fd, fcntl.LOCK_UN)
-            return n
         except OSError:
-            continue
-        finally:
             os.close(fd)
-    raise AutopilotStartError("no free PX4 instance number in 0..9 (/tmp/px4_lock-N all held)")
+            continue
+        return n, fd
+    raise AutopilotStartError("no free PX4 instance number in 0..9")
 
 
 def _px4_tree(start_sh: Path, into: Path) -> Path:
@@ -159,6 +174,7 @@ class RealAutopilot:
         self._keep = keep_workdir
         self._proc: subprocess.Popen[bytes] | None = None
         self._ns: _NetnsThread | None = None
+        self.on_stop: list[Callable[[], None]] = []
 
     # -------------------------------------------------------------------- lifecycle
     def start(self, heartbeat_timeout_s: float = 60.0) -> RealAutopilot:
@@ -230,6 +246,8 @@ class RealAutopilot:
             self._proc = None
         if not self._keep:
             shutil.rmtree(self.workdir, ignore_errors=True)
+        while self.on_stop:
+            self.on_stop.pop()()
         return code
 
     def __enter__(self) -> RealAutopilot:
@@ -263,7 +281,8 @@ class RealAutopilot:
             return list(argv)
         return ["nsenter", f"--net=/proc/{self.pid}/ns/net", "--", *argv]
 
-    def run(self, argv: Sequence[str], *, timeout_s: float = 120.0, **kw: Any) -> subprocess.CompletedProcess[str]:
+    def run(self, argv: Sequence[str], *, timeout_s: float = 120.0,
+            **kw: Any) -> subprocess.CompletedProcess[str]:
         return subprocess.run(self.command(argv), capture_output=True, text=True, timeout=timeout_s,
                               stdin=subprocess.DEVNULL, **kw)
 
@@ -303,14 +322,16 @@ def px4(start_sh: Path, *, speedup: float = 10.0, params: dict[str, float] | Non
     """A PX4 SIH quadrotor (``start.sh``), fresh parameters and mission, no flight logs."""
     workdir = Path(tempfile.mkdtemp(prefix="uavnav-px4-"))
     script = _px4_tree(start_sh, workdir / "px4")
-    instance = _free_px4_instance()
+    instance, reservation = _reserve_px4_instance()
     env = dict(os.environ)
     env["PX4_PARAM_SDLOG_MODE"] = "-1"
     for name, value in (params or {}).items():
         env[f"PX4_PARAM_{name}"] = f"{value:g}"
     argv = [str(script), str(instance), f"{speedup:g}", str(workdir / "instance")]
-    return RealAutopilot("px4", argv, workdir=workdir, env=env, log_name="px4.log", sysid=instance + 1,
-                         keep_workdir=keep_workdir)
+    ap = RealAutopilot("px4", argv, workdir=workdir, env=env, log_name="px4.log", sysid=instance + 1,
+                       keep_workdir=keep_workdir)
+    ap.on_stop.append(lambda: os.close(reservation))
+    return ap
 
 
 @contextlib.contextmanager

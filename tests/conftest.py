@@ -32,15 +32,42 @@ def sitl_mock() -> Iterator[Callable[..., MockProcess]]:
 
 
 # ---------------------------------------------------------------------------- real autopilots
-def _real(kind: str) -> Iterator[Any]:
+def _firmware(kind: str) -> tuple[Any, str]:
     from tests import autopilots
 
     if kind == "ardupilot":
-        path, env = autopilots.ardupilot_binary(), autopilots.ARDUPILOT_ENV
-    else:
-        path, env = autopilots.px4_start_script(), autopilots.PX4_ENV
-    if path is None:
-        pytest.skip(autopilots.skip_reason(env))
+        return autopilots.ardupilot_binary(), autopilots.ARDUPILOT_ENV
+    return autopilots.px4_start_script(), autopilots.PX4_ENV
+
+
+def _needs(item: pytest.Item) -> set[str]:
+    """Which real firmwares a test uses: the real_* fixtures, or the "real" side of a conformance target."""
+    names = set(getattr(item, "fixturenames", ()))
+    params = getattr(getattr(item, "callspec", None), "params", {})
+    return {kind for kind in ("ardupilot", "px4")
+            if f"real_{kind}" in names or params.get(f"{kind}_vehicle") == "real"
+            or params.get("real_firmware") == kind}
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Every test on a real firmware is marked ``real_sitl``; without the firmware it is skipped, with
+    the reason and the variable that enables it."""
+    from tests import autopilots
+
+    for item in items:
+        for kind in sorted(_needs(item)):
+            item.add_marker(pytest.mark.real_sitl)
+            path, env = _firmware(kind)
+            if path is None:
+                item.add_marker(pytest.mark.skip(reason=autopilots.skip_reason(env)))
+
+
+def _real(kind: str) -> Iterator[Any]:
+    from tests import autopilots
+
+    path, env = _firmware(kind)
+    if path is None:  # reached only through getfixturevalue in a test not named in _needs
+        raise RuntimeError(f"this test needs {env}; request the real_{kind} fixture directly")
     if not path.exists():
         pytest.fail(f"{env}={path}: no such file")
     ap = autopilots.ardupilot(path) if kind == "ardupilot" else autopilots.px4(path)

@@ -39,7 +39,8 @@ class MockTarget:
     def command(self, argv: Sequence[str]) -> list[str]:
         return list(argv)
 
-    def run(self, argv: Sequence[str], *, timeout_s: float = 120.0, **kw: Any) -> subprocess.CompletedProcess[str]:
+    def run(self, argv: Sequence[str], *, timeout_s: float = 120.0,
+            **kw: Any) -> subprocess.CompletedProcess[str]:
         return subprocess.run(list(argv), capture_output=True, text=True, timeout=timeout_s,
                               stdin=subprocess.DEVNULL, **kw)
 

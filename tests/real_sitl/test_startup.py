@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import pytest
 from pymavlink import mavutil
 
-pytestmark = [pytest.mark.real_sitl, pytest.mark.integration]
+pytestmark = pytest.mark.integration
 
 
-def _heartbeat(url: str) -> object:
+def _heartbeat(url: str) -> Any:
     conn = mavutil.mavlink_connection(url, source_system=250)
     try:
         return conn.recv_match(type="HEARTBEAT", blocking=True, timeout=10)
@@ -16,10 +18,11 @@ def _heartbeat(url: str) -> object:
         conn.close()
 
 
-@pytest.mark.parametrize("kind", ["ardupilot", "px4"])
-def test_firmware_sends_heartbeat(kind: str, request: pytest.FixtureRequest) -> None:
-    ap = request.getfixturevalue(f"real_{kind}")
-    hb = ap.call(_heartbeat, ap.url)
-    assert hb is not None
-    assert hb.autopilot == (mavutil.mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA if kind == "ardupilot"
-                            else mavutil.mavlink.MAV_AUTOPILOT_PX4)
+def test_arducopter_sends_heartbeat(real_ardupilot: Any) -> None:
+    hb = real_ardupilot.call(_heartbeat, real_ardupilot.url)
+    assert hb is not None and hb.autopilot == mavutil.mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
+
+
+def test_px4_sends_heartbeat(real_px4: Any) -> None:
+    hb = real_px4.call(_heartbeat, real_px4.url)
+    assert hb is not None and hb.autopilot == mavutil.mavlink.MAV_AUTOPILOT_PX4
