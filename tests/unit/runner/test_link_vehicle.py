@@ -1,0 +1,69 @@
+"""The runner's adapter over uavnav.link (LinkVehicle) speaks each autopilot's dialect of the commands it
+sends: a stand-in link Vehicle records what would go on the wire."""
+
+from __future__ import annotations
+
+import math
+from types import SimpleNamespace
+from typing import Any
+
+import pytest
+from pymavlink.dialects.v20 import common as mav
+
+from uavnav.link.vehicle import Home
+from uavnav.runner.link_vehicle import LinkVehicle
+
+
+class _Conn:
+    closed = False
+    url = "fake:"
+
+    def subscribe(self, fn: Any, types: Any) -> Any:
+        return SimpleNamespace(close=lambda: None)
+
+
+class _LinkStandIn:
+    """What LinkVehicle uses of uavnav.link.vehicle.Vehicle, recording commands and repositions."""
+
+    def __init__(self, flavour: str, home_amsl_m: float | None) -> None:
+        self.flavour = flavour
+        self.identity = SimpleNamespace(system_id=1)
+        self.conn = _Conn()
+        self.telemetry = SimpleNamespace(home=None if home_amsl_m is None else Home(47.4, 8.5, home_amsl_m),
+                                         armed=True)
+        self.mode = "AUTO.LOITER" if flavour == "px4" else "GUIDED"
+        self.commands: list[tuple[int, tuple[float, ...], dict[str, Any]]] = []
+        self.repositions: list[tuple[float, float, float]] = []
+
+    def command_result(self, command: int, *params: float, **kw: Any) -> int:
+        return mav.MAV_RESULT_ACCEPTED
+
+    def command(self, command: int, *params: float, **kw: Any) -> None:
+        self.commands.append((command, params, kw))
+
+    def reposition(self, lat_deg: float, lon_deg: float, alt_m: float, **kw: Any) -> None:
+        self.repositions.append((lat_deg, lon_deg, alt_m))
+
+
+def test_px4_reposition_altitude_goes_out_amsl() -> None:
+    # PX4 reads DO_REPOSITION param7 as AMSL: 15 m "above home" sent as is sent the real PX4 SITL from
+    # 15 m up to the ground (488 m AMSL home) and the next mission was built on the ground
+    link = _LinkStandIn("px4", home_amsl_m=488.0)
+    v = LinkVehicle(link, speed_m_s=8.0)   # type: ignore[arg-type]
+    v.goto(47.3978, 8.5457, 15.0)
+    reps = [c for c in link.commands if c[0] == mav.MAV_CMD_DO_REPOSITION]
+    assert len(reps) == 1 and not link.repositions
+    _, params, kw = reps[0]
+    assert kw["use_int"] and kw["frame"] == mav.MAV_FRAME_GLOBAL_INT
+    assert params[0] == 8.0                                   # ground speed
+    assert int(params[1]) & mav.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE
+    assert math.isnan(params[3])                              # keep the yaw mode
+    assert params[4:6] == (47.3978, 8.5457)
+    assert params[6] == pytest.approx(503.0)
+
+
+def test_ardupilot_reposition_stays_relative_to_home() -> None:
+    link = _LinkStandIn("ardupilot", home_amsl_m=488.0)
+    v = LinkVehicle(link, speed_m_s=8.0)   # type: ignore[arg-type]
+    v.goto(47.3978, 8.5457, 15.0)
+    assert link.repositions == [(47.3978, 8.5457, 15.0)]
