@@ -4,8 +4,8 @@ The binaries are not part of the project: tests find them through environment va
 
 - ``UAVNAV_ARDUPILOT_SITL``: the ``arducopter`` SITL binary (``--board sitl`` build). Default parameters
   come from ``UAVNAV_ARDUPILOT_DEFAULTS``, else a ``copter.parm`` beside the binary, else none.
-- ``UAVNAV_PX4_SITL``: PX4's ``start.sh`` (one headless SIH instance: ``start.sh INSTANCE SPEED WORKDIR``)
-  or the directory that holds it (with ``bin/px4`` and ``etc/``).
+- ``UAVNAV_PX4_SITL``: a PX4 SITL build directory (``bin/px4`` and ``etc/``, e.g. PX4's
+  ``build/px4_sitl_default``), or a file in it; it flies PX4's SIH quadrotor, no simulator process.
 
 Both firmwares bind UDP ports on every interface, so each one runs in a network namespace of its own
 (``unshare -n`` with ``lo`` up) and the test talks to it from inside that namespace: in-process through
@@ -63,11 +63,9 @@ def ardupilot_binary() -> Path | None:
 
 
 def px4_start_script() -> Path | None:
+    """The PX4 SITL build directory (or a file in it) that ``UAVNAV_PX4_SITL`` names."""
     value = os.environ.get(PX4_ENV)
-    if not value:
-        return None
-    path = Path(value).resolve()
-    return path / "start.sh" if path.is_dir() else path
+    return Path(value).resolve() if value else None
 
 
 def skip_reason(env: str) -> str:
@@ -109,25 +107,23 @@ def _reserve_px4_instance() -> tuple[int, int]:
     raise AutopilotStartError("no free PX4 instance number in 0..9")
 
 
-def _px4_tree(start_sh: Path, into: Path) -> Path:
-    """A runnable copy of the PX4 SITL tree: ``bin/px4-<module>`` are symlinks to ``px4`` in PX4's build.
+def _px4_tree(build: Path, into: Path) -> Path:
+    """A runnable PX4 SITL tree in ``into``: ``bin/px4``, ``bin/px4-<module>`` symlinks to it, ``etc``.
 
-    Copies that lost the links (a plain file holding the link's target name) or the write bits are
-    repaired in ``into``; the 3.7 MB binary and the ROMFS are linked, not copied.
+    PX4's module commands (``px4-param`` ...) are symlinks to ``px4`` in its build; copies that lost the
+    links (a plain file holding the target's name) or the write bits are repaired here. The binary and
+    the ROMFS are linked, not copied. Returns the ``px4`` to run.
     """
-    src = start_sh.parent
     (into / "bin").mkdir(parents=True)
-    shutil.copy(start_sh, into / "start.sh")
-    (into / "start.sh").chmod(0o755)
-    (into / "etc").symlink_to(src / "etc")
-    for entry in (src / "bin").iterdir():
+    (into / "etc").symlink_to(build / "etc")
+    for entry in (build / "bin").iterdir():
         target: str | Path = entry
         if entry.is_symlink():
             target = os.readlink(entry)
         elif entry.name != "px4" and entry.stat().st_size < 64:
             target = entry.read_text().strip()  # a symlink flattened to its target's name
         (into / "bin" / entry.name).symlink_to(target)
-    return into / "start.sh"
+    return into / "bin" / "px4"
 
 
 class _NetnsThread:
@@ -167,6 +163,7 @@ class RealAutopilot:
         self.url = GCS_URL
         self.sysid = sysid
         self.workdir = workdir
+        self.cleanup_dir = workdir
         self.log_path = workdir / log_name
         self.isolated = netns_available()
         self._argv = list(argv)
@@ -245,7 +242,7 @@ class RealAutopilot:
             code = self._proc.returncode
             self._proc = None
         if not self._keep:
-            shutil.rmtree(self.workdir, ignore_errors=True)
+            shutil.rmtree(self.cleanup_dir, ignore_errors=True)
         while self.on_stop:
             self.on_stop.pop()()
         return code
@@ -317,19 +314,31 @@ def ardupilot(binary: Path, *, speedup: float = 10.0, defaults: Path | None = No
                          sysid=1, keep_workdir=keep_workdir)
 
 
-def px4(start_sh: Path, *, speedup: float = 10.0, params: dict[str, float] | None = None,
+def px4(path: Path, *, speedup: float = 10.0, params: dict[str, float] | None = None,
         keep_workdir: bool = False) -> RealAutopilot:
-    """A PX4 SIH quadrotor (``start.sh``), fresh parameters and mission, no flight logs."""
+    """A PX4 SIH quadrotor (airframe ``sihsim_quadx``), fresh parameters and mission, no flight logs.
+
+    ``path`` is a PX4 SITL build directory (``bin/px4`` and ``etc/``, e.g. ``build/px4_sitl_default``)
+    or a file inside it (a start script). px4 runs the way PX4's own SIH launch does: ``px4 -d -i N
+    -w WORKDIR ROMFS`` with ``PX4_SIMULATOR=sihsim`` and ``PX4_SIM_SPEED_FACTOR`` (lockstep).
+    """
+    build = path if path.is_dir() else path.parent
+    if not (build / "bin" / "px4").exists():
+        raise AutopilotStartError(f"{path}: expected a PX4 SITL build with bin/px4 and etc/")
     workdir = Path(tempfile.mkdtemp(prefix="uavnav-px4-"))
-    script = _px4_tree(start_sh, workdir / "px4")
+    binary = _px4_tree(build, workdir / "px4")
     instance, reservation = _reserve_px4_instance()
-    env = dict(os.environ)
-    env["PX4_PARAM_SDLOG_MODE"] = "-1"
+    (workdir / "instance").mkdir()
+    env = dict(os.environ, PX4_SIMULATOR="sihsim", PX4_SIM_SPEED_FACTOR=f"{speedup:g}",
+               PX4_PARAM_SDLOG_MODE="-1")
+    env.setdefault("PX4_SIM_MODEL", "sihsim_quadx")
     for name, value in (params or {}).items():
         env[f"PX4_PARAM_{name}"] = f"{value:g}"
-    argv = [str(script), str(instance), f"{speedup:g}", str(workdir / "instance")]
-    ap = RealAutopilot("px4", argv, workdir=workdir, env=env, log_name="px4.log", sysid=instance + 1,
-                       keep_workdir=keep_workdir)
+    argv = [str(binary), "-d", "-i", str(instance), "-w", str(workdir / "instance"),
+            str(workdir / "px4" / "etc")]
+    ap = RealAutopilot("px4", argv, workdir=workdir / "instance", env=env, log_name="px4.log",
+                       sysid=instance + 1, keep_workdir=keep_workdir)
+    ap.cleanup_dir = workdir
     ap.on_stop.append(lambda: os.close(reservation))
     return ap
 
