@@ -54,24 +54,7 @@ GLOBAL_FRAMES = frozenset(
 )
 
 C = mavlink
-# What each plan type may contain (others -> MAV_MISSION_UNSUPPORTED).
-MISSION_COMMANDS = frozenset(
-    {
-        C.MAV_CMD_NAV_WAYPOINT,
-        C.MAV_CMD_NAV_LOITER_UNLIM,
-        C.MAV_CMD_NAV_LOITER_TIME,
-        C.MAV_CMD_NAV_RETURN_TO_LAUNCH,
-        C.MAV_CMD_NAV_LAND,
-        C.MAV_CMD_NAV_TAKEOFF,
-        C.MAV_CMD_CONDITION_DELAY,
-        C.MAV_CMD_CONDITION_YAW,
-        C.MAV_CMD_DO_JUMP,
-        C.MAV_CMD_DO_CHANGE_SPEED,
-        C.MAV_CMD_DO_LAND_START,
-        C.MAV_CMD_DO_SET_ROI,
-        C.MAV_CMD_DO_SET_ROI_NONE,
-    }
-)
+# The fence commands (what else each firmware takes is in its store function below).
 FENCE_COMMANDS = frozenset(
     {
         C.MAV_CMD_NAV_FENCE_RETURN_POINT,
@@ -81,8 +64,6 @@ FENCE_COMMANDS = frozenset(
         C.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION,
     }
 )
-RALLY_COMMANDS = frozenset({C.MAV_CMD_NAV_RALLY_POINT})
-COMMANDS_BY_TYPE = {TYPE_MISSION: MISSION_COMMANDS, TYPE_FENCE: FENCE_COMMANDS, TYPE_RALLY: RALLY_COMMANDS}
 
 
 @dataclass(frozen=True)
@@ -126,8 +107,33 @@ class WireItem:
         )
 
 
-# ArduPilot commands whose position is stored (AP_Mission keeps a Location for them); the rest read
-# back in frame 0 with x/y/z 0.
+# ---------------------------------------------------------------------------------------------------
+# What the firmwares store. Written from the firmwares' own conversions, struct by struct:
+# ArduPilot AP_Mission::mavlink_int_to_mission_cmd -> Mission_Command -> mission_cmd_to_mavlink_int
+# (plus sanity_check_params, MissionItemProtocol_Fence / _Rally), PX4
+# MavlinkMissionManager::parse_mavlink_mission_item -> mission_item_s -> format_mavlink_mission_item.
+# An item goes in, the MAV_MISSION_RESULT and the item as the firmware would read it back come out.
+
+_F32 = struct.Struct("<f")
+_FLT_EPSILON = 2.0**-23
+
+
+def _f32(x: float) -> float:
+    """A C float (what a float field or a float multiply keeps)."""
+    return _F32.unpack(_F32.pack(x))[0] if math.isfinite(x) else x
+
+
+def _cast(x: float, bits: int, signed: bool = False) -> int:
+    """A C cast from float to an integer type as x86-64 code does it: cvttss2si to int32 (NaN and
+    out-of-range give INT32_MIN), then the low ``bits`` bits."""
+    v = int(x) if math.isfinite(x) and -(2.0**31) <= x < 2.0**31 else -(2**31)  # int(): toward zero
+    v &= (1 << bits) - 1
+    if signed and v >= 1 << (bits - 1):
+        v -= 1 << bits
+    return v
+
+
+# ArduPilot: AP_Mission::stored_in_location (the commands that keep a Location)
 AP_LOCATION_COMMANDS = frozenset(
     {
         C.MAV_CMD_NAV_WAYPOINT,
@@ -136,38 +142,498 @@ AP_LOCATION_COMMANDS = frozenset(
         C.MAV_CMD_NAV_LOITER_TIME,
         C.MAV_CMD_NAV_LAND,
         C.MAV_CMD_NAV_TAKEOFF,
-        C.MAV_CMD_DO_SET_ROI,
+        C.MAV_CMD_NAV_CONTINUE_AND_CHANGE_ALT,
+        C.MAV_CMD_NAV_LOITER_TO_ALT,
+        C.MAV_CMD_NAV_SPLINE_WAYPOINT,
+        C.MAV_CMD_NAV_GUIDED_ENABLE,
+        C.MAV_CMD_DO_SET_HOME,
         C.MAV_CMD_DO_LAND_START,
+        C.MAV_CMD_DO_GO_AROUND,
+        C.MAV_CMD_DO_SET_ROI_LOCATION,
+        C.MAV_CMD_DO_SET_ROI,
+        C.MAV_CMD_NAV_VTOL_TAKEOFF,
+        C.MAV_CMD_NAV_VTOL_LAND,
+        C.MAV_CMD_NAV_PAYLOAD_PLACE,
     }
 )
+# sanity_check_params: which params may be NaN (1-based); every other NaN is INVALID_PARAMn
+_AP_NAN_OK = {
+    C.MAV_CMD_NAV_WAYPOINT: {4},
+    C.MAV_CMD_NAV_LOITER_UNLIM: {4},
+    C.MAV_CMD_NAV_LAND: {4},
+    C.MAV_CMD_NAV_TAKEOFF: {4},
+    C.MAV_CMD_NAV_VTOL_TAKEOFF: {4},
+    C.MAV_CMD_NAV_VTOL_LAND: {3, 4},
+}
+_AP_INVALID_PARAM = (
+    C.MAV_MISSION_INVALID_PARAM1,
+    C.MAV_MISSION_INVALID_PARAM2,
+    C.MAV_MISSION_INVALID_PARAM3,
+    C.MAV_MISSION_INVALID_PARAM4,
+)
+_AP_LOCATION_FRAMES = {
+    C.MAV_FRAME_MISSION: (False, False),  # (relative_alt, terrain_alt)
+    C.MAV_FRAME_GLOBAL: (False, False),
+    C.MAV_FRAME_GLOBAL_INT: (False, False),
+    C.MAV_FRAME_GLOBAL_RELATIVE_ALT: (True, False),
+    C.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT: (True, False),
+    C.MAV_FRAME_GLOBAL_TERRAIN_ALT: (True, True),
+    C.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT: (True, True),
+}
 
 
-def _fin(x: float) -> float:
-    return x if math.isfinite(x) else 0.0
+@dataclass
+class ApCommand:
+    """AP_Mission::Mission_Command as a Copter build fills it: the uint16 ``p1``, the command's packed
+    ``content`` (already in its storage types) and the Location with its flag bits."""
+
+    id: int
+    p1: int = 0
+    content: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0)
+    lat: int = 0
+    lng: int = 0
+    alt_cm: int = 0
+    relative_alt: bool = False
+    terrain_alt: bool = False
+    loiter_ccw: bool = False
+    loiter_xtrack: bool = False
+    type_bits: int = 0
+
+
+def _ap_to_cmd(it: WireItem) -> tuple[int, ApCommand | None]:
+    """mavlink_int_to_mission_cmd, for the commands a Copter mission can hold."""
+    p = (it.param1, it.param2, it.param3, it.param4)
+    nan_ok = _AP_NAN_OK.get(it.command, set())
+    for k, v in enumerate(p):
+        if (math.isnan(v) and k + 1 not in nan_ok) or math.isinf(v):
+            return _AP_INVALID_PARAM[k], None
+    cmd = ApCommand(it.command)
+    c = it.command
+    if c in (
+        C.MAV_CMD_NAV_WAYPOINT,
+        C.MAV_CMD_NAV_TAKEOFF,
+        C.MAV_CMD_NAV_SPLINE_WAYPOINT,
+        C.MAV_CMD_NAV_VTOL_LAND,
+        C.MAV_CMD_DO_SET_ROI,
+        C.MAV_CMD_DO_SET_ROI_LOCATION,
+        C.MAV_CMD_DO_SET_ROI_NONE,
+    ):
+        cmd.p1 = _cast(p[0], 16)  # delay s / pitch / options / ROI mode / gimbal id
+    elif c == C.MAV_CMD_NAV_LOITER_UNLIM:
+        cmd.p1 = _cast(abs(p[2]), 16)
+        cmd.loiter_ccw = p[2] < 0
+    elif c == C.MAV_CMD_NAV_LOITER_TURNS:
+        turns = _f32(p[0])
+        if 0 < turns < 1:
+            turns = _f32(turns * 256.0)
+            cmd.type_bits |= 2
+        cmd.p1 = _cast(min(255.0, turns), 16)
+        radius = abs(_f32(p[2]))
+        if radius <= 255:
+            r8 = _cast(radius, 8)
+        else:
+            r8 = _cast(min(255.0, _f32(radius * _f32(0.1))), 8)
+            cmd.type_bits |= 1
+        cmd.p1 |= r8 << 8
+        cmd.loiter_ccw = p[2] < 0
+        cmd.loiter_xtrack = p[3] > 0
+    elif c == C.MAV_CMD_NAV_LOITER_TIME:
+        cmd.p1 = _cast(p[0], 16)
+        cmd.loiter_ccw = p[2] < 0
+        cmd.loiter_xtrack = p[3] > 0
+    elif c == C.MAV_CMD_NAV_LAND:
+        cmd.p1 = _cast(p[0], 16)
+        if not math.isnan(p[3]):
+            cmd.loiter_ccw = _f32(p[3]) <= -_FLT_EPSILON  # is_negative()
+    elif c == C.MAV_CMD_NAV_LOITER_TO_ALT:
+        cmd.p1 = _cast(abs(p[1]), 16)
+        cmd.loiter_ccw = p[1] < 0
+        cmd.loiter_xtrack = p[3] > 0
+    elif c == C.MAV_CMD_NAV_PAYLOAD_PLACE:
+        cmd.p1 = _cast(_f32(_f32(p[0]) * 100.0), 16)  # max descent, cm
+    elif c in (C.MAV_CMD_CONDITION_DELAY, C.MAV_CMD_CONDITION_DISTANCE):
+        cmd.content = (_f32(p[0]), 0.0, 0.0, 0.0)
+    elif c == C.MAV_CMD_CONDITION_YAW:
+        cmd.content = (_f32(p[0]), _f32(p[1]), float(_cast(p[2], 8, True)), float(_cast(p[3], 8)))
+    elif c == C.MAV_CMD_DO_JUMP:
+        cmd.content = (float(_cast(p[0], 16)), float(_cast(p[1], 16, True)), 0.0, 0.0)
+    elif c == C.MAV_CMD_DO_CHANGE_SPEED:
+        cmd.content = (float(_cast(p[0], 8)), _f32(p[1]), _f32(p[2]), 0.0)
+    elif c in (C.MAV_CMD_NAV_RETURN_TO_LAUNCH, C.MAV_CMD_DO_LAND_START, C.MAV_CMD_NAV_VTOL_TAKEOFF):
+        pass
+    else:
+        return C.MAV_MISSION_UNSUPPORTED, None
+    if c in AP_LOCATION_COMMANDS:
+        if not -900000000 <= it.x <= 900000000:
+            return C.MAV_MISSION_INVALID_PARAM5_X, None
+        if not -1800000000 <= it.y <= 1800000000:
+            return C.MAV_MISSION_INVALID_PARAM6_Y, None
+        if math.isnan(it.z) or abs(it.z) >= 83000:  # LOCATION_ALT_MAX_M
+            return C.MAV_MISSION_INVALID_PARAM7, None
+        if it.frame not in _AP_LOCATION_FRAMES:
+            return C.MAV_MISSION_UNSUPPORTED_FRAME, None
+        cmd.lat, cmd.lng = it.x, it.y
+        cmd.alt_cm = _cast(_f32(_f32(it.z) * 100.0), 24, True)  # int32 cm in a 24-bit field
+        cmd.relative_alt, cmd.terrain_alt = _AP_LOCATION_FRAMES[it.frame]
+    return C.MAV_MISSION_ACCEPTED, cmd
+
+
+def _ap_to_item(cmd: ApCommand, it: WireItem) -> WireItem:
+    """mission_cmd_to_mavlink_int: the packet starts zeroed with autocontinue 1."""
+    p = [0.0, 0.0, 0.0, 0.0]
+    c, p1 = cmd.id, cmd.p1
+    if c in (
+        C.MAV_CMD_NAV_WAYPOINT,
+        C.MAV_CMD_NAV_TAKEOFF,
+        C.MAV_CMD_NAV_SPLINE_WAYPOINT,
+        C.MAV_CMD_NAV_VTOL_LAND,
+        C.MAV_CMD_DO_SET_ROI,
+        C.MAV_CMD_DO_SET_ROI_LOCATION,
+        C.MAV_CMD_DO_SET_ROI_NONE,
+    ):
+        p[0] = float(p1)
+    elif c == C.MAV_CMD_NAV_LOITER_UNLIM:
+        p[2] = -float(p1) if cmd.loiter_ccw else float(p1)
+    elif c == C.MAV_CMD_NAV_LOITER_TURNS:
+        p[0] = float(p1 & 0xFF)
+        p[2] = float(p1 >> 8)
+        if cmd.loiter_ccw:
+            p[2] = -p[2]
+        if cmd.type_bits & 1:
+            p[2] *= 10
+        if cmd.type_bits & 2:
+            p[0] = _f32(p[0] / 256.0)
+        p[3] = float(cmd.loiter_xtrack)
+    elif c == C.MAV_CMD_NAV_LOITER_TIME:
+        p[0] = float(p1)
+        p[2] = -1.0 if cmd.loiter_ccw else 1.0
+        p[3] = float(cmd.loiter_xtrack)
+    elif c == C.MAV_CMD_NAV_LAND:
+        p[0] = float(p1)
+        p[3] = -1.0 if cmd.loiter_ccw else 1.0
+    elif c == C.MAV_CMD_NAV_LOITER_TO_ALT:
+        p[1] = -float(p1) if cmd.loiter_ccw else float(p1)
+        p[3] = float(cmd.loiter_xtrack)
+    elif c == C.MAV_CMD_NAV_PAYLOAD_PLACE:
+        p[0] = _f32(p1 * _f32(0.01))
+    else:
+        p = list(cmd.content)
+    frame, x, y, z = C.MAV_FRAME_GLOBAL, 0, 0, 0.0
+    if c in AP_LOCATION_COMMANDS:
+        x, y, z = cmd.lat, cmd.lng, _f32(cmd.alt_cm * _f32(0.01))
+        frame = C.MAV_FRAME_GLOBAL_RELATIVE_ALT if cmd.relative_alt else C.MAV_FRAME_GLOBAL
+        if cmd.terrain_alt:
+            frame = C.MAV_FRAME_GLOBAL_TERRAIN_ALT
+    return replace(
+        it,
+        frame=frame,
+        current=0,
+        autocontinue=1,
+        param1=p[0],
+        param2=p[1],
+        param3=p[2],
+        param4=p[3],
+        x=x,
+        y=y,
+        z=z,
+    )
+
+
+_AP_FENCE_FRAMES = frozenset(GLOBAL_FRAMES)
+_AP_RALLY_FRAMES = {
+    C.MAV_FRAME_GLOBAL: C.MAV_FRAME_GLOBAL,
+    C.MAV_FRAME_GLOBAL_INT: C.MAV_FRAME_GLOBAL,
+    C.MAV_FRAME_GLOBAL_RELATIVE_ALT: C.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+    C.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT: C.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+    C.MAV_FRAME_GLOBAL_TERRAIN_ALT: C.MAV_FRAME_GLOBAL_TERRAIN_ALT,
+    C.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT: C.MAV_FRAME_GLOBAL_TERRAIN_ALT,
+}
+
+
+def ardupilot_store(it: WireItem, count: int | None = None) -> tuple[int, WireItem | None]:
+    """ArduCopter's answer to one uploaded item and what it reads back. ``count`` is the upload's item
+    count (a DO_JUMP must land inside it)."""
+    if it.mission_type == TYPE_FENCE:
+        # MissionItemProtocol_Fence: AC_PolyFenceItem keeps type, lat/lon and a uint8 count or a float
+        # radius; the packet it answers with starts zeroed (frame 0, autocontinue 0, z 0)
+        if it.frame not in _AP_FENCE_FRAMES:
+            return C.MAV_MISSION_UNSUPPORTED_FRAME, None
+        if it.command not in FENCE_COMMANDS:
+            return C.MAV_MISSION_UNSUPPORTED, None
+        p1 = 0.0
+        if it.command in (
+            C.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
+            C.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION,
+        ):
+            if it.param1 > 255:
+                return C.MAV_MISSION_INVALID_PARAM1, None
+            p1 = float(_cast(it.param1, 8))
+        elif it.command != C.MAV_CMD_NAV_FENCE_RETURN_POINT:
+            p1 = _f32(it.param1)
+        return C.MAV_MISSION_ACCEPTED, replace(
+            it,
+            frame=C.MAV_FRAME_GLOBAL,
+            current=0,
+            autocontinue=0,
+            param1=p1,
+            param2=0.0,
+            param3=0.0,
+            param4=0.0,
+            z=0.0,
+        )
+    if it.mission_type == TYPE_RALLY:
+        # MissionItemProtocol_Rally: RallyLocation keeps lat/lon, int16 metres and the altitude frame
+        if it.command != C.MAV_CMD_NAV_RALLY_POINT:
+            return C.MAV_MISSION_UNSUPPORTED, None
+        if not -900000000 <= it.x <= 900000000:
+            return C.MAV_MISSION_INVALID_PARAM5_X, None
+        if not -1800000000 <= it.y <= 1800000000:
+            return C.MAV_MISSION_INVALID_PARAM6_Y, None
+        if not -32768 <= it.z <= 32767:
+            return C.MAV_MISSION_INVALID_PARAM7, None
+        if it.frame not in _AP_RALLY_FRAMES:
+            return C.MAV_MISSION_UNSUPPORTED_FRAME, None
+        return C.MAV_MISSION_ACCEPTED, replace(
+            it,
+            frame=_AP_RALLY_FRAMES[it.frame],
+            current=0,
+            autocontinue=0,
+            param1=0.0,
+            param2=0.0,
+            param3=0.0,
+            param4=0.0,
+            z=float(_cast(it.z, 16, True)),
+        )
+    result, cmd = _ap_to_cmd(it)
+    if cmd is None:
+        return result, None
+    if cmd.id == C.MAV_CMD_DO_JUMP and count is not None:
+        target = int(cmd.content[0])
+        if target == 0 or target >= count:  # MissionItemProtocol_Waypoints::append_item
+            return C.MAV_MISSION_ERROR, None
+    return result, _ap_to_item(cmd, it)
 
 
 def ardupilot_stored(it: WireItem) -> WireItem:
-    """What ArduPilot's storage keeps of an item, i.e. what it reads back (MAVLINK_NOTES.md, seen on
-    ArduCopter SITL; AP_Mission's packed command): no NaN params; altitude as int32 centimetres;
-    NAV_WAYPOINT keeps only its hold time, as uint16 whole seconds (acceptance radius, pass radius
-    and yaw dropped), NAV_LOITER_TIME its time likewise; commands without a stored location come
-    back in frame 0 with x/y/z 0; autocontinue reads 1; rally altitude is int16 metres."""
-    p = [_fin(it.param1), _fin(it.param2), _fin(it.param3), _fin(it.param4)]
-    frame, x, y, z = it.frame, it.x, it.y, _fin(it.z)
-    if it.mission_type == TYPE_MISSION:
-        if it.command in (C.MAV_CMD_NAV_WAYPOINT, C.MAV_CMD_NAV_LOITER_TIME):
-            p[0] = float(min(max(int(p[0]), 0), 65535))
-        if it.command == C.MAV_CMD_NAV_WAYPOINT:
-            p[1] = p[2] = p[3] = 0.0
-        if it.command in AP_LOCATION_COMMANDS:
-            z = int(z * 100.0) / 100.0
+    """What ArduCopter reads back of an item it accepts (ValueError naming the result otherwise)."""
+    result, stored = ardupilot_store(it)
+    if stored is None:
+        raise ValueError(
+            f"ArduPilot refuses item {it.seq} (command {it.command}): MAV_MISSION_RESULT {result}"
+        )
+    return stored
+
+
+# PX4: mission_item_s keeps float params[7] in a union with the navigation fields:
+# [0] time_inside / circle_radius, [1] acceptance_radius, [2] loiter_radius, [3] yaw (radians),
+# [6] altitude; lat/lon are doubles; the flags are bits (frame 4, autocontinue 1, ...).
+_PX4_GLOBAL_FRAMES = {
+    C.MAV_FRAME_GLOBAL: False,  # -> altitude_is_relative
+    C.MAV_FRAME_GLOBAL_INT: False,
+    C.MAV_FRAME_GLOBAL_RELATIVE_ALT: True,
+    C.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT: True,
+}
+# frame MAV_FRAME_MISSION commands parse_mavlink_mission_item takes (params copied as they are)
+_PX4_MISSION_FRAME_COMMANDS = frozenset(
+    {
+        C.MAV_CMD_DO_JUMP,
+        C.MAV_CMD_DO_SET_ROI,
+        C.MAV_CMD_DO_CHANGE_SPEED,
+        C.MAV_CMD_DO_SET_HOME,
+        C.MAV_CMD_DO_LAND_START,
+        C.MAV_CMD_NAV_DELAY,
+        C.MAV_CMD_NAV_RETURN_TO_LAUNCH,
+        C.MAV_CMD_DO_SET_ROI_NONE,
+        C.MAV_CMD_CONDITION_DELAY,
+        C.MAV_CMD_CONDITION_DISTANCE,
+        C.MAV_CMD_DO_VTOL_TRANSITION,
+        C.MAV_CMD_DO_SET_CAM_TRIGG_DIST,
+    }
+)
+_PX4_GLOBAL_COMMANDS = frozenset(
+    {
+        C.MAV_CMD_NAV_WAYPOINT,
+        C.MAV_CMD_NAV_LOITER_UNLIM,
+        C.MAV_CMD_NAV_LOITER_TIME,
+        C.MAV_CMD_NAV_LAND,
+        C.MAV_CMD_NAV_TAKEOFF,
+        C.MAV_CMD_NAV_LOITER_TO_ALT,
+        C.MAV_CMD_DO_SET_ROI,
+        C.MAV_CMD_DO_SET_ROI_LOCATION,
+        C.MAV_CMD_NAV_VTOL_TAKEOFF,
+        C.MAV_CMD_NAV_VTOL_LAND,
+        C.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
+        C.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION,
+        C.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION,
+        C.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION,
+        C.MAV_CMD_NAV_FENCE_RETURN_POINT,
+        C.MAV_CMD_NAV_RALLY_POINT,
+    }
+)
+_PLAIN_FRAME = {
+    C.MAV_FRAME_GLOBAL_INT: C.MAV_FRAME_GLOBAL,
+    C.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT: C.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+}
+_PI_F = _f32(math.pi)
+_TWO_PI_F = _f32(2 * math.pi)
+
+
+def _px4_radians_wrapped(deg: float) -> float:
+    r = _f32(_f32(deg) * _f32(_PI_F / _f32(180.0)))  # math::radians in float
+    if math.isfinite(r) and not 0.0 <= r < _TWO_PI_F:  # wrap_2pi
+        r = _f32(r - _f32(_TWO_PI_F * math.floor(_f32(r * _f32(1.0 / _TWO_PI_F)))))
+    return r
+
+
+def _px4_degrees(rad: float) -> float:
+    return _f32(rad * _f32(_f32(180.0) / _PI_F))
+
+
+def px4_store(it: WireItem, int_mode: bool = True) -> tuple[int, WireItem | None]:
+    """PX4's answer to one uploaded item and what it reads back (MISSION_ITEM_INT when ``int_mode``)."""
+    params = [0.0] * 7
+    nav = it.command
+    lat = lon = 0.0
+    relative = xtrack = force_heading = False
+    jump_index = jump_repeat = u16 = 0
+    p = (it.param1, it.param2, it.param3, it.param4)
+    if it.frame in _PX4_GLOBAL_FRAMES and (
+        int_mode or it.frame in (C.MAV_FRAME_GLOBAL, C.MAV_FRAME_GLOBAL_RELATIVE_ALT)
+    ):
+        if nav not in _PX4_GLOBAL_COMMANDS:
+            return C.MAV_MISSION_UNSUPPORTED, None
+        lat, lon = it.x * 1e-7, it.y * 1e-7
+        params[6] = _f32(it.z)
+        relative = _PX4_GLOBAL_FRAMES[it.frame]
+        if nav == C.MAV_CMD_NAV_WAYPOINT:
+            params[0], params[1], params[3] = _f32(p[0]), _f32(p[1]), _px4_radians_wrapped(p[3])
+        elif nav == C.MAV_CMD_NAV_LOITER_UNLIM:
+            params[2], params[3] = _f32(p[2]), _px4_radians_wrapped(p[3])
+        elif nav == C.MAV_CMD_NAV_LOITER_TIME:
+            params[0], params[2] = _f32(p[0]), _f32(p[2])
+            force_heading, xtrack = p[1] > 0, p[3] > 0
+            params[3] = _px4_radians_wrapped(p[3])
+        elif nav == C.MAV_CMD_NAV_LAND:
+            params[3] = _px4_radians_wrapped(p[3])
+            u16 = _cast(p[1], 16)  # land_precision
+        elif nav in (C.MAV_CMD_NAV_TAKEOFF, C.MAV_CMD_NAV_VTOL_TAKEOFF, C.MAV_CMD_NAV_VTOL_LAND):
+            params[3] = _px4_radians_wrapped(p[3])
+        elif nav == C.MAV_CMD_NAV_LOITER_TO_ALT:
+            force_heading, xtrack = p[0] > 0, p[3] > 0
+            params[2] = _f32(p[1])
+        elif nav == C.MAV_CMD_DO_SET_ROI:
+            if _cast(p[0], 32, True) != C.MAV_ROI_LOCATION:
+                return C.MAV_MISSION_INVALID_PARAM1, None
+            params[0] = float(C.MAV_ROI_LOCATION)
+        elif nav in (
+            C.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
+            C.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION,
+        ):
+            u16 = _cast(_f32(_f32(p[0]) + 0.5), 16)  # vertex_count
+        elif nav in (C.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION, C.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION):
+            params[0] = _f32(p[0])  # circle_radius
+        frame = it.frame
+    elif it.frame == C.MAV_FRAME_MISSION:
+        if nav not in _PX4_MISSION_FRAME_COMMANDS:
+            return C.MAV_MISSION_UNSUPPORTED, None
+        params = [_f32(v) for v in p] + [_f32(float(it.x)), _f32(float(it.y)), _f32(it.z)]
+        if nav == C.MAV_CMD_DO_JUMP:
+            jump_index, jump_repeat = _cast(p[0], 16, True), _cast(p[1], 16)
+        elif nav == C.MAV_CMD_DO_SET_ROI and _cast(p[0], 32, True) not in (
+            C.MAV_ROI_NONE,
+            C.MAV_ROI_WPNEXT,
+            C.MAV_ROI_WPINDEX,
+        ):
+            return C.MAV_MISSION_INVALID_PARAM1, None
+        frame = C.MAV_FRAME_MISSION
+    else:
+        return C.MAV_MISSION_UNSUPPORTED_FRAME, None
+    autocontinue = it.autocontinue & 1
+    fence_cmds = FENCE_COMMANDS
+    if it.mission_type == TYPE_MISSION and (nav in fence_cmds or nav == C.MAV_CMD_NAV_RALLY_POINT):
+        return C.MAV_MISSION_ERROR, None  # "check that we don't get a wrong item"
+    if it.mission_type == TYPE_FENCE:
+        # mission_fence_point_s: lat, lon, alt, vertex count or radius, command, frame; read back into
+        # a zeroed mission_item_s, so the frame comes back absolute and autocontinue 0
+        if nav in (
+            C.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
+            C.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION,
+        ):
+            if u16 < 3:
+                return C.MAV_MISSION_ERROR, None  # "Fence: too few vertices"
+            out_p1 = float(u16)
         else:
-            frame, x, y, z = mavlink.MAV_FRAME_GLOBAL, 0, 0, 0.0
-    elif it.mission_type == TYPE_RALLY:
-        z = float(max(min(int(z), 32767), -32768))
-    return replace(
-        it, frame=frame, x=x, y=y, z=z, param1=p[0], param2=p[1], param3=p[2], param4=p[3], autocontinue=1
+            out_p1 = params[0] if nav != C.MAV_CMD_NAV_FENCE_RETURN_POINT else 0.0
+        gframe = C.MAV_FRAME_GLOBAL_INT if int_mode else C.MAV_FRAME_GLOBAL
+        return C.MAV_MISSION_ACCEPTED, replace(
+            it,
+            frame=gframe,
+            current=0,
+            autocontinue=0,
+            param1=out_p1,
+            param2=0.0,
+            param3=0.0,
+            param4=0.0,
+            x=round(lat * 1e7),
+            y=round(lon * 1e7),
+            z=params[6],
+        )
+    # format_mavlink_mission_item
+    if frame == C.MAV_FRAME_MISSION:
+        out = list(params[:4])
+        if nav == C.MAV_CMD_DO_JUMP:
+            out[0], out[1] = float(jump_index), float(jump_repeat)
+        return C.MAV_MISSION_ACCEPTED, replace(
+            it,
+            frame=frame,
+            current=0,
+            autocontinue=autocontinue,
+            param1=out[0],
+            param2=out[1],
+            param3=out[2],
+            param4=out[3],
+            x=round(params[4]),
+            y=round(params[5]),
+            z=params[6],
+        )
+    out = [0.0, 0.0, 0.0, 0.0]
+    if nav == C.MAV_CMD_NAV_WAYPOINT:
+        out = [params[0], params[1], 0.0, _px4_degrees(params[3])]
+    elif nav == C.MAV_CMD_NAV_LOITER_UNLIM:
+        out = [0.0, 0.0, params[2], _px4_degrees(params[3])]
+    elif nav == C.MAV_CMD_NAV_LOITER_TIME:
+        out = [params[0], float(force_heading), params[2], float(xtrack)]
+    elif nav == C.MAV_CMD_NAV_LAND:
+        out = [0.0, float(u16), 0.0, _px4_degrees(params[3])]
+    elif nav in (C.MAV_CMD_NAV_TAKEOFF, C.MAV_CMD_NAV_VTOL_TAKEOFF, C.MAV_CMD_NAV_VTOL_LAND):
+        out = [0.0, 0.0, 0.0, _px4_degrees(params[3])]
+    elif nav == C.MAV_CMD_NAV_LOITER_TO_ALT:
+        out = [float(force_heading), params[2], 0.0, float(xtrack)]
+    if int_mode:
+        gframe = C.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT if relative else C.MAV_FRAME_GLOBAL_INT
+    else:
+        gframe = C.MAV_FRAME_GLOBAL_RELATIVE_ALT if relative else C.MAV_FRAME_GLOBAL
+    return C.MAV_MISSION_ACCEPTED, replace(
+        it,
+        frame=gframe,
+        current=0,
+        autocontinue=autocontinue,
+        param1=out[0],
+        param2=out[1],
+        param3=out[2],
+        param4=out[3],
+        x=round(lat * 1e7),
+        y=round(lon * 1e7),
+        z=params[6],
     )
+
+
+def px4_stored(it: WireItem) -> WireItem:
+    """What PX4 reads back of an item it accepts (ValueError naming the result otherwise)."""
+    result, stored = px4_store(it)
+    if stored is None:
+        raise ValueError(f"PX4 refuses item {it.seq} (command {it.command}): MAV_MISSION_RESULT {result}")
+    return stored
 
 
 @dataclass
@@ -290,23 +756,17 @@ class MissionServer:
         return (link.id, msg.get_srcSystem(), msg.get_srcComponent())
 
     # ----------------------------------------------------------------- validation
+    def store(
+        self, it: WireItem, count: int | None = None, int_mode: bool = True
+    ) -> tuple[int, WireItem | None]:
+        """The firmware's MAV_MISSION_RESULT for one item and the item as it then reads back."""
+        if self.flavor.is_px4:
+            return px4_store(it, int_mode)
+        return ardupilot_store(it, count)
+
     def validate(self, it: WireItem) -> int:
-        """MAV_MISSION_RESULT for one item, in the order a firmware checks it."""
-        if it.frame not in self.flavor.frames:
-            return mavlink.MAV_MISSION_UNSUPPORTED_FRAME
-        if it.command not in COMMANDS_BY_TYPE.get(it.mission_type, frozenset()):
-            return mavlink.MAV_MISSION_UNSUPPORTED
-        if it.is_global:
-            lat, lon = it.lat_lon_deg()
-            if not (-90.0 <= lat <= 90.0):
-                return mavlink.MAV_MISSION_INVALID_PARAM5_X
-            if not (-180.0 <= lon <= 180.0):
-                return mavlink.MAV_MISSION_INVALID_PARAM6_Y
-            if not math.isfinite(it.z):
-                return mavlink.MAV_MISSION_INVALID_PARAM7
-        if it.command == mavlink.MAV_CMD_DO_JUMP and not math.isfinite(it.param1):
-            return mavlink.MAV_MISSION_INVALID_PARAM1
-        return mavlink.MAV_MISSION_ACCEPTED
+        """MAV_MISSION_RESULT for one item, in the order the firmware checks it."""
+        return self.store(it)[0]
 
     # ----------------------------------------------------------------- upload
     def handle_count(self, link: Any, msg: Any, now: float) -> None:
@@ -336,9 +796,10 @@ class MissionServer:
             self._px4_sendlist = None
         if msg.count > self.max_items(mtype):
             self._ack(link, sysid, compid, mavlink.MAV_MISSION_NO_SPACE, mtype)
-            self._statustext(
-                mavlink.MAV_SEVERITY_WARNING, f"Only {self.max_items(mtype)} items are supported"
-            )
+            if not self.flavor.is_px4:  # PX4 says nothing (a PX4_DEBUG line only)
+                self._statustext(
+                    mavlink.MAV_SEVERITY_WARNING, f"Only {self.max_items(mtype)} items are supported"
+                )
             return
         if msg.count == 0:
             self._commit(mtype, [])
@@ -439,16 +900,18 @@ class MissionServer:
             self._ack(link, sysid, compid, mavlink.MAV_MISSION_INVALID_SEQUENCE, mtype)
             return
         item = self._to_wire(msg, is_int, mtype)
-        result = self.validate(item)
+        result, stored = self.store(item, t.count, t.use_int)
         if mtype == TYPE_MISSION and self.flavor.home_at_seq0 and item.seq == 0:
-            result = mavlink.MAV_MISSION_ACCEPTED  # ArduPilot replaces item 0 by its home anyway
+            # ArduPilot replaces item 0 by its home anyway (set_item ignores what was sent)
+            result, stored = mavlink.MAV_MISSION_ACCEPTED, item
         if result != mavlink.MAV_MISSION_ACCEPTED:
             self.transfers.pop(self._slot(mtype), None)
             self.stats["uploads_failed"] += 1
             self._statustext(mavlink.MAV_SEVERITY_WARNING, f"Mission item {item.seq} rejected ({result})")
             self._ack(link, sysid, compid, result, mtype)
             return
-        t.items[item.seq] = item
+        assert stored is not None
+        t.items[item.seq] = stored
         t.last_rx_wall = now
         t.expected += 1
         if t.expected > t.last:
@@ -501,8 +964,6 @@ class MissionServer:
 
     def _commit(self, mtype: int, items: list[WireItem]) -> None:
         items = [replace(it, seq=i, current=0, mission_type=mtype) for i, it in enumerate(items)]
-        if not self.flavor.is_px4:
-            items = [ardupilot_stored(it) if it.seq > 0 or mtype != TYPE_MISSION else it for it in items]
         plan = Plan(items=items, opaque_id=plan_id(items))
         self.plans[mtype] = plan
         self._on_commit(mtype, plan)
@@ -568,6 +1029,7 @@ class MissionServer:
                 self._ack(link, sysid, compid, mavlink.MAV_MISSION_INVALID_SEQUENCE, mtype)
             return
         current = 1 if (mtype == TYPE_MISSION and msg.seq == self._current_seq()) else 0
+        frame = it.frame
         self.stats["items_served"] += 1
         if is_int:
             out = mavlink.MAVLink_mission_item_int_message(
@@ -589,11 +1051,13 @@ class MissionServer:
             )
         else:
             x, y = (it.x / 1e7, it.y / 1e7) if it.is_global else (float(it.x), float(it.y))
+            if self.flavor.is_px4:  # format_mavlink_mission_item: plain frames outside int mode
+                frame = _PLAIN_FRAME.get(frame, frame)
             out = mavlink.MAVLink_mission_item_message(
                 sysid,
                 compid,
                 msg.seq,
-                it.frame,
+                frame,
                 it.command,
                 current,
                 it.autocontinue,

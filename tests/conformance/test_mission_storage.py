@@ -44,7 +44,10 @@ def _read_back(url: str, sysid: int, mission_type: int, timeout_s: float = 20.0)
     conn = mavutil.mavlink_connection(url, source_system=246, source_component=190)
     try:
         deadline = time.monotonic() + timeout_s
-        while conn.recv_match(type="HEARTBEAT", blocking=True, timeout=1) is None:
+        while True:  # a udpout link is only known to the vehicle once we have sent something
+            conn.mav.heartbeat_send(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+            if conn.recv_match(type="HEARTBEAT", blocking=True, timeout=1) is not None:
+                break
             assert time.monotonic() < deadline, "no HEARTBEAT"
         count = None
         while count is None:

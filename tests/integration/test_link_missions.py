@@ -105,6 +105,8 @@ REJECTIONS = [
     (mav.MAV_MISSION_INVALID_PARAM1, {"command": mav.MAV_CMD_DO_JUMP, "param1": float("nan")}),
 ]
 
+PX4_CHECKS = {mav.MAV_MISSION_UNSUPPORTED_FRAME, mav.MAV_MISSION_UNSUPPORTED}
+
 
 @pytest.mark.parametrize("flavor", FLAVOURS)
 def test_each_rejection_code_surfaces_as_mission_rejected_with_that_code(flavor: str) -> None:
@@ -113,6 +115,8 @@ def test_each_rejection_code_surfaces_as_mission_rejected_with_that_code(flavor:
         good = [MissionItem(seq=i, **ITEM) for i in range(4)]
         client.upload_items(good)
         for code, change in REJECTIONS:
+            if flavor == "px4" and code not in PX4_CHECKS:
+                continue  # PX4's parse_mavlink_mission_item checks no position and no DO_JUMP target
             items = [*good[:2], MissionItem(seq=2, **{**ITEM, **change}), good[3]]
             with pytest.raises(MissionRejected) as info:
                 client.upload_items(items)
@@ -122,7 +126,8 @@ def test_each_rejection_code_surfaces_as_mission_rejected_with_that_code(flavor:
             assert [it.x for it in got.items[1:]] == [it.x for it in good[1:]]
         with pytest.raises(MissionRejected) as info:
             client.upload_items([MissionItem(seq=i, **ITEM) for i in range(31)])
-        assert info.value.result == mav.MAV_MISSION_NO_SPACE and "Only 30 items" in str(info.value)
+        assert info.value.result == mav.MAV_MISSION_NO_SPACE
+        assert flavor == "px4" or "Only 30 items" in str(info.value)  # PX4 explains NO_SPACE in no text
 
 
 @pytest.mark.parametrize("flavor", FLAVOURS)

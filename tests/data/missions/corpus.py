@@ -52,7 +52,8 @@ def _rows(flavour: Flavour) -> list[tuple[int, int, tuple[float, float, float, f
         (C.MAV_CMD_NAV_WAYPOINT, REL, (0.0, 0.0, 0.0, yaw[2]), 25.4321),
     ]
     if flavour is Flavour.ARDUPILOT:
-        return common + [
+        return [
+            *common,
             (C.MAV_CMD_NAV_LOITER_TURNS, REL, (2.4, 0.0, 30.5, 0.0), 26.0),
             (C.MAV_CMD_NAV_LOITER_TURNS, REL, (0.5, 0.0, -400.0, 1.0), 27.0),
             (C.MAV_CMD_NAV_SPLINE_WAYPOINT, REL, (3.3, 0.0, 0.0, 0.0), 28.0),
@@ -63,7 +64,8 @@ def _rows(flavour: Flavour) -> list[tuple[int, int, tuple[float, float, float, f
             (C.MAV_CMD_NAV_LAND, REL, (0.0, 0.0, 0.0, yaw[1]), 0.0),  # the NaN yaw -> 1
             (C.MAV_CMD_NAV_RETURN_TO_LAUNCH, MIS, (0.0, 0.0, 0.0, 0.0), 0.0),
         ]
-    return common + [
+    return [
+        *common,
         (C.MAV_CMD_CONDITION_DISTANCE, MIS, (30.0, NAN, 0.0, 0.0), 0.0),
         (C.MAV_CMD_DO_LAND_START, MIS, (0.0, 0.0, 0.0, 0.0), 0.0),
         (C.MAV_CMD_NAV_LAND, REL, (5.0, 1.0, 0.0, -45.0), 0.0),
@@ -88,7 +90,7 @@ def commands_mission(flavour: Flavour) -> Mission:
     home = HOMES[flavour]
     items: list[MissionItem] = [home_item(home)] if flavour.reserves_home else []
     for k, (command, frame, p, alt) in enumerate(_rows(flavour)):
-        at = frame != MIS or flavour is Flavour.PX4 and command == C.MAV_CMD_DO_LAND_START
+        at = frame != MIS or (flavour is Flavour.PX4 and command == C.MAV_CMD_DO_LAND_START)
         # PX4 keeps a frame-MISSION item's x/y as float32: give one a value that float32 rounds
         x, y = ((deg_to_e7(home.lat_deg + 0.0001 * k), deg_to_e7(home.lon_deg + 0.00013 * k)) if at
                 else (0, 0))
@@ -130,7 +132,8 @@ def files() -> dict[str, str]:
         m = commands_mission(flavour)
         wpl = Mission(items=m.items, flavour=flavour, home=m.home)
         out[f"{flavour}_commands.waypoints"] = mission_to_wpl_text(wpl)
-        out[f"{flavour}_commands.plan"] = json.dumps(mission_to_plan_dict(m), indent=4, allow_nan=False) + "\n"
+        plan = json.dumps(mission_to_plan_dict(m), indent=4, allow_nan=False)
+        out[f"{flavour}_commands.plan"] = plan + "\n"
     out["medium.waypoints"] = mission_to_wpl_text(medium_mission())
     return out
 

@@ -14,6 +14,7 @@ from .gcs import Gcs, home_placeholder, offset, takeoff, wp
 FENCE = mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION
 RALLY = mavlink.MAV_CMD_NAV_RALLY_POINT
 REL = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+PLAIN = {REL: mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, mavlink.MAV_FRAME_GLOBAL_INT: mavlink.MAV_FRAME_GLOBAL}
 
 
 def _mission(ardupilot: bool, n_wp: int = 3) -> list[tuple]:
@@ -44,7 +45,7 @@ def test_upload_download_roundtrip_keeps_degE7(sitl_mock, flavor):
     got = gcs.download()
     assert got is not None and len(got) == len(items)
     for sent, it in zip(items[1:] if ap else items, got[1:] if ap else got, strict=True):
-        assert it.command == sent[1] and it.frame == sent[0]
+        assert it.command == sent[1] and it.frame in (sent[0], PLAIN[sent[0]])  # ArduPilot: plain frames
         if sent[1] == mavlink.MAV_CMD_NAV_WAYPOINT:
             assert it.x == round(sent[6] * 1e7) and it.y == round(sent[7] * 1e7)  # no float loss
         assert it.z == pytest.approx(sent[8])
@@ -106,25 +107,53 @@ def test_ardupilot_no_space_before_home(sitl_mock):
         assert text is not None and text.text.startswith("Only 0 items")
 
 
-BAD_ITEMS = [
-    (
-        (mavlink.MAV_FRAME_BODY_FRD, mavlink.MAV_CMD_NAV_WAYPOINT, 0, 0, 0, 0, 47.4, 8.5, 20),
-        mavlink.MAV_MISSION_UNSUPPORTED_FRAME,
-    ),
-    ((REL, mavlink.MAV_CMD_DO_WINCH, 0, 0, 0, 0, 47.4, 8.5, 20), mavlink.MAV_MISSION_UNSUPPORTED),
-    (
-        (REL, mavlink.MAV_CMD_NAV_WAYPOINT, 0, 0, 0, 0, 95.0, 8.5, 20),
-        mavlink.MAV_MISSION_INVALID_PARAM5_X,
-    ),
-    (
-        (REL, mavlink.MAV_CMD_NAV_WAYPOINT, 0, 0, 0, 0, 47.4, 200.0, 20),
-        mavlink.MAV_MISSION_INVALID_PARAM6_Y,
-    ),
-    (
-        (REL, mavlink.MAV_CMD_NAV_WAYPOINT, 0, 0, 0, 0, 47.4, 8.5, math.nan),
-        mavlink.MAV_MISSION_INVALID_PARAM7,
-    ),
-]
+MIS = mavlink.MAV_FRAME_MISSION
+# (item, answer) per flavour, in the order each firmware checks: ArduPilot checks NaN params first, then
+# the command, then a location's lat/lon/alt and frame; PX4 the frame class, then the command, and
+# never the position.
+BAD_ITEMS = {
+    "ardupilot": [
+        ((REL, mavlink.MAV_CMD_DO_WINCH + 1, 0, 0, 0, 0, 47.4, 8.5, 20), mavlink.MAV_MISSION_UNSUPPORTED),
+        (
+            (mavlink.MAV_FRAME_BODY_FRD, mavlink.MAV_CMD_NAV_WAYPOINT, 0, 0, 0, 0, 47.4, 8.5, 20),
+            mavlink.MAV_MISSION_UNSUPPORTED_FRAME,
+        ),
+        (
+            (REL, mavlink.MAV_CMD_NAV_WAYPOINT, 0, 0, 0, 0, 95.0, 8.5, 20),
+            mavlink.MAV_MISSION_INVALID_PARAM5_X,
+        ),
+        (
+            (REL, mavlink.MAV_CMD_NAV_WAYPOINT, 0, 0, 0, 0, 47.4, 200.0, 20),
+            mavlink.MAV_MISSION_INVALID_PARAM6_Y,
+        ),
+        (
+            (REL, mavlink.MAV_CMD_NAV_WAYPOINT, 0, 0, 0, 0, 47.4, 8.5, math.nan),
+            mavlink.MAV_MISSION_INVALID_PARAM7,
+        ),
+        # sanity_check_params: NaN only where "unset" means something (param4 yaw of a waypoint)
+        (
+            (REL, mavlink.MAV_CMD_NAV_WAYPOINT, math.nan, 0, 0, 0, 47.4, 8.5, 20),
+            mavlink.MAV_MISSION_INVALID_PARAM1,
+        ),
+        (
+            (MIS, mavlink.MAV_CMD_DO_CHANGE_SPEED, 1, 5, -1, math.nan, 0, 0, 0),
+            mavlink.MAV_MISSION_INVALID_PARAM4,
+        ),
+        ((MIS, mavlink.MAV_CMD_DO_JUMP, 0, 1, 0, 0, 0, 0, 0), mavlink.MAV_MISSION_ERROR),  # jump to home
+    ],
+    "px4": [
+        (
+            (mavlink.MAV_FRAME_BODY_FRD, mavlink.MAV_CMD_NAV_WAYPOINT, 0, 0, 0, 0, 47.4, 8.5, 20),
+            mavlink.MAV_MISSION_UNSUPPORTED_FRAME,
+        ),
+        ((REL, mavlink.MAV_CMD_DO_WINCH, 0, 0, 0, 0, 47.4, 8.5, 20), mavlink.MAV_MISSION_UNSUPPORTED),
+        ((MIS, mavlink.MAV_CMD_CONDITION_YAW, 90, 0, 1, 0, 0, 0, 0), mavlink.MAV_MISSION_UNSUPPORTED),
+        # an item without a position must come in frame MISSION
+        ((REL, mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH, 0, 0, 0, 0, 0, 0, 0), mavlink.MAV_MISSION_UNSUPPORTED),
+        ((REL, mavlink.MAV_CMD_DO_SET_ROI, 1, 0, 0, 0, 47.4, 8.5, 20), mavlink.MAV_MISSION_INVALID_PARAM1),
+        ((REL, FENCE, 4, 0, 0, 0, 47.4, 8.5, 0), mavlink.MAV_MISSION_ERROR),  # a fence item in the mission
+    ],
+}
 
 
 @pytest.mark.parametrize("flavor", ["ardupilot", "px4"])
@@ -133,11 +162,11 @@ def test_bad_items_are_refused_and_previous_mission_kept(sitl_mock, flavor):
     _mock, gcs = _ready(sitl_mock, flavor)
     good = _mission(ap)
     assert gcs.upload(good)[0].type == mavlink.MAV_MISSION_ACCEPTED
-    for item, code in BAD_ITEMS:
+    for item, code in BAD_ITEMS[flavor]:
         bad = _mission(ap, n_wp=5)
         bad[3] = item
         ack, _ = gcs.upload(bad)
-        assert ack is not None and ack.type == code
+        assert ack is not None and (item, ack.type) == (item, code)
         kept = gcs.download()
         assert len(kept) == len(good)  # atomic: not a mix of the two
         assert [k.x for k in kept[1:]] == [round(g[6] * 1e7) if g[1] == 16 else 0 for g in good[1:]]
@@ -170,27 +199,41 @@ def test_plan_ids_on_ack_count_and_current(sitl_mock, flavor):
     gcs.close()
 
 
-def test_ardupilot_normalises_what_it_stores_px4_does_not(sitl_mock):
+def test_each_flavour_reads_back_what_its_firmware_stores(sitl_mock):
     items_ap = [
         home_placeholder(),
         takeoff(12.3456),
         wp(*offset(40, 0), 20.129, hold_s=2.7, radius_m=3.0),
-        (REL, mavlink.MAV_CMD_DO_CHANGE_SPEED, 1, 5, -1, math.nan, 0, 0, 0),
-        (REL, mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH, 0, 0, 0, 0, 0, 0, 0),
+        (MIS, mavlink.MAV_CMD_DO_CHANGE_SPEED, 1, 5, -1, 0, 0, 0, 0),
+        (REL, mavlink.MAV_CMD_NAV_LOITER_TIME, 10.9, 0, 0, 0, *offset(50, 0), 20),
+        (REL, mavlink.MAV_CMD_NAV_LAND, 0, 0, 0, math.nan, *offset(60, 0), 0),
+        (MIS, mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH, 0, 0, 0, 0, 0, 0, 0),
     ]
     _, gcs = _ready(sitl_mock, "ardupilot")
     assert gcs.upload(items_ap)[0].type == mavlink.MAV_MISSION_ACCEPTED
     got = gcs.download()
-    assert got[1].z == pytest.approx(12.34, abs=1e-5)  # whole centimetres
+    assert got[1].z == pytest.approx(12.34, abs=1e-5)  # whole centimetres, truncated
     assert (got[2].param1, got[2].param2) == (2.0, 0.0) and got[2].z == pytest.approx(20.12, abs=1e-5)
     assert got[2].x == round(offset(40, 0)[0] * 1e7)  # positions stay exact degE7
-    assert got[3].frame == mavlink.MAV_FRAME_GLOBAL and got[3].param4 == 0.0  # no location, no NaN
-    assert (got[3].param1, got[3].param2, got[3].param3) == (1.0, 5.0, -1.0)
-    assert got[4].frame == mavlink.MAV_FRAME_GLOBAL  # RTL frame -> 0 (seen on ArduCopter SITL)
+    assert got[3].frame == mavlink.MAV_FRAME_GLOBAL and (got[3].param1, got[3].param2, got[3].param3) == (
+        1.0,
+        5.0,
+        -1.0,
+    )
+    assert (got[4].param1, got[4].param3) == (10.0, 1.0)  # whole seconds; the direction bit reads +1
+    assert got[5].param4 == 1.0  # NaN yaw: only a direction bit is stored
+    assert got[6].frame == mavlink.MAV_FRAME_GLOBAL  # RTL frame -> 0
+    assert {g.autocontinue for g in got} == {1}
     gcs.close()
     _, gcs = _ready(sitl_mock, "px4")
-    assert gcs.upload(items_ap[1:])[0].type == mavlink.MAV_MISSION_ACCEPTED
+    px4 = [takeoff(12.3456), *items_ap[2:]]
+    px4[0] = (REL, mavlink.MAV_CMD_NAV_TAKEOFF, 15, 0, 0, 2.0, *px4[0][6:])
+    assert gcs.upload(px4)[0].type == mavlink.MAV_MISSION_ACCEPTED
     got = gcs.download()
-    assert got[1].param1 == pytest.approx(2.7) and got[1].param2 == 3.0 and got[3].frame == REL
-    assert math.isnan(got[2].param4)
+    assert got[0].param1 == 0.0  # a takeoff's pitch is not stored
+    assert got[0].param4 == 1.9999998807907104  # yaw through float32 radians
+    assert got[1].param1 == pytest.approx(2.7) and got[1].param2 == 3.0 and got[1].frame == REL
+    assert math.isnan(got[1].param4) and math.isnan(got[4].param4)
+    assert (got[3].param1, got[3].param3) == (pytest.approx(10.9), 0.0)
+    assert got[2].frame == got[5].frame == MIS
     gcs.close()
