@@ -15,9 +15,12 @@ classes; this module adds what a ground station needs on top of them:
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import logging
 import re
+import select
+import socket
 import threading
 import time
 from collections.abc import Callable, Iterable
@@ -28,6 +31,7 @@ from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from uavnav.errors import ConfigError, LinkError, LinkTimeout
+from uavnav.link.framing import FrameReader, encode, fast_encodable
 from uavnav.mission.mission import Flavour
 
 log = logging.getLogger(__name__)
@@ -43,6 +47,10 @@ _NOT_VEHICLES = frozenset({mavlink2.MAV_TYPE_GCS, mavlink2.MAV_TYPE_GIMBAL, mavl
                            mavlink2.MAV_TYPE_ONBOARD_CONTROLLER})
 
 MessageHandler = Callable[[Any], None]
+TimerHandler = Callable[[], float | None]
+"""Called on the receive thread; returns when (``time.monotonic()``) it wants to be called again, or None."""
+
+IDLE_WAIT_S = 0.05  # the longest the receive thread sleeps without a timer asking for less
 
 
 @dataclass(frozen=True)
@@ -110,46 +118,15 @@ def _open_transport(url: str, baud: int, source_system: int, source_component: i
                                "or a serial device such as /dev/ttyUSB0,57600")
 
 
-# The upload's critical path is one MISSION_REQUEST(_INT) in, one MISSION_ITEM_INT out, per item;
-# pymavlink's generic parser spends ~60 µs of Python on each, which on a loaded machine is most of an
-# upload's time. These two (5-byte payload) are decoded directly from an unsigned MAVLink 2 datagram,
-# CRC checked as pymavlink does; anything else (signed, several frames, other ids) takes pymavlink's path.
-_FAST_TYPES = {cls.id: cls for cls in (mavlink2.MAVLink_mission_request_int_message,
-                                       mavlink2.MAVLink_mission_request_message)}
-
-
-def fast_decode(frame: bytes) -> Any | None:
-    """The pymavlink message for a datagram holding exactly one unsigned MAVLink 2 MISSION_REQUEST_INT or
-    MISSION_REQUEST with a valid CRC; None for anything else (the caller then uses pymavlink)."""
-    n = len(frame)
-    if n < 12 or frame[0] != 0xFD or frame[2] != 0 or n != 12 + frame[1]:
-        return None
-    msg_id = frame[7] | frame[8] << 8 | frame[9] << 16
-    cls = _FAST_TYPES.get(msg_id)
-    if cls is None:
-        return None
-    plen = frame[1]
-    crc = mavlink2.x25crc(frame[1:10 + plen])
-    crc.accumulate(bytes((cls.crc_extra,)))
-    if crc.crc != frame[10 + plen] | frame[11 + plen] << 8:
-        return None
-    payload = frame[10:10 + plen].ljust(cls.unpacker.size, b"\0")
-    seq, target_system, target_component, mission_type = cls.unpacker.unpack(payload[:cls.unpacker.size])
-    msg = cls(target_system, target_component, seq, mission_type)
-    msg._header = mavlink2.MAVLink_header(msg_id, 0, frame[3], plen, frame[4], frame[5], frame[6])
-    msg._msgbuf = bytearray(frame)
-    msg._payload = payload
-    msg._crc = crc.crc
-    return msg
-
-
 class Subscription:
     """A handle from :meth:`MavConnection.subscribe`; ``close()`` (or ``with``) unsubscribes."""
 
-    def __init__(self, conn: MavConnection, handler: MessageHandler, types: frozenset[str] | None) -> None:
+    def __init__(self, conn: MavConnection, handler: MessageHandler, types: frozenset[str] | None,
+                 timer: TimerHandler | None = None) -> None:
         self._conn = conn
         self.handler = handler
         self.types = types
+        self.timer = timer
 
     def close(self) -> None:
         self._conn._unsubscribe(self)
@@ -185,6 +162,10 @@ class MavConnection:
         self._rx_thread = threading.Thread(target=self._receive_loop, name=f"mav-rx {url}", daemon=True)
         self._hb_thread = threading.Thread(target=self._heartbeat_loop, name=f"mav-hb {url}", daemon=True)
         self.rx_error: BaseException | None = None
+        # wakes the receive thread from its wait (a new timer deadline); a socket pair, so select sees it
+        self._wake_r, self._wake_w = socket.socketpair()
+        self._wake_r.setblocking(False)
+        self._wake_w.setblocking(False)
         self.messages_received = 0
 
     # ------------------------------------------------------------------ life cycle
@@ -238,6 +219,7 @@ class MavConnection:
         if self._stop.is_set():
             return
         self._stop.set()
+        self.wake()
         for thread in (self._hb_thread, self._rx_thread):
             if thread.is_alive():
                 thread.join(timeout=2.0)
@@ -245,6 +227,8 @@ class MavConnection:
             self._transport.close()
         except Exception as exc:  # closing a dead serial port or socket must not mask the real error
             log.debug("closing %s: %s", self.url, exc)
+        self._wake_r.close()
+        self._wake_w.close()
 
     @property
     def closed(self) -> bool:
@@ -263,7 +247,15 @@ class MavConnection:
             raise LinkError(f"connection to {self.url} is closed")
         with self._send_lock:
             try:
-                self.mav.send(msg)
+                mav = self.mav
+                if mav.signing.sign_outgoing or not fast_encodable(msg):
+                    mav.send(msg)
+                else:  # the transfer's own messages: the same bytes as pymavlink's pack, at a fraction
+                    buf = encode(msg, mav.seq, mav.srcSystem, mav.srcComponent)
+                    self._transport.write(buf)
+                    mav.seq = (mav.seq + 1) % 256
+                    mav.total_packets_sent += 1
+                    mav.total_bytes_sent += len(buf)
             except OSError as exc:
                 # udpin before the peer is known has nowhere to send; TCP peers may go away
                 log.debug("send %s to %s failed: %s", msg.get_type(), self.url, exc)
@@ -279,15 +271,26 @@ class MavConnection:
             self._stop.wait(self._heartbeat_period_s)
 
     # ------------------------------------------------------------------ receiving
-    def subscribe(self, handler: MessageHandler, types: Iterable[str] | None = None) -> Subscription:
-        """Call ``handler(msg)`` on the receive thread for each message of ``types`` (all if None).
+    def subscribe(self, handler: MessageHandler, types: Iterable[str] | None = None, *,
+                  timer: TimerHandler | None = None) -> Subscription:
+        """Call ``handler(msg)`` on the receive thread for each message of ``types`` (all if None), and
+        ``timer()`` there too whenever the time it last returned has come (and after each batch of
+        messages) — so a protocol machine's messages and its timeouts are handled on one thread, with no
+        hand-off to the caller's.
 
         Handlers must be quick and must not block: they run on the one receive thread.
         """
-        sub = Subscription(self, handler, frozenset(types) if types is not None else None)
+        sub = Subscription(self, handler, frozenset(types) if types is not None else None, timer)
         with self._subs_lock:
             self._subs = (*self._subs, sub)
+        if timer is not None:
+            self.wake()
         return sub
+
+    def wake(self) -> None:
+        """Make the receive thread look at its timers now (e.g. after a machine armed a new deadline)."""
+        with contextlib.suppress(OSError):
+            self._wake_w.send(b"\0")
 
     def _unsubscribe(self, sub: Subscription) -> None:
         with self._subs_lock:
@@ -295,16 +298,19 @@ class MavConnection:
 
     def _receive_loop(self) -> None:
         transport = self._transport
-        # UDP: parse whole datagrams ourselves. pymavlink's recv_msg adds per-message bookkeeping
-        # (packet-loss counters, per-system state) we do not use, and this loop is on the critical path
-        # of every mission item. Other transports keep recv_msg's stream handling.
+        # UDP and TCP: read what the socket has and cut the frames ourselves (framing.py): the
+        # transfer's messages skip pymavlink's generic parser, and a TCP read takes every frame that has
+        # arrived instead of pymavlink's one read per frame. Serial keeps recv_msg's stream handling.
+        sockets = isinstance(transport, (mavutil.mavudp, mavutil.mavtcp, mavutil.mavtcpin))
         datagrams = isinstance(transport, mavutil.mavudp)
+        reader = FrameReader(self.mav)
+        next_timer = 0.0
         while not self._stop.is_set():
             try:
-                if datagrams:
-                    data = transport.recv()
-                    fast = fast_decode(data) if data and self.mav.signing.secret_key is None else None
-                    msgs = [fast] if fast is not None else (self.mav.parse_buffer(data) if data else None)
+                if sockets:
+                    reader.fast = self.mav.signing.secret_key is None
+                    data = transport.recv(65536)
+                    msgs = reader.feed(data, datagram=datagrams) if data else None
                 else:
                     msg = transport.recv_msg()
                     msgs = [msg] if msg is not None else None
@@ -318,11 +324,36 @@ class MavConnection:
                 log.warning("receive from %s failed: %s", self.url, exc)
                 self._stop.wait(0.2)
                 continue
-            if not msgs:
-                transport.select(0.05)
-                continue
-            for msg in msgs:
+            for msg in msgs or ():
                 self._dispatch(msg)
+            now = time.monotonic()
+            if msgs or now >= next_timer:
+                next_timer = self._run_timers(now)
+            if not msgs:  # nothing (whole) yet: sleep until the socket has more or a timer is due
+                self._wait_readable(transport, sockets, max(0.0, min(next_timer - now, IDLE_WAIT_S)))
+
+    def _run_timers(self, now: float) -> float:
+        nxt = now + IDLE_WAIT_S
+        for sub in self._subs:
+            if sub.timer is not None:
+                try:
+                    due = sub.timer()
+                except Exception:
+                    log.exception("timer of a subscription raised")
+                    continue
+                if due is not None and due < nxt:
+                    nxt = due
+        return nxt
+
+    def _wait_readable(self, transport: Any, sockets: bool, timeout_s: float) -> None:
+        if not sockets or transport.fd is None:
+            transport.select(timeout_s)
+            return
+        with contextlib.suppress(OSError, ValueError):
+            ready, _, _ = select.select([transport.fd, self._wake_r], [], [], timeout_s)
+            if self._wake_r in ready:
+                with contextlib.suppress(BlockingIOError):
+                    self._wake_r.recv(4096)
 
     def _dispatch(self, msg: Any) -> None:
         mtype = msg.get_type()

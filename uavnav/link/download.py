@@ -62,6 +62,11 @@ class DownloadMachine(Machine):
         self._error_acks = 0
         self.resends = 0
         self.invalid_sequence_seen = False
+        self._window = self.config.download_window
+        self._asked = -1                       # highest seq requested so far
+        self._asked_at: dict[int, float] = {}  # when each seq was first requested
+        self._reasked: set[int] = set()        # seqs requested again (Karn: no RTT sample)
+        self._ahead: dict[int, MissionItem] = {}  # answers that overtook a lost one
         # busy vehicle (DENIED): when it first said so, when we ask again, how long we wait before that
         self._denied_since: float | None = None
         self._busy_retry_at: float | None = None
@@ -118,24 +123,30 @@ class DownloadMachine(Machine):
                 self._finish(self._result_value())
             else:
                 self.state = "items"
-                self._request(len(self.items), now)
+                self._request_window(now)
         elif mtype in ("MISSION_ITEM_INT", "MISSION_ITEM"):
-            if self.state != "items" or msg.seq != len(self.items):
-                return  # duplicate, stale or out of order: we ask for each seq until we have it
+            seq = msg.seq
+            if self.state != "items" or not len(self.items) <= seq < len(self.items) + self._window:
+                return  # duplicate or stale: we ask for each seq until we have it
             if mtype == "MISSION_ITEM" and msg.frame in GLOBAL_FRAMES:
                 log.warning("vehicle answered MISSION_REQUEST_INT with float MISSION_ITEM (seq %d): "
-                            "positions lose precision", msg.seq)
+                            "positions lose precision", seq)
+            if seq > len(self.items):  # an earlier answer was lost: keep this one until the gap fills
+                self._ahead.setdefault(seq, from_message(msg))
+                return
             self._busy_done()
             self._answered(now)
             self._error_acks = 0
             self.items.append(from_message(msg))
+            while len(self.items) in self._ahead:
+                self.items.append(self._ahead.pop(len(self.items)))
             if self.progress:
                 self.progress(len(self.items), self.count)
             if len(self.items) == self.count:
                 self._send(self._ack_message(ACCEPTED))
                 self._finish(self._result_value())
             else:
-                self._request(len(self.items), now)
+                self._request_window(now)
         elif mtype == "MISSION_ACK":
             result = int(msg.type)
             if result == ACCEPTED:
@@ -162,9 +173,26 @@ class DownloadMachine(Machine):
             else:
                 self._send(self._request_message(len(self.items)))
 
-    def _request(self, seq: int, now: float) -> None:
+    # Requests are sent ``download_window`` ahead, in order: each MISSION_REQUEST_INT is answered on its
+    # own (ArduPilot serves any seq; PX4 moves its transfer seq to each in-order request), so the vehicle's
+    # round trip is paid once per window instead of once per item. After a loss (a timeout) the rest of
+    # the download asks one item at a time, as the spec's sequence diagram does.
+    def _request_window(self, now: float) -> None:
+        first = len(self.items)
+        for seq in range(max(first, self._asked + 1), min(self.count, first + self._window)):
+            if seq not in self._ahead:
+                self._send(self._request_message(seq))
+                self._asked_at[seq] = now
+            self._asked = seq
+        # the timer and the round-trip sample are for the first missing item
+        self._sent_fresh(self._asked_at.get(first, now))
+        self._retransmitted = first in self._reasked
+        self._arm(now, self.config.item_timeout_s)
+
+    def _ask_first_missing(self, now: float) -> None:
+        seq = len(self.items)
         self._send(self._request_message(seq))
-        self._sent_fresh(now)
+        self._reasked.add(seq)
         self._arm(now, self.config.item_timeout_s)
 
     # A vehicle refuses a download with DENIED while it is receiving an upload of that type (ArduPilot;
@@ -229,8 +257,7 @@ class DownloadMachine(Machine):
             self._send(self._list_message())
             self._arm(now, self.config.timeout_s)
         else:
-            self._send(self._request_message(len(self.items)))
-            self._arm(now, self.config.item_timeout_s)
+            self._ask_first_missing(now)
 
     def poll(self, now: float) -> None:
         if self._busy_retry_at is not None and not self.done:
@@ -253,8 +280,8 @@ class DownloadMachine(Machine):
             self._send(self._list_message())
             self._arm(now, self.config.timeout_s)
         else:
-            self._send(self._request_message(len(self.items)))
-            self._arm(now, self.config.item_timeout_s)
+            self._window = 1  # a loss: from here on one request at a time
+            self._ask_first_missing(now)
 
     def _give_up(self, now: float) -> None:
         if self._denied_since is not None:

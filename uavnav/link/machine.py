@@ -1,9 +1,9 @@
 """What every GCS-side protocol state machine here shares: injected sender and clock, retransmit timer.
 
-A machine never reads a socket or a clock itself. Its driver (``drive``) feeds it messages (from the
-connection's receive thread) and calls ``poll(now)`` when its deadline passes, so unit tests can run a
-whole transfer with a fake vehicle and a fake clock, and the real link answers each request from the
-receive thread with no thread hand-off in between (that latency is most of an upload's time on loopback).
+A machine never reads a socket or a clock itself. Its driver (``drive``) feeds it messages and calls
+``poll(now)`` when its deadline passes, both on the connection's receive thread, so unit tests can run a
+whole transfer with a fake vehicle and a fake clock, and the real link answers each request the moment
+it is parsed, with no thread hand-off (on loopback that latency was most of a transfer's time).
 
 The retransmit timeout follows RFC 6298 (Jacobson/Karels): ``RTO = SRTT + 4·RTTVAR`` from round trips
 measured on exchanges that were not retransmitted (Karn's rule), doubled on each consecutive timeout,
@@ -45,6 +45,8 @@ class TransferConfig:
     #                                 or not (see UploadMachine._on_request)
     upload_window: int = 4          # on an upload timeout, resend up to this many items (1: only the
     #                                 requested one, as the spec; see UploadMachine._on_timeout)
+    download_window: int = 8        # download: keep this many requests out ahead (1: one at a time, as
+    #                                 the spec's sequence diagram; see DownloadMachine._request_window)
 
     def __post_init__(self) -> None:
         from uavnav.errors import ConfigError
@@ -54,6 +56,9 @@ class TransferConfig:
                 raise ConfigError(f"{name} must be > 0, got {getattr(self, name)}", field=name)
         if not 0 <= self.pipeline <= 16:
             raise ConfigError(f"pipeline must be 0..16 items, got {self.pipeline}", field="pipeline")
+        if not 1 <= self.download_window <= 64:
+            raise ConfigError(f"download_window must be 1..64, got {self.download_window}",
+                              field="download_window")
         if self.upload_window < 1:
             raise ConfigError(f"upload_window must be >= 1, got {self.upload_window}", field="upload_window")
         if self.retries < 0:
@@ -206,10 +211,12 @@ class Machine:
 def drive(conn: Any, machine: Machine, *, clock: Clock = time.monotonic) -> Any:
     """Run ``machine`` on a :class:`~uavnav.link.connection.MavConnection` until done; its result.
 
-    Messages are handled on the receive thread (answering at once); this thread only wakes for
-    deadlines. Both go through one lock, so the machine itself needs no locking.
+    Messages and deadlines are both handled on the connection's receive thread (a subscription with a
+    timer), so a request is answered the moment it is parsed and no thread hand-off sits on the critical
+    path; this thread only waits for the end. ``clock`` must count the same seconds as
+    ``time.monotonic`` (the receive thread sleeps by it).
     """
-    lock = threading.Lock()
+    lock = threading.Lock()  # taken by this thread only for start(); uncontended on the receive thread
     finished = threading.Event()
 
     def on_message(msg: Any) -> None:
@@ -220,19 +227,25 @@ def drive(conn: Any, machine: Machine, *, clock: Clock = time.monotonic) -> Any:
             if machine.done:
                 finished.set()
 
-    with conn.subscribe(on_message, machine.MESSAGE_TYPES):
+    def on_timer() -> float | None:
+        with lock:
+            if not machine.done:
+                try:
+                    machine.poll(clock())
+                except Exception as exc:  # a bug must end the transfer, not leave the caller waiting
+                    machine._fail(exc)
+            if machine.done:
+                finished.set()
+                return None
+            return machine.deadline
+
+    with conn.subscribe(on_message, machine.MESSAGE_TYPES, timer=on_timer):
         with lock:
             machine.start(clock())
-        while True:
-            with lock:
-                if machine.done:
-                    break
-                deadline = machine.deadline
+            if machine.done:
+                finished.set()
+        conn.wake()  # the receive thread picks up the first deadline now
+        while not finished.wait(0.1):
             if conn.closed:
                 raise LinkError(f"connection to {conn.url} closed during the transfer")
-            wait_s = 0.1 if deadline is None else max(0.0, min(deadline - clock(), 0.1))
-            if finished.wait(wait_s):
-                break
-            with lock:
-                machine.poll(clock())
     return machine.result()

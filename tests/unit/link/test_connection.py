@@ -139,39 +139,3 @@ def test_signing_keys() -> None:
     assert len(parse_signing_key("a passphrase")) == 32
     with pytest.raises(ConfigError):
         parse_signing_key("")
-
-
-class _Sink:
-    def write(self, b: bytes) -> None:
-        pass
-
-
-@pytest.mark.parametrize("cls", [mav.MAVLink_mission_request_int_message,
-                                 mav.MAVLink_mission_request_message])
-@pytest.mark.parametrize(("seq", "mission_type"), [(0, 0), (1, 0), (699, 2), (65535, 1)])
-def test_fast_decode_agrees_with_pymavlink(cls, seq: int, mission_type: int) -> None:
-    from uavnav.link.connection import fast_decode
-
-    enc = mav.MAVLink(_Sink(), srcSystem=7, srcComponent=1)
-    frame = bytes(cls(255, 190, seq, mission_type).pack(enc))
-    ref = mav.MAVLink(_Sink(), 255, 190).parse_buffer(frame)[0]
-    got = fast_decode(frame)
-    assert got is not None and got.get_type() == ref.get_type()
-    assert (got.get_srcSystem(), got.get_srcComponent(), got.get_seq()) == (7, 1, ref.get_seq())
-    assert [getattr(got, f) for f in ref.fieldnames] == [getattr(ref, f) for f in ref.fieldnames]
-    assert bytes(got.get_msgbuf()) == frame
-
-
-def test_fast_decode_leaves_everything_else_to_pymavlink() -> None:
-    from uavnav.link.connection import fast_decode
-
-    enc = mav.MAVLink(_Sink(), srcSystem=1, srcComponent=1)
-    frame = bytearray(mav.MAVLink_mission_request_int_message(255, 190, 3, 0).pack(enc))
-    bad = bytearray(frame)
-    bad[-1] ^= 0xFF  # CRC
-    two = bytes(frame) * 2
-    other = bytes(mav.MAVLink_mission_ack_message(255, 190, 0, 0).pack(enc))
-    signer = mav.MAVLink(_Sink(), srcSystem=1, srcComponent=1)
-    signer.signing.secret_key, signer.signing.sign_outgoing = b"k" * 32, True
-    signed = bytes(mav.MAVLink_mission_request_int_message(255, 190, 3, 0).pack(signer))
-    assert [fast_decode(bytes(f)) for f in (bad, two, other, signed, b"", b"\xfd")] == [None] * 6

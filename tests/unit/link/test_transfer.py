@@ -381,6 +381,29 @@ def test_download_rerequests_a_lost_item_and_ignores_duplicates() -> None:
     assert list(download(sim).items) == items
 
 
+@pytest.mark.parametrize("window", [1, 8])
+def test_download_pays_the_round_trip_once_per_window(window: int) -> None:
+    sim = Sim(up=LinkFaults(latency_s=0.01), down=LinkFaults(latency_s=0.01))
+    items = waypoints(80)
+    sim.vehicle.stored[0] = list(items)
+    t0 = sim.now
+    assert list(download(sim, download_window=window).items) == items
+    round_trips = (sim.now - t0) / 0.02
+    assert sim.gcs_tx.sent["MISSION_REQUEST_INT"] == 80  # no request sent twice on a clean link
+    assert round_trips == pytest.approx(1 + 80 / window, abs=1.5)  # REQUEST_LIST + one per window
+
+
+def test_a_windowed_download_keeps_answers_that_overtook_a_lost_one_and_then_asks_one_at_a_time() -> None:
+    sim = Sim()
+    items = waypoints(30)
+    sim.vehicle.stored[0] = list(items)
+    sim.drop_down = {("MISSION_ITEM_INT", 4)}  # seq 3's answer
+    machine = DownloadMachine(sim.gcs_send, **sim.kw(download_window=8))
+    assert list(sim.run(machine).items) == items
+    assert sim.gcs_tx.sent["MISSION_REQUEST_INT"] == 31  # only seq 3 asked again
+    assert machine._window == 1  # after the loss, the spec's pace
+
+
 def test_download_count_only_cancels_after_the_count() -> None:
     sim = Sim()
     sim.vehicle.stored[0], sim.vehicle.opaque[0] = waypoints(9), 77

@@ -1,0 +1,164 @@
+"""MAVLink 2 framing for the mission transfer's hot path: frames cut from a byte stream, and the
+transfer's own messages decoded and encoded without pymavlink's generic parser.
+
+Why: every item of an upload or download is one message in and one out, and pymavlink's generic
+``parse_buffer`` / ``pack`` cost ~200 / ~60 µs of Python each on a loaded machine — several times the
+vehicle's whole round trip on loopback (docs/link.md). The messages here have only numeric fields and
+no arrays, so one ``struct`` call each way does; the CRC (with the message's CRC_EXTRA) is checked and
+made by fastcrc, as pymavlink does. Everything else — signed frames, MAVLink 1, other messages — goes
+to pymavlink unchanged, so signing, dialect coverage and error handling stay pymavlink's.
+"""
+
+from __future__ import annotations
+
+import struct
+from typing import Any
+
+from fastcrc import crc16
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
+_crc = crc16.mcrf4xx
+_HEADER = struct.Struct("<BBBBBBBHB")  # magic, len, incompat, compat, seq, sysid, compid, msgid (24 bit)
+_V2, _V1 = 0xFD, 0xFE
+_SIGNED = 0x01
+SIGNATURE_LEN = 13
+
+FAST_MESSAGES = tuple(
+    getattr(mavlink2, f"MAVLink_{name}_message") for name in (
+        "mission_request_int", "mission_request", "mission_item_int", "mission_item", "mission_ack",
+        "mission_count", "mission_current", "mission_request_list", "mission_clear_all", "heartbeat",
+        "command_ack"))
+_BY_ID: dict[int, Any] = {cls.id: cls for cls in FAST_MESSAGES}
+for _cls in FAST_MESSAGES:  # the shortcut below is only right for flat numeric messages
+    assert sum(_cls.lengths) == len(_cls.lengths) and "char" not in _cls.fieldtypes, _cls.msgname
+
+
+def frame_length(buf: bytes | bytearray, start: int = 0) -> int | None:
+    """Length of the frame starting at ``buf[start]`` (a magic byte), or None if its header is not all
+    there yet."""
+    n = len(buf) - start
+    if buf[start] == _V2:
+        if n < 3:
+            return None
+        return 12 + buf[start + 1] + (SIGNATURE_LEN if buf[start + 2] & _SIGNED else 0)
+    if n < 2:
+        return None
+    return 8 + buf[start + 1]
+
+
+def crc_ok(frame: bytes | bytearray) -> bool:
+    """Whether a MAVLink 1 or 2 frame (signed or not) has a known message id and the right CRC."""
+    if frame[0] == _V2:
+        msg_id, end = frame[7] | frame[8] << 8 | frame[9] << 16, 10 + frame[1]
+    else:
+        msg_id, end = frame[5], 6 + frame[1]
+    cls = mavlink2.mavlink_map.get(msg_id)
+    if cls is None or len(frame) < end + 2:
+        return False
+    return _crc(bytes(frame[1:end]) + bytes((cls.crc_extra,))) == frame[end] | frame[end + 1] << 8
+
+
+def fast_decode(frame: bytes | bytearray) -> Any | None:
+    """The pymavlink message for one complete, unsigned MAVLink 2 frame of a FAST_MESSAGES type with a
+    valid CRC; None for anything else (the caller then uses pymavlink)."""
+    n = len(frame)
+    if n < 12 or frame[0] != _V2 or frame[2] != 0 or n != 12 + frame[1]:
+        return None
+    msg_id = frame[7] | frame[8] << 8 | frame[9] << 16
+    cls = _BY_ID.get(msg_id)
+    if cls is None:
+        return None
+    plen = frame[1]
+    crc = frame[10 + plen] | frame[11 + plen] << 8
+    if _crc(bytes(frame[1:10 + plen]) + bytes((cls.crc_extra,))) != crc:
+        return None
+    size = cls.unpacker.size
+    payload = bytes(frame[10:10 + plen])
+    fields = cls.unpacker.unpack(payload.ljust(size, b"\0")[:size])
+    msg = cls(*[fields[i] for i in cls.orders])
+    msg._header = mavlink2.MAVLink_header(msg_id, 0, frame[3], plen, frame[4], frame[5], frame[6])
+    msg._msgbuf = bytearray(frame)
+    msg._payload = payload
+    msg._crc = crc
+    return msg
+
+
+def fast_encodable(msg: Any) -> bool:
+    """True for a FAST_MESSAGES type, from this dialect or another with the same definition (e.g.
+    ``common``, which uavnav.mission.items builds its messages from)."""
+    cls = type(msg)
+    ref = _BY_ID.get(getattr(cls, "id", -1))
+    return ref is not None and (cls is ref or (cls.crc_extra == ref.crc_extra
+                                                and cls.ordered_fieldnames == ref.ordered_fieldnames))
+
+
+def encode(msg: Any, seq: int, src_system: int, src_component: int) -> bytes:
+    """The unsigned MAVLink 2 frame pymavlink's ``pack`` makes for ``msg`` (a FAST_MESSAGES type):
+    payload in wire order, trailing zero bytes cut (MAVLink 2), CRC with CRC_EXTRA."""
+    cls = type(msg)
+    payload = cls.unpacker.pack(*[getattr(msg, name) for name in cls.ordered_fieldnames])
+    payload = payload.rstrip(b"\0") or b"\0"
+    body = _HEADER.pack(_V2, len(payload), 0, 0, seq, src_system, src_component, cls.id & 0xFFFF,
+                        cls.id >> 16) + payload
+    return body + struct.pack("<H", _crc(body[1:] + bytes((cls.crc_extra,))))
+
+
+class FrameReader:
+    """Cuts MAVLink frames out of received bytes (TCP: a stream; UDP: datagrams) and decodes them: the
+    FAST_MESSAGES here, everything else with ``mav`` (pymavlink: signing checks, the whole dialect).
+
+    Bytes before a magic byte, and a candidate frame whose CRC is wrong or whose message id the dialect
+    does not know, are skipped one byte at a time (re-synchronising as pymavlink's robust parser does).
+    """
+
+    def __init__(self, mav: Any, *, fast: bool = True) -> None:
+        self.mav = mav
+        self.fast = fast  # off when signing: unsigned frames must then go through pymavlink's checks
+        self._buf = bytearray()
+        self.skipped_bytes = 0
+        self.refused_frames = 0  # well-formed frames pymavlink refused (signature)
+
+    def feed(self, data: bytes, *, datagram: bool = False) -> list[Any]:
+        """The messages completed by ``data``. ``datagram``: ``data`` is one UDP datagram, which holds
+        whole frames only, so a frame that does not fit is noise, not a frame still arriving."""
+        buf = self._buf
+        buf += data
+        out: list[Any] = []
+        i = 0
+        n = len(buf)
+        while i < n:
+            b = buf[i]
+            if b != _V2 and b != _V1:
+                j = _next_magic(buf, i + 1)
+                self.skipped_bytes += j - i
+                i = j
+                continue
+            length = frame_length(buf, i)
+            if length is None or i + length > n:
+                if not datagram:
+                    break  # wait for the rest
+                self.skipped_bytes += 1
+                i += 1
+                continue
+            frame = bytes(buf[i:i + length])
+            msg = fast_decode(frame) if self.fast else None
+            if msg is not None:
+                out.append(msg)
+            elif crc_ok(frame):
+                try:
+                    out.extend(m for m in self.mav.parse_buffer(frame) or [] if m.get_type() != "BAD_DATA")
+                except mavlink2.MAVError:  # e.g. a frame signed with another key
+                    self.refused_frames += 1
+            else:  # no frame after all (or one of a message we cannot check): look further on
+                self.skipped_bytes += 1
+                i += 1
+                continue
+            i += length
+        del buf[:n if datagram else i]
+        return out
+
+
+def _next_magic(buf: bytearray, start: int) -> int:
+    a, b = buf.find(_V2, start), buf.find(_V1, start)
+    found = [x for x in (a, b) if x >= 0]
+    return min(found) if found else len(buf)
