@@ -57,7 +57,12 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="S",
         help="simulated seconds until GPS fix and home (arming refused before)",
     )
-    ap.add_argument("--capacity", type=int, default=650, help="mission items the vehicle can store")
+    ap.add_argument(
+        "--capacity",
+        type=int,
+        default=None,
+        help="mission items the vehicle can store (default: the flavour's, ArduPilot 650, PX4 10000)",
+    )
     ap.add_argument("--fence-capacity", type=int, default=100)
     ap.add_argument("--rally-capacity", type=int, default=20)
     ap.add_argument(
@@ -114,7 +119,7 @@ def main(argv: list[str] | None = None) -> int:
             raise ValueError(f"--sysid {args.sysid}: expected 1..255")
         if not args.speedup > 0:
             raise ValueError(f"--speedup {args.speedup}: expected > 0")
-        if args.capacity < 0:
+        if args.capacity is not None and args.capacity < 0:
             raise ValueError(f"--capacity {args.capacity}: expected >= 0")
         cfg = MockConfig(
             flavor=args.flavor,

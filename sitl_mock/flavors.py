@@ -7,6 +7,13 @@ ACRO 5, OFFBOARD 6, STABILIZED 7; AUTO sub: READY 1, TAKEOFF 2, LOITER 3, MISSIO
 
 The vehicle itself runs on flavour-neutral *behaviours* (hold, guided, auto, rtl, land, takeoff); a
 flavour maps its custom mode numbers onto them.
+
+Telemetry differs most. ArduCopter sends HEARTBEAT, STATUSTEXT, TIMESYNC and, once when home is set,
+HOME_POSITION, and nothing else until a GCS asks: SET_MESSAGE_INTERVAL per message (-1 off, 0 back to
+the message's stream rate, which is off until REQUEST_DATA_STREAM set one), or REQUEST_DATA_STREAM per
+stream (which overrides the intervals of the stream's messages). PX4 streams at the rates of its GCS
+link unasked and ignores REQUEST_DATA_STREAM. Measured on ArduCopter 4.7 and PX4 v1.17-dev SITL
+(docs/autopilots.md, "Mock vs firmware: vehicle behaviour").
 """
 
 from __future__ import annotations
@@ -42,6 +49,32 @@ PX4_AUTO_READY, PX4_AUTO_TAKEOFF, PX4_AUTO_LOITER, PX4_AUTO_MISSION, PX4_AUTO_RT
 
 AP_STABILIZE, AP_ALT_HOLD, AP_AUTO, AP_GUIDED, AP_LOITER, AP_RTL, AP_LAND, AP_BRAKE = 0, 2, 3, 4, 5, 6, 9, 17
 
+# REQUEST_DATA_STREAM ids -> the messages of the mock's that ArduCopter sends in that stream
+# (ArduCopter's GCS_Mavlink.cpp stream tables; checked on the SITL). EXTENDED_SYS_STATE and
+# HOME_POSITION are in none: only SET_MESSAGE_INTERVAL / REQUEST_MESSAGE bring them.
+AP_DATA_STREAMS: dict[int, tuple[str, ...]] = {
+    mavlink.MAV_DATA_STREAM_EXTENDED_STATUS: ("SYS_STATUS", "GPS_RAW_INT", "MISSION_CURRENT"),
+    mavlink.MAV_DATA_STREAM_POSITION: ("GLOBAL_POSITION_INT", "LOCAL_POSITION_NED"),
+    mavlink.MAV_DATA_STREAM_EXTRA1: ("ATTITUDE",),
+    mavlink.MAV_DATA_STREAM_EXTRA2: ("VFR_HUD",),
+    mavlink.MAV_DATA_STREAM_EXTRA3: ("SYSTEM_TIME",),
+}
+
+# PX4's GCS link (mavlink "normal" mode plus the SITL start script's 50 Hz overrides), in Hz of
+# simulated time; measured on the SIH SITL: position and attitude ~45-50, GPS 5, VFR_HUD 4, the
+# status messages 1, HOME_POSITION 0.5.
+PX4_GCS_RATES_HZ: dict[str, float] = {
+    "GLOBAL_POSITION_INT": 50.0,
+    "LOCAL_POSITION_NED": 50.0,
+    "ATTITUDE": 50.0,
+    "GPS_RAW_INT": 5.0,
+    "VFR_HUD": 4.0,
+    "SYS_STATUS": 1.0,
+    "EXTENDED_SYS_STATE": 1.0,
+    "MISSION_CURRENT": 1.0,
+    "HOME_POSITION": 0.5,
+}
+
 CAPABILITIES = (
     mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT
     | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
@@ -71,6 +104,14 @@ class Flavor:
     partial_write: bool
     flight_sw_version: int
     capabilities: int
+    capacity: int  # mission items it stores (ArduCopter SITL 650, PX4 SITL 10000)
+    unasked_rates_hz: dict[str, float]  # what a new GCS link gets without asking (simulated Hz)
+    data_streams: dict[int, tuple[str, ...]]  # REQUEST_DATA_STREAM ids it honours (none: ignored)
+    min_interval_us: int  # a shorter SET_MESSAGE_INTERVAL is DENIED (ArduPilot: loop-rate bound)
+    unknown_interval_result: int  # SET_MESSAGE_INTERVAL of a message it cannot send
+    unknown_request_result: int  # REQUEST_MESSAGE of a message it cannot send
+    home_request_before_home: int  # REQUEST_MESSAGE(HOME_POSITION) before home is set
+    timesync_period_s: float  # it sends TIMESYNC requests this often (simulated s; 0: never)
 
     def mode_name(self, custom_mode: int) -> str:
         return self.modes.get(custom_mode, (f"MODE_{custom_mode}", Behaviour.HOLD))[0]
@@ -123,6 +164,14 @@ ARDUPILOT = Flavor(
     partial_write=True,
     flight_sw_version=(4 << 24) | (5 << 16) | (7 << 8) | 255,  # 4.5.7 official
     capabilities=CAPABILITIES | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST,
+    capacity=650,
+    unasked_rates_hz={},
+    data_streams=AP_DATA_STREAMS,
+    min_interval_us=3000,  # 400 Hz loop: intervals under 3 ms are refused ("... too fast")
+    unknown_interval_result=mavlink.MAV_RESULT_DENIED,  # "No ap_message for mavlink id (N)"
+    unknown_request_result=mavlink.MAV_RESULT_FAILED,
+    home_request_before_home=mavlink.MAV_RESULT_ACCEPTED,  # and sends nothing
+    timesync_period_s=10.0,
 )
 
 PX4 = Flavor(
@@ -153,6 +202,14 @@ PX4 = Flavor(
     partial_write=False,
     flight_sw_version=(1 << 24) | (15 << 16) | (2 << 8) | 255,  # v1.15.2 release
     capabilities=CAPABILITIES | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE,
+    capacity=10000,  # the SITL takes 10000 and answers NO_SPACE to 10001
+    unasked_rates_hz=PX4_GCS_RATES_HZ,
+    data_streams={},
+    min_interval_us=1,
+    unknown_interval_result=mavlink.MAV_RESULT_FAILED,
+    unknown_request_result=mavlink.MAV_RESULT_FAILED,
+    home_request_before_home=mavlink.MAV_RESULT_FAILED,
+    timesync_period_s=0.0,
 )
 
 FLAVORS = {"ardupilot": ARDUPILOT, "px4": PX4}

@@ -53,21 +53,23 @@ log = logging.getLogger("sitl_mock")
 R = mavlink  # MAV_RESULT_* and friends
 FORCE_MAGIC = 21196  # param2 of ARM_DISARM that forces it
 
-# Default telemetry rates in Hz of simulated time (a GCS can change them per link with
-# SET_MESSAGE_INTERVAL). Roughly what both firmwares send on a GCS link by default.
-DEFAULT_RATES_HZ: dict[str, float] = {
-    "GLOBAL_POSITION_INT": 5.0,
-    "LOCAL_POSITION_NED": 5.0,
-    "ATTITUDE": 10.0,
-    "GPS_RAW_INT": 2.0,
-    "SYS_STATUS": 1.0,
-    "EXTENDED_SYS_STATE": 1.0,
-    "VFR_HUD": 4.0,
-    "MISSION_CURRENT": 1.0,
-    "HOME_POSITION": 0.2,
-    "SYSTEM_TIME": 1.0,
-}
-STREAM_IDS = {getattr(mavlink, f"MAVLINK_MSG_ID_{n}"): n for n in DEFAULT_RATES_HZ}
+# The messages the mock can stream. What a new link gets unasked is the flavour's
+# (Flavor.unasked_rates_hz: nothing on ArduPilot, PX4's GCS-link rates); a GCS sets the rest per link
+# with SET_MESSAGE_INTERVAL (both) or REQUEST_DATA_STREAM (ArduPilot).
+STREAMABLE = (
+    "GLOBAL_POSITION_INT",
+    "LOCAL_POSITION_NED",
+    "ATTITUDE",
+    "GPS_RAW_INT",
+    "SYS_STATUS",
+    "EXTENDED_SYS_STATE",
+    "VFR_HUD",
+    "MISSION_CURRENT",
+    "HOME_POSITION",
+    "SYSTEM_TIME",
+)
+STREAM_IDS = {getattr(mavlink, f"MAVLINK_MSG_ID_{n}"): n for n in STREAMABLE}
+MAX_INTERVAL_US = 60_000_000  # ArduPilot clamps longer intervals to a minute
 MISSION_COMPIDS = (0, mavlink.MAV_COMP_ID_MISSIONPLANNER)
 
 
@@ -80,7 +82,7 @@ class MockConfig:
     sysid: int = 1
     compid: int = mavlink.MAV_COMP_ID_AUTOPILOT1
     gps_fix_delay_s: float = 2.0  # simulated seconds until GPS fix and home
-    capacity: int = 650  # mission items (ArduCopter SITL: 650)
+    capacity: int | None = None  # mission items; None: the flavour's (ArduCopter 650, PX4 10000)
     fence_capacity: int = 100
     rally_capacity: int = 20
     faults: FaultConfig = field(default_factory=FaultConfig)
@@ -135,7 +137,7 @@ class MockServer:
         self.missions = MissionServer(
             self.flavor,
             self._send,
-            capacity=config.capacity,
+            capacity=self.flavor.capacity if config.capacity is None else config.capacity,
             fence_capacity=config.fence_capacity,
             rally_capacity=config.rally_capacity,
             home_item=self._home_item,
@@ -153,6 +155,9 @@ class MockServer:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._last_heartbeat_wall: dict[int, float] = {}
+        self._heartbeat_off: set[int] = set()  # links that set HEARTBEAT's interval to -1 (ArduPilot)
+        self._data_stream_hz: dict[int, dict[str, float]] = {}  # link -> REQUEST_DATA_STREAM rates
+        self._next_timesync_s = self.flavor.timesync_period_s
         self._last_setpoint_wall = -math.inf
         self._next_stream_due_s = 0.0
         self.commands_handled: dict[int, int] = {}
@@ -353,14 +358,23 @@ class MockServer:
 
     def _on_new_link(self, link: Link) -> None:
         self.links.append(link)
-        for name, hz in DEFAULT_RATES_HZ.items():
-            link.streams[name] = [1.0 / hz, self.clock.sim_s, -math.inf]
+        for name in STREAMABLE:
+            hz = self.flavor.unasked_rates_hz.get(name, 0.0)
+            link.streams[name] = [1.0 / hz if hz > 0 else 0.0, self.clock.sim_s, -math.inf]
+        self._data_stream_hz[link.id] = {}
         log.info("new link %s", link.name)
 
     def _on_closed_link(self, link: Link) -> None:
         if link in self.links:
             self.links.remove(link)
+        self._data_stream_hz.pop(link.id, None)
+        self._heartbeat_off.discard(link.id)
         self.missions.drop_link(link.id)
+
+    def _set_stream(self, link: Link, name: str, hz: float) -> None:
+        st = link.streams[name]
+        st[0] = 1.0 / hz if hz > 0 else 0.0
+        st[1] = self.clock.sim_s
 
     # ================================================================ events
     def _on_vehicle_event(self, kind: str, **data: Any) -> None:
@@ -415,10 +429,17 @@ class MockServer:
         hb_period = 1.0 / self.cfg.heartbeat_wall_hz
         heartbeat = None
         for link in list(self.links):
+            if link.id in self._heartbeat_off:
+                continue
             if now - self._last_heartbeat_wall.get(link.id, -math.inf) >= hb_period:
                 heartbeat = heartbeat or self._msg("HEARTBEAT")
                 link.send(heartbeat, now)
                 self._last_heartbeat_wall[link.id] = now
+        period = self.flavor.timesync_period_s
+        if period > 0 and self.clock.sim_s >= self._next_timesync_s:
+            # ArduPilot asks every GCS for a time sync now and then (ts1: its clock in ns, tc1 = 0)
+            self._next_timesync_s = self.clock.sim_s + period
+            self.broadcast(mavlink.MAVLink_timesync_message(0, int(self.clock.sim_s * 1e9)))
         self._streams(now)
 
     def _streams(self, now: float) -> None:
@@ -620,14 +641,28 @@ class MockServer:
         )
 
     def _request_data_stream(self, link: Link, m: Any, now: float) -> None:
-        """Legacy stream control (MAVProxy, Mission Planner): ArduPilot honours it, PX4 ignores it."""
-        if self.flavor.is_px4 or not m.start_stop:
+        """Legacy stream control (MAVProxy, Mission Planner). ArduPilot sets the rate of the stream's
+        messages (ALL: every stream), overriding their SET_MESSAGE_INTERVAL; no answer is sent. PX4
+        ignores it."""
+        streams = self.flavor.data_streams
+        if not streams:
             return
-        rate = float(m.req_message_rate)
-        if rate <= 0:
+        if m.start_stop == 0:
+            hz = 0.0
+        elif m.start_stop == 1:
+            hz = max(float(m.req_message_rate), 0.0)
+        else:
             return
-        for st in link.streams.values():
-            st[0] = 1.0 / rate
+        if m.req_stream_id == mavlink.MAV_DATA_STREAM_ALL:
+            names = [n for group in streams.values() for n in group]
+        elif m.req_stream_id in streams:
+            names = list(streams[m.req_stream_id])
+        else:
+            return  # a stream id it does not know: ignored
+        rates = self._data_stream_hz.setdefault(link.id, {})
+        for name in names:
+            rates[name] = hz
+            self._set_stream(link, name, hz)
 
     def _timesync(self, link: Link, m: Any, now: float) -> None:
         if m.tc1 == 0:  # a request: answer with our clock (ns)
@@ -715,6 +750,7 @@ class MockServer:
             C.MAV_CMD_NAV_RETURN_TO_LAUNCH: self._cmd_rtl,
             C.MAV_CMD_NAV_LAND: self._cmd_land,
             C.MAV_CMD_SET_MESSAGE_INTERVAL: self._cmd_message_interval,
+            C.MAV_CMD_GET_MESSAGE_INTERVAL: self._cmd_get_message_interval,
             C.MAV_CMD_REQUEST_MESSAGE: self._cmd_request_message,
             C.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: self._cmd_capabilities,
             C.MAV_CMD_GET_HOME_POSITION: self._cmd_home,
@@ -731,7 +767,8 @@ class MockServer:
                 if self.flavor.is_px4:
                     self.statustext(mavlink.MAV_SEVERITY_CRITICAL, "Arming denied: No global position")
                     return R.MAV_RESULT_TEMPORARILY_REJECTED
-                self.statustext(mavlink.MAV_SEVERITY_CRITICAL, "PreArm: Need Position Estimate")
+                # checks run at arming time say "Arm:"; the periodic pre-arm report says "PreArm:"
+                self.statustext(mavlink.MAV_SEVERITY_CRITICAL, "Arm: Need Position Estimate")
                 return R.MAV_RESULT_FAILED
             if (
                 not force
@@ -788,8 +825,8 @@ class MockServer:
         self, link: Link, p: tuple[float, ...], frame: int | None, after: list[Any]
     ) -> int:
         v = self.vehicle
-        if len(v.items) <= v.first_seq:
-            return R.MAV_RESULT_FAILED
+        if len(v.items) <= v.first_seq and self.flavor.is_px4:
+            return R.MAV_RESULT_FAILED  # ArduCopter switches to AUTO even with no mission
         first = _int(p[0], 0)
         if 0 < first < len(v.items):
             v.set_current(first)
@@ -842,21 +879,54 @@ class MockServer:
     def _cmd_message_interval(
         self, link: Link, p: tuple[float, ...], frame: int | None, after: list[Any]
     ) -> int:
+        """SET_MESSAGE_INTERVAL: -1 off, 0 the default (ArduPilot: the rate REQUEST_DATA_STREAM gave the
+        message's stream, else off; PX4: its GCS-link rate), > 0 that interval in µs."""
         msg_id = _int(p[0], -1)
-        name = STREAM_IDS.get(msg_id)
-        if name is None:
-            return R.MAV_RESULT_UNSUPPORTED
         interval_us = p[1]
         if not math.isfinite(interval_us):
             return R.MAV_RESULT_DENIED
-        st = link.streams[name]
+        if msg_id == mavlink.MAVLINK_MSG_ID_HEARTBEAT:
+            if interval_us < 0:
+                self._heartbeat_off.add(link.id)  # ArduPilot lets a GCS silence even this
+            else:
+                self._heartbeat_off.discard(link.id)
+            return R.MAV_RESULT_ACCEPTED
+        name = STREAM_IDS.get(msg_id)
+        if name is None:
+            if not self.flavor.is_px4:
+                self.statustext(mavlink.MAV_SEVERITY_INFO, f"No ap_message for mavlink id ({msg_id})")
+            return self.flavor.unknown_interval_result
+        if interval_us < -1 and not self.flavor.is_px4:
+            return R.MAV_RESULT_DENIED
         if interval_us < 0:
-            st[0] = 0.0  # disabled
+            hz = 0.0
         elif interval_us == 0:
-            st[0] = 1.0 / DEFAULT_RATES_HZ[name]
+            hz = (
+                self.flavor.unasked_rates_hz.get(name, 0.0)
+                if self.flavor.is_px4
+                else self._data_stream_hz.get(link.id, {}).get(name, 0.0)
+            )
         else:
-            st[0] = interval_us / 1e6
-        st[1] = self.clock.sim_s
+            if interval_us < self.flavor.min_interval_us:
+                self.statustext(
+                    mavlink.MAV_SEVERITY_INFO,
+                    f"Requested rate for message ID {msg_id} too fast. Increase SCHED_LOOP_RATE",
+                )
+                return R.MAV_RESULT_DENIED
+            hz = 1e6 / min(interval_us, MAX_INTERVAL_US)
+        self._set_stream(link, name, hz)
+        return R.MAV_RESULT_ACCEPTED
+
+    def _cmd_get_message_interval(
+        self, link: Link, p: tuple[float, ...], frame: int | None, after: list[Any]
+    ) -> int:
+        msg_id = _int(p[0], -1)
+        name = STREAM_IDS.get(msg_id)
+        if name is None:
+            return self.flavor.unknown_interval_result
+        interval_s = link.streams[name][0]
+        interval_us = round(interval_s * 1e6) if interval_s > 0 else -1  # -1: not streamed
+        after.append(mavlink.MAVLink_message_interval_message(msg_id, interval_us))
         return R.MAV_RESULT_ACCEPTED
 
     def _cmd_request_message(
@@ -871,10 +941,12 @@ class MockServer:
             return R.MAV_RESULT_ACCEPTED
         name = STREAM_IDS.get(msg_id)
         if name is None:
-            return R.MAV_RESULT_UNSUPPORTED
+            return self.flavor.unknown_request_result
         msg = self._msg(name)
-        if msg is None:
-            return R.MAV_RESULT_FAILED  # e.g. HOME_POSITION before home exists
+        if msg is None:  # e.g. HOME_POSITION before home exists: ArduPilot accepts and sends nothing
+            return (
+                self.flavor.home_request_before_home if name == "HOME_POSITION" else R.MAV_RESULT_FAILED
+            )
         after.append(msg)
         return R.MAV_RESULT_ACCEPTED
 

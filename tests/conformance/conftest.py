@@ -19,6 +19,7 @@ from sitl_mock.process import MockProcess
 T = TypeVar("T")
 
 SPEEDUP = 10.0  # both real firmwares run at 10x in the tier; the mock runs at the same rate
+GPS_DELAY_S = {"ardupilot": 20.0, "px4": 5.0}  # simulated s to home, as the real ones (the tier's 10x)
 
 
 class MockTarget:
@@ -29,7 +30,7 @@ class MockTarget:
 
     def __init__(self, flavour: str) -> None:
         self.flavour = flavour
-        self.mock = MockProcess(flavor=flavour, speedup=SPEEDUP).start()
+        self.mock = MockProcess(flavor=flavour, speedup=SPEEDUP, gps_delay_s=GPS_DELAY_S[flavour]).start()
         self.url = self.mock.gcs_url
         self.sysid = 1
 

@@ -636,7 +636,7 @@ class Vehicle:
     def command(self, command: int, *params: float, use_int: bool = False,
                 frame: int = MAV.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, what: str | None = None) -> None:
         """Like :meth:`command_result` but raises CommandRejected unless ACCEPTED, naming the reason the
-        vehicle gave in a STATUSTEXT right after (e.g. "PreArm: Need Position Estimate")."""
+        vehicle gave in a STATUSTEXT right after (e.g. "Arm: Need Position Estimate")."""
         since = time.monotonic()
         result = self.command_result(command, *params, use_int=use_int, frame=frame)
         if result != MAV.MAV_RESULT_ACCEPTED:

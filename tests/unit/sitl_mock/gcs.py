@@ -12,6 +12,17 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 GCS_SYSID = 255
 GCS_COMPID = mavlink.MAV_COMP_ID_MISSIONPLANNER
 LAT0, LON0 = 47.397742, 8.545594
+TELEMETRY_HZ = {
+    "GLOBAL_POSITION_INT": 5.0,
+    "LOCAL_POSITION_NED": 5.0,
+    "ATTITUDE": 10.0,
+    "GPS_RAW_INT": 2.0,
+    "SYS_STATUS": 1.0,
+    "EXTENDED_SYS_STATE": 1.0,
+    "VFR_HUD": 4.0,
+    "MISSION_CURRENT": 1.0,
+    "HOME_POSITION": 0.2,
+}
 
 
 class Gcs:
@@ -52,14 +63,26 @@ class Gcs:
             if m is not None and (cond is None or cond(m)):
                 return m
 
-    def wait_heartbeat(self, timeout: float = 5.0) -> Any:
+    def wait_heartbeat(self, timeout: float = 5.0, *, ask_telemetry: bool = True) -> Any:
+        """The vehicle's first HEARTBEAT; then (by default) ask for the telemetry the tests read, as a
+        ground station must (the ArduPilot flavour, like ArduCopter, streams nothing unasked)."""
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
             self.conn.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
             hb = self.recv("HEARTBEAT", timeout=0.5)
             if hb is not None:
+                if ask_telemetry:
+                    self.ask_telemetry()
                 return hb
         return None
+
+    def ask_telemetry(self, rates_hz: dict[str, float] | None = None) -> None:
+        """SET_MESSAGE_INTERVAL for each message (Hz of simulated time); answers are not awaited."""
+        for name, hz in (rates_hz or TELEMETRY_HZ).items():
+            msg_id = getattr(mavlink, f"MAVLINK_MSG_ID_{name}")
+            self.mav.command_long_send(
+                1, 1, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0, msg_id, 1e6 / hz, 0, 0, 0, 0, 0
+            )
 
     def discard_pending(self) -> None:
         """Read and forget whatever is queued now (bounded)."""

@@ -49,17 +49,21 @@ def _heartbeat(gcs: Gcs, cond) -> object:
 
 
 @pytest.mark.parametrize(
-    ("flavor", "refusal"), [("ardupilot", C.MAV_RESULT_FAILED), ("px4", C.MAV_RESULT_TEMPORARILY_REJECTED)]
+    ("flavor", "refusal", "home_request"),
+    [
+        ("ardupilot", C.MAV_RESULT_FAILED, C.MAV_RESULT_ACCEPTED),  # accepted, and nothing sent
+        ("px4", C.MAV_RESULT_TEMPORARILY_REJECTED, C.MAV_RESULT_FAILED),
+    ],
 )
-def test_arming_refused_until_gps_fix_and_home(sitl_mock, flavor, refusal):
+def test_arming_refused_until_gps_fix_and_home(sitl_mock, flavor, refusal, home_request):
     mock = sitl_mock(flavor=flavor, speedup=4, gps_delay_s=4.0)
     with Gcs(mock.gcs_url) as gcs:
         assert gcs.wait_heartbeat() is not None
         ack = gcs.command(C.MAV_CMD_COMPONENT_ARM_DISARM, 1)
         assert ack.result == refusal
-        assert gcs.command(C.MAV_CMD_REQUEST_MESSAGE, C.MAVLINK_MSG_ID_HOME_POSITION).result == (
-            C.MAV_RESULT_FAILED
-        )
+        assert gcs.command(C.MAV_CMD_REQUEST_MESSAGE, C.MAVLINK_MSG_ID_HOME_POSITION).result == home_request
+        assert gcs.recv("HOME_POSITION", timeout=0.2) is None
+        assert gcs.command(C.MAV_CMD_GET_HOME_POSITION).result == C.MAV_RESULT_FAILED
         assert gcs.wait_gps_home(timeout=10) is not None
         assert gcs.recv("GPS_RAW_INT", cond=lambda m: m.fix_type >= 3) is not None
         assert gcs.command(C.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == C.MAV_RESULT_ACCEPTED
@@ -196,7 +200,12 @@ def test_set_position_target_global_int_in_guided(sitl_mock, flavor, guided):
 def test_mission_start_and_set_current(sitl_mock, flavor):
     ap = flavor == "ardupilot"
     gcs = _ready(sitl_mock, flavor)
-    assert gcs.command(C.MAV_CMD_MISSION_START).result == C.MAV_RESULT_FAILED  # no mission yet
+    # no mission yet: PX4 refuses; ArduCopter (disarmed) switches to AUTO all the same
+    no_mission = gcs.command(C.MAV_CMD_MISSION_START).result
+    assert no_mission == (C.MAV_RESULT_ACCEPTED if ap else C.MAV_RESULT_FAILED)
+    if ap:
+        assert _heartbeat(gcs, lambda m: m.custom_mode == 3) is not None
+        assert gcs.command(C.MAV_CMD_DO_SET_MODE, 1, 4).result == C.MAV_RESULT_ACCEPTED  # GUIDED again
     items = (
         ([home_placeholder()] if ap else [])
         + [takeoff(10)]
@@ -239,7 +248,8 @@ def test_message_interval_is_in_simulated_time(sitl_mock, flavor):
     assert gcs.command(C.MAV_CMD_SET_MESSAGE_INTERVAL, C.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, -1).result == 0
     gcs.drain(0.3)
     assert gcs.recv("GLOBAL_POSITION_INT", timeout=0.6) is None  # disabled
-    assert gcs.command(C.MAV_CMD_SET_MESSAGE_INTERVAL, 12345, 1000).result == C.MAV_RESULT_UNSUPPORTED
+    unknown = C.MAV_RESULT_DENIED if flavor == "ardupilot" else C.MAV_RESULT_FAILED
+    assert gcs.command(C.MAV_CMD_SET_MESSAGE_INTERVAL, 12345, 1000).result == unknown
     gcs.close()
 
 
