@@ -705,6 +705,7 @@ class MissionServer:
         self.transfers: dict[int, Transfer] = {}
         self._px4_int_mode = True
         self._px4_sendlist: tuple[tuple[int, int, int], int] | None = None
+        self._px4_next_seq = 0  # PX4's _transfer_seq of a download
         self._px4_last_done: tuple[tuple[int, int, int], int, int] | None = None
         self.stats = {
             "uploads_accepted": 0,
@@ -1004,6 +1005,7 @@ class MissionServer:
             return
         if self.flavor.is_px4:
             self._px4_sendlist = (self._owner(link, msg), mtype)
+            self._px4_next_seq = 0
         self._send(link, MissionCount(sysid, compid, self.item_count(mtype), mtype, self.plan_id(mtype)))
 
     def handle_request(self, link: Any, msg: Any, now: float, is_int: bool) -> None:
@@ -1020,6 +1022,15 @@ class MissionServer:
             self._px4_int_mode = is_int
             if self._px4_sendlist is None or self._px4_sendlist != (self._owner(link, msg), mtype):
                 return  # PX4 answers only the partner of a download it started
+            # handle_mission_request_both: only the next seq or the last one again; any other request
+            # aborts the download (a GCS that skips ahead or goes back must start over)
+            if msg.seq == self._px4_next_seq and msg.seq < self.item_count(mtype):
+                self._px4_next_seq += 1
+            elif msg.seq != self._px4_next_seq - 1:
+                self._px4_sendlist = None
+                self._ack(link, sysid, compid, mavlink.MAV_MISSION_ERROR, mtype)
+                self._statustext(mavlink.MAV_SEVERITY_CRITICAL, "WPM: REJ. CMD: Req. WP was unexpected")
+                return
         it = self.stored_item(mtype, msg.seq)
         if it is None:
             if self.flavor.is_px4:
