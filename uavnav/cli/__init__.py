@@ -10,21 +10,27 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import logging
 import os
 import sys
 from collections.abc import Sequence
 
 from uavnav import __version__
-from uavnav.errors import UavnavError
 
-# Order is the order in `uavnav --help`.
-COMMAND_MODULES = (
-    "uavnav.cli.world_cmds",     # show
-    "uavnav.cli.plan_cmds",      # plan, bench
-    "uavnav.cli.mission_cmds",   # upload, download, clear
-    "uavnav.cli.run_cmds",       # run, demo
+# Every command, in the order of `uavnav --help`: (name, module that registers it, its one-line help).
+# Only the module of the command being run is imported (the others pull in numpy, scipy, pymavlink...),
+# so `uavnav --version` / `--help` start in a fraction of the time; the other commands are listed with
+# this help line. tests/test_packaging.py checks the table against what each module registers.
+COMMANDS = (
+    ("show", "uavnav.cli.world_cmds", "draw a scenario's world in 3D (PNG) and summarise it"),
+    ("plan", "uavnav.cli.plan_cmds", "plan a path on a scenario's world and smooth it"),
+    ("bench", "uavnav.cli.plan_cmds", "run the paper's planner experiments (tables, CSV)"),
+    ("upload", "uavnav.cli.mission_cmds", "upload a .plan or .waypoints mission to a vehicle and verify it"),
+    ("download", "uavnav.cli.mission_cmds", "download the vehicle's mission into a .plan or .waypoints file"),
+    ("clear", "uavnav.cli.mission_cmds", "clear the vehicle's mission (or fence / rally points)"),
+    ("run", "uavnav.cli.run_cmds", "fly the search-and-capture loop on a scenario"),
+    ("demo", "uavnav.cli.run_cmds", "search and capture three targets on the bundled SITL mock"),
 )
+COMMAND_MODULES = tuple(dict.fromkeys(module for _, module, _ in COMMANDS))
 
 EXIT_OK, EXIT_FAILURE, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -35,21 +41,45 @@ class _Parser(argparse.ArgumentParser):
         self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message}\n")
 
 
-def build_parser() -> argparse.ArgumentParser:
+def _command_in(argv: Sequence[str]) -> str | None:
+    """The command named in ``argv`` (the first argument that is not an option: the global options
+    take no values)."""
+    for arg in argv:
+        if arg == "--":
+            return None
+        if not arg.startswith("-"):
+            return arg
+    return None
+
+
+def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
+    """The parser, with the named command's module registered in full (all modules if ``argv`` is None)
+    and every other command as a placeholder carrying its help line."""
     parser = _Parser(prog="uavnav",
                      description="Plan, upload and fly UAV missions; search for and capture targets.")
     parser.add_argument("--version", action="version", version=f"uavnav {__version__}")
     parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output (-vv: debug)")
     parser.add_argument("-q", "--quiet", action="store_true", help="only errors")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-    for name in COMMAND_MODULES:
-        importlib.import_module(name).register(sub)
+    wanted = _command_in(argv) if argv is not None else None
+    modules = {m for name, m, _ in COMMANDS if argv is None or name == wanted}
+    for module in COMMAND_MODULES:
+        if module in modules:
+            importlib.import_module(module).register(sub)
+        else:
+            for name, _, help_text in (c for c in COMMANDS if c[1] == module):
+                sub.add_parser(name, help=help_text, add_help=False)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    parser = build_parser(argv)
     args = parser.parse_args(argv)
+    import logging  # not before: `--version` / `--help` end inside parse_args, and logging is ~30 modules
+
+    from uavnav.errors import UavnavError
+
     levels = (logging.WARNING, logging.INFO, logging.DEBUG)
     level = logging.ERROR if args.quiet else levels[min(args.verbose, 2)]
     logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
