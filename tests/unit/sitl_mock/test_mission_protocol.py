@@ -194,3 +194,31 @@ def test_download_out_of_range_and_unknown_type(sitl_mock, flavor):
     gcs.mav.mission_count_send(1, 1, 2, 7)  # no such plan type
     assert gcs.recv("MISSION_ACK").type == C.MAV_MISSION_UNSUPPORTED
     gcs.close()
+
+
+@pytest.mark.parametrize("flavor", ["ardupilot", "px4"])
+def test_download_that_skips_ahead_or_goes_back(sitl_mock, flavor):
+    """PX4 serves only the next seq or the last one again and aborts the download otherwise
+    (handle_mission_request_both); ArduPilot answers any seq in range."""
+    ap = flavor == "ardupilot"
+    _, gcs = _ready(sitl_mock, flavor)
+    assert gcs.upload(_items(ap, 5))[0].type == C.MAV_MISSION_ACCEPTED
+
+    def ask(seq: int):
+        gcs.mav.mission_request_int_send(1, 1, seq, 0)
+        return gcs.recv(["MISSION_ITEM_INT", "MISSION_ACK"], 1.0)
+
+    gcs.mav.mission_request_list_send(1, 1, 0)
+    assert gcs.recv("MISSION_COUNT").count == (7 if ap else 6)
+    assert ask(0).seq == 0 and ask(1).seq == 1 and ask(1).seq == 1  # next, and the last one again
+    got = ask(0)  # two back
+    if ap:
+        assert got.get_type() == "MISSION_ITEM_INT" and got.seq == 0
+        assert ask(4).seq == 4  # ahead
+    else:
+        assert got.get_type() == "MISSION_ACK" and got.type == C.MAV_MISSION_ERROR
+        assert ask(2) is None  # the download is over: later requests are ignored
+        gcs.mav.mission_request_list_send(1, 1, 0)  # a new download starts at 0 again
+        assert gcs.recv("MISSION_COUNT").count == 6
+        assert ask(2).get_type() == "MISSION_ACK"  # skipping ahead aborts too
+    gcs.close()
