@@ -25,13 +25,22 @@ from uavnav.runner.vehicle import Telemetry, UploadStats
 
 log = logging.getLogger(__name__)
 
+QUIET_STREAMS = (mav.MAVLINK_MSG_ID_ATTITUDE, mav.MAVLINK_MSG_ID_ATTITUDE_QUATERNION,
+                 mav.MAVLINK_MSG_ID_ATTITUDE_TARGET, mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
+                 mav.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED, mav.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW)
+"""Streams the runner never reads, switched off on connect (``quiet_streams``). PX4 sends each of them on
+its GCS link at ~25 Hz of its own clock: at speed-up 10 with the rest about 1,600 messages per wall
+second, more than the receive thread decodes on a busy machine, so the socket dropped what matters
+(two in three position reports, MISSION_ACKs, requested mission items) and its decoding starved the loop.
+"""
+
 
 class LinkVehicle:
     """:class:`~uavnav.runner.vehicle.VehicleIO` on a connected :class:`uavnav.link.vehicle.Vehicle`."""
 
     def __init__(self, vehicle: Vehicle, *, speedup: float = 1.0, speed_m_s: float | None = None,
-                 heartbeat_timeout_s: float = 3.0, position_rate_hz: float = 20.0,
-                 ready_timeout_s: float = 30.0) -> None:
+                 heartbeat_timeout_s: float = 3.0, position_rate_hz: float = 10.0,
+                 ready_timeout_s: float = 30.0, quiet_streams: bool = True) -> None:
         self.v = vehicle
         self._speedup = float(speedup)
         self.speed_m_s = speed_m_s
@@ -46,8 +55,11 @@ class LinkVehicle:
         try:   # ask for position reports often; the vehicle caps the rate as it likes
             vehicle.command_result(mav.MAV_CMD_SET_MESSAGE_INTERVAL, mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
                                    1e6 / position_rate_hz)
+            if quiet_streams:
+                for msg_id in QUIET_STREAMS:
+                    vehicle.command_result(mav.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, -1)
         except LinkTimeout:
-            log.info("no answer to SET_MESSAGE_INTERVAL; using the vehicle's default position rate")
+            log.info("no answer to SET_MESSAGE_INTERVAL; using the vehicle's default streams")
 
     @classmethod
     def connect(cls, url: str, *, speedup: float = 1.0, speed_m_s: float | None = None,

@@ -14,6 +14,7 @@ It is fed every position the vehicle reported (not the plan) and the tracker's e
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -57,16 +58,24 @@ class Referee:
     known_since_s: np.ndarray = field(init=False, repr=False)
     prior: np.ndarray | None = None   # obstacles known before the run (the FIO)
     errors_by_target: dict[str, list[np.ndarray]] = field(default_factory=dict)
+    _static_anchor: tuple[np.ndarray, float, int] | None = field(default=None, init=False, repr=False)
+    _known_anchor: tuple[np.ndarray, float, int, float] | None = field(default=None, init=False, repr=False)
+    _dynamic_anchor: tuple[float, np.ndarray, float] | None = field(default=None, init=False, repr=False)
+    _dynamic_speed_m_s: float = field(default=0.0, init=False, repr=False)
+    _known_later: deque[float] = field(default_factory=deque, init=False, repr=False)
 
     def __post_init__(self) -> None:
         self.score = TrackingScore(self.ospa_c_m, self.ospa_p)
         self.known_since_s = np.full(self.world.grid.size_cells, np.inf)
         if self.prior is not None:
             self.known_since_s[self.prior] = -np.inf
+        self._dynamic_speed_m_s = max((d.speed_m_s for d in self.world.dynamic), default=0.0)
 
     def note_known_change(self, t_s: float, new_occupied: np.ndarray, cleared: np.ndarray) -> None:
         """The runner's known map changed at ``t_s`` (for the known-obstacle distance)."""
+        self._known_anchor = None
         if len(new_occupied):
+            self._known_later.append(t_s + self.react_s)     # when these count as known
             c = new_occupied
             self.known_since_s[c[:, 0], c[:, 1], c[:, 2]] = t_s
         if len(cleared):
@@ -79,18 +88,7 @@ class Referee:
         pos = np.asarray(pos_enu_m, dtype=float)
         self.flown.append((t_s, pos))
         if airborne:
-            reach = 4.0 * self.world.cell_size_m
-            d = distance_to_occupied_m(self.world.static_occupancy, self.world.grid, pos, reach)
-            if d < self.min_obstacle_m:
-                self.min_obstacle_m, self.min_obstacle_at = d, (t_s, pos)
-            if d < self.min_known_obstacle_m:   # only then can a known obstacle be nearer than d
-                known = (self.known_since_s <= t_s - self.react_s) & self.world.static_occupancy
-                dk = distance_to_occupied_m(known, self.world.grid, pos, reach)
-                if dk < self.min_known_obstacle_m:
-                    self.min_known_obstacle_m, self.min_known_obstacle_at = dk, (t_s, pos)
-            dyn = self.world.dynamic_positions_enu_m(t_s)
-            if len(dyn):
-                self.min_dynamic_m = min(self.min_dynamic_m, float(np.linalg.norm(dyn - pos, axis=1).min()))
+            self._observe_obstacles(t_s, pos)
         new = []
         for g in self.world.targets:
             if g.id in self.captures or not g.present(t_s):
@@ -102,6 +100,49 @@ class Referee:
                 self.captures[g.id] = cap
                 new.append(cap)
         return new
+
+    def _observe_obstacles(self, t_s: float, pos: np.ndarray) -> None:
+        """The safety minima for one airborne report.
+
+        Every distance is 1-Lipschitz in the UAV's position (the dynamic one also in time, at the
+        obstacles' top speed), so an exact one is skipped while a lower bound from the last exact one
+        shows that no new minimum is possible. The result is the same; at 10 reports per simulated
+        second and speed-up 10 the exact distances took a third of the loop's time on a busy machine.
+        An anchor holds while its obstacles do: cubes appear at run time and cells become known
+        (``react_s`` after :meth:`note_known_change`).
+        """
+        occ = self.world.static_occupancy
+        n_occ = len(self.world.fro_appeared)     # the only way static obstacles change
+        reach = 4.0 * self.world.cell_size_m
+        a = self._static_anchor
+        low = -np.inf if a is None or a[2] != n_occ else a[1] - float(np.linalg.norm(pos - a[0]))
+        if low < self.min_obstacle_m:
+            low = distance_to_occupied_m(occ, self.world.grid, pos, reach)
+            self._static_anchor = (pos, low, n_occ)
+            if low < self.min_obstacle_m:
+                self.min_obstacle_m, self.min_obstacle_at = low, (t_s, pos)
+        k = self._known_anchor       # the known obstacles are a subset of all: never nearer
+        if k is not None and k[2] == n_occ and t_s < k[3]:
+            low = max(low, k[1] - float(np.linalg.norm(pos - k[0])))
+        if low < self.min_known_obstacle_m:
+            cutoff = t_s - self.react_s
+            known = (self.known_since_s <= cutoff) & occ
+            dk = distance_to_occupied_m(known, self.world.grid, pos, reach)
+            while self._known_later and self._known_later[0] <= cutoff + self.react_s:
+                self._known_later.popleft()
+            until = self._known_later[0] if self._known_later else np.inf
+            self._known_anchor = (pos, dk, n_occ, until)
+            if dk < self.min_known_obstacle_m:
+                self.min_known_obstacle_m, self.min_known_obstacle_at = dk, (t_s, pos)
+        if not self.world.dynamic:
+            return
+        b = self._dynamic_anchor
+        low = -np.inf if b is None or t_s < b[0] else \
+            b[2] - float(np.linalg.norm(pos - b[1])) - self._dynamic_speed_m_s * (t_s - b[0])
+        if low < self.min_dynamic_m:
+            d = float(np.linalg.norm(self.world.dynamic_positions_enu_m(t_s) - pos, axis=1).min())
+            self._dynamic_anchor = (t_s, pos, d)
+            self.min_dynamic_m = min(self.min_dynamic_m, d)
 
     # -- tracker output ----------------------------------------------------------------------------
     def observe_tracks(self, t_s: float, uav_pos_enu_m: np.ndarray,

@@ -36,6 +36,7 @@ class _LinkStandIn:
         self.repositions: list[tuple[float, float, float]] = []
 
     def command_result(self, command: int, *params: float, **kw: Any) -> int:
+        self.commands.append((command, params, kw))
         return mav.MAV_RESULT_ACCEPTED
 
     def command(self, command: int, *params: float, **kw: Any) -> None:
@@ -67,3 +68,18 @@ def test_ardupilot_reposition_stays_relative_to_home() -> None:
     v = LinkVehicle(link, speed_m_s=8.0)   # type: ignore[arg-type]
     v.goto(47.3978, 8.5457, 15.0)
     assert link.repositions == [(47.3978, 8.5457, 15.0)]
+
+
+def test_streams_the_runner_does_not_read_are_switched_off_on_connect() -> None:
+    # the real PX4 at speed-up 10 sent ~1,600 messages per wall second (ATTITUDE, LOCAL_POSITION_NED,
+    # ... at ~25 Hz of its clock each); the receive thread fell behind and two in three position
+    # reports were dropped with the MISSION_ACKs among them
+    link = _LinkStandIn("px4", home_amsl_m=488.0)
+    LinkVehicle(link)   # type: ignore[arg-type]
+    intervals = {int(p[0]): p[1] for c, p, _ in link.commands if c == mav.MAV_CMD_SET_MESSAGE_INTERVAL}
+    for msg_id in (mav.MAVLINK_MSG_ID_ATTITUDE, mav.MAVLINK_MSG_ID_ATTITUDE_QUATERNION,
+                   mav.MAVLINK_MSG_ID_ATTITUDE_TARGET, mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
+                   mav.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED, mav.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW):
+        assert intervals.get(msg_id) == -1, msg_id
+    # position reports at 10 Hz of the vehicle's clock: a report every 0.8 m at 8 m/s
+    assert intervals[mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT] == pytest.approx(1e5)
