@@ -36,6 +36,7 @@ from uavnav.geo import GeoOrigin
 from uavnav.mission import Mission, MissionEnd, mission_from_path
 from uavnav.runner.geometry import (
     clearance_m,
+    margin_cells,
     planning_occupancy,
     safe_point_near,
     segment_clearance_m,
@@ -672,15 +673,18 @@ class SearchAndCapture:
 
     # ================================================================================== helpers
     def _planning_occ(self, ceiling_m: float | None = None) -> np.ndarray:
-        """The known map grown by the safety margin; with ``ceiling_m`` also everything above it closed.
+        """The known map grown by the safety margin, and the ground's layer closed; with ``ceiling_m``
+        also everything above it closed.
 
         The ceiling keeps paths in the band where the sensor sees the ground: an optimizer left free in
         3D happily climbs over a building, and from 100 m up a 45 m sensor sees nothing.
         """
         if self._plan_occ is None:
-            self._plan_occ = planning_occupancy(self.known.occupancy,
-                                                self.uav.safety_margin_m + self.opt.tracking_allowance_m,
-                                                self.grid.cell_size_m)
+            clear = self.uav.safety_margin_m + self.opt.tracking_allowance_m
+            self._plan_occ = planning_occupancy(self.known.occupancy, clear, self.grid.cell_size_m)
+            # the ground is an obstacle too: the lowest layer's cells are centred on it, and a path
+            # through them flies at 0 m (the real PX4 touched down there mid-mission)
+            self._plan_occ[:, :, :max(1, margin_cells(clear, self.grid.cell_size_m))] = True
             self._ceiling_cache = {}
         if ceiling_m is None:
             return self._plan_occ

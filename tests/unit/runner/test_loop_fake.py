@@ -224,3 +224,18 @@ def test_a_sweep_that_gets_nowhere_is_flown_anew() -> None:
     res = SearchAndCapture(sc, v, RunOptions()).run()
     assert any("no progress for 20 s" in text for _, _, text in res.events)
     assert res.status == "completed", res.message
+
+
+def test_paths_keep_off_the_ground() -> None:
+    # a wall across the whole grid from 6 m up to 30 m: the short way is under it, at 0 m, where the
+    # real PX4 touched down mid-mission; the planning map closes the ground's layer, so it goes over
+    sc = small_scenario([{"id": "s", "kind": "static", "cell": [16, 28, 4]}],
+                        fio=[{"min_cell": [0, 14, 2], "size_cells": [32, 3, 9]}])
+    run = SearchAndCapture(sc, _vehicle(sc), RunOptions())
+    occ = run._planning_occ()
+    assert occ[:, :, 0].all()
+    path = run.planner.plan(occ, run.known.occupancy, np.array([48.0, 20.0, 9.0]),
+                            np.array([48.0, 75.0, 9.0]))
+    assert path.reached, path.message
+    assert path.path_enu_m[:, 2].min() >= 1.5
+    assert path.path_enu_m[:, 2].max() > 30.0          # over the wall
