@@ -533,6 +533,11 @@ class MockServer:
                 | S.MAV_SYS_STATUS_SENSOR_BATTERY
             )
             health = sensors if v.gps_fix else sensors & ~S.MAV_SYS_STATUS_SENSOR_GPS
+            if not self.flavor.is_px4:
+                # ArduPilot reports its pre-arm verdict here (PX4 does not); the mock's is its arming rule
+                sensors |= S.MAV_SYS_STATUS_PREARM_CHECK
+                if v.armed or (v.gps_fix and v.home is not None):
+                    health |= S.MAV_SYS_STATUS_PREARM_CHECK
             volts = 12.6 - 2.4 * (1 - v.battery_pct / 100)
             return S.MAVLink_sys_status_message(
                 sensors,
@@ -687,9 +692,9 @@ class MockServer:
         b = self.flavor.behaviour(custom_mode)
         if b is Behaviour.AUTO:
             if len(v.items) <= v.first_seq:
-                if self.flavor.is_px4:
+                if self.flavor.is_px4 and v.armed:  # disarmed, PX4 takes the mode all the same
                     self.statustext(mavlink.MAV_SEVERITY_CRITICAL, "Mode: No valid mission available")
-                    return R.MAV_RESULT_FAILED
+                    return R.MAV_RESULT_TEMPORARILY_REJECTED  # as PX4's commander answers it
             elif (
                 not self.flavor.is_px4
                 and v.armed
@@ -783,7 +788,7 @@ class MockServer:
             return R.MAV_RESULT_ACCEPTED
         if not v.landed and not force:
             self.statustext(mavlink.MAV_SEVERITY_CRITICAL, "Disarm: vehicle is in the air")
-            return R.MAV_RESULT_DENIED if self.flavor.is_px4 else R.MAV_RESULT_FAILED
+            return R.MAV_RESULT_TEMPORARILY_REJECTED if self.flavor.is_px4 else R.MAV_RESULT_FAILED
         v.disarm()
         return R.MAV_RESULT_ACCEPTED
 
@@ -807,8 +812,7 @@ class MockServer:
         if self.flavor.is_px4:
             # PX4: param7 is AMSL; NaN means MIS_TAKEOFF_ALT
             alt_rel = p[6] - v.origin.alt_m if math.isfinite(p[6]) else v.takeoff_alt_default_m()
-            if not v.landed:
-                return R.MAV_RESULT_DENIED
+            # in the air too: PX4 switches to AUTO.TAKEOFF and climbs (or descends) to the new altitude
             v.set_mode(px4_mode(PX4_AUTO, PX4_AUTO_TAKEOFF))
             v.takeoff(max(alt_rel, 1.0))
             return R.MAV_RESULT_ACCEPTED
@@ -825,8 +829,9 @@ class MockServer:
         self, link: Link, p: tuple[float, ...], frame: int | None, after: list[Any]
     ) -> int:
         v = self.vehicle
-        if len(v.items) <= v.first_seq and self.flavor.is_px4:
-            return R.MAV_RESULT_FAILED  # ArduCopter switches to AUTO even with no mission
+        if len(v.items) <= v.first_seq and self.flavor.is_px4:  # ArduCopter switches to AUTO all the same
+            self.statustext(mavlink.MAV_SEVERITY_CRITICAL, "Mission start denied! No valid mission")
+            return R.MAV_RESULT_DENIED
         first = _int(p[0], 0)
         if 0 < first < len(v.items):
             v.set_current(first)

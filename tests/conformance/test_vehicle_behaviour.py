@@ -3,7 +3,7 @@ real ArduCopter, asserting the same observable answers.
 
 In order (the target lives for the module): what arrives unasked; what SET_MESSAGE_INTERVAL,
 REQUEST_MESSAGE and REQUEST_DATA_STREAM turn on and their COMMAND_ACKs; arming before the position
-estimate is ready (refused, FAILED, "Arm: Need Position Estimate") and after; mode changes by
+estimate is ready (refused, FAILED, a STATUSTEXT "Arm: <check>") and after; mode changes by
 DO_SET_MODE; takeoff in GUIDED with the landed states it passes through; an AUTO mission started with
 MISSION_START; RTL down to an automatic disarm. PX4 is in test_vehicle_behaviour_px4.py (one firmware per
 module). Differences that remain are in docs/autopilots.md, "Mock vs firmware: vehicle behaviour".
@@ -60,14 +60,19 @@ class RawGcs:
                 break
         return out
 
-    def command(self, command: int, *params: float, timeout_s: float = 3.0) -> tuple[int | None, list[Any]]:
-        """(COMMAND_ACK result or None, everything received until the ACK and 0.3 s after it)."""
+    def command(self, command: int, *params: float, tries: int = 3) -> tuple[int | None, list[Any]]:
+        """(COMMAND_ACK result or None, everything received until the ACK and 0.3 s after it). Sent
+        again (confirmation + 1) after 1 s without an answer, as the command protocol has it."""
         p = [*params] + [0.0] * (7 - len(params))
-        self.conn.mav.command_long_send(self.target, 1, command, 0, *p)
-        got = self.collect(timeout_s, until=lambda m: m.get_type() == "COMMAND_ACK" and m.command == command)
-        acks = [m for m in got if m.get_type() == "COMMAND_ACK" and m.command == command]
-        if acks:
-            got += self.collect(0.3)
+        got: list[Any] = []
+        acks: list[Any] = []
+        for confirmation in range(tries):
+            self.conn.mav.command_long_send(self.target, 1, command, confirmation, *p)
+            got += self.collect(1.0, until=lambda m: m.get_type() == "COMMAND_ACK" and m.command == command)
+            acks = [m for m in got if m.get_type() == "COMMAND_ACK" and m.command == command]
+            if acks:
+                got += self.collect(0.3)
+                break
         return (acks[0].result if acks else None), got
 
 
@@ -119,7 +124,9 @@ def test_arming_refused_early_and_streams_only_what_is_asked_for(ardupilot_vehic
     t = ardupilot_vehicle
     got = t.call(_unasked_and_requests, t.url, t.sysid)
     assert got["early_arm"] == M.MAV_RESULT_FAILED
-    assert "Arm: Need Position Estimate" in got["early_texts"], got["early_texts"]
+    # the firmware names the first check that fails, which depends on how far its EKF has got
+    # ("Arm: Accels inconsistent", "Arm: EKF attitude is bad", "Arm: Need Position Estimate", ...)
+    assert any(text.startswith("Arm: ") for text in got["early_texts"]), got["early_texts"]
     assert "HEARTBEAT" in got["unasked"]
     assert not got["unasked"] & set(STREAMED), got["unasked"]
     assert got["interval_ack"] == M.MAV_RESULT_ACCEPTED
@@ -153,13 +160,9 @@ def _arming(url: str) -> dict[str, Any]:
         v.set_mode("GUIDED")
         out["takeoff_disarmed"] = v.command_result(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan,
                                                    math.nan, 10)
-        deadline = time.monotonic() + 60.0
-        while True:  # the position estimate follows the GPS fix by some seconds
-            result = v.command_result(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)
-            if result == M.MAV_RESULT_ACCEPTED or time.monotonic() > deadline:
-                break
-            time.sleep(0.3)
-        out["armed"] = result
+        # wait_ready waited for the vehicle's own pre-arm verdict too: one attempt must do
+        out["prearm_reported"] = v.telemetry.prearm_ok
+        out["armed"] = v.command_result(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)
         v.telemetry.wait_for(lambda t: t.armed, 3.0, "armed HEARTBEAT")
         out["disarm"] = v.command_result(M.MAV_CMD_COMPONENT_ARM_DISARM, 0)
         v.telemetry.wait_for(lambda t: not t.armed, 3.0, "disarmed HEARTBEAT")
@@ -173,6 +176,7 @@ def test_modes_and_arming_when_ready(ardupilot_vehicle: Any) -> None:
     assert got["modes"] == dict.fromkeys(("GUIDED", "LOITER", "AUTO", "RTL", "LAND", "STABILIZE"),
                                          M.MAV_RESULT_ACCEPTED)
     assert got["takeoff_disarmed"] == M.MAV_RESULT_FAILED
+    assert got["prearm_reported"] is True  # SYS_STATUS carries MAV_SYS_STATUS_PREARM_CHECK
     assert got["armed"] == M.MAV_RESULT_ACCEPTED
     assert got["disarm"] == M.MAV_RESULT_ACCEPTED
 
@@ -189,6 +193,9 @@ def _flight(url: str) -> dict[str, Any]:
         v.conn.subscribe(on_state, ("EXTENDED_SYS_STATE",))
         v.wait_ready(60.0)
         v.telemetry.wait_for(lambda t: t.landed_state is not None, 3.0, "EXTENDED_SYS_STATE")
+        before = int(v.telemetry.landed_state or 0)  # it may have come before our subscription
+        if not landed or landed[0] != before:
+            landed.insert(0, before)
         v.takeoff(10.0, timeout_s=60.0)
         out["in_air"] = list(landed)
         out["takeoff_in_air"] = v.command_result(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan,

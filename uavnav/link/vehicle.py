@@ -192,6 +192,9 @@ class Telemetry:
         self.home_messages = 0  # HOME_POSITION messages received (a request's answer is a new one)
         self.gps_fix_type = 0
         self.battery_remaining_pct: int | None = None
+        self.sensors_present = 0  # SYS_STATUS onboard_control_sensors_present / _health (MAV_SYS_STATUS_*)
+        self.sensors_health = 0
+        self.sys_status_seen = False
         self.last_heartbeat_s: float | None = None
         self.last_stream_s: float | None = None  # when a STREAMED message last arrived
         self.time_boot_ms: int | None = None
@@ -217,6 +220,14 @@ class Telemetry:
     @property
     def armed(self) -> bool:
         return bool(self.base_mode & MAV.MAV_MODE_FLAG_SAFETY_ARMED)
+
+    @property
+    def prearm_ok(self) -> bool | None:
+        """The vehicle's own pre-arm verdict (SYS_STATUS bit MAV_SYS_STATUS_PREARM_CHECK); None when it
+        does not report one (or no SYS_STATUS has arrived)."""
+        if not self.sensors_present & MAV.MAV_SYS_STATUS_PREARM_CHECK:
+            return None
+        return bool(self.sensors_health & MAV.MAV_SYS_STATUS_PREARM_CHECK)
 
     def add_restart_listener(self, listener: Callable[[str], None]) -> None:
         """Call ``listener("link_restored" | "reboot")`` (on the receive thread; keep it quick)."""
@@ -300,6 +311,9 @@ class Telemetry:
             elif mtype == "EXTENDED_SYS_STATE":
                 self.landed_state = int(msg.landed_state)
             elif mtype == "SYS_STATUS":
+                self.sys_status_seen = True
+                self.sensors_present = int(msg.onboard_control_sensors_present)
+                self.sensors_health = int(msg.onboard_control_sensors_health)
                 pct = int(msg.battery_remaining)
                 self.battery_remaining_pct = None if pct < 0 else pct  # -1: not estimated
             elif mtype == "SYSTEM_TIME":
@@ -682,9 +696,17 @@ class Vehicle:
         return self.telemetry.armed
 
     def wait_ready(self, timeout_s: float = 30.0) -> None:
-        """Wait for a 3D GPS fix and a home position (what arming and ArduPilot's missions need)."""
-        self.telemetry.wait_for(lambda t: t.gps_fix_type >= 3 and t.home is not None, timeout_s,
-                                "a GPS fix and a home position")
+        """Wait for a 3D GPS fix, a home position (what ArduPilot's missions need) and, where the vehicle
+        reports one in SYS_STATUS, its pre-arm checks passing: ArduCopter has home seconds before its
+        position estimate allows arming ("Arm: Need Position Estimate")."""
+        asked = self.requests is not None
+
+        def ready(t: Telemetry) -> bool:
+            if t.gps_fix_type < 3 or t.home is None or t.prearm_ok is False:
+                return False
+            return t.sys_status_seen or not asked  # the verdict is on its way: it was asked for
+
+        self.telemetry.wait_for(ready, timeout_s, "a GPS fix, a home position and the pre-arm checks")
 
     def takeoff(self, alt_m: float, *, wait: bool = True, timeout_s: float = 60.0,
                 tolerance_m: float = 0.5) -> None:

@@ -88,9 +88,13 @@ def test_modes_by_command_and_by_set_mode(sitl_mock, flavor):
         for main, sub, custom in ((4, 3, PX4_LOITER), (4, 6, (4 << 16) | (6 << 24)), (3, 0, 3 << 16)):
             assert gcs.command(C.MAV_CMD_DO_SET_MODE, 1, main, sub).result == C.MAV_RESULT_ACCEPTED
             assert _heartbeat(gcs, lambda m, c=custom: m.custom_mode == c) is not None
-        # OFFBOARD needs a stream of setpoints first; a mission mode needs a mission
+        # OFFBOARD needs a stream of setpoints first; a mission mode needs a mission once armed
         assert gcs.command(C.MAV_CMD_DO_SET_MODE, 1, 6).result == C.MAV_RESULT_TEMPORARILY_REJECTED
-        assert gcs.command(C.MAV_CMD_DO_SET_MODE, 1, 4, 4).result == C.MAV_RESULT_FAILED
+        assert gcs.command(C.MAV_CMD_DO_SET_MODE, 1, 4, 4).result == C.MAV_RESULT_ACCEPTED  # disarmed
+        assert gcs.command(C.MAV_CMD_DO_SET_MODE, 1, 4, 3).result == C.MAV_RESULT_ACCEPTED
+        assert gcs.command(C.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == C.MAV_RESULT_ACCEPTED
+        assert gcs.command(C.MAV_CMD_DO_SET_MODE, 1, 4, 4).result == C.MAV_RESULT_TEMPORARILY_REJECTED
+        assert gcs.command(C.MAV_CMD_COMPONENT_ARM_DISARM, 0).result == C.MAV_RESULT_ACCEPTED
         gcs.mav.set_mode_send(1, 1, PX4_LOITER)
         assert gcs.recv("COMMAND_ACK", cond=lambda m: m.command == C.MAVLINK_MSG_ID_SET_MODE) is not None
     # modes only change with custom-mode base flags
@@ -202,7 +206,7 @@ def test_mission_start_and_set_current(sitl_mock, flavor):
     gcs = _ready(sitl_mock, flavor)
     # no mission yet: PX4 refuses; ArduCopter (disarmed) switches to AUTO all the same
     no_mission = gcs.command(C.MAV_CMD_MISSION_START).result
-    assert no_mission == (C.MAV_RESULT_ACCEPTED if ap else C.MAV_RESULT_FAILED)
+    assert no_mission == (C.MAV_RESULT_ACCEPTED if ap else C.MAV_RESULT_DENIED)
     if ap:
         assert _heartbeat(gcs, lambda m: m.custom_mode == 3) is not None
         assert gcs.command(C.MAV_CMD_DO_SET_MODE, 1, 4).result == C.MAV_RESULT_ACCEPTED  # GUIDED again
