@@ -627,6 +627,11 @@ class SearchAndCapture:
             self._upload_s_per_item = 0.5 * self._upload_s_per_item + 0.5 * st.wall_s / max(st.items, 1)
             self.last_mission = mission
             self.vehicle.start_mission()
+            # the stall watchdog counts from the start: planning and the upload took wall time that
+            # the vehicle spent holding at its stop point (70 s of world time at speed-up 10 on a busy
+            # machine), and the reports of it are not in yet
+            now = self.vehicle.latest()
+            self._moved_from, self._moved_t = self._enu(now), now.time_boot_s - self._t_boot0
             self._guided_enu_m = None
             self._mission_end_enu_m = np.asarray(path_enu_m[-1], dtype=float)
             return "auto"

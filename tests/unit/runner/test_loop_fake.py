@@ -239,3 +239,27 @@ def test_paths_keep_off_the_ground() -> None:
     assert path.reached, path.message
     assert path.path_enu_m[:, 2].min() >= 1.5
     assert path.path_enu_m[:, 2].max() > 30.0          # over the wall
+
+
+class _SlowPlanner(FakeVehicle):
+    """Planning and the upload take 25 s of the vehicle's time, which it spends holding (a busy machine
+    at speed-up 10): the reports of that wait arrive after the mission has started."""
+
+    def upload_mission(self, mission):
+        for _ in range(int(25.0 / self.dt)):
+            self._advance()
+            self._pending.append(self._report())
+        return super().upload_mission(mission)
+
+
+def test_a_slow_plan_is_not_taken_for_a_stalled_sweep() -> None:
+    sc = small_scenario([{"id": "ghost", "kind": "time_varying", "cell": [20, 20, 2],
+                          "windows_s": [[5000.0, 6000.0]]}], budget_s=200.0)
+    start = sc.grid.cell_to_enu(sc.uav.start_cell)
+    lat, lon, _ = sc.grid.origin.to_geodetic(np.array([start[0], start[1], 0.0]))
+    v = _SlowPlanner(GeoOrigin(float(lat), float(lon), sc.grid.origin.alt_m), dt_s=0.25)
+    res = SearchAndCapture(sc, v, RunOptions()).run()
+    stalls = [e for e in res.events if "no progress" in e[2]]
+    assert not stalls, stalls
+    flown = np.array([p for _, p in res.referee.flown])
+    assert np.linalg.norm(np.diff(flown, axis=0), axis=1).sum() > 500.0   # it swept, not just held
