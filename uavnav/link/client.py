@@ -18,6 +18,7 @@ from uavnav.link.machine import Machine, RttEstimator, TransferConfig, drive
 from uavnav.link.upload import UploadMachine, UploadResult
 from uavnav.link.wire import OPERATION_CANCELLED, ProgressCallback
 from uavnav.mission.items import MISSION_TYPE_MISSION, MissionItem
+from uavnav.mission.mission import Flavour
 
 log = logging.getLogger(__name__)
 
@@ -43,14 +44,20 @@ class MissionClient:
         self._runner: Callable[[Machine], Any] | None = (
             (lambda m: drive(conn, m, clock=clock)) if conn is not None else None)
         self._ids: dict[str, Any] = {}
+        # requests ahead of the answers only where the vehicle serves each one on its own (ArduPilot;
+        # see DownloadMachine._request_window)
+        identity = getattr(conn, "identity", None)
+        self.windowed_downloads = identity is not None and identity.flavour is Flavour.ARDUPILOT
 
     @classmethod
     def on(cls, send: Callable[[Any], None], run: Callable[[Machine], Any], *, target_system: int,
            target_component: int, own_system: int = 255, own_component: int = 190,
            config: TransferConfig | None = None, clock: Callable[[], float] = time.monotonic,
-           sleep: Callable[[float], None] = time.sleep, link_name: str = "the link") -> MissionClient:
+           sleep: Callable[[float], None] = time.sleep, link_name: str = "the link",
+           windowed_downloads: bool = False) -> MissionClient:
         client = cls(None, config, clock=clock, sleep=sleep)
         client._send, client._runner = send, run
+        client.windowed_downloads = windowed_downloads
         client._ids = {"target_system": target_system, "target_component": target_component,
                        "own_system": own_system, "own_component": own_component, "link_name": link_name}
         return client
@@ -133,6 +140,7 @@ class MissionClient:
         while True:
             try:
                 return self._run(DownloadMachine(self._send, mission_type=mission_type, progress=progress,
+                                                 windowed=self.windowed_downloads,
                                                  resume=resume, **self._kw()))
             except LinkTimeout as exc:
                 partial = getattr(exc, "partial", None)

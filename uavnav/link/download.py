@@ -47,7 +47,7 @@ class DownloadMachine(Machine):
 
     def __init__(self, send: Any, *, mission_type: int = MISSION_TYPE_MISSION,
                  progress: ProgressCallback | None = None, count_only: bool = False,
-                 resume: DownloadResult | None = None, **kw: Any) -> None:
+                 resume: DownloadResult | None = None, windowed: bool = True, **kw: Any) -> None:
         super().__init__(send, **kw)
         self.mission_type = mission_type
         self.progress = progress
@@ -62,7 +62,8 @@ class DownloadMachine(Machine):
         self._error_acks = 0
         self.resends = 0
         self.invalid_sequence_seen = False
-        self._window = self.config.download_window
+        # ``windowed``: the vehicle answers each request on its own (see _request_window)
+        self._window = self.config.download_window if windowed else 1
         self._asked = -1                       # highest seq requested so far
         self._asked_at: dict[int, float] = {}  # when each seq was first requested
         self._reasked: set[int] = set()        # seqs requested again (Karn: no RTT sample)
@@ -173,10 +174,12 @@ class DownloadMachine(Machine):
             else:
                 self._send(self._request_message(len(self.items)))
 
-    # Requests are sent ``download_window`` ahead, in order: each MISSION_REQUEST_INT is answered on its
-    # own (ArduPilot serves any seq; PX4 moves its transfer seq to each in-order request), so the vehicle's
-    # round trip is paid once per window instead of once per item. After a loss (a timeout) the rest of
-    # the download asks one item at a time, as the spec's sequence diagram does.
+    # With ``windowed``, requests are sent ``download_window`` ahead, in order, so the vehicle's round trip
+    # is paid once per window instead of once per item. Only for a vehicle that answers each
+    # MISSION_REQUEST_INT on its own: ArduPilot does (MissionItemProtocol serves any stored seq while it is
+    # not receiving). MAVSDK's mission server and sitl_mock's PX4 flavour were seen to stop answering
+    # after a burst of requests (docs/link.md), so everything else is asked one item at a time, as the
+    # spec's sequence diagram does; so is the rest of a windowed download after a loss (a timeout).
     def _request_window(self, now: float) -> None:
         first = len(self.items)
         for seq in range(max(first, self._asked + 1), min(self.count, first + self._window)):

@@ -45,8 +45,9 @@ class TransferConfig:
     #                                 or not (see UploadMachine._on_request)
     upload_window: int = 4          # on an upload timeout, resend up to this many items (1: only the
     #                                 requested one, as the spec; see UploadMachine._on_timeout)
-    download_window: int = 8        # download: keep this many requests out ahead (1: one at a time, as
-    #                                 the spec's sequence diagram; see DownloadMachine._request_window)
+    download_window: int = 8        # download from a vehicle that answers each request on its own
+    #                                 (ArduPilot): keep this many requests out ahead (1: one at a time,
+    #                                 as the spec's sequence diagram; see DownloadMachine._request_window)
 
     def __post_init__(self) -> None:
         from uavnav.errors import ConfigError
