@@ -4,13 +4,15 @@ The same session runs on the mock and on the real firmware of each flavour (``ar
 ``px4_vehicle``): upload a corpus file (every command the storage table knows, both file formats, fence
 and rally) with the project's own CLI, which must exit 0 (its verify passes), then read every list back
 with raw pymavlink and require it to equal the file's items put through uavnav.mission.storage — the
-table must predict the firmware exactly. An over-capacity upload is refused and leaves the mission.
+table must predict the firmware exactly. An over-capacity upload is refused and leaves the mission, and
+the items the table says a firmware refuses are refused with that firmware's MISSION_ACK.
 """
 
 from __future__ import annotations
 
 import math
 import time
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -30,7 +32,7 @@ from uavnav.mission.items import (
     from_message,
 )
 from uavnav.mission.mission import home_item
-from uavnav.mission.storage import stored_item
+from uavnav.mission.storage import refusal, stored_item
 
 pytestmark = pytest.mark.integration
 
@@ -65,6 +67,43 @@ def _read_back(url: str, sysid: int, mission_type: int, timeout_s: float = 20.0)
                 items.append(from_message(msg))
         conn.mav.mission_ack_send(sysid, 1, M.MAV_MISSION_ACCEPTED, mission_type)
         return items
+    finally:
+        conn.close()
+
+
+def _raw_upload(url: str, sysid: int, items: list[MissionItem], mission_type: int,
+                timeout_s: float = 60.0) -> int:
+    """Upload with plain pymavlink; the vehicle's final MISSION_ACK type. NO_SPACE before an
+    ArduPilot has its home is waited out."""
+    conn = mavutil.mavlink_connection(url, source_system=246, source_component=190)
+    try:
+        deadline = time.monotonic() + timeout_s
+        sent = False
+        answered: dict[int, float] = {}
+        while True:
+            assert time.monotonic() < deadline, "no MISSION_ACK"
+            conn.mav.heartbeat_send(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+            conn.mav.mission_count_send(sysid, 1, len(items), mission_type)
+            while True:
+                msg = conn.recv_match(type=["MISSION_REQUEST", "MISSION_REQUEST_INT", "MISSION_ACK"],
+                                      blocking=True, timeout=1.0)
+                if msg is None or getattr(msg, "mission_type", 0) != mission_type:
+                    break
+                if msg.get_type() == "MISSION_ACK":
+                    if msg.type == M.MAV_MISSION_NO_SPACE and len(items) <= 10:
+                        time.sleep(1.0)  # no home yet
+                        break
+                    if sent or msg.type == M.MAV_MISSION_NO_SPACE:
+                        return int(msg.type)
+                    continue  # a late answer to the previous upload's duplicate item
+                if time.monotonic() - answered.get(msg.seq, -1.0) < 0.5:
+                    continue  # PX4 re-requests fast: a duplicate item would draw a second ACK (ERROR)
+                answered[msg.seq] = time.monotonic()
+                it = items[msg.seq]
+                sent = True
+                conn.mav.mission_item_int_send(sysid, 1, it.seq, it.frame, it.command, 0, it.autocontinue,
+                                               it.param1, it.param2, it.param3, it.param4, it.x, it.y, it.z,
+                                               mission_type)
     finally:
         conn.close()
 
@@ -138,3 +177,53 @@ def test_ardupilot_stores_the_corpus_as_the_table_says(ardupilot_vehicle: Any, t
 
 def test_px4_stores_the_corpus_as_the_table_says(px4_vehicle: Any, tmp_path: Path) -> None:
     _session(px4_vehicle, Flavour.PX4, tmp_path)
+
+
+# ------------------------------------------------------------------------------ what each one refuses
+NAN = math.nan
+REL, MIS = M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_FRAME_MISSION
+REFUSED: dict[Flavour, list[tuple[int, int, int, tuple[float, float, float, float], float, int]]] = {
+    # (mission_type, command, frame, params, z, the firmware's MISSION_ACK)
+    Flavour.ARDUPILOT: [
+        (0, M.MAV_CMD_NAV_WAYPOINT, REL, (NAN, 0, 0, 0), 20.0, M.MAV_MISSION_INVALID_PARAM1),
+        (0, M.MAV_CMD_DO_CHANGE_SPEED, MIS, (1, 5, -1, NAN), 0.0, M.MAV_MISSION_INVALID_PARAM4),
+        (0, M.MAV_CMD_NAV_WAYPOINT, REL, (0, 0, 0, 0), 90000.0, M.MAV_MISSION_INVALID_PARAM7),
+        (0, M.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION, REL, (50, 0, 0, 0), 0.0, M.MAV_MISSION_UNSUPPORTED),
+        (1, M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, REL, (300, 0, 0, 0), 0.0,
+         M.MAV_MISSION_INVALID_PARAM1),
+        (2, M.MAV_CMD_NAV_RALLY_POINT, REL, (0, 0, 0, 0), 40000.0, M.MAV_MISSION_INVALID_PARAM7),
+    ],
+    Flavour.PX4: [
+        (0, M.MAV_CMD_CONDITION_YAW, MIS, (90, 0, 1, 0), 0.0, M.MAV_MISSION_UNSUPPORTED),
+        (0, M.MAV_CMD_NAV_RETURN_TO_LAUNCH, REL, (0, 0, 0, 0), 0.0, M.MAV_MISSION_UNSUPPORTED),
+        (0, M.MAV_CMD_NAV_WAYPOINT, M.MAV_FRAME_GLOBAL_TERRAIN_ALT, (0, 0, 0, 0), 20.0,
+         M.MAV_MISSION_UNSUPPORTED_FRAME),
+        (0, M.MAV_CMD_DO_SET_ROI, REL, (1, 0, 0, 0), 20.0, M.MAV_MISSION_INVALID_PARAM1),
+        (0, M.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION, REL, (50, 0, 0, 0), 0.0, M.MAV_MISSION_ERROR),
+        (1, M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, REL, (2, 0, 0, 0), 0.0, M.MAV_MISSION_ERROR),
+    ],
+}
+
+
+def _refusals(target: Any, flavour: Flavour) -> None:
+    home = HOMES[flavour]
+    x, y = round(home.lat_deg * 1e7) + 1000, round(home.lon_deg * 1e7) + 1000
+    got, want = [], []
+    for mtype, command, frame, p, z, ack in REFUSED[flavour]:
+        bad = MissionItem(seq=0, frame=frame, command=command, param1=p[0], param2=p[1], param3=p[2],
+                          param4=p[3], x=x, y=y, z=z, mission_type=mtype)
+        assert refusal(bad, flavour) is not None, bad  # the table knows it is refused
+        items = [bad]
+        if mtype == MISSION_TYPE_MISSION and flavour.reserves_home:
+            items = [home_item(home), replace(bad, seq=1)]
+        got.append(target.call(_raw_upload, target.url, target.sysid, items, mtype))
+        want.append(ack)
+    assert got == want
+
+
+def test_ardupilot_refuses_what_the_table_says(ardupilot_vehicle: Any) -> None:
+    _refusals(ardupilot_vehicle, Flavour.ARDUPILOT)
+
+
+def test_px4_refuses_what_the_table_says(px4_vehicle: Any) -> None:
+    _refusals(px4_vehicle, Flavour.PX4)

@@ -91,13 +91,15 @@ class CommandRule:
     """What one autopilot keeps of one command: the four params, the location, autocontinue.
 
     ``frames`` are the MAV_FRAMEs it accepts the command in (others are refused); ``nan_params`` the
-    params (1-4) it accepts as NaN (ArduPilot refuses NaN elsewhere; PX4 never checks)."""
+    params (1-4) it accepts as NaN (ArduPilot refuses NaN elsewhere; PX4 never checks);
+    ``param1_range`` the [low, high) param1 it accepts (a vertex count, an ROI mode)."""
 
     params: tuple[ParamRule, ParamRule, ParamRule, ParamRule]
     location: Location
     frames: frozenset[int]
     autocontinue: Autocontinue
     nan_params: frozenset[int] = frozenset({1, 2, 3, 4})
+    param1_range: tuple[float, float] = (-math.inf, math.inf)
 
 
 K, Z = ParamRule(), ParamRule(Keep.FIXED, 0.0)
@@ -132,6 +134,9 @@ def _px4(params: tuple[ParamRule, ...], location: Location = Location.PX4_GLOBAL
 
 _AP_ALT_MAX_M = 83000.0  # Location's 24-bit centimetres
 _P4 = frozenset({4})  # sanity_check_params: only param4 (yaw) may be NaN for these
+
+# MissionItemProtocol_Fence refuses a vertex count above 255 (INVALID_PARAM1)
+_AP_MAX_VERTICES = (-math.inf, math.nextafter(255.0, math.inf))
 
 #: ArduCopter's storage, command by command (Copter build: the Plane-only branches do not apply).
 ARDUPILOT_RULES: dict[tuple[int, int], tuple[CommandRule, ...]] = {
@@ -178,10 +183,10 @@ ARDUPILOT_RULES: dict[tuple[int, int], tuple[CommandRule, ...]] = {
     # AC_PolyFenceItem: vertex count uint8; AC_Fence keeps no autocontinue (reads 0) and no altitude
     (_FEN, _m.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION): (
         CommandRule((_p(Keep.UINT8), Z, Z, Z), Location.AP_FENCE, _GLOBAL | _TERRAIN, Autocontinue.ZERO,
-                    frozenset()),),
+                    frozenset(), _AP_MAX_VERTICES),),
     (_FEN, _m.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION): (
         CommandRule((_p(Keep.UINT8), Z, Z, Z), Location.AP_FENCE, _GLOBAL | _TERRAIN, Autocontinue.ZERO,
-                    frozenset()),),
+                    frozenset(), _AP_MAX_VERTICES),),
     # radius is a float
     (_FEN, _m.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION): (
         CommandRule((K, Z, Z, Z), Location.AP_FENCE, _GLOBAL | _TERRAIN, Autocontinue.ZERO, frozenset()),),
@@ -221,13 +226,17 @@ PX4_RULES: dict[tuple[int, int], tuple[CommandRule, ...]] = {
     # in a global frame only the location is kept (format_mavlink_mission_item writes no params)
     (_MIS, _m.MAV_CMD_DO_SET_ROI_LOCATION): (_px4((Z, Z, Z, Z)),),
     (_MIS, _m.MAV_CMD_DO_SET_ROI_NONE): (_px4((K, K, K, K), Location.PX4_MISSION),),
-    # global frame (mode 3, ROI_LOCATION): params not written back; frame MISSION: all kept
-    (_MIS, _m.MAV_CMD_DO_SET_ROI): (_px4((Z, Z, Z, Z)), _px4((K, K, K, K), Location.PX4_MISSION)),
-    # vertex count (uint16_t)(p1 + 0.5f); a fence point keeps no autocontinue (reads 0)
+    # global frame: only mode 3 (ROI_LOCATION), params not written back; frame MISSION: modes 0-2, kept
+    (_MIS, _m.MAV_CMD_DO_SET_ROI): (
+        replace(_px4((Z, Z, Z, Z)), param1_range=(3.0, 4.0)),
+        replace(_px4((K, K, K, K), Location.PX4_MISSION), param1_range=(0.0, 3.0))),
+    # vertex count (uint16_t)(p1 + 0.5f), fewer than 3 is ERROR; a fence point keeps no autocontinue
     (_FEN, _m.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION): (
-        CommandRule((_p(Keep.ROUND_UINT16), Z, Z, Z), Location.PX4_FENCE, _GLOBAL, Autocontinue.ZERO),),
+        CommandRule((_p(Keep.ROUND_UINT16), Z, Z, Z), Location.PX4_FENCE, _GLOBAL, Autocontinue.ZERO,
+                    param1_range=(2.5, math.inf)),),
     (_FEN, _m.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION): (
-        CommandRule((_p(Keep.ROUND_UINT16), Z, Z, Z), Location.PX4_FENCE, _GLOBAL, Autocontinue.ZERO),),
+        CommandRule((_p(Keep.ROUND_UINT16), Z, Z, Z), Location.PX4_FENCE, _GLOBAL, Autocontinue.ZERO,
+                    param1_range=(2.5, math.inf)),),
     # radius is a float
     (_FEN, _m.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION): (
         CommandRule((K, Z, Z, Z), Location.PX4_FENCE, _GLOBAL, Autocontinue.ZERO),),
@@ -267,6 +276,9 @@ def refusal(item: MissionItem, flavour: Flavour | str) -> str | None:
             return f"{flavour} refuses NaN in param{k} of command {item.command}"
     if rule.location is Location.AP_LOCATION and not abs(item.z) < _AP_ALT_MAX_M:
         return f"{flavour} refuses altitude {item.z} m (LOCATION_ALT_MAX_M)"
+    low, high = rule.param1_range
+    if not low <= item.param1 < high:
+        return f"{flavour} refuses param1 {item.param1} of command {item.command}"
     if rule.location is Location.AP_RALLY and not -32768 <= item.z <= 32767:
         return f"{flavour} refuses rally altitude {item.z} m (int16 metres)"
     return None
