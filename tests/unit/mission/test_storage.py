@@ -128,11 +128,17 @@ def test_px4_frame_mission_items_keep_params_and_float32_positions():
     (_item(C.MAV_CMD_NAV_RETURN_TO_LAUNCH, frame=REL), PX4, "in frame 6"),  # PX4: frame MISSION only
     (_item(C.MAV_CMD_NAV_WAYPOINT, frame=C.MAV_FRAME_GLOBAL_TERRAIN_ALT), PX4, "in frame 10"),
     (_item(C.MAV_CMD_DO_SET_SERVO, frame=MIS), AP, "does not store command 183"),  # not in the table
+    (_item(C.MAV_CMD_DO_SET_ROI, params=(1.0, 0, 0, 0)), PX4, "param1"),  # global: ROI_LOCATION only
+    (_item(C.MAV_CMD_DO_SET_ROI, frame=MIS, params=(3.0, 0, 0, 0)), PX4, "param1"),
+    (_item(C.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, params=(2.0, 0, 0, 0),
+           mission_type=MISSION_TYPE_FENCE), PX4, "param1"),  # fewer than 3 vertices
+    (_item(C.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, params=(300.0, 0, 0, 0),
+           mission_type=MISSION_TYPE_FENCE), AP, "param1"),  # more than a uint8 holds
 ])
 def test_what_each_firmware_refuses(item, flavour, why):
     reason = refusal(item, flavour)
     assert reason is not None and why in reason
-    assert rule_for(item, flavour) is None or "NaN" in why or "int16" in why or "altitude" in why
+    assert rule_for(item, flavour) is None or why in ("param1", "int16", "altitude") or "NaN" in why
 
 
 def test_accepted_items_have_no_refusal_and_px4_takes_nan_anywhere():
