@@ -361,8 +361,8 @@ class SearchAndCapture:
         k = int(np.argmin(np.linalg.norm(rest[:2] - self.pos, axis=1)))
         self._search_next += k
         rest = pts[self._search_next:]
-        occ = self._planning_occ(self._search_ceiling_m())
         stop = self._brake()
+        occ = self._planning_occ(self._search_ceiling_m())
         path = self._lead_in(occ, stop, self.planner.plan_through(occ, self.known.occupancy, stop, rest))
         self._count_plan(path)
         if not path.reached:
@@ -394,8 +394,8 @@ class SearchAndCapture:
             return
         if self._search_path is not None and self._blocks_ahead(self._search_path, new_occupied):
             self._replan_reason("search path blocked")
+            start = self._start_point(self._search_path, new_occupied)   # brakes first if it must
             occ = self._planning_occ(self._search_ceiling_m())
-            start = self._start_point(self._search_path, new_occupied)
             path = self._lead_in(occ, start, self.planner.repair(occ, self.known.occupancy, start,
                                                                  self._search_path))
             self._count_plan(path)
@@ -519,13 +519,13 @@ class SearchAndCapture:
         assert pu is not None
         if not first:
             self._replan_reason(reason)
-        occ = self._planning_occ(self._pursuit_ceiling_m(goal))
         blocked = reason.startswith("path blocked")
         if pu.path is not None and pu.mode in ("auto", "guided") and \
                 (blocked or reason.startswith(("intercept moved", "path flown"))):
             start = self._start_point(pu.path.path_enu_m, new_cells if blocked else None)
         else:
             start = self._brake()
+        occ = self._planning_occ(self._pursuit_ceiling_m(goal))
         if blocked and pu.path is not None:
             old = np.vstack([pu.path.path_enu_m[:-1], goal])
             path = self.planner.repair(occ, self.known.occupancy, start, old)
@@ -752,7 +752,8 @@ class SearchAndCapture:
         return all(segment_clearance_m(known, self.grid, a, b, clear + 1.0, step_m=0.5) >= clear
                    for a, b in ((self.pos, aim), (self.pos, stop), (stop, aim)))
 
-    def _stop_point(self, lag_s: float | None = None, *, physical: bool = False) -> np.ndarray:
+    def _stop_point(self, lag_s: float | None = None, *, physical: bool = False,
+                    state: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
         """Where the vehicle comes to rest if it brakes ``lag_s`` after the last report (default: one
         report interval, the age of a report plus the command's way back), along its velocity.
 
@@ -768,21 +769,21 @@ class SearchAndCapture:
         """
         if lag_s is None:
             lag_s = self._report_dt_s
-        v = self.vel
+        pos, v = (self.pos, self.vel) if state is None else state
         speed = float(np.linalg.norm(v))
         if speed < 0.3:
-            return self.pos.copy()
+            return pos.copy()
         reach = speed * lag_s + speed**2 / (2.0 * self.opt.brake_accel_m_s2)
         g = self._guided_enu_m
         if g is not None:
-            d = g - self.pos
+            d = g - pos
             dist = float(np.linalg.norm(d))
             if dist < 0.05 or (float(d @ v) >= math.cos(math.radians(5.0)) * dist * speed and
                                dist >= 0.9 * speed**2 / (2.0 * self.opt.brake_accel_m_s2)):
                 return g.copy()
-        stop = self._clip_goal(self.pos + v / speed * reach)
-        if not physical and not segment_is_free(self.known.occupancy, self.grid, self.pos, stop):
-            return self.pos.copy()     # it will fly that far anyway; a plan from here is all that is left
+        stop = self._clip_goal(pos + v / speed * reach)
+        if not physical and not segment_is_free(self.known.occupancy, self.grid, pos, stop):
+            return pos.copy()     # it will fly that far anyway; a plan from here is all that is left
         return stop
 
     def _brake(self) -> np.ndarray:
@@ -795,7 +796,11 @@ class SearchAndCapture:
         other command stops it sooner. (ArduCopter pauses a mission the same way, at its stopping point
         along the velocity.)
         """
-        stop = self._stop_point()
+        # from the newest report, not the step's: sensing and tracking since took wall time the
+        # vehicle flew on (1 s on a busy machine is 10 s of flight at speed-up 10: the real PX4 was
+        # braked back to where it had been, through the obstacle it had just flown into)
+        now = self.vehicle.latest()
+        stop = self._stop_point(state=(self._enu(now), np.asarray(now.vel_enu_m_s, dtype=float)))
         self._goto(stop)
         self._handover = None
         return stop

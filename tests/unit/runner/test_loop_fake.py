@@ -12,6 +12,7 @@ from uavnav.mission import mission_from_path
 from uavnav.runner.loop import RunOptions, SearchAndCapture
 from uavnav.runner.pathing import PlannedPath
 from uavnav.runner.report import build_report
+from uavnav.runner.vehicle import Telemetry
 
 from ...integration.test_runner import small_scenario
 from ..runner.fakes import FakeVehicle
@@ -61,10 +62,23 @@ def test_a_dead_link_ends_the_run_as_link_lost() -> None:
     assert "link" in res.message
 
 
+def _report_of(run: SearchAndCapture, pos, vel, t_s: float = 5.0) -> Telemetry:
+    lat, lon, h = run.origin.to_geodetic(np.asarray(pos, dtype=float))
+    return Telemetry(t_s, float(lat), float(lon), float(h), float(pos[2]), True, "GUIDED",
+                     tuple(float(x) for x in vel))
+
+
+def _mirror(run: SearchAndCapture) -> None:
+    """The fake's newest report is the runner's state (nothing has come in since the step)."""
+    run.vehicle.latest = lambda: _report_of(run, run.pos, run.vel)
+
+
 def _runner_at(pos, vel, fio=None) -> SearchAndCapture:
     sc = small_scenario([{"id": "s", "kind": "static", "cell": [26, 24, 2]}], fio=fio)
     run = SearchAndCapture(sc, _vehicle(sc), RunOptions())
+    run._anchor(run.vehicle.latest())
     run.pos, run.vel = np.array(pos, dtype=float), np.array(vel, dtype=float)
+    _mirror(run)
     return run
 
 
@@ -91,6 +105,7 @@ def _recorded_runner_at(pos, vel, fio=None) -> tuple[SearchAndCapture, _Recorder
     run = SearchAndCapture(sc, v, RunOptions())
     run._anchor(v.latest())
     run.pos, run.vel = np.array(pos, dtype=float), np.array(vel, dtype=float)
+    _mirror(run)
     return run, v
 
 
@@ -102,7 +117,7 @@ def test_before_planning_it_brakes_and_the_new_path_starts_where_the_vehicle_has
     # 8 m/s east: 2 m in the age of the report, then 12.8 m braking at 2.5 m/s²
     assert run._stop_point(lag_s=0.5) == pytest.approx([36.8, 20.0, 12.0])
     stop = run._brake()
-    assert stop == pytest.approx([34.8, 20.0, 12.0])
+    assert stop == pytest.approx([34.8, 20.0, 12.0], abs=1e-3)
     lat, lon, alt = v.sent[-1]
     sent = run.origin.to_enu(np.array([lat, lon, run.origin.alt_m]))
     assert np.array([sent[0], sent[1], alt]) == pytest.approx(stop, abs=1e-3)
@@ -117,7 +132,7 @@ def test_before_planning_it_brakes_and_the_new_path_starts_where_the_vehicle_has
     assert side.path_enu_m[:2] == pytest.approx(np.array([here, stop]))
     # braking again it keeps to the point it is braking to while it can stop there (not 6.25 m on)
     run.pos, run.vel = here, np.array([5.0, 0.0, 0.0])
-    assert run._brake() == pytest.approx(stop)
+    assert run._brake() == pytest.approx(stop, abs=1e-3)
     # a GUIDED target nearer than it can stop at, or off its heading, is not where it stops
     run._guided_enu_m = here + np.array([4.0, 0.0, 0.0])      # 5 m braking at 5 m/s
     assert run._stop_point() == pytest.approx(here + np.array([6.25, 0.0, 0.0]))
@@ -263,3 +278,15 @@ def test_a_slow_plan_is_not_taken_for_a_stalled_sweep() -> None:
     assert not stalls, stalls
     flown = np.array([p for _, p in res.referee.flown])
     assert np.linalg.norm(np.diff(flown, axis=0), axis=1).sum() > 500.0   # it swept, not just held
+
+
+def test_the_brake_is_aimed_from_the_newest_report() -> None:
+    # the step's state is from before sensing and tracking; at speed-up 10 on a busy machine the
+    # vehicle has flown on 10 s by the time the brake goes out
+    run, v = _recorded_runner_at([40.0, 40.0, 12.0], [0.0, 0.0, 0.0])
+    v.latest = lambda: _report_of(run, [60.0, 40.0, 12.0], [8.0, 0.0, 0.0], t_s=15.0)
+    stop = run._brake()
+    assert stop == pytest.approx([60.0 + 0.8 + 12.8, 40.0, 12.0], abs=0.05)   # 8 m/s: lag + braking
+    lat, lon, alt = v.sent[-1]
+    sent = run.origin.to_enu(np.array([lat, lon, run.origin.alt_m]))
+    assert np.array([sent[0], sent[1], alt]) == pytest.approx(stop, abs=1e-3)
