@@ -18,6 +18,7 @@ from typing import Any
 
 import pytest
 from pymavlink import mavutil
+from pymavlink.dialects.v20 import ardupilotmega as M
 
 from uavnav.link.vehicle import Vehicle, mode_number
 from uavnav.mission import Flavour, Mission
@@ -25,7 +26,6 @@ from uavnav.mission.items import MissionItem
 
 pytestmark = pytest.mark.integration
 
-M = mavutil.mavlink
 STREAMED = ("GLOBAL_POSITION_INT", "GPS_RAW_INT", "SYS_STATUS", "EXTENDED_SYS_STATE", "ATTITUDE", "VFR_HUD",
             "LOCAL_POSITION_NED", "MISSION_CURRENT")
 
@@ -36,7 +36,9 @@ class RawGcs:
     def __init__(self, url: str, sysid: int) -> None:
         self.target = sysid
         self.conn = mavutil.mavlink_connection(url, source_system=245, source_component=190)
+        # our own MAVLink 2 codec: mavutil's module-wide dialect is whatever was set last in this process
         self.conn.mav = M.MAVLink(self.conn, srcSystem=245, srcComponent=190)
+        self.conn.mav.robust_parsing = True
         self.conn.WIRE_PROTOCOL_VERSION = "2.0"
         self.conn.first_byte = False
         self._hb = 0.0
@@ -162,7 +164,12 @@ def _arming(url: str) -> dict[str, Any]:
                                                    math.nan, 10)
         # wait_ready waited for the vehicle's own pre-arm verdict too: one attempt must do
         out["prearm_reported"] = v.telemetry.prearm_ok
+        since = time.monotonic()
         out["armed"] = v.command_result(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+        time.sleep(0.2)
+        out["arm_texts"] = [s.text for s in v.statustexts() if s.received_s >= since]
+        if out["armed"] != M.MAV_RESULT_ACCEPTED:
+            return out
         v.telemetry.wait_for(lambda t: t.armed, 3.0, "armed HEARTBEAT")
         out["disarm"] = v.command_result(M.MAV_CMD_COMPONENT_ARM_DISARM, 0)
         v.telemetry.wait_for(lambda t: not t.armed, 3.0, "disarmed HEARTBEAT")
@@ -177,7 +184,7 @@ def test_modes_and_arming_when_ready(ardupilot_vehicle: Any) -> None:
                                          M.MAV_RESULT_ACCEPTED)
     assert got["takeoff_disarmed"] == M.MAV_RESULT_FAILED
     assert got["prearm_reported"] is True  # SYS_STATUS carries MAV_SYS_STATUS_PREARM_CHECK
-    assert got["armed"] == M.MAV_RESULT_ACCEPTED
+    assert got["armed"] == M.MAV_RESULT_ACCEPTED, got["arm_texts"]
     assert got["disarm"] == M.MAV_RESULT_ACCEPTED
 
 

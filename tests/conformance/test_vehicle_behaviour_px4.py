@@ -16,7 +16,7 @@ import time
 from typing import Any
 
 import pytest
-from pymavlink import mavutil
+from pymavlink.dialects.v20 import ardupilotmega as M
 
 from tests.conformance.test_vehicle_behaviour import RawGcs, _types
 from uavnav.link.vehicle import Vehicle, mode_number
@@ -25,7 +25,6 @@ from uavnav.mission.items import MissionItem
 
 pytestmark = pytest.mark.integration
 
-M = mavutil.mavlink
 UNASKED = {"GLOBAL_POSITION_INT", "GPS_RAW_INT", "SYS_STATUS", "EXTENDED_SYS_STATE", "HOME_POSITION",
            "MISSION_CURRENT", "ATTITUDE", "VFR_HUD", "LOCAL_POSITION_NED"}
 
