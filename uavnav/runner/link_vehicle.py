@@ -18,7 +18,7 @@ from typing import Any
 
 from pymavlink.dialects.v20 import common as mav
 
-from uavnav.errors import LinkError, LinkTimeout
+from uavnav.errors import CommandRejected, LinkError, LinkTimeout
 from uavnav.link.vehicle import Vehicle
 from uavnav.mission import Mission
 from uavnav.runner.vehicle import Telemetry, UploadStats
@@ -46,6 +46,7 @@ class LinkVehicle:
         self.speed_m_s = speed_m_s
         self.heartbeat_timeout_s = heartbeat_timeout_s
         self.ready_timeout_s = ready_timeout_s
+        self.takeoff_retry_s = 0.5
         self._cond = threading.Condition()
         self._buf: deque[Telemetry] = deque(maxlen=100_000)
         self._last: Telemetry | None = None
@@ -123,8 +124,20 @@ class LinkVehicle:
 
     def arm_and_takeoff(self, alt_m: float) -> None:
         self._check_alive()
+        deadline = time.monotonic() + self.ready_timeout_s
         self.v.wait_ready(self.ready_timeout_s)
-        self.v.takeoff(alt_m, wait=False)
+        while True:
+            try:
+                self.v.takeoff(alt_m, wait=False)
+                return
+            except CommandRejected as exc:
+                # ArduCopter has a fix and a home seconds before its EKF has a position estimate
+                # ("PreArm: Need Position Estimate"): ask again until it is ready, within the bound
+                if time.monotonic() + self.takeoff_retry_s > deadline:
+                    raise
+                log.info("takeoff refused (%s); asking again in %.1f s", exc, self.takeoff_retry_s)
+                time.sleep(self.takeoff_retry_s)
+                self._check_alive()
 
     def upload_mission(self, mission: Mission) -> UploadStats:
         self._check_alive()

@@ -10,6 +10,7 @@ from typing import Any
 import pytest
 from pymavlink.dialects.v20 import common as mav
 
+from uavnav.errors import CommandRejected
 from uavnav.link.vehicle import Home
 from uavnav.runner.link_vehicle import LinkVehicle
 
@@ -83,3 +84,37 @@ def test_streams_the_runner_does_not_read_are_switched_off_on_connect() -> None:
         assert intervals.get(msg_id) == -1, msg_id
     # position reports at 10 Hz of the vehicle's clock: a report every 0.8 m at 8 m/s
     assert intervals[mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT] == pytest.approx(1e5)
+
+
+def test_takeoff_is_asked_again_while_the_autopilot_is_not_ready_to_arm() -> None:
+    # the real ArduCopter reports a fix and a home before its EKF has a position estimate
+    link = _LinkStandIn("ardupilot", home_amsl_m=488.0)
+    refusals = [CommandRejected(mav.MAV_CMD_COMPONENT_ARM_DISARM, mav.MAV_RESULT_FAILED,
+                                "vehicle refused arming: PreArm: Need Position Estimate")] * 2
+    taken: list[float] = []
+
+    def takeoff(alt_m: float, *, wait: bool) -> None:
+        if refusals:
+            raise refusals.pop()
+        taken.append(alt_m)
+
+    link.wait_ready = lambda timeout_s: None          # type: ignore[attr-defined]
+    link.takeoff = takeoff                            # type: ignore[attr-defined]
+    v = LinkVehicle(link, ready_timeout_s=5.0)   # type: ignore[arg-type]
+    v.takeoff_retry_s = 0.01
+    v.arm_and_takeoff(15.0)
+    assert taken == [15.0] and not refusals
+
+
+def test_takeoff_refusals_end_at_the_ready_timeout() -> None:
+    link = _LinkStandIn("ardupilot", home_amsl_m=488.0)
+
+    def takeoff(alt_m: float, *, wait: bool) -> None:
+        raise CommandRejected(mav.MAV_CMD_COMPONENT_ARM_DISARM, mav.MAV_RESULT_FAILED, "PreArm: Gyros")
+
+    link.wait_ready = lambda timeout_s: None          # type: ignore[attr-defined]
+    link.takeoff = takeoff                            # type: ignore[attr-defined]
+    v = LinkVehicle(link, ready_timeout_s=0.2)   # type: ignore[arg-type]
+    v.takeoff_retry_s = 0.05
+    with pytest.raises(CommandRejected, match="Gyros"):
+        v.arm_and_takeoff(15.0)
