@@ -152,7 +152,13 @@ def bench_vehicle(vehicle: str, transport: str, n_items: int, repeats: int) -> d
     out: dict[str, dict[str, list]] = {"uavnav": {}, "mavsdk": {}}
     for r in range(repeats):
         for who in (("uavnav", "mavsdk") if r % 2 == 0 else ("mavsdk", "uavnav")):
-            target = MavsdkVehicle(transport) if vehicle == "mavsdk" else MockVehicle(vehicle, transport)
+            try:
+                target = MavsdkVehicle(transport) if vehicle == "mavsdk" else MockVehicle(vehicle, transport)
+            except Exception as exc:  # a loaded machine may not start it in time: report, go on
+                print(f"    {vehicle}/{transport} {who} round {r}: vehicle did not start: {exc}"[:300])
+                for op in ("upload", "download", "read-back"):
+                    out[who].setdefault(op, []).append(None)
+                continue
             try:
                 if vehicle == "ardupilot":
                     time.sleep(1.0)  # it refuses missions until it has a home (mock: 0.2 s at speedup 10)

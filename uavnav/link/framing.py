@@ -58,29 +58,43 @@ def crc_ok(frame: bytes | bytearray) -> bool:
     return _crc(bytes(frame[1:end]) + bytes((cls.crc_extra,))) == frame[end] | frame[end + 1] << 8
 
 
-def fast_decode(frame: bytes | bytearray) -> Any | None:
+def fast_decode(frame: bytes) -> Any | None:
     """The pymavlink message for one complete, unsigned MAVLink 2 frame of a FAST_MESSAGES type with a
     valid CRC; None for anything else (the caller then uses pymavlink)."""
     n = len(frame)
     if n < 12 or frame[0] != _V2 or frame[2] != 0 or n != 12 + frame[1]:
         return None
     msg_id = frame[7] | frame[8] << 8 | frame[9] << 16
-    cls = _BY_ID.get(msg_id)
-    if cls is None:
+    spec = _DECODE.get(msg_id)
+    if spec is None:
         return None
+    cls, unpacker, size, names, extra = spec
     plen = frame[1]
     crc = frame[10 + plen] | frame[11 + plen] << 8
-    if _crc(bytes(frame[1:10 + plen]) + bytes((cls.crc_extra,))) != crc:
+    if _crc(frame[1:10 + plen] + extra) != crc:
         return None
-    size = cls.unpacker.size
-    payload = bytes(frame[10:10 + plen])
-    fields = cls.unpacker.unpack(payload.ljust(size, b"\0")[:size])
-    msg = cls(*[fields[i] for i in cls.orders])
-    msg._header = mavlink2.MAVLink_header(msg_id, 0, frame[3], plen, frame[4], frame[5], frame[6])
-    msg._msgbuf = bytearray(frame)
-    msg._payload = payload
-    msg._crc = crc
+    payload = frame[10:10 + plen]
+    header = _new_header()
+    header.__dict__.update(msgId=msg_id, incompat_flags=0, compat_flags=frame[3], mlen=plen, seq=frame[4],
+                           srcSystem=frame[5], srcComponent=frame[6])
+    # what the message class's __init__ would set, without its chain of calls (the hot path's largest cost)
+    msg = cls.__new__(cls)
+    msg.__dict__.update(_header=header, _payload=payload, _msgbuf=bytearray(frame), _crc=crc,
+                        _fieldnames=cls.fieldnames, _type=cls.msgname, _signed=False, _link_id=None,
+                        _instances=None, _instance_field=cls.instance_field,
+                        _instance_offset=cls.instance_offset)
+    msg.__dict__.update(zip(names, unpacker.unpack(payload.ljust(size, b"\0")[:size]), strict=True))
     return msg
+
+
+def _new_header() -> Any:
+    return mavlink2.MAVLink_header.__new__(mavlink2.MAVLink_header)
+
+
+# msg id -> (class, its struct, payload size, field names in wire order, CRC_EXTRA as a byte)
+_DECODE: dict[int, tuple[Any, Any, int, tuple[str, ...], bytes]] = {
+    cls.id: (cls, cls.unpacker, cls.unpacker.size, tuple(cls.ordered_fieldnames), bytes((cls.crc_extra,)))
+    for cls in FAST_MESSAGES}
 
 
 def fast_encodable(msg: Any) -> bool:

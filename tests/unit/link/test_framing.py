@@ -57,6 +57,8 @@ def test_encode_and_decode_agree_with_pymavlink(cls) -> None:
         assert (got.get_srcSystem(), got.get_srcComponent(), got.get_seq()) == (7, 1, k)
         assert _fields(got) == _fields(ref)
         assert bytes(got.get_msgbuf()) == ref_frame
+        assert vars(got.get_header()) == vars(ref.get_header())
+        assert str(got) == str(ref) and got.to_dict().keys() == ref.to_dict().keys()
 
 
 def test_fast_decode_leaves_everything_else_to_pymavlink() -> None:
