@@ -67,8 +67,28 @@ STREAMABLE = (
     "MISSION_CURRENT",
     "HOME_POSITION",
     "SYSTEM_TIME",
+    "EKF_STATUS_REPORT",
 )
 STREAM_IDS = {getattr(mavlink, f"MAVLINK_MSG_ID_{n}"): n for n in STREAMABLE}
+ARDUPILOT_ONLY = frozenset({"EKF_STATUS_REPORT"})  # PX4 has no such message
+# EKF_STATUS_REPORT flags as ArduCopter's EKF3 reports them before and after it uses GPS
+EKF_FLAGS_NO_GPS = (
+    mavlink.EKF_ATTITUDE
+    | mavlink.EKF_VELOCITY_HORIZ
+    | mavlink.EKF_VELOCITY_VERT
+    | mavlink.EKF_POS_VERT_ABS
+    | mavlink.EKF_CONST_POS_MODE
+)
+EKF_FLAGS_GPS = (
+    mavlink.EKF_ATTITUDE
+    | mavlink.EKF_VELOCITY_HORIZ
+    | mavlink.EKF_VELOCITY_VERT
+    | mavlink.EKF_POS_HORIZ_REL
+    | mavlink.EKF_POS_HORIZ_ABS
+    | mavlink.EKF_POS_VERT_ABS
+    | mavlink.EKF_PRED_POS_HORIZ_REL
+    | mavlink.EKF_PRED_POS_HORIZ_ABS
+)
 MAX_INTERVAL_US = 60_000_000  # ArduPilot clamps longer intervals to a minute
 MISSION_COMPIDS = (0, mavlink.MAV_COMP_ID_MISSIONPLANNER)
 
@@ -556,6 +576,9 @@ class MockServer:
             )
         if name == "SYSTEM_TIME":
             return mavlink.MAVLink_system_time_message(int(time.time() * 1e6), tb)
+        if name == "EKF_STATUS_REPORT":
+            flags = EKF_FLAGS_GPS if v.gps_fix and v.home is not None else EKF_FLAGS_NO_GPS
+            return mavlink.MAVLink_ekf_status_report_message(flags, 0.1, 0.1, 0.1, 0.05, 0.0)
         if name == "EXTENDED_SYS_STATE":
             return mavlink.MAVLink_extended_sys_state_message(
                 mavlink.MAV_VTOL_STATE_UNDEFINED, v.landed_state()
@@ -896,7 +919,7 @@ class MockServer:
             else:
                 self._heartbeat_off.discard(link.id)
             return R.MAV_RESULT_ACCEPTED
-        name = STREAM_IDS.get(msg_id)
+        name = self._stream_name(msg_id)
         if name is None:
             if not self.flavor.is_px4:
                 self.statustext(mavlink.MAV_SEVERITY_INFO, f"No ap_message for mavlink id ({msg_id})")
@@ -922,11 +945,17 @@ class MockServer:
         self._set_stream(link, name, hz)
         return R.MAV_RESULT_ACCEPTED
 
+    def _stream_name(self, msg_id: int) -> str | None:
+        name = STREAM_IDS.get(msg_id)
+        if name in ARDUPILOT_ONLY and self.flavor.is_px4:
+            return None
+        return name
+
     def _cmd_get_message_interval(
         self, link: Link, p: tuple[float, ...], frame: int | None, after: list[Any]
     ) -> int:
         msg_id = _int(p[0], -1)
-        name = STREAM_IDS.get(msg_id)
+        name = self._stream_name(msg_id)
         if name is None:
             return self.flavor.unknown_interval_result
         interval_s = link.streams[name][0]
@@ -944,7 +973,7 @@ class MockServer:
         if msg_id == mavlink.MAVLINK_MSG_ID_HEARTBEAT:
             after.append(self._msg("HEARTBEAT"))
             return R.MAV_RESULT_ACCEPTED
-        name = STREAM_IDS.get(msg_id)
+        name = self._stream_name(msg_id)
         if name is None:
             return self.flavor.unknown_request_result
         msg = self._msg(name)

@@ -142,8 +142,9 @@ def test_arming_refused_early_and_streams_only_what_is_asked_for(ardupilot_vehic
     assert any("too fast" in text for text in got["too_fast_texts"]), got["too_fast_texts"]
     assert got["request_ack"] == M.MAV_RESULT_ACCEPTED and got["request_got"] == 1
     assert got["request_unknown_ack"] == M.MAV_RESULT_FAILED
-    # REQUEST_DATA_STREAM POSITION: the position messages, nothing of the other streams
-    assert {"GLOBAL_POSITION_INT", "LOCAL_POSITION_NED"} <= got["position_stream"]
+    # REQUEST_DATA_STREAM POSITION: the position messages (LOCAL_POSITION_NED only once the EKF has an
+    # origin), nothing of the other streams
+    assert "GLOBAL_POSITION_INT" in got["position_stream"]
     assert not got["position_stream"] & {"SYS_STATUS", "GPS_RAW_INT", "ATTITUDE", "EXTENDED_SYS_STATE"}
     assert not got["stream_off"] & {"GLOBAL_POSITION_INT", "LOCAL_POSITION_NED"}
 
@@ -159,6 +160,8 @@ def _arming(url: str) -> dict[str, Any]:
             result = v.command_result(M.MAV_CMD_DO_SET_MODE, *params)
             v.telemetry.wait_for(lambda t, n=number: t.custom_mode == n, 3.0, f"HEARTBEAT in {name}")
             out["modes"][name] = result
+        out["start_empty"] = v.command_result(M.MAV_CMD_MISSION_START, 0, 0)  # no mission uploaded yet
+        v.telemetry.wait_for(lambda t: t.custom_mode == 3, 3.0, "AUTO after MISSION_START")
         v.set_mode("GUIDED")
         out["takeoff_disarmed"] = v.command_result(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan,
                                                    math.nan, 10)
@@ -182,6 +185,7 @@ def test_modes_and_arming_when_ready(ardupilot_vehicle: Any) -> None:
     # disarmed on the ground, with no mission: every one of these is accepted and shown in the HEARTBEAT
     assert got["modes"] == dict.fromkeys(("GUIDED", "LOITER", "AUTO", "RTL", "LAND", "STABILIZE"),
                                          M.MAV_RESULT_ACCEPTED)
+    assert got["start_empty"] == M.MAV_RESULT_ACCEPTED  # and it is in AUTO (PX4 refuses: DENIED)
     assert got["takeoff_disarmed"] == M.MAV_RESULT_FAILED
     assert got["prearm_reported"] is True  # SYS_STATUS carries MAV_SYS_STATUS_PREARM_CHECK
     assert got["armed"] == M.MAV_RESULT_ACCEPTED, got["arm_texts"]

@@ -40,8 +40,15 @@ def _ready(url: str) -> dict[str, Any]:
         v.position(timeout_s=2.0)
         v.telemetry.wait_for(lambda t: t.landed_state is not None, 2.0, "EXTENDED_SYS_STATE")
         assert v.requests is not None
-        return {"method": v.requests.method, "results": dict(v.requests.results),
-                "landed": v.telemetry.landed_state, "home": v.telemetry.home, "fix": v.telemetry.gps_fix_type}
+        got = {"method": v.requests.method, "results": dict(v.requests.results),
+               "landed": v.telemetry.landed_state, "home": v.telemetry.home, "fix": v.telemetry.gps_fix_type}
+        # ready means ready to arm: ArduCopter has home seconds before its EKF position allows arming
+        v.set_mode("GUIDED")
+        got["arm"] = v.command_result(MAV.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+        got["texts"] = [s.text for s in v.statustexts()][-5:]
+        if got["arm"] == MAV.MAV_RESULT_ACCEPTED:
+            v.disarm()
+        return got
 
 
 def test_wait_ready_asks_for_telemetry_on_arducopter(real_ardupilot: Any) -> None:
@@ -51,3 +58,4 @@ def test_wait_ready_asks_for_telemetry_on_arducopter(real_ardupilot: Any) -> Non
     assert got["fix"] >= 3
     assert got["home"] is not None
     assert got["landed"] == MAV.MAV_LANDED_STATE_ON_GROUND
+    assert got["arm"] == MAV.MAV_RESULT_ACCEPTED, got["texts"]

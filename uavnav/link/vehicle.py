@@ -175,9 +175,10 @@ class Telemetry:
     """
 
     TYPES = ("HEARTBEAT", "GLOBAL_POSITION_INT", "HOME_POSITION", "MISSION_CURRENT", "MISSION_ITEM_REACHED",
-             "STATUSTEXT", "GPS_RAW_INT", "EXTENDED_SYS_STATE", "SYS_STATUS", "SYSTEM_TIME")
+             "STATUSTEXT", "GPS_RAW_INT", "EXTENDED_SYS_STATE", "SYS_STATUS", "SYSTEM_TIME",
+             "EKF_STATUS_REPORT")
     STREAMED = frozenset({"GLOBAL_POSITION_INT", "GPS_RAW_INT", "SYS_STATUS", "EXTENDED_SYS_STATE",
-                          "MISSION_CURRENT"})
+                          "MISSION_CURRENT", "EKF_STATUS_REPORT"})
     """Types that arrive only while a stream is on (on ArduPilot: only when asked for)."""
     BOOT_CLOCK_SLACK_MS = 1000  # reordered datagrams may step back a little; a reboot steps back more
 
@@ -195,6 +196,7 @@ class Telemetry:
         self.sensors_present = 0  # SYS_STATUS onboard_control_sensors_present / _health (MAV_SYS_STATUS_*)
         self.sensors_health = 0
         self.sys_status_seen = False
+        self.ekf_flags: int | None = None  # EKF_STATUS_REPORT.flags (ArduPilot), None until one arrives
         self.last_heartbeat_s: float | None = None
         self.last_stream_s: float | None = None  # when a STREAMED message last arrived
         self.time_boot_ms: int | None = None
@@ -229,6 +231,16 @@ class Telemetry:
             return None
         return bool(self.sensors_health & MAV.MAV_SYS_STATUS_PREARM_CHECK)
 
+    @property
+    def position_estimate_ok(self) -> bool | None:
+        """ArduCopter's "position ok" on the ground, from EKF_STATUS_REPORT: an absolute horizontal
+        position (or its prediction) and no constant-position mode. None without a report."""
+        flags = self.ekf_flags
+        if flags is None:
+            return None
+        horizontal = flags & (MAV.EKF_POS_HORIZ_ABS | MAV.EKF_PRED_POS_HORIZ_ABS)
+        return bool(horizontal) and not flags & MAV.EKF_CONST_POS_MODE
+
     def add_restart_listener(self, listener: Callable[[str], None]) -> None:
         """Call ``listener("link_restored" | "reboot")`` (on the receive thread; keep it quick)."""
         with self._cond:
@@ -240,6 +252,7 @@ class Telemetry:
             self.home = None  # the rebooted vehicle sets (and may move) its home anew
             self.position = None
             self.gps_fix_type = 0
+            self.ekf_flags = None
         else:
             self.link_drops += 1
         self._event(kind, None, now)
@@ -316,6 +329,8 @@ class Telemetry:
                 self.sensors_health = int(msg.onboard_control_sensors_health)
                 pct = int(msg.battery_remaining)
                 self.battery_remaining_pct = None if pct < 0 else pct  # -1: not estimated
+            elif mtype == "EKF_STATUS_REPORT":
+                self.ekf_flags = int(msg.flags)
             elif mtype == "SYSTEM_TIME":
                 self._boot_clock(int(msg.time_boot_ms), now)
             elif mtype == "MISSION_CURRENT":
@@ -367,6 +382,8 @@ TELEMETRY_STREAMS: tuple[StreamRequest, ...] = (
     StreamRequest(MAV.MAVLINK_MSG_ID_MISSION_CURRENT, 2.0),
     # home moves (ArduCopter sets it again where it arms); a slow stream keeps it current
     StreamRequest(MAV.MAVLINK_MSG_ID_HOME_POSITION, 0.5),
+    # ArduPilot only (PX4 answers FAILED): its EKF's position verdict, which arming waits for
+    StreamRequest(MAV.MAVLINK_MSG_ID_EKF_STATUS_REPORT, 1.0),
 )
 """What uavnav asks every vehicle for on connect."""
 
@@ -697,14 +714,20 @@ class Vehicle:
 
     def wait_ready(self, timeout_s: float = 30.0) -> None:
         """Wait for a 3D GPS fix, a home position (what ArduPilot's missions need) and, where the vehicle
-        reports one in SYS_STATUS, its pre-arm checks passing: ArduCopter has home seconds before its
-        position estimate allows arming ("Arm: Need Position Estimate")."""
-        asked = self.requests is not None
+        reports them, its pre-arm verdict (SYS_STATUS) and EKF position (EKF_STATUS_REPORT): ArduCopter
+        has home seconds before its position estimate allows arming ("Arm: Need Position Estimate")."""
+        requests = self.requests
 
         def ready(t: Telemetry) -> bool:
-            if t.gps_fix_type < 3 or t.home is None or t.prearm_ok is False:
+            if t.gps_fix_type < 3 or t.home is None:
                 return False
-            return t.sys_status_seen or not asked  # the verdict is on its way: it was asked for
+            if t.prearm_ok is False or t.position_estimate_ok is False:
+                return False
+            if requests is None:
+                return True
+            ekf_asked = requests.results.get(MAV.MAVLINK_MSG_ID_EKF_STATUS_REPORT) == MAV.MAV_RESULT_ACCEPTED
+            # the verdicts are on their way when they were asked for
+            return t.sys_status_seen and (t.ekf_flags is not None or not ekf_asked)
 
         self.telemetry.wait_for(ready, timeout_s, "a GPS fix, a home position and the pre-arm checks")
 

@@ -282,3 +282,13 @@ def test_parameters(sitl_mock, flavor):
         assert m.param_type == C.MAV_PARAM_TYPE_INT32
         assert struct.unpack("<i", struct.pack("<f", m.param_value))[0] == 1
     gcs.close()
+
+
+@pytest.mark.parametrize(("flavor", "items"), [("ardupilot", 650), ("px4", 10000)])
+def test_mission_capacity_is_the_firmwares(flavor, items):
+    from sitl_mock.mission_server import TYPE_MISSION
+    from sitl_mock.server import MockConfig, MockServer
+
+    server = MockServer(MockConfig(flavor=flavor))  # not opened: no sockets
+    assert server.missions.capacity[TYPE_MISSION] == items
+    assert MockServer(MockConfig(flavor=flavor, capacity=30)).missions.capacity[TYPE_MISSION] == 30
