@@ -413,6 +413,7 @@ class TelemetryRequests:
         self._telemetry = vehicle.telemetry
         self.home_retry_s = home_retry_s
         self.quiet_s = quiet_s
+        self._quiet_wait_s = quiet_s  # doubles (to a minute) while quiet re-asks bring nothing
         self.lock = threading.RLock()  # one SET_MESSAGE_INTERVAL at a time, so the newest wish wins
         self._intervals_us: dict[int, int] = {s.message_id: s.interval_us for s in streams}
         self.results: dict[int, int | None] = {}  # message id -> MAV_RESULT of its last request
@@ -436,11 +437,13 @@ class TelemetryRequests:
         self._thread.start()
         return self
 
-    def close(self) -> None:
+    def close(self, *, join_s: float = 2.0) -> None:
+        """Stop asking. A command in flight ends when the connection closes (Vehicle.close closes it
+        before joining), so this does not wait for its answer."""
         self._stop.set()
         self._wake.set()
-        if self._thread.is_alive() and self._thread is not threading.current_thread():
-            self._thread.join(timeout=2.0)
+        if join_s > 0 and self._thread.is_alive() and self._thread is not threading.current_thread():
+            self._thread.join(timeout=join_s)
 
     def remember(self, message_id: int, interval_us: float) -> None:
         """Ask for ``message_id`` at ``interval_us`` in later rounds too (-1 off, 0 the default)."""
@@ -480,11 +483,15 @@ class TelemetryRequests:
     def _quiet(self, now: float) -> bool:
         """Heartbeats but no streams for ``quiet_s`` since the last round: ask again."""
         t = self._telemetry
-        if now - self._asked_s < self.quiet_s or t.last_heartbeat_s is None:
+        if t.last_stream_s is not None and now - t.last_stream_s <= self.quiet_s:
+            self._quiet_wait_s = self.quiet_s  # streams flow
+            return False
+        if now - self._asked_s < self._quiet_wait_s or t.last_heartbeat_s is None:
             return False
         if now - t.last_heartbeat_s > t.link_gap_s:
             return False  # nobody is there: the next heartbeat after the gap starts a round
-        return t.last_stream_s is None or now - t.last_stream_s > self.quiet_s
+        self._quiet_wait_s = min(2 * self._quiet_wait_s, 60.0)  # a vehicle that streams nothing at all
+        return True
 
     def _round(self) -> None:
         self.rounds += 1
@@ -562,12 +569,13 @@ class Vehicle:
                 source_system: int = 255, source_component: int = 190,
                 request_capabilities: bool = True,
                 telemetry: Sequence[StreamRequest] | None = TELEMETRY_STREAMS,
-                first_request_wait_s: float = 1.0) -> Vehicle:
+                first_request_wait_s: float = 0.0) -> Vehicle:
         """Open ``url`` (pymavlink syntax), wait for the vehicle's HEARTBEAT, ask for its capabilities
         and for ``telemetry`` (None: ask for nothing; see :class:`TelemetryRequests`).
 
         The telemetry requests run on their own thread; connect waits at most ``first_request_wait_s``
-        for their first round (milliseconds on a vehicle that answers). Raises ConfigError (bad URL),
+        for their first round (by default not at all: an interval set meanwhile through
+        :meth:`command_result` wins over the round's either way). Raises ConfigError (bad URL),
         LinkError (cannot open) or LinkTimeout (no vehicle in time).
         """
         conn = MavConnection.open(url, baud=baud, signing_key=signing_key, timeout_s=timeout_s,
@@ -585,19 +593,22 @@ class Vehicle:
         return vehicle
 
     def request_telemetry(self, streams: Sequence[StreamRequest] = TELEMETRY_STREAMS, *,
-                          wait_s: float = 1.0) -> TelemetryRequests:
+                          wait_s: float = 0.0) -> TelemetryRequests:
         """Start asking for ``streams`` (and home), now and after every link drop or reboot; wait up to
         ``wait_s`` for the first round of answers. Idempotent."""
         if self.requests is None:
             self.requests = TelemetryRequests(self, streams).start()
-        self.requests.first_round.wait(wait_s)
+        if wait_s > 0:
+            self.requests.first_round.wait(wait_s)
         return self.requests
 
     def close(self) -> None:
         if self.requests is not None:
-            self.requests.close()
+            self.requests.close(join_s=0.0)
         self.telemetry.close()
-        self.conn.close()
+        self.conn.close()  # ends a request in flight (its drive() sees the closed link)
+        if self.requests is not None:
+            self.requests.close()
 
     def __enter__(self) -> Vehicle:
         return self
@@ -725,6 +736,8 @@ class Vehicle:
                 return False
             if requests is None:
                 return True
+            if not requests.first_round.is_set():
+                return False  # what the vehicle will report is not known yet
             ekf_asked = requests.results.get(MAV.MAVLINK_MSG_ID_EKF_STATUS_REPORT) == MAV.MAV_RESULT_ACCEPTED
             # the verdicts are on their way when they were asked for
             return t.sys_status_seen and (t.ekf_flags is not None or not ekf_asked)
