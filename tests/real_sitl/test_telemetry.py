@@ -1,5 +1,6 @@
-"""Telemetry the way a ground station gets it, on the real ArduCopter: nothing useful arrives unasked, and
-``Vehicle.connect`` asks for it, so ``wait_ready`` works."""
+"""Telemetry the way a ground station gets it, on a freshly started real ArduCopter: it streams nothing
+unasked (tests/conformance/test_vehicle_behaviour.py shows it), ``Vehicle.connect`` asks for it, and
+``wait_ready`` returns once the vehicle would arm."""
 
 from __future__ import annotations
 
@@ -7,31 +8,9 @@ from typing import Any
 
 import pytest
 
-from uavnav.errors import LinkTimeout
 from uavnav.link.vehicle import MAV, TELEMETRY_STREAMS, Vehicle
 
 pytestmark = [pytest.mark.real_sitl, pytest.mark.integration]
-
-
-def _unasked(url: str) -> tuple[set[str], bool]:
-    """Connect without asking for anything; what arrives, and whether wait_ready gives up."""
-    seen: set[str] = set()
-    with Vehicle.connect(url, telemetry=None, request_capabilities=False) as v:
-        v.conn.subscribe(lambda m: seen.add(m.get_type()))
-        try:
-            v.wait_ready(2.0)
-            timed_out = False
-        except LinkTimeout:
-            timed_out = True
-    return seen, timed_out
-
-
-def test_arducopter_streams_nothing_unasked(real_ardupilot: Any) -> None:
-    # first in the module: no GCS has set an interval on this firmware yet
-    seen, timed_out = real_ardupilot.call(_unasked, real_ardupilot.url)
-    assert "HEARTBEAT" in seen
-    assert not seen & {"GLOBAL_POSITION_INT", "GPS_RAW_INT", "SYS_STATUS", "EXTENDED_SYS_STATE"}
-    assert timed_out
 
 
 def _ready(url: str) -> dict[str, Any]:

@@ -477,6 +477,8 @@ class TelemetryRequests:
                 self._wake.clear()
         except LinkError as exc:  # the connection closed under us: nothing more to ask
             log.debug("telemetry requests on %s stop: %s", self._vehicle.conn.url, exc)
+        except Exception:  # a bug here must not pass silently, nor take the receive thread with it
+            log.exception("telemetry requests on %s failed", self._vehicle.conn.url)
         finally:
             self.first_round.set()
 
