@@ -62,7 +62,7 @@ class RawGcs:
                 break
         return out
 
-    def command(self, command: int, *params: float, tries: int = 3) -> tuple[int | None, list[Any]]:
+    def command(self, command: int, *params: float, tries: int = 5) -> tuple[int | None, list[Any]]:
         """(COMMAND_ACK result or None, everything received until the ACK and 0.3 s after it). Sent
         again (confirmation + 1) after 1 s without an answer, as the command protocol has it."""
         p = [*params] + [0.0] * (7 - len(params))
