@@ -253,10 +253,14 @@ class SearchAndCapture:
     def _run(self) -> tuple[str, str]:
         first = self.vehicle.wait_newer(-1.0, self.opt.link_timeout_wall_s)
         self._t_boot0 = first.time_boot_s
-        self._anchor(first)
-        self._ingest()
         self._event("takeoff", f"arming and taking off to {self.uav.takeoff_alt_m:.1f} m")
         self.vehicle.arm_and_takeoff(self.uav.takeoff_alt_m)
+        # anchored once the vehicle is ready: before its EKF has an origin, ArduCopter reports 0°, 0°
+        # (the scenario was anchored in the Gulf of Guinea, 4,700 km from its home); and it sets home
+        # again where it arms. The reports from before are on the ground and not judged.
+        self.vehicle.drain()
+        self._anchor(self.vehicle.latest())
+        self._ingest()
         self._wait_altitude(self.uav.takeoff_alt_m * 0.9)
         self._search_points = self._lawnmower()
         self._start_search()

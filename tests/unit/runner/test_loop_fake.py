@@ -3,6 +3,8 @@ judges captures from the vehicle's reports, and stops at the time budget."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -290,3 +292,30 @@ def test_the_brake_is_aimed_from_the_newest_report() -> None:
     lat, lon, alt = v.sent[-1]
     sent = run.origin.to_enu(np.array([lat, lon, run.origin.alt_m]))
     assert np.array([sent[0], sent[1], alt]) == pytest.approx(stop, abs=1e-3)
+
+
+class _NoFixYet(FakeVehicle):
+    """Reports 0°, 0° until it is ready to arm, as ArduCopter does before its EKF has an origin."""
+
+    ready = False
+
+    def _report(self) -> Telemetry:
+        rep = super()._report()
+        return rep if self.ready else dataclasses.replace(rep, lat_deg=0.0, lon_deg=0.0)
+
+    def arm_and_takeoff(self, alt_m: float) -> None:
+        self.ready = True
+        super().arm_and_takeoff(alt_m)
+
+
+def test_the_scenario_is_anchored_where_the_ready_vehicle_is() -> None:
+    sc = small_scenario([{"id": "s", "kind": "static", "cell": [12, 10, 3]}])
+    start = sc.grid.cell_to_enu(sc.uav.start_cell)
+    lat, lon, _ = sc.grid.origin.to_geodetic(np.array([start[0], start[1], 0.0]))
+    v = _NoFixYet(GeoOrigin(float(lat), float(lon), sc.grid.origin.alt_m), dt_s=0.25)
+    v._pending = [v._report()]
+    res = SearchAndCapture(sc, v, RunOptions()).run()
+    assert res.status == "completed", res.message
+    assert not [e for e in res.events if e[1] == "anchor"]      # its home is the start cell
+    flown = np.array([p for _, p in res.referee.flown])
+    assert np.abs(flown[:, :2]).max() < 100.0                    # inside the 96 m world
