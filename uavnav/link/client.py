@@ -130,25 +130,36 @@ class MissionClient:
                        progress: ProgressCallback | None = None, attempts: int = 3) -> DownloadResult:
         """All items of ``mission_type`` as the vehicle holds them (ArduPilot: seq 0 is its home).
 
-        When a download times out it is started again and continues where it stopped if the vehicle
-        still reports the same plan (count and opaque id); it gives up after ``attempts`` consecutive
-        rounds that brought no new item.
+        When a download times out it is started again; from a vehicle that serves any seq (ArduPilot) it
+        continues where it stopped if the vehicle still reports the same plan (count and opaque id).
+        PX4 aborts a download on a request that is neither the next seq nor the last one again, so from
+        it (and any other) a download starts again at seq 0, at once when the vehicle says it aborted.
+        It gives up after ``attempts`` consecutive rounds that got no further than the best one before
+        (rounds the vehicle aborted after answering excepted), or after ``10 * attempts`` rounds.
         """
         assert self._send is not None
         resume: DownloadResult | None = None
-        idle_rounds = 0
+        best, idle_rounds, rounds, pace_s = -1, 0, 0, 0.0
         while True:
+            rounds += 1
             try:
                 return self._run(DownloadMachine(self._send, mission_type=mission_type, progress=progress,
-                                                 windowed=self.windowed_downloads,
+                                                 windowed=self.windowed_downloads, pace_s=pace_s,
                                                  resume=resume, **self._kw()))
             except LinkTimeout as exc:
                 partial = getattr(exc, "partial", None)
-                gained = partial is not None and (resume is None or len(partial.items) > len(resume.items))
-                idle_rounds = 0 if gained else idle_rounds + 1
-                if idle_rounds >= attempts:
+                reached = len(partial.items) if partial is not None else -1
+                # a round the vehicle aborted after answering is the link's doing (a late duplicate),
+                # not a dead link; it does not count as idle, but the rounds stay bounded
+                answered = getattr(exc, "aborted", False) and reached > 0
+                if getattr(exc, "aborted", False):  # slow down: let late copies arrive before the next
+                    pace_s = min(self.config.item_timeout_s, max(2 * pace_s, 0.02))
+                idle_rounds = 0 if reached > best or answered else idle_rounds + 1
+                best = max(best, reached)
+                if idle_rounds >= attempts or rounds >= 10 * attempts:
                     raise
-                resume = partial if partial is not None else resume
+                if self.windowed_downloads and partial is not None:
+                    resume = partial
                 log.warning("download interrupted (%s); asking again", exc)
                 self._cancel(mission_type)
 

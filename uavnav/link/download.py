@@ -43,11 +43,16 @@ class DownloadMachine(Machine):
     """Download all items of one mission type. ``count_only`` stops after MISSION_COUNT (plan id check)."""
 
     MESSAGE_TYPES = frozenset({"MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_ACK",
-                               "MISSION_REQUEST", "MISSION_REQUEST_INT"})
+                               "MISSION_REQUEST", "MISSION_REQUEST_INT", "STATUSTEXT"})
+
+    #: PX4's words when it aborts a download (handle_mission_request_both): a request that was neither
+    #: the next seq nor the last one again, e.g. a late duplicate of an old request on a bad link
+    PX4_ABORT_TEXT = "req. wp was unexpected"
 
     def __init__(self, send: Any, *, mission_type: int = MISSION_TYPE_MISSION,
                  progress: ProgressCallback | None = None, count_only: bool = False,
-                 resume: DownloadResult | None = None, windowed: bool = True, **kw: Any) -> None:
+                 resume: DownloadResult | None = None, windowed: bool = True, pace_s: float = 0.0,
+                 **kw: Any) -> None:
         super().__init__(send, **kw)
         self.mission_type = mission_type
         self.progress = progress
@@ -64,6 +69,10 @@ class DownloadMachine(Machine):
         self.invalid_sequence_seen = False
         # ``windowed``: the vehicle answers each request on its own (see _request_window)
         self._window = self.config.download_window if windowed else 1
+        # a gap between an answer and the next request (0: none), after the vehicle aborted downloads on
+        # requests that arrived out of order: a late copy of a request then lands before the next one
+        self.pace_s = pace_s
+        self._paced_until: float | None = None
         self._asked = -1                       # highest seq requested so far
         self._asked_at: dict[int, float] = {}  # when each seq was first requested
         self._reasked: set[int] = set()        # seqs requested again (Karn: no RTT sample)
@@ -98,6 +107,11 @@ class DownloadMachine(Machine):
 
     def handle(self, msg: Any, now: float) -> None:
         mtype = msg.get_type()
+        if mtype == "STATUSTEXT":
+            if (self.state == "items" and msg.get_srcSystem() == self.target_system
+                    and self.PX4_ABORT_TEXT in str(msg.text).lower()):
+                self._aborted()  # waiting out the retries would get no answer: start again now
+            return
         if mtype in ("MISSION_REQUEST", "MISSION_REQUEST_INT"):
             self._on_stray_request(msg)
             return
@@ -146,6 +160,8 @@ class DownloadMachine(Machine):
             if len(self.items) == self.count:
                 self._send(self._ack_message(ACCEPTED))
                 self._finish(self._result_value())
+            elif self.pace_s > 0 and self._window == 1:
+                self._paced_until = self.deadline = now + self.pace_s
             else:
                 self._request_window(now)
         elif mtype == "MISSION_ACK":
@@ -263,6 +279,11 @@ class DownloadMachine(Machine):
             self._ask_first_missing(now)
 
     def poll(self, now: float) -> None:
+        if self._paced_until is not None and not self.done:
+            if now >= self._paced_until:
+                self._paced_until = None
+                self._request_window(now)
+            return
         if self._busy_retry_at is not None and not self.done:
             if now < self._busy_retry_at:
                 return
@@ -285,6 +306,15 @@ class DownloadMachine(Machine):
         else:
             self._window = 1  # a loss: from here on one request at a time
             self._ask_first_missing(now)
+
+    def _aborted(self) -> None:
+        err = LinkTimeout(f"{type_name(self.mission_type)} download from system {self.target_system} on "
+                          f"{self.link_name}: the vehicle aborted it at seq {len(self.items)} "
+                          f"of {self.count} "
+                          "(a request it did not expect, e.g. a late duplicate)")
+        err.partial = self._result_value()  # type: ignore[attr-defined]
+        err.aborted = True  # type: ignore[attr-defined]
+        self._fail(err)
 
     def _give_up(self, now: float) -> None:
         if self._denied_since is not None:
