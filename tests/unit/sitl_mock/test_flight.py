@@ -26,7 +26,8 @@ def _plan(ap: bool) -> tuple[list[tuple], list[int]]:
         wp(*offset(120, 120), 30),  # base+3
         (REL, C.MAV_CMD_NAV_LOITER_TIME, 4, 0, 0, 0, *offset(0, 120), 25),  # base+4
         (C.MAV_FRAME_MISSION, C.MAV_CMD_DO_JUMP, base + 1, 1, 0, 0, 0, 0, 0),  # base+5: once more
-        (REL, C.MAV_CMD_NAV_RETURN_TO_LAUNCH, 0, 0, 0, 0, 0, 0, 0),  # base+6
+        # frame MISSION: PX4 refuses a positionless RTL in a global frame (UNSUPPORTED_FRAME)
+        (C.MAV_FRAME_MISSION, C.MAV_CMD_NAV_RETURN_TO_LAUNCH, 0, 0, 0, 0, 0, 0, 0),  # base+6
     ]
     loop = [base + 1, base + 2, base + 3, base + 4]
     return items, [base, *loop, *loop, base + 6]
