@@ -428,6 +428,8 @@ class SearchAndCapture:
                 continue
             if s.track_id in self.banned:
                 continue
+            if not self._in_world(s.pos_enu_m):
+                continue                       # a diverged filter: no target is out there
             dropped_at = self.dropped.get(s.track_id)
             if dropped_at is not None and s.hits < dropped_at + self.tracker.initiator.m:
                 continue                       # dropped as lost: only again once clearly re-acquired
@@ -466,6 +468,12 @@ class SearchAndCapture:
         snap = next((s for s in self.tracker.tracks() if s.track_id == pu.track_id), None)
         if snap is None:
             self._give_up(pu.track_id, "track deleted (target not seen again)")
+            return
+        if not self._in_world(snap.pos_enu_m):
+            # on the real ArduCopter a diverged track at (784, -76, -576) m took the vehicle 114 m
+            # up, among the cubes, chasing an intercept clipped to the grid's edge
+            self._give_up(pu.track_id, f"track estimated outside the world at {_fmt(snap.pos_enu_m)}",
+                          ban=True)
             return
         filt = self.tracker.filter_of(pu.track_id)
         if np.linalg.norm(snap.pos_enu_m - self.pos) < 0.75 * self.uav.capture_radius_m:
@@ -872,6 +880,12 @@ class SearchAndCapture:
                 pts = np.delete(pts, 1, axis=0)
         length = float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
         return dataclasses.replace(path, path_enu_m=pts, length_m=length)
+
+    def _in_world(self, p: np.ndarray, slack_cells: float = 2.0) -> bool:
+        """Inside the grid, give or take ``slack_cells`` (a track's noise near the edge)."""
+        slack = slack_cells * self.grid.cell_size_m
+        q = np.asarray(p, dtype=float)
+        return bool(np.all(q >= -slack) and np.all(q <= self.grid.extent_m + slack))
 
     def _clip_goal(self, p: np.ndarray) -> np.ndarray:
         half = self.grid.cell_size_m / 2

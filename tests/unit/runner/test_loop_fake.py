@@ -319,3 +319,18 @@ def test_the_scenario_is_anchored_where_the_ready_vehicle_is() -> None:
     assert not [e for e in res.events if e[1] == "anchor"]      # its home is the start cell
     flown = np.array([p for _, p in res.referee.flown])
     assert np.abs(flown[:, :2]).max() < 100.0                    # inside the 96 m world
+
+
+def test_a_track_estimated_outside_the_world_is_not_chased() -> None:
+    from uavnav.tracking import TrackSnapshot, TrackStatus
+
+    run = _runner_at([40.0, 40.0, 12.0], [0.0, 0.0, 0.0])
+
+    def snap(track_id: int, pos) -> TrackSnapshot:
+        return TrackSnapshot(track_id, TrackStatus.CONFIRMED, run.t, np.array(pos, dtype=float),
+                             np.zeros(3), np.eye(3), 10, 0, run.t)
+
+    far = snap(7, [784.0, -76.0, -576.0])       # what a diverged filter reported on the real ArduCopter
+    near = snap(8, [80.0, 60.0, 6.0])
+    assert run._choose_target((far,)) is None
+    assert run._choose_target((far, near)) is near
