@@ -12,6 +12,8 @@ from mavsdk.asyncio.plugins.action import ActionAsync
 from mavsdk.asyncio.plugins.mission_raw import MissionItem, MissionRawAsync
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
 
+from uavnav.mission.items import canonical_frame
+
 pytestmark = pytest.mark.integration
 
 LAT0, LON0 = 47.397742, 8.545594
@@ -62,7 +64,9 @@ async def _fly(url: str, ardupilot: bool) -> list[tuple[int, int]]:
         got = await mission.download_mission()
         assert len(got) == len(items)
         for sent, back in zip(items[1:], got[1:], strict=True):  # (ArduPilot's slot 0 is its home)
-            assert (back.command, back.frame, back.x, back.y) == (sent.command, sent.frame, sent.x, sent.y)
+            # PX4 answers in the *_INT frame of the reference stored (RELATIVE_ALT -> RELATIVE_ALT_INT)
+            assert (back.command, canonical_frame(back.frame), back.x, back.y) == (
+                sent.command, canonical_frame(sent.frame), sent.x, sent.y)
             assert back.z == pytest.approx(sent.z)
         await action.arm()
         await action.takeoff()
