@@ -31,7 +31,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from uavnav.errors import CommandRejected, ConfigError, LinkError, LinkTimeout
+from uavnav.errors import CommandRejected, ConfigError, LinkError, LinkTimeout, VehicleNotReady
 from uavnav.link.client import MissionClient
 from uavnav.link.command import CommandMachine, mav_result_name
 from uavnav.link.connection import MAV, MavConnection, VehicleIdentity
@@ -808,9 +808,15 @@ class Vehicle:
             if speed_m_s is not None:
                 self.command(MAV.MAV_CMD_DO_CHANGE_SPEED, 1, speed_m_s, -1, what="speed change")
         elif method == "command":
+            frame, alt = MAV.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, alt_m
+            if self.flavour is Flavour.PX4:
+                # PX4's navigator takes DO_REPOSITION's param7 as AMSL whatever the frame says
+                # (navigator_main.cpp: rep->current.alt = cmd.param7): a height above home sent as it
+                # is would fly the vehicle into the ground. So it goes out AMSL, in the frame that says so.
+                frame, alt = MAV.MAV_FRAME_GLOBAL_INT, self._home_amsl_m() + alt_m
             self.command(MAV.MAV_CMD_DO_REPOSITION, -1 if speed_m_s is None else speed_m_s,
-                         MAV.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE, 0, math.nan, lat_deg, lon_deg, alt_m,
-                         use_int=True, frame=MAV.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, what="reposition")
+                         MAV.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE, 0, math.nan, lat_deg, lon_deg, alt,
+                         use_int=True, frame=frame, what="reposition")
         else:
             raise ConfigError(f"unknown reposition method {method!r}", field="method",
                               expected="auto, setpoint or command")
@@ -827,6 +833,15 @@ class Vehicle:
         self.telemetry.wait_for(lambda t: t.position is not None, timeout_s, "a GLOBAL_POSITION_INT")
         assert self.telemetry.position is not None
         return self.telemetry.position
+
+    def _home_amsl_m(self) -> float:
+        """Home's altitude AMSL: HOME_POSITION, else the newest report's altitude less its height."""
+        home, pos = self.telemetry.home, self.telemetry.position
+        if home is not None:
+            return home.alt_m
+        if pos is not None:
+            return pos.alt_m - pos.rel_alt_m
+        raise VehicleNotReady("no home position or position report yet: cannot give PX4 an AMSL altitude")
 
     def home(self, *, timeout_s: float = 2.0) -> Home:
         self.telemetry.wait_for(lambda t: t.home is not None, timeout_s, "a HOME_POSITION")

@@ -9,7 +9,6 @@ every call then raises LinkError instead of waiting.
 from __future__ import annotations
 
 import logging
-import math
 import threading
 import time
 from collections import deque
@@ -21,6 +20,7 @@ from pymavlink.dialects.v20 import common as mav
 from uavnav.errors import CommandRejected, LinkError, LinkTimeout
 from uavnav.link.vehicle import Vehicle
 from uavnav.mission import Mission
+from uavnav.mission.mission import Flavour
 from uavnav.runner.vehicle import Telemetry, UploadStats
 
 log = logging.getLogger(__name__)
@@ -155,26 +155,12 @@ class LinkVehicle:
 
     def goto(self, lat_deg: float, lon_deg: float, rel_alt_m: float) -> None:
         self._check_alive()
-        if self.v.flavour == "px4":
-            # PX4's navigator takes DO_REPOSITION's param7 as AMSL whatever the COMMAND_INT frame says
-            # (navigator_main.cpp: rep->current.alt = cmd.param7): a height above home sent as it is
-            # lands the vehicle. So the altitude goes out AMSL, in the frame that says so.
-            self.v.command(mav.MAV_CMD_DO_REPOSITION, self.speed_m_s or -1.0,
-                           mav.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE, 0, math.nan, lat_deg, lon_deg,
-                           self._home_amsl_m() + rel_alt_m, use_int=True, frame=mav.MAV_FRAME_GLOBAL_INT,
-                           what="reposition")
+        if self.v.flavour == Flavour.PX4:
+            self.v.reposition(lat_deg, lon_deg, rel_alt_m, speed_m_s=self.speed_m_s, method="command")
             return
         entering = (self.v.mode or "") != "GUIDED"
         # entering GUIDED resets the guided speed to the vehicle's default: set ours again then
         self.v.reposition(lat_deg, lon_deg, rel_alt_m, speed_m_s=self.speed_m_s if entering else None)
-
-    def _home_amsl_m(self) -> float:
-        """Home's altitude AMSL: HOME_POSITION, else the newest report's altitude less its height."""
-        home = self.v.telemetry.home
-        if home is not None:
-            return home.alt_m
-        tel = self.latest()
-        return tel.alt_amsl_m - tel.relative_alt_m
 
     def mission_current(self) -> tuple[int, int]:
         p = self.v.mission_progress()

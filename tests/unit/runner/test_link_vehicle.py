@@ -3,7 +3,6 @@ sends: a stand-in link Vehicle records what would go on the wire."""
 
 from __future__ import annotations
 
-import math
 from types import SimpleNamespace
 from typing import Any
 
@@ -35,6 +34,7 @@ class _LinkStandIn:
         self.mode = "AUTO.LOITER" if flavour == "px4" else "GUIDED"
         self.commands: list[tuple[int, tuple[float, ...], dict[str, Any]]] = []
         self.repositions: list[tuple[float, float, float]] = []
+        self.reposition_kw: list[dict[str, Any]] = []
 
     def command_result(self, command: int, *params: float, **kw: Any) -> int:
         self.commands.append((command, params, kw))
@@ -45,23 +45,17 @@ class _LinkStandIn:
 
     def reposition(self, lat_deg: float, lon_deg: float, alt_m: float, **kw: Any) -> None:
         self.repositions.append((lat_deg, lon_deg, alt_m))
+        self.reposition_kw.append(kw)
 
 
-def test_px4_reposition_altitude_goes_out_amsl() -> None:
-    # PX4 reads DO_REPOSITION param7 as AMSL: 15 m "above home" sent as is sent the real PX4 SITL from
-    # 15 m up to the ground (488 m AMSL home) and the next mission was built on the ground
+def test_px4_goto_is_a_reposition_command_at_the_cruise_speed() -> None:
+    # PX4 flies a GUIDED-like goto with DO_REPOSITION (Vehicle.reposition sends PX4 its AMSL altitude:
+    # tests/unit/link/test_vehicle_reposition.py)
     link = _LinkStandIn("px4", home_amsl_m=488.0)
     v = LinkVehicle(link, speed_m_s=8.0)   # type: ignore[arg-type]
     v.goto(47.3978, 8.5457, 15.0)
-    reps = [c for c in link.commands if c[0] == mav.MAV_CMD_DO_REPOSITION]
-    assert len(reps) == 1 and not link.repositions
-    _, params, kw = reps[0]
-    assert kw["use_int"] and kw["frame"] == mav.MAV_FRAME_GLOBAL_INT
-    assert params[0] == 8.0                                   # ground speed
-    assert int(params[1]) & mav.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE
-    assert math.isnan(params[3])                              # keep the yaw mode
-    assert params[4:6] == (47.3978, 8.5457)
-    assert params[6] == pytest.approx(503.0)
+    assert link.repositions == [(47.3978, 8.5457, 15.0)]
+    assert link.reposition_kw == [{"speed_m_s": 8.0, "method": "command"}]
 
 
 def test_ardupilot_reposition_stays_relative_to_home() -> None:
