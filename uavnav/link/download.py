@@ -142,6 +142,8 @@ class DownloadMachine(Machine):
         elif mtype in ("MISSION_ITEM_INT", "MISSION_ITEM"):
             seq = msg.seq
             if self.state != "items" or not len(self.items) <= seq < len(self.items) + self._window:
+                if self.state == "items" and seq < len(self.items):
+                    self._duplicate_answer(seq)  # a second copy: was our resend of its request needless?
                 return  # duplicate or stale: we ask for each seq until we have it
             if mtype == "MISSION_ITEM" and msg.frame in GLOBAL_FRAMES:
                 log.warning("vehicle answered MISSION_REQUEST_INT with float MISSION_ITEM (seq %d): "
@@ -150,7 +152,7 @@ class DownloadMachine(Machine):
                 self._ahead.setdefault(seq, from_message(msg))
                 return
             self._busy_done()
-            self._answered(now)
+            self._answered(now, key=seq)
             self._error_acks = 0
             self.items.append(from_message(msg))
             while len(self.items) in self._ahead:

@@ -80,6 +80,10 @@ class RttEstimator:
         self.srtt_s: float | None = None
         self.rttvar_s = 0.0
         self.samples = 0
+        # raised when a resend proves unnecessary (``spurious``), decayed by clean samples: the floor under
+        # the adaptive timeout (never above the spec's cap, which ``Machine._timeout_s`` applies)
+        self.floor_s = 0.0
+        self.spurious_resends = 0
 
     def sample(self, rtt_s: float) -> None:
         if rtt_s < 0:
@@ -90,6 +94,31 @@ class RttEstimator:
             self.rttvar_s = (1 - self.BETA) * self.rttvar_s + self.BETA * abs(self.srtt_s - rtt_s)
             self.srtt_s = (1 - self.ALPHA) * self.srtt_s + self.ALPHA * rtt_s
         self.samples += 1
+        self.floor_s *= 1 - self.FLOOR_DECAY
+
+    #: per clean sample the raised floor loses this fraction (half-life ~11 exchanges): a load that has
+    #: gone lets loss recovery get quick again, a load that stays keeps proving the floor right. Quick,
+    #: because a link that duplicates answers sometimes fakes the evidence (a copy of the answer to a
+    #: resend whose original was lost), and each such raise is at least 1.5x the timeout it measured:
+    #: a slow decay let those raises compound to the cap (tests: 30 % loss with 10 % duplicates)
+    FLOOR_DECAY = 1 / 16
+    #: after a spurious resend the floor goes to this multiple of the round trip that was cut short
+    FLOOR_MARGIN = 1.5
+
+    def spurious(self, rtt_s: float) -> None:
+        """A resend proved unnecessary: the first answer was to the original, ``rtt_s`` after it was sent.
+
+        Karn's rule keeps exactly the slow round trips (those the timer cut short) out of the estimate,
+        so on an overloaded machine SRTT learns only from the quick ones and the timeout stays at its
+        floor while most answers come later (one upload: 377 resends). Eifel's response (RFC 4015): the
+        original's round trip is a valid sample once we know it was the original that was answered;
+        take it, and raise the floor above it so the same delay does not fire the timer again.
+        """
+        if rtt_s <= 0:
+            return
+        self.spurious_resends += 1
+        self.sample(rtt_s)
+        self.floor_s = max(self.floor_s, self.FLOOR_MARGIN * rtt_s)
 
     def rto_s(self) -> float | None:
         """SRTT + 4·RTTVAR, or None before the first sample."""
@@ -126,6 +155,11 @@ class Machine:
         self._backoff = 1
         self._sent_at: float | None = None  # when the message now awaiting an answer was first sent
         self._retransmitted = False
+        self._resent = 0       # how often the timer resent the message now awaiting an answer
+        # exchanges answered after resends, by key: [first sent, answered, resends, further answers];
+        # once every copy has drawn its own answer (``_duplicate_answer``), none was lost: the resends
+        # were spurious (DSACK-like, RFC 3708)
+        self._ambiguous: dict[Any, list[float]] = {}
 
     # -- for drivers
     def start(self, now: float) -> None:
@@ -148,6 +182,7 @@ class Machine:
         # interval. A gentle growth still covers an RTT that jumped: 1.25× per consecutive timeout.
         self._backoff = min(self._backoff * 1.25, 8.0)
         self._retransmitted = True
+        self._resent += 1
         self._on_timeout(now)
 
     def result(self) -> Any:
@@ -175,7 +210,7 @@ class Machine:
         rto = self.rtt.rto_s()
         if not self.config.adaptive or rto is None:
             return cap_s
-        return min(cap_s, max(self.config.min_timeout_s, rto) * self._backoff)
+        return min(cap_s, max(self.config.min_timeout_s, self.rtt.floor_s, rto) * self._backoff)
 
     def _arm(self, now: float, cap_s: float, *, adaptive: bool = True,
              patience_s: float | None = None) -> None:
@@ -192,12 +227,33 @@ class Machine:
         self._backoff = 1
         self._sent_at = now
         self._retransmitted = False
+        self._resent = 0
 
-    def _answered(self, now: float) -> None:
-        """The awaited answer arrived: take an RTT sample if the question was sent only once (Karn)."""
+    def _answered(self, now: float, key: Any = None) -> None:
+        """The awaited answer arrived: take an RTT sample if the question was sent only once (Karn).
+        If the timer had resent it, remember the exchange under ``key`` (when given) in case further
+        answers show the resends were spurious."""
         if self._sent_at is not None and not self._retransmitted:
             self.rtt.sample(now - self._sent_at)
+        elif self._sent_at is not None and self._resent and key is not None:
+            if len(self._ambiguous) >= 64:  # only recent exchanges can still draw a second answer
+                self._ambiguous.pop(next(iter(self._ambiguous)))
+            self._ambiguous[key] = [self._sent_at, now, self._resent, 0]
         self._sent_at = None
+        self._resent = 0
+
+    def _duplicate_answer(self, key: Any) -> None:
+        """A further answer to the exchange ``key``, which the timer had resent. Once there are as many
+        as resends, the vehicle answered every copy: the original was not lost, and the first answer
+        (in order on the link) was to it. On a link that itself duplicates this is sometimes wrong, at
+        the cost of a higher floor for a while, still under the spec's cap."""
+        entry = self._ambiguous.get(key)
+        if entry is None:
+            return
+        entry[3] += 1
+        if entry[3] >= entry[2]:
+            del self._ambiguous[key]
+            self.rtt.spurious(entry[1] - entry[0])
 
     def _is_from_target(self, msg: Any) -> bool:
         if msg.get_srcSystem() != self.target_system:

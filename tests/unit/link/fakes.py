@@ -55,6 +55,8 @@ class LinkFaults:
     delay: float = 0.0           # probability of an extra delay (which reorders)
     delay_s: float = 0.02
     latency_s: float = 0.001
+    stall: float = 0.0           # chance per message that the sender stalls (a busy, descheduled process)
+    stall_s: float = 0.03        # for up to this long: what it sends meanwhile leaves, in order, at the end
 
 
 @dataclass
@@ -244,6 +246,8 @@ class Sim:
         self.vehicle = FakeVehicle(self)
         self.gcs_rx = Stats()
         self.gcs_tx = Stats()
+        self._stalled_until = {"vehicle": 0.0, "gcs": 0.0}  # by destination
+        self.stalls = {"vehicle": 0, "gcs": 0}
         self.drop_up: set[tuple[str, int]] = set()  # (message type, occurrence) to drop deterministically
         self.drop_down: set[tuple[str, int]] = set()
         self.inject_to_gcs: list[tuple[float, Any]] = []
@@ -271,8 +275,13 @@ class Sim:
         if self.rng.random() < faults.drop:
             return
         copies = 2 if self.rng.random() < faults.duplicate else 1
+        # a stall delays every message of that direction until it ends (unlike ``delay``, which delays
+        # one message on its own): a resend sent meanwhile is answered together with its original
+        if faults.stall and self.now >= self._stalled_until[dest] and self.rng.random() < faults.stall:
+            self._stalled_until[dest] = self.now + self.rng.uniform(0.5, 1.0) * faults.stall_s
+            self.stalls[dest] += 1
         for _ in range(copies):
-            t = self.now + faults.latency_s
+            t = max(self.now, self._stalled_until[dest]) + faults.latency_s
             if self.rng.random() < faults.delay:
                 t += self.rng.uniform(0, faults.delay_s)
             heapq.heappush(self._events, (t, next(self._tick), dest, frame))

@@ -264,6 +264,25 @@ def test_adaptive_timeout_makes_a_lost_item_cost_far_less_than_250_ms() -> None:
     assert times[True] < times[False] - 0.15
 
 
+def test_resends_that_prove_needless_raise_the_timeout_floor_so_a_busy_vehicle_is_not_flooded() -> None:
+    # A busy vehicle (a loaded machine, a descheduled process) answers 20-40 ms late in bursts, nothing
+    # lost. The adaptive timeout learns from the quick answers only (Karn), sits at its 10 ms floor and
+    # fires two or three times per stall; each resend draws a second answer, which proves it needless.
+    # With that evidence the floor rises above the stall: at most about one resend per stall.
+    resends = stalls = spurious = 0
+    for seed in range(4):
+        sim = Sim(seed=seed, down=LinkFaults(stall=0.1, stall_s=0.04))
+        sim.vehicle.stored[0] = waypoints(300)
+        rtt = RttEstimator()
+        result = sim.run(DownloadMachine(sim.gcs_send, rtt=rtt, **sim.kw()))
+        assert list(result.items) == sim.vehicle.stored[0]
+        assert rtt.floor_s <= 0.25  # never beyond the spec's item timeout
+        resends, stalls, spurious = resends + result.resends, stalls + sim.stalls["gcs"], \
+            spurious + rtt.spurious_resends
+    assert stalls > 50 and spurious > 0
+    assert resends <= stalls
+
+
 def client(sim: Sim, **config) -> MissionClient:
     return MissionClient.on(sim.gcs_send, sim.run, sleep=lambda s: None, **sim.kw(**config))
 
