@@ -49,7 +49,7 @@ from uavnav.runner.search import lawnmower
 from uavnav.runner.vehicle import Telemetry, VehicleIO
 from uavnav.tracking import Detection, Tracker, TrackSnapshot, TrackStatus, intercept_filter
 from uavnav.world import Scenario, World
-from uavnav.world.sensing import KnownMap, SensorModel
+from uavnav.world.sensing import KnownMap, KnownUpdate, SensorModel
 
 log = logging.getLogger(__name__)
 
@@ -95,6 +95,8 @@ class RunOptions:
                                             # waypoint (ArduCopter WPNAV_RADIUS; PX4 the item's radius)
     corner_hold_s: float = 1.0              # so missions stop (hold) at corners nearer an obstacle than
                                             # the clearance plus that radius (ArduPilot: whole seconds)
+    track_sense_spacing_m: float = 10.0     # between two steps the world is advanced and sensed along
+                                            # the reported track at points this far apart
 
 
 @dataclass(frozen=True)
@@ -219,6 +221,8 @@ class SearchAndCapture:
         self._step_s = self.opt.tick_s                    # world seconds between steps (measured)
         self._report_dt_s = 0.1                           # ... and between position reports
         self._pending_new: list[np.ndarray] = []       # newly occupied cells not yet checked against paths
+        self._unsensed: list[tuple[float, np.ndarray]] = []   # reports since the last sensing (t, ENU)
+        self._sensed_at_enu_m: np.ndarray | None = None       # where the sensor looked last
         self._plan_wall_ema_s = 0.5                    # wall seconds a plan takes (measured as we go)
         self._ceiling_cache: dict[int, np.ndarray] = {}
         self._search_points = np.zeros((0, 3))
@@ -295,23 +299,56 @@ class SearchAndCapture:
                 self._report_dt_s = 0.9 * self._report_dt_s + 0.1 * min(t - self.t, 2.0)
             self.t, self.pos = t, pos
             self.vel = np.asarray(rep.vel_enu_m_s, dtype=float)
+            self._unsensed.append((t, pos))
             # after the state is this report's: a capture starts the next search from here
             for cap in self.referee.observe_uav(t, pos, airborne=rep.relative_alt_m > 1.0):
                 self._on_capture(cap)
 
     def _sense(self) -> tuple[Any, Any]:
-        """Bring the world to the vehicle's time, sense from where the vehicle is, update the known map."""
-        dt = self.t - self.world.time_s
-        change = self.world.step(dt, self.pos) if dt > 0 else None
-        if change is not None and change.appeared:
-            self.stats.fro_appeared += len(change.appeared)
-        obs = self.sensor.sense(self.world, self.pos, self.rng)
-        upd = self.known.integrate(obs)
-        if len(upd.new_occupied) or len(upd.cleared):
+        """Bring the world to the vehicle's time, sense from where the vehicle is, update the known map.
+
+        The world and the sensor follow the vehicle's reports, not the loop's steps: a plan and an upload
+        on a busy machine hold the loop for seconds of wall time (on the mock at speed-up 10, 25-130 s
+        of flight between two steps were measured), and stepped once from the step's position the world
+        let run-time cubes appear where the vehicle had meanwhile flown, and the sensor never saw what
+        it passed (it flew through a cube, came back and planned through it again). So between two
+        steps the world is advanced to, and sensed from, points of the reported track
+        ``track_sense_spacing_m`` apart (well inside the sensor's range, so its view sweeps the whole
+        corridor), and last from the newest report. What was seen on the way is known from now on, the
+        step's time. The returned observation is the newest one (the tracker's scan).
+        """
+        track, self._unsensed = self._unsensed, []
+        if not track or track[-1][0] < self.t:
+            track.append((self.t, self.pos))
+        spacing = self.opt.track_sense_spacing_m
+        last_p = self._sensed_at_enu_m
+        new_occ: list[np.ndarray] = []
+        cleared: list[np.ndarray] = []
+        obs = None
+        for i, (t, p) in enumerate(track):
+            if i < len(track) - 1 and last_p is not None and float(np.linalg.norm(p - last_p)) < spacing:
+                continue
+            last_p = p
+            dt = t - self.world.time_s
+            change = self.world.step(dt, p) if dt > 0 else None
+            if change is not None and change.appeared:
+                self.stats.fro_appeared += len(change.appeared)
+            obs = self.sensor.sense(self.world, p, self.rng)
+            upd = self.known.integrate(obs)
+            if len(upd.new_occupied):
+                new_occ.append(upd.new_occupied)
+            if len(upd.cleared):
+                cleared.append(upd.cleared)
+        self._sensed_at_enu_m = last_p
+        # the net change (a moving obstacle's cell can be seen taken at one point and free at the next)
+        known = self.known.occupancy
+        occ_new = _net_cells(new_occ, known, True)
+        occ_cleared = _net_cells(cleared, known, False)
+        if len(occ_new) or len(occ_cleared):
             self._plan_occ = None
-            self._pending_new.append(upd.new_occupied)
-            self.referee.note_known_change(self.t, upd.new_occupied, upd.cleared)
-        return obs, upd
+            self._pending_new.append(occ_new)
+            self.referee.note_known_change(self.t, occ_new, occ_cleared)
+        return obs, KnownUpdate(occ_new, occ_cleared)
 
     def _step(self) -> None:
         t, pos = self.t, self.pos
@@ -985,6 +1022,14 @@ def densify_climbs(path_enu_m: np.ndarray, max_dz_m: float) -> np.ndarray:
         n = max(1, math.ceil(abs(b[2] - a[2]) / max_dz_m))
         out.extend(a + (b - a) * k / n for k in range(1, n + 1))
     return np.array(out)
+
+
+def _net_cells(parts: list[np.ndarray], known: np.ndarray, occupied: bool) -> np.ndarray:
+    """The distinct cells of ``parts`` whose known state is ``occupied`` now; (N, 3)."""
+    if not parts:
+        return np.zeros((0, 3), dtype=int)
+    c = np.unique(np.vstack(parts), axis=0)
+    return c[known[c[:, 0], c[:, 1], c[:, 2]] == occupied]
 
 
 def _fmt(p: np.ndarray) -> str:

@@ -334,3 +334,48 @@ def test_a_track_estimated_outside_the_world_is_not_chased() -> None:
     near = snap(8, [80.0, 60.0, 6.0])
     assert run._choose_target((far,)) is None
     assert run._choose_target((far, near)) is near
+
+
+class _CountingSensor:
+    """The runner's sensor, noting every position it looks from."""
+
+    def __init__(self, sensor, looks: list) -> None:
+        self._sensor, self.looks = sensor, looks
+
+    def sense(self, world, pos_enu_m, rng):
+        self.looks.append(np.array(pos_enu_m, dtype=float))
+        return self._sensor.sense(world, pos_enu_m, rng)
+
+    def __getattr__(self, name: str):
+        return getattr(self._sensor, name)
+
+
+def test_what_the_vehicle_flew_past_between_two_steps_is_sensed() -> None:
+    # A plan and an upload on a busy machine hold the loop for tens of seconds of flight (25-130 s of
+    # world time were measured on the mock at speed-up 10). A cube that appears meanwhile beside the
+    # track, 20 m from it but 52 m (beyond the 40 m sensor) from the newest report, is what the sensor
+    # saw on the way: the next step knows it (sensing only from the newest report, the vehicle flew
+    # through such a cube on the mock and was later planned back through it).
+    from uavnav.world.obstacles import CuboidSpec, FroCube
+
+    run = _runner_at([10.0, 10.0, 12.0], [8.0, 0.0, 0.0])
+    cube = FroCube(CuboidSpec((12, 10, 3), (2, 2, 2)), appear_s=0.5)
+    run.world._fro_pending.append(cube)
+    cells = tuple(np.argwhere(np.ones((2, 2, 2), bool)).T + np.array([[12], [10], [3]]))
+    run.vehicle._pending = [_report_of(run, [10.0 + 8.0 * k, 10.0, 12.0], [8.0, 0.0, 0.0], t_s=float(k))
+                            for k in range(1, 11)]
+    run._ingest()
+    assert run.pos == pytest.approx([90.0, 10.0, 12.0], abs=1e-3)
+    _, upd = run._sense()
+    assert run.world.static_occupancy[cells].all()          # it appeared ...
+    assert run.known.occupancy[cells].all()                 # ... and was seen from the track
+    assert {tuple(c) for c in upd.new_occupied} >= set(zip(*cells, strict=True))
+    assert run.world.time_s == pytest.approx(10.0)          # the world is at the newest report
+    # the step after senses from there on only (nothing new flown: one look, from the newest report)
+    looks: list[np.ndarray] = []
+    run.sensor = _CountingSensor(run.sensor, looks)     # type: ignore[assignment]
+    run.vehicle._pending = [_report_of(run, [92.0, 10.0, 12.0], [8.0, 0.0, 0.0], t_s=10.25)]
+    run._ingest()
+    run._sense()
+    assert len(looks) == 1 and looks[0] == pytest.approx([92.0, 10.0, 12.0], abs=1e-3)
+
