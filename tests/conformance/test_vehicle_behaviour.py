@@ -11,7 +11,9 @@ module). Differences that remain are in docs/autopilots.md, "Mock vs firmware: v
 
 from __future__ import annotations
 
+import contextlib
 import math
+import socket
 import time
 from collections.abc import Callable, Iterable
 from typing import Any
@@ -42,6 +44,15 @@ class RawGcs:
         self.conn.WIRE_PROTOCOL_VERSION = "2.0"
         self.conn.first_byte = False
         self._hb = 0.0
+        # the real PX4 at speed-up 10 streams ~1,600 messages per wall second: a default socket buffer
+        # overflows while this process parses on a busy machine, and a COMMAND_ACK is lost with it
+        port = getattr(self.conn, "port", None)
+        if isinstance(port, socket.socket):
+            for option in (getattr(socket, "SO_RCVBUFFORCE", None), socket.SO_RCVBUF):
+                if option is not None:
+                    with contextlib.suppress(OSError):
+                        port.setsockopt(socket.SOL_SOCKET, option, 8 << 20)
+                        break
 
     def close(self) -> None:
         self.conn.close()
@@ -62,7 +73,7 @@ class RawGcs:
                 break
         return out
 
-    def command(self, command: int, *params: float, tries: int = 5) -> tuple[int | None, list[Any]]:
+    def command(self, command: int, *params: float, tries: int = 8) -> tuple[int | None, list[Any]]:
         """(COMMAND_ACK result or None, everything received until the ACK and 0.3 s after it). Sent
         again (confirmation + 1) after 1 s without an answer, as the command protocol has it."""
         p = [*params] + [0.0] * (7 - len(params))
