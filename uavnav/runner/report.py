@@ -19,7 +19,10 @@ run, i.e. the vehicle's clock):
                       FIO, fill, appeared FRO) and min_obstacle_at, min_known_obstacle_distance_m (to those
                       the runner had known for known_react_s or more) and min_known_obstacle_at,
                       min_dynamic_obstacle_distance_m, safety_margin_m,
-                      reports (position reports received)
+                      reports (position reports received), max_report_gap_s and max_report_gap_m (the
+                      longest silence between two airborne reports, in world time and in straight-line
+                      distance flown, and the time of the report that ended it: max_report_gap_at; the
+                      margin is judged on reports, so it is blind inside that gap)
     given_up          track id -> why the runner stopped chasing it
     events[]          [time_s, kind, text] — the run's log
     files             report, picture, mission (names inside the out dir; null if not written)
@@ -43,6 +46,19 @@ REPORT_NAME, PICTURE_NAME, MISSION_NAME = "report.json", "trajectory.png", "last
 
 def exit_code_for(status: str) -> int:
     return 0 if status == "completed" else 1
+
+
+def _largest_report_gap(flown: list[tuple[float, np.ndarray]]) -> dict[str, Any]:
+    """The longest world-time silence between two airborne reports (the referee sees nothing inside it:
+    on a starved machine the mock at speed-up 10 went 19 s of flight without a report)."""
+    air = [(t, p) for t, p in flown if p[2] > 1.0]
+    if len(air) < 2:
+        return {"max_report_gap_s": None, "max_report_gap_m": None, "max_report_gap_at": None}
+    t = np.array([a[0] for a in air])
+    k = int(np.argmax(np.diff(t)))
+    return {"max_report_gap_s": _num(t[k + 1] - t[k]),
+            "max_report_gap_m": _num(float(np.linalg.norm(air[k + 1][1] - air[k][1]))),
+            "max_report_gap_at": {"time_s": _num(t[k + 1]), "uav_enu_m": _vec(air[k + 1][1])}}
 
 
 def _num(x: float | None) -> float | None:
@@ -103,6 +119,7 @@ def build_report(result: RunResult, *, scenario_name: str, source: str, seed: in
         "min_dynamic_obstacle_distance_m": _num(ref.min_dynamic_m),
         "safety_margin_m": world.scenario.uav.safety_margin_m,
         "reports": len(flown),
+        **_largest_report_gap(ref.flown),
     }
     return {
         "status": result.status, "exit_code": exit_code_for(result.status), "message": result.message,

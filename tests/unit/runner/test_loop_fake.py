@@ -379,3 +379,17 @@ def test_what_the_vehicle_flew_past_between_two_steps_is_sensed() -> None:
     run._sense()
     assert len(looks) == 1 and looks[0] == pytest.approx([92.0, 10.0, 12.0], abs=1e-3)
 
+
+def test_the_report_names_the_longest_silence_between_airborne_reports() -> None:
+    # the margin is judged on reports only; on a starved machine the mock went 19 s of flight without
+    # one, and the report says so (ground reports before take-off do not count)
+    from uavnav.runner.report import _largest_report_gap
+
+    flown = [(t, np.array(p, dtype=float)) for t, p in
+             [(0.0, [0, 0, 0.2]), (9.0, [0, 0, 0.5]), (11.0, [0, 0, 5]), (11.5, [4, 0, 5]),
+              (30.5, [156, 0, 5]), (31.0, [160, 0, 5])]]
+    gap = _largest_report_gap(flown)
+    assert gap["max_report_gap_s"] == pytest.approx(19.0)
+    assert gap["max_report_gap_m"] == pytest.approx(152.0)
+    assert gap["max_report_gap_at"]["time_s"] == pytest.approx(30.5)
+    assert _largest_report_gap(flown[:3])["max_report_gap_s"] is None     # one airborne report
