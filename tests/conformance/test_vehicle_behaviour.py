@@ -203,21 +203,29 @@ def test_modes_and_arming_when_ready(ardupilot_vehicle: Any) -> None:
     assert got["disarm"] == M.MAV_RESULT_ACCEPTED
 
 
+def follow_landed_states(v: Vehicle) -> list[int]:
+    """Wait until ``v`` is ready; then the landed states it reports, in order, are appended to the list
+    returned (starting with the current one, which may have come before the subscription)."""
+    landed: list[int] = []
+
+    def on_state(m: Any) -> None:
+        if not landed or landed[-1] != m.landed_state:
+            landed.append(int(m.landed_state))
+
+    v.conn.subscribe(on_state, ("EXTENDED_SYS_STATE",))
+    v.wait_ready(60.0)
+    v.telemetry.wait_for(lambda t: t.landed_state is not None, 3.0, "EXTENDED_SYS_STATE")
+    before = int(v.telemetry.landed_state or 0)
+    if not landed or landed[0] != before:
+        landed.insert(0, before)
+    return landed
+
+
 # ------------------------------------------------------------------------------------ flight
 def _flight(url: str) -> dict[str, Any]:
     out: dict[str, Any] = {}
-    landed: list[int] = []
     with Vehicle.connect(url) as v:
-        def on_state(m: Any) -> None:
-            if not landed or landed[-1] != m.landed_state:
-                landed.append(int(m.landed_state))
-
-        v.conn.subscribe(on_state, ("EXTENDED_SYS_STATE",))
-        v.wait_ready(60.0)
-        v.telemetry.wait_for(lambda t: t.landed_state is not None, 3.0, "EXTENDED_SYS_STATE")
-        before = int(v.telemetry.landed_state or 0)  # it may have come before our subscription
-        if not landed or landed[0] != before:
-            landed.insert(0, before)
+        landed = follow_landed_states(v)
         v.takeoff(10.0, timeout_s=60.0)
         out["in_air"] = list(landed)
         out["takeoff_in_air"] = v.command_result(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan,

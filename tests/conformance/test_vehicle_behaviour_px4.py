@@ -18,7 +18,7 @@ from typing import Any
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as M
 
-from tests.conformance.test_vehicle_behaviour import RawGcs, _types
+from tests.conformance.test_vehicle_behaviour import RawGcs, _types, follow_landed_states
 from uavnav.link.vehicle import Vehicle, mode_number
 from uavnav.mission import Flavour, Mission
 from uavnav.mission.items import MissionItem
@@ -107,18 +107,8 @@ def test_modes_and_arming(px4_vehicle: Any) -> None:
 
 def _flight(url: str) -> dict[str, Any]:
     out: dict[str, Any] = {}
-    landed: list[int] = []
     with Vehicle.connect(url) as v:
-        def on_state(m: Any) -> None:
-            if not landed or landed[-1] != m.landed_state:
-                landed.append(int(m.landed_state))
-
-        v.conn.subscribe(on_state, ("EXTENDED_SYS_STATE",))
-        v.wait_ready(60.0)
-        v.telemetry.wait_for(lambda t: t.landed_state is not None, 3.0, "EXTENDED_SYS_STATE")
-        before = int(v.telemetry.landed_state or 0)  # it may have come before our subscription
-        if not landed or landed[0] != before:
-            landed.insert(0, before)
+        landed = follow_landed_states(v)
         home = v.home()
         v.takeoff(10.0, timeout_s=60.0)
         out["in_air"] = list(landed)
