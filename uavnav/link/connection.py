@@ -46,11 +46,19 @@ _SCHEMES = ("udpin:", "udpout:", "udp:", "tcp:", "tcpin:", "serial:")
 _NOT_VEHICLES = frozenset({mavlink2.MAV_TYPE_GCS, mavlink2.MAV_TYPE_GIMBAL, mavlink2.MAV_TYPE_ADSB,
                            mavlink2.MAV_TYPE_ONBOARD_CONTROLLER})
 
+_ID_BY_NAME = {cls.msgname: msg_id for msg_id, cls in mavlink2.mavlink_map.items()}
+
 MessageHandler = Callable[[Any], None]
 TimerHandler = Callable[[], float | None]
 """Called on the receive thread; returns when (``time.monotonic()``) it wants to be called again, or None."""
 
 IDLE_WAIT_S = 0.05  # the longest the receive thread sleeps without a timer asking for less
+
+RCVBUF_BYTES = 4 << 20
+"""Receive buffer asked for on UDP and TCP sockets (the kernel grants at most net.core.rmem_max). The
+default (~208 KiB, and a MAVLink frame costs a whole skb of it) overflowed while the receive thread was
+descheduled on a loaded machine: the real PX4 at speedup 10 streams ~1,600 messages/s, and what the
+kernel drops there is a mission item or a request we then wait a timeout for."""
 
 
 @dataclass(frozen=True)
@@ -149,6 +157,10 @@ class MavConnection:
         self.mav = mavlink2.MAVLink(transport, srcSystem=source_system, srcComponent=source_component)
         self.mav.robust_parsing = True
         transport.mav = self.mav
+        port = getattr(transport, "port", None)
+        if isinstance(port, socket.socket) and RCVBUF_BYTES:
+            with contextlib.suppress(OSError):
+                port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RCVBUF_BYTES)
         transport.WIRE_PROTOCOL_VERSION = "2.0"
         transport.first_byte = False  # stops pymavlink's auto-switch, which rewrites os.environ
         self.source_system = source_system
@@ -167,6 +179,8 @@ class MavConnection:
         self._wake_r.setblocking(False)
         self._wake_w.setblocking(False)
         self.messages_received = 0
+        self._reader = FrameReader(self.mav)
+        self._update_wanted()
 
     # ------------------------------------------------------------------ life cycle
     @classmethod
@@ -283,6 +297,7 @@ class MavConnection:
         sub = Subscription(self, handler, frozenset(types) if types is not None else None, timer)
         with self._subs_lock:
             self._subs = (*self._subs, sub)
+            self._update_wanted()
         if timer is not None:
             self.wake()
         return sub
@@ -295,6 +310,15 @@ class MavConnection:
     def _unsubscribe(self, sub: Subscription) -> None:
         with self._subs_lock:
             self._subs = tuple(s for s in self._subs if s is not sub)
+            self._update_wanted()
+
+    def _update_wanted(self) -> None:
+        """Tell the frame reader which message ids to decode: those some subscriber asked for."""
+        if any(s.types is None for s in self._subs):
+            self._reader.wanted = None
+            return
+        ids = {_ID_BY_NAME[t] for s in self._subs for t in s.types or () if t in _ID_BY_NAME}
+        self._reader.wanted = frozenset(ids)
 
     def _receive_loop(self) -> None:
         transport = self._transport
@@ -303,7 +327,7 @@ class MavConnection:
         # arrived instead of pymavlink's one read per frame. Serial keeps recv_msg's stream handling.
         sockets = isinstance(transport, (mavutil.mavudp, mavutil.mavtcp, mavutil.mavtcpin))
         datagrams = isinstance(transport, mavutil.mavudp)
-        reader = FrameReader(self.mav)
+        reader = self._reader
         next_timer = 0.0
         while not self._stop.is_set():
             try:

@@ -131,6 +131,11 @@ class FrameReader:
         self._buf = bytearray()
         self.skipped_bytes = 0
         self.refused_frames = 0  # well-formed frames pymavlink refused (signature)
+        # message ids someone subscribed to (None: all). Unsigned frames of other ids are CRC-checked
+        # and dropped undecoded: the real PX4 streams ~1,600 telemetry messages/s at speedup 10, and
+        # pymavlink's ~200 µs decode of each one nobody reads kept the receive thread behind the socket
+        self.wanted: frozenset[int] | None = None
+        self.unwanted_frames = 0
 
     def feed(self, data: bytes, *, datagram: bool = False) -> list[Any]:
         """The messages completed by ``data``. ``datagram``: ``data`` is one UDP datagram, which holds
@@ -155,6 +160,17 @@ class FrameReader:
                 i += 1
                 continue
             frame = bytes(buf[i:i + length])
+            wanted = self.wanted
+            if wanted is not None and self.fast and not (frame[0] == _V2 and frame[2] & _SIGNED):
+                msg_id = frame[7] | frame[8] << 8 | frame[9] << 16 if frame[0] == _V2 else frame[5]
+                if msg_id not in wanted:
+                    if crc_ok(frame):
+                        self.unwanted_frames += 1
+                        i += length
+                    else:
+                        self.skipped_bytes += 1
+                        i += 1
+                    continue
             msg = fast_decode(frame) if self.fast else None
             if msg is not None:
                 out.append(msg)

@@ -110,6 +110,18 @@ def test_reader_cuts_frames_from_any_split_of_a_stream(chunk: int) -> None:
     assert reader.skipped_bytes > 0  # the noise
 
 
+@pytest.mark.parametrize("chunk", [1, 17, 100000])
+def test_reader_decodes_only_the_wanted_ids_and_stays_in_sync(chunk: int) -> None:
+    data, expect = _stream(mav.MAVLink(_Sink(), srcSystem=1, srcComponent=1))
+    reader = FrameReader(mav.MAVLink(_Sink(), 255, 190))
+    reader.wanted = frozenset({mav.MAVLINK_MSG_ID_MISSION_ITEM_INT, mav.MAVLINK_MSG_ID_STATUSTEXT})
+    got = []
+    for i in range(0, len(data), chunk):
+        got += reader.feed(data[i:i + chunk])
+    assert [_key(m) for m in got] == [k for k in expect if k[0] != "MISSION_REQUEST_INT"]
+    assert reader.unwanted_frames == sum(k[0] == "MISSION_REQUEST_INT" for k in expect)
+
+
 def test_reader_with_signing_checks_every_frame_through_pymavlink() -> None:
     key = b"s" * 32
     signer = mav.MAVLink(_Sink(), srcSystem=1, srcComponent=1)
