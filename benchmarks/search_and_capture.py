@@ -54,6 +54,8 @@ def one(scenario, seed: int, speedup: float, algo: str | None, reports_dir: Path
         "rmse_time_varying_m": kinds.get("time_varying"), "rmse_all_m": tot.get("tracker_rmse_m"),
         "ospa_m": tot.get("ospa_mean_m"), "replans": tot.get("replans"), "uploads": tot.get("uploads"),
         "path_length_m": tot.get("path_length_m"),
+        # the referee is blind between two reports: a long silence makes a kept margin less certain
+        "max_report_gap_s": tot.get("max_report_gap_s"), "plan_wall_s": tot.get("plan_wall_s"),
     }
 
 
