@@ -55,10 +55,12 @@ TimerHandler = Callable[[], float | None]
 IDLE_WAIT_S = 0.05  # the longest the receive thread sleeps without a timer asking for less
 
 RCVBUF_BYTES = 4 << 20
-"""Receive buffer asked for on UDP and TCP sockets (the kernel grants at most net.core.rmem_max). The
-default (~208 KiB, and a MAVLink frame costs a whole skb of it) overflowed while the receive thread was
-descheduled on a loaded machine: the real PX4 at speedup 10 streams ~1,600 messages/s, and what the
-kernel drops there is a mission item or a request we then wait a timeout for."""
+"""Receive buffer asked for on UDP sockets (the kernel grants at most net.core.rmem_max). The default
+(~208 KiB, and each datagram costs a whole buffer slot) overflowed while the receive thread was behind
+or descheduled: the real PX4 at speedup 10 floods the link, and what the kernel drops there may be a
+mission item or a request we then wait a timeout for (docs/link.md). Not on TCP, which drops nothing
+(it flow-controls) and whose receive buffer the kernel grows by itself; a fixed SO_RCVBUF turns that
+autotuning off."""
 
 
 @dataclass(frozen=True)
@@ -158,7 +160,7 @@ class MavConnection:
         self.mav.robust_parsing = True
         transport.mav = self.mav
         port = getattr(transport, "port", None)
-        if isinstance(port, socket.socket) and RCVBUF_BYTES:
+        if isinstance(port, socket.socket) and port.type == socket.SOCK_DGRAM and RCVBUF_BYTES:
             with contextlib.suppress(OSError):
                 port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RCVBUF_BYTES)
         transport.WIRE_PROTOCOL_VERSION = "2.0"
