@@ -7,7 +7,7 @@ repositioning, and a thread-safe telemetry view. One API for ArduPilot (copter) 
         v.start_mission()                    # PX4: MISSION_START arms; ArduPilot: GUIDED, arm, AUTO
         v.wait_item_reached(len(mission.items) - 1, timeout_s=120)
 
-Flavour differences (MAVLINK_NOTES.md): ArduPilot copter custom modes (GUIDED 4, AUTO 3, ...) set with
+Flavour differences: ArduPilot copter custom modes (GUIDED 4, AUTO 3, ...) set with
 ``MAV_CMD_DO_SET_MODE(1, mode)``; PX4's ``custom_mode = main << 16 | sub << 24`` (AUTO.MISSION = 4, 4);
 ArduPilot retargets in GUIDED with SET_POSITION_TARGET_GLOBAL_INT (type_mask 3576, position only), PX4
 with MAV_CMD_DO_REPOSITION; PX4's MISSION_START arms and switches to mission, ArduPilot's only sets AUTO.
