@@ -95,6 +95,10 @@ class Flavor:
     initial_mode: int
     default_endpoints: tuple[str, ...]
     home_at_seq0: bool  # ArduPilot keeps home as mission item 0
+    # ArduPilot's AP_Mission keeps its nav index when a mission is written, and MISSION_START resumes
+    # there (from the start only when the index is past the new mission's end); PX4 starts a new mission
+    # from its first item
+    upload_keeps_index: bool
     legacy_upload_request: bool  # ArduPilot drives uploads with MISSION_REQUEST
     upload_timeout_s: float  # no item for this long -> give up (wall time)
     upload_retry_s: float  # re-request the expected item after this long (wall time)
@@ -155,6 +159,7 @@ ARDUPILOT = Flavor(
     initial_mode=AP_STABILIZE,
     default_endpoints=("tcpin:127.0.0.1:5760",),
     home_at_seq0=True,
+    upload_keeps_index=True,
     legacy_upload_request=True,
     upload_timeout_s=8.0,
     upload_retry_s=1.0,
@@ -193,6 +198,7 @@ PX4 = Flavor(
     initial_mode=px4_mode(PX4_AUTO, PX4_AUTO_LOITER),
     default_endpoints=("udpout:127.0.0.1:14550", "udpout:127.0.0.1:14540"),
     home_at_seq0=False,
+    upload_keeps_index=False,
     legacy_upload_request=False,
     upload_timeout_s=5.0,
     upload_retry_s=0.25,

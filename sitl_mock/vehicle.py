@@ -257,11 +257,14 @@ class Vehicle:
         return 1 if self.flavor.home_at_seq0 else 0
 
     def load_mission(self, items: list[WireItem]) -> None:
+        keep = self.seq if self.flavor.upload_keeps_index else -1
         self.items = list(items)
         self.jump_counts = {}
         self.mission_complete = False
         self.mission_started = False
         self.reset_mission_position()
+        if self.first_seq < keep < len(self.items):
+            self._set_seq(keep)
 
     def reset_mission_position(self) -> None:
         self._set_seq(self.first_seq if len(self.items) > self.first_seq else 0)

@@ -5,8 +5,8 @@ In order (the target lives for the module): what arrives unasked; what SET_MESSA
 REQUEST_MESSAGE and REQUEST_DATA_STREAM turn on and their COMMAND_ACKs; arming before the position
 estimate is ready (refused, FAILED, a STATUSTEXT "Arm: <check>") and after; mode changes by
 DO_SET_MODE; takeoff in GUIDED with the landed states it passes through; an AUTO mission started with
-MISSION_START; RTL down to an automatic disarm. PX4 is in test_vehicle_behaviour_px4.py (one firmware per
-module). Differences that remain are in docs/autopilots.md, "Mock vs firmware: vehicle behaviour".
+MISSION_START; a second upload, which keeps the first one's item index; RTL down to an automatic disarm.
+PX4 is in test_vehicle_behaviour_px4.py (one firmware per module). Differences that remain are in docs/autopilots.md, "Mock vs firmware: vehicle behaviour".
 """
 
 from __future__ import annotations
@@ -243,6 +243,18 @@ def _flight(url: str) -> dict[str, Any]:
         out["mission_start"] = v.command_result(M.MAV_CMD_MISSION_START, 0, 0)
         v.telemetry.wait_for(lambda t: t.custom_mode == 3, 3.0, "AUTO")
         v.wait_item_reached(1, timeout_s=60.0)
+        v.telemetry.wait_for(lambda t: t.current_seq == 2, 10.0, "item 2 current")
+        # the same mission again, out of AUTO: the index stays where the old one was, and a bare
+        # MISSION_START would resume there; Vehicle.start_mission starts at the first item
+        v.set_mode("GUIDED")
+        v.upload_mission(Mission(items=items, flavour=Flavour.ARDUPILOT))
+        time.sleep(1.0)
+        out["current_after_upload"] = v.mission_progress().current_seq
+        seqs: list[int] = []
+        v.conn.subscribe(lambda m: seqs.append(int(m.seq)), ("MISSION_CURRENT",))
+        v.start_mission()
+        v.wait_item_reached(2, timeout_s=60.0)
+        out["current_after_start"] = seqs
         out["rtl"] = v.command_result(M.MAV_CMD_NAV_RETURN_TO_LAUNCH)
         v.telemetry.wait_for(lambda t: t.custom_mode == 6, 3.0, "RTL")
         v.telemetry.wait_for(lambda t: not t.armed, 120.0, "the automatic disarm after landing")
@@ -259,6 +271,8 @@ def test_takeoff_auto_and_rtl(ardupilot_vehicle: Any) -> None:
     assert got["takeoff_in_air"] == M.MAV_RESULT_FAILED
     assert got["disarm_in_air"] == M.MAV_RESULT_FAILED
     assert got["mission_start"] == M.MAV_RESULT_ACCEPTED
+    assert got["current_after_upload"] == 2   # AP_Mission keeps its index across a write
+    assert 1 in got["current_after_start"], got["current_after_start"]
     assert got["rtl"] == M.MAV_RESULT_ACCEPTED
     after = got["landed"][len(got["in_air"]) - 1:]
     assert after[-2:] == [M.MAV_LANDED_STATE_LANDING, M.MAV_LANDED_STATE_ON_GROUND], got["landed"]

@@ -773,11 +773,20 @@ class Vehicle:
                 timeout_s, f"the climb to {alt_m:g} m")
 
     def start_mission(self, *, first_seq: int = 0) -> None:
-        """Fly the uploaded mission from ``first_seq``. PX4: MISSION_START (it arms and switches to
-        AUTO.MISSION). ArduPilot: arm in GUIDED if needed, then MISSION_START, which selects AUTO."""
-        if self.flavour is Flavour.ARDUPILOT and not self.armed:
-            self.set_mode("GUIDED")
-            self.arm()
+        """Fly the uploaded mission from ``first_seq`` (0: its first item). PX4: MISSION_START from that
+        item (it arms and switches to AUTO.MISSION). ArduPilot: arm in GUIDED if needed, make the item
+        current, then MISSION_START, which selects AUTO.
+
+        ArduCopter denies MISSION_START's first/last item and resumes where its mission index stands, and
+        a new upload keeps that index: a mission replaced after the old one had reached item 6 would be
+        flown from the vehicle straight to the new item 6. So the item is set first, explicitly.
+        """
+        if self.flavour is Flavour.ARDUPILOT:
+            if not self.armed:
+                self.set_mode("GUIDED")
+                self.arm()
+            self.set_current(max(first_seq, 1))
+            first_seq = 0
         self.command(MAV.MAV_CMD_MISSION_START, first_seq, 0, what="mission start")
         expected, _ = mode_number(self.flavour, "AUTO")
         self.telemetry.wait_for(lambda t: t.custom_mode == expected, 5.0, "the mission mode")
