@@ -6,7 +6,8 @@ REQUEST_MESSAGE and REQUEST_DATA_STREAM turn on and their COMMAND_ACKs; arming b
 estimate is ready (refused, FAILED, a STATUSTEXT "Arm: <check>") and after; mode changes by
 DO_SET_MODE; takeoff in GUIDED with the landed states it passes through; an AUTO mission started with
 MISSION_START; a second upload, which keeps the first one's item index; RTL down to an automatic disarm.
-PX4 is in test_vehicle_behaviour_px4.py (one firmware per module). Differences that remain are in docs/autopilots.md, "Mock vs firmware: vehicle behaviour".
+PX4 is in test_vehicle_behaviour_px4.py (one firmware per module). Differences that remain are in
+docs/autopilots.md, "Mock vs firmware: vehicle behaviour".
 """
 
 from __future__ import annotations
