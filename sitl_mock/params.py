@@ -56,6 +56,8 @@ def _px4_table(sysid: int) -> list[Param]:
         Param("MPC_Z_VEL_MAX_UP", 3.0, REAL32, 0.5, 8.0),  # m/s
         Param("MPC_Z_VEL_MAX_DN", 1.5, REAL32, 0.5, 4.0),  # m/s
         Param("MPC_ACC_HOR", 3.0, REAL32, 2.0, 15.0),  # m/s^2
+        Param("MPC_JERK_AUTO", 4.0, REAL32, 1.0, 80.0),  # m/s^3
+        Param("MPC_XY_TRAJ_P", 0.5, REAL32, 0.1, 1.0),  # share of MPC_ACC_HOR taken in a turn
         Param("MPC_LAND_SPEED", 0.7, REAL32, 0.6, 4.0),  # m/s
         Param("NAV_ACC_RAD", 2.0, REAL32, 0.05, 200.0),  # m
         Param("MIS_TAKEOFF_ALT", 2.5, REAL32, 0.0, 100.0),  # m

@@ -15,6 +15,16 @@ PX4's auto mode do, with s the distance covered along the unit direction u and x
     v_track = the largest speed along u whose horizontal part is <= v_cruise and vertical part <= the
               climb (descent) rate; a_track likewise from a_max
 
+PX4's flavour shapes the along-track speed as PX4's FlightTaskAuto does (TrajMath.hpp): it brakes for
+a waypoint early enough for its jerk limit j (``MPC_JERK_AUTO``), and through a corner of interior
+angle alpha it keeps the speed a circle inside the acceptance radius r allows at a share p
+(``MPC_XY_TRAJ_P``) of the acceleration limit, instead of stopping:
+
+    v_end   = min(v_cruise, sqrt(p * a_max * r * tan(alpha / 2)))         (0 where the vehicle stops)
+    v_max   = (-b + sqrt(b^2 + 4 * (2 * a_max * (L - s) + v_end^2))) / 2,  b = 4 * a_max^2 / j
+
+and its acceleration grows at most at the jerk limit (|a| <= |a_prev| + j * dt).
+
 Horizontal speed is limited by the cruise speed (ArduPilot ``WPNAV_SPEED``, PX4 ``MPC_XY_CRUISE``,
 changed by DO_CHANGE_SPEED), vertical by the climb and descent rates, both axes by the acceleration
 limit. Attitude is what a quadrotor needs to produce the commanded acceleration (small-angle), yaw
@@ -62,6 +72,11 @@ MISSION_STATE_PAUSED, MISSION_STATE_COMPLETE = 4, 5
 LANDED_ON_GROUND, LANDED_IN_AIR, LANDED_TAKEOFF, LANDED_LANDING = 1, 2, 3, 4
 
 
+# the items PX4 flies through at speed when one follows a waypoint (any other stops it first)
+_PASSABLE_NAV = (mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_CMD_NAV_LOITER_TIME,
+                 mavlink.MAV_CMD_NAV_LOITER_UNLIM)
+
+
 @dataclass(frozen=True)
 class Home:
     lat_deg: float
@@ -89,7 +104,8 @@ class Vehicle:
         self.sim_s = 0.0
         self.e = self.n = self.u = 0.0
         self.ve = self.vn = self.vu = 0.0
-        self.ae = self.an = 0.0
+        self.ae = self.an = self.au = 0.0
+        self.end_speed_m_s = 0.0  # the speed the current leg ends at (PX4: through a corner)
         self.yaw_rad = 0.0
         self.armed = False
         self.landed = True
@@ -350,6 +366,7 @@ class Vehicle:
                 z = it.z if cmd != C.MAV_CMD_NAV_LAND else float("nan")
                 self.item_target = self.target_from_global(it.frame, lat, lon, z)
                 self.leg_origin = self.last_nav_point or (self.e, self.n, self.u)
+                self.end_speed_m_s = self._corner_speed_m_s(it)
             if cmd == C.MAV_CMD_NAV_TAKEOFF:
                 z = it.z if math.isfinite(it.z) and it.z > 0 else self.takeoff_alt_default_m()
                 if it.frame in (C.MAV_FRAME_GLOBAL, C.MAV_FRAME_GLOBAL_INT):
@@ -377,7 +394,8 @@ class Vehicle:
                     return False  # ArduPilot does not take off without a takeoff item
                 self.landed = False  # PX4 takes off on its own to fly the first waypoint
             tgt = self.item_target or (self.e, self.n, self.u)
-            self._fly_track(self.leg_origin or tgt, tgt, self.cruise_m_s(), dt)
+            end = self.end_speed_m_s if cmd == C.MAV_CMD_NAV_WAYPOINT else 0.0
+            self._fly_track(self.leg_origin or tgt, tgt, self.cruise_m_s(), dt, end_speed_m_s=end)
             if self.item_phase == "go":
                 dh = math.hypot(tgt[0] - self.e, tgt[1] - self.n)
                 radius = self.acceptance_radius_m(it) if cmd == C.MAV_CMD_NAV_WAYPOINT else 1.0
@@ -450,6 +468,37 @@ class Vehicle:
         self._advance()
         return True
 
+    def _corner_speed_m_s(self, it: WireItem) -> float:
+        """PX4: the speed through this waypoint into the next leg (0: it stops here). ArduPilot's
+        flavour stops on every waypoint (its S-curves are not modelled)."""
+        C = mavlink
+        if not self.flavor.is_px4 or it.command != C.MAV_CMD_NAV_WAYPOINT or it.param1 > 0:
+            return 0.0
+        nxt = None
+        for later in self.items[self.seq + 1:]:
+            if later.command in _PASSABLE_NAV:
+                nxt = later if later.is_global else None
+                break
+            if later.command < C.MAV_CMD_DO_SET_MODE or later.command == C.MAV_CMD_DO_JUMP:
+                return 0.0  # another NAV item (land, RTL, ...), a CONDITION or a jump: PX4 stops first
+        if nxt is None or self.item_target is None or self.leg_origin is None:
+            return 0.0
+        lat, lon = nxt.lat_lon_deg()
+        # the corner's angle in 3D: a climb turning into a descent is a sharp corner, though not in plan
+        nxt_p = self.target_from_global(nxt.frame, lat, lon, nxt.z)
+        a_v = [o - t for o, t in zip(self.leg_origin, self.item_target, strict=True)]
+        b_v = [n - t for n, t in zip(nxt_p, self.item_target, strict=True)]
+        na, nb = math.hypot(*a_v), math.hypot(*b_v)
+        if na < 1e-3 or nb < 1e-3:
+            return 0.0
+        cos_alpha = sum(x * y for x, y in zip(a_v, b_v, strict=True)) / (na * nb)
+        alpha = math.acos(max(-1.0, min(1.0, cos_alpha)))
+        r = self.acceptance_radius_m(it)
+        if alpha >= math.pi - 1e-3:  # straight on
+            return self.cruise_m_s()
+        a_turn = self.params["MPC_XY_TRAJ_P"] * self.accel_m_s2()
+        return min(math.sqrt(a_turn * r * math.tan(alpha / 2.0)), self.cruise_m_s())
+
     # ------------------------------------------------------------ behaviours
     def _hold_here(self, dt: float) -> None:
         if self.target is None:
@@ -503,22 +552,34 @@ class Vehicle:
             if (self.target_speed_m_s and self.behaviour is not Behaviour.AUTO)
             else speed
         )
-        vmax = min(sp, math.sqrt(2.0 * a * dh))
+        vmax = min(sp, self._stopping_speed_m_s(a, dh))
         if dh > 1e-6:
             vde, vdn = de / dh * vmax, dn / dh * vmax
         else:
             vde = vdn = 0.0
         up, down = self.climb_m_s(), (max_descent if max_descent is not None else self.descent_m_s())
-        vz = math.copysign(min(math.sqrt(2.0 * a * abs(du)), up if du > 0 else down), du)
+        vz = math.copysign(min(self._stopping_speed_m_s(a, abs(du)), up if du > 0 else down), du)
         self._accelerate(vde, vdn, vz, (te, tn, tu), dt)
+
+    def _stopping_speed_m_s(self, a: float, dist_m: float, end_speed_m_s: float = 0.0) -> float:
+        """The fastest speed from which the vehicle still slows to ``end_speed_m_s`` within ``dist_m``:
+        a point mass's sqrt(2 a d); PX4's jerk-limited profile brakes 2a/j sooner (TrajMath's
+        computeMaxSpeedFromDistance)."""
+        if not self.flavor.is_px4 or not math.isfinite(a):
+            return math.sqrt(2.0 * a * dist_m + end_speed_m_s * end_speed_m_s)
+        b = 4.0 * a * a / self.params["MPC_JERK_AUTO"]
+        c = 2.0 * a * dist_m + end_speed_m_s * end_speed_m_s
+        return max(0.5 * (-b + math.sqrt(b * b + 4.0 * c)), end_speed_m_s)
 
     XT_GAIN_1_S = 2.0  # cross-track correction: metres per second of velocity per metre off the track
     XT_SHARE = 0.9  # most of the acceleration limit the cross-track correction may take
 
     def _fly_track(
-        self, origin: tuple[float, float, float], target: tuple[float, float, float], speed: float, dt: float
+        self, origin: tuple[float, float, float], target: tuple[float, float, float], speed: float, dt: float,
+        end_speed_m_s: float = 0.0,
     ) -> None:
-        """Fly the segment origin -> target (see the module docstring), braking to stop on the target."""
+        """Fly the segment origin -> target (see the module docstring), braking to stop on the target
+        (or, PX4, to pass it at ``end_speed_m_s``)."""
         oe, on, ou = origin
         te, tn, tu = target
         se, sn, su = te - oe, tn - on, tu - ou
@@ -540,7 +601,8 @@ class Vehicle:
         if abs(uu) > 1e-6:
             v_track = min(v_track, (up if uu > 0 else down) / abs(uu))
             a_track = min(a_track, a / abs(uu))
-        v = min(v_track, math.sqrt(2.0 * a_track * (length - s)))
+        end = min(end_speed_m_s, v_track) if self.flavor.is_px4 else 0.0
+        v = min(v_track, self._stopping_speed_m_s(a_track, length - s, end))
         k = self.XT_GAIN_1_S
         vde, vdn, vz = ue * v + k * xe, un * v + k * xn, uu * v + k * xu
         vh = math.hypot(vde, vdn)
@@ -570,6 +632,7 @@ class Vehicle:
         te, tn, tu = target
         dve, dvn, dvu = vde - self.ve, vdn - self.vn, vz - self.vu
         dvh = math.hypot(dve, dvn)
+        j = self.params["MPC_JERK_AUTO"] if self.flavor.is_px4 else math.inf
         lim = a * dt
         if along is not None:
             ue, un, uu = along
@@ -579,13 +642,24 @@ class Vehicle:
             cap = self.XT_SHARE * lim
             if perp > cap:
                 pe, pn, pu, perp = pe / perp * cap, pn / perp * cap, pu / perp * cap, cap
-            par = math.copysign(min(abs(par), math.sqrt(lim * lim - perp * perp)), par)
+            par_lim = math.sqrt(lim * lim - perp * perp)
+            if math.isfinite(j):
+                # PX4: the speed along the line changes as its jerk-limited smoothing does: the
+                # acceleration ramps at j and eases off as the speed nears the wanted one (sqrt(2 j dv))
+                a_prev = abs(self.ae * ue + self.an * un + self.au * uu)
+                par_lim = min(par_lim, max(min(a_prev + j * dt, math.sqrt(2.0 * j * abs(par))), j * dt) * dt)
+            par = math.copysign(min(abs(par), par_lim), par)
             dve, dvn, dvu = pe + par * ue, pn + par * un, pu + par * uu
         else:
-            if dvh > lim:
-                dve, dvn = dve / dvh * lim, dvn / dvh * lim
-            dvu = max(-lim, min(lim, dvu))
-        self.ae, self.an = dve / dt, dvn / dt
+            h_lim, v_lim = lim, lim
+            if math.isfinite(j):  # PX4 off a line (hold, takeoff): the same easing on each axis group
+                h_lim = min(lim, max(min(math.hypot(self.ae, self.an) + j * dt, math.sqrt(2 * j * dvh)),
+                                     j * dt) * dt)
+                v_lim = min(lim, max(min(abs(self.au) + j * dt, math.sqrt(2 * j * abs(dvu))), j * dt) * dt)
+            if dvh > h_lim:
+                dve, dvn = dve / dvh * h_lim, dvn / dvh * h_lim
+            dvu = max(-v_lim, min(v_lim, dvu))
+        self.ae, self.an, self.au = dve / dt, dvn / dt, dvu / dt
         self.ve += dve
         self.vn += dvn
         self.vu += dvu

@@ -7,6 +7,7 @@ import itertools
 import pytest
 
 from sitl_mock.faults import DirectionFaults, FaultConfig, FaultLine
+from sitl_mock.params import ParamTable
 
 
 def _run(rates: DirectionFaults, n: int = 20000, seed: int = 3) -> tuple[list[int], FaultLine]:
@@ -86,7 +87,7 @@ def test_outbound_drop_and_duplicate_rates_are_observed(sitl_mock):
     got = _param_values(gcs, 25)
     gcs.close()
     mock.stop()
-    sent = 25 * 12  # the PX4 table has 12 parameters
+    sent = 25 * len(ParamTable("px4", 1))  # every list sends the whole PX4 table
     seqs = [m.get_seq() for m in got]
     # a duplicate is the same frame twice in a row: the same MAVLink sequence number
     dups = sum(1 for a, b in itertools.pairwise(seqs) if a == b)
