@@ -65,21 +65,21 @@ def test_a_dead_link_ends_the_run_as_link_lost() -> None:
 
 
 def _report_of(run: SearchAndCapture, pos, vel, t_s: float = 5.0) -> Telemetry:
-    lat, lon, h = run.origin.to_geodetic(np.asarray(pos, dtype=float))
+    lat, lon, h = run.state.origin.to_geodetic(np.asarray(pos, dtype=float))
     return Telemetry(t_s, float(lat), float(lon), float(h), float(pos[2]), True, "GUIDED",
                      tuple(float(x) for x in vel))
 
 
 def _mirror(run: SearchAndCapture) -> None:
     """The fake's newest report is the runner's state (nothing has come in since the step)."""
-    run.vehicle.latest = lambda: _report_of(run, run.pos, run.vel)
+    run.vehicle.latest = lambda: _report_of(run, run.state.pos, run.state.vel)
 
 
 def _runner_at(pos, vel, fio=None) -> SearchAndCapture:
     sc = small_scenario([{"id": "s", "kind": "static", "cell": [26, 24, 2]}], fio=fio)
     run = SearchAndCapture(sc, _vehicle(sc), RunOptions())
-    run._anchor(run.vehicle.latest())
-    run.pos, run.vel = np.array(pos, dtype=float), np.array(vel, dtype=float)
+    run.flight.anchor(run.vehicle.latest())
+    run.state.pos, run.state.vel = np.array(pos, dtype=float), np.array(vel, dtype=float)
     _mirror(run)
     return run
 
@@ -105,8 +105,8 @@ def _recorded_runner_at(pos, vel, fio=None) -> tuple[SearchAndCapture, _Recorder
     lat, lon, _ = sc.grid.origin.to_geodetic(np.array([start[0], start[1], 0.0]))
     v = _Recorder(GeoOrigin(float(lat), float(lon), sc.grid.origin.alt_m), dt_s=0.25)
     run = SearchAndCapture(sc, v, RunOptions())
-    run._anchor(v.latest())
-    run.pos, run.vel = np.array(pos, dtype=float), np.array(vel, dtype=float)
+    run.flight.anchor(v.latest())
+    run.state.pos, run.state.vel = np.array(pos, dtype=float), np.array(vel, dtype=float)
     _mirror(run)
     return run, v
 
@@ -115,41 +115,41 @@ def test_before_planning_it_brakes_and_the_new_path_starts_where_the_vehicle_has
     # The planner takes wall time while the vehicle flies on: it is first sent braking to its stop
     # point, and the new path is flown from its newest report on that line through that point.
     run, v = _recorded_runner_at([20.0, 20.0, 12.0], [8.0, 0.0, 0.0])
-    run._report_dt_s = 0.25
+    run.state.report_dt_s = 0.25
     # 8 m/s east: 2 m in the age of the report, then 12.8 m braking at 2.5 m/s²
-    assert run._stop_point(lag_s=0.5) == pytest.approx([36.8, 20.0, 12.0])
-    stop = run._brake()
+    assert run.flight.stop_point(lag_s=0.5) == pytest.approx([36.8, 20.0, 12.0])
+    stop = run.flight.brake()
     assert stop == pytest.approx([34.8, 20.0, 12.0], abs=1e-3)
     lat, lon, alt = v.sent[-1]
-    sent = run.origin.to_enu(np.array([lat, lon, run.origin.alt_m]))
+    sent = run.state.origin.to_enu(np.array([lat, lon, run.state.origin.alt_m]))
     assert np.array([sent[0], sent[1], alt]) == pytest.approx(stop, abs=1e-3)
-    occ = run._planning_occ()
+    occ = run.ctx.margins.planning_occ()
     here = np.array([27.0, 20.0, 12.0])             # where the newest report puts it, on the way
-    north = run._lead_in(occ, stop, _path([stop, stop + np.array([0.0, 30.0, 0.0])]), here=here)
+    north = run.flight.lead_in(occ, stop, _path([stop, stop + np.array([0.0, 30.0, 0.0])]), here=here)
     assert north.path_enu_m[:2] == pytest.approx(np.array([here, stop]))
     # a point straight on needs no stop vertex; one off to the side keeps it
-    on = run._lead_in(occ, stop, _path([stop, stop + np.array([30.0, 1.0, 0.0])]), here=here)
+    on = run.flight.lead_in(occ, stop, _path([stop, stop + np.array([30.0, 1.0, 0.0])]), here=here)
     assert on.path_enu_m == pytest.approx(np.array([here, stop + np.array([30.0, 1.0, 0.0])]))
-    side = run._lead_in(occ, stop, _path([stop, stop + np.array([20.0, 20.0, 0.0])]), here=here)
+    side = run.flight.lead_in(occ, stop, _path([stop, stop + np.array([20.0, 20.0, 0.0])]), here=here)
     assert side.path_enu_m[:2] == pytest.approx(np.array([here, stop]))
     # braking again it keeps to the point it is braking to while it can stop there (not 6.25 m on)
-    run.pos, run.vel = here, np.array([5.0, 0.0, 0.0])
-    assert run._brake() == pytest.approx(stop, abs=1e-3)
+    run.state.pos, run.state.vel = here, np.array([5.0, 0.0, 0.0])
+    assert run.flight.brake() == pytest.approx(stop, abs=1e-3)
     # a GUIDED target nearer than it can stop at, or off its heading, is not where it stops
-    run._guided_enu_m = here + np.array([4.0, 0.0, 0.0])      # 5 m braking at 5 m/s
-    assert run._stop_point() == pytest.approx(here + np.array([6.25, 0.0, 0.0]))
-    run._guided_enu_m = here + np.array([11.0, 2.0, 0.0])
-    assert run._stop_point() == pytest.approx(here + np.array([6.25, 0.0, 0.0]))
+    run.state.flight.guided_enu_m = here + np.array([4.0, 0.0, 0.0])      # 5 m braking at 5 m/s
+    assert run.flight.stop_point() == pytest.approx(here + np.array([6.25, 0.0, 0.0]))
+    run.state.flight.guided_enu_m = here + np.array([11.0, 2.0, 0.0])
+    assert run.flight.stop_point() == pytest.approx(here + np.array([6.25, 0.0, 0.0]))
     # at rest it stops where it is
-    run.vel = np.zeros(3)
-    assert run._stop_point() == pytest.approx(here)
+    run.state.vel = np.zeros(3)
+    assert run.flight.stop_point() == pytest.approx(here)
 
 
 def test_a_stop_point_behind_a_known_obstacle_is_not_planned_from() -> None:
     # a wall 6 m ahead (cells x = 10..11): the vehicle cannot be planned to pass it while braking
     run = _runner_at([24.0, 30.0, 12.0], [8.0, 0.0, 0.0],
                      fio=[{"min_cell": [10, 5, 0], "size_cells": [2, 10, 16]}])
-    assert run._stop_point() == pytest.approx(run.pos)
+    assert run.flight.stop_point() == pytest.approx(run.state.pos)
 
 
 def test_missions_stop_at_corners_that_a_cut_would_take_into_the_margin() -> None:
@@ -161,7 +161,7 @@ def test_missions_stop_at_corners_that_a_cut_would_take_into_the_margin() -> Non
                      [26.0, 50.0, 12.0],     # turns east 7 m from it: passes
                      [40.0, 50.0, 12.0],     # straight on: passes
                      [60.0, 50.0, 12.0]])    # the last waypoint (the mission loiters there)
-    holds = run._corner_holds(path)
+    holds = run.flight.corner_holds(path)
     assert holds.tolist() == [1.0, 0.0, 0.0, 0.0]
     mission = mission_from_path(path, GeoOrigin(47.0, 8.0, 400.0), hold_time_s=holds, flavour="px4")
     assert [it.param1 for it in mission.items if it.command == 16] == [1.0, 0.0, 0.0, 0.0]
@@ -171,26 +171,26 @@ def test_missions_stop_at_corners_that_a_cut_would_take_into_the_margin() -> Non
 
 def test_repeat_sweeps_alternate_with_a_higher_one_that_sees_targets_that_climbed() -> None:
     run = _runner_at([6.0, 11.0, 12.0], [0.0, 0.0, 0.0])     # take-off 12 m, sensor radius 40 m
-    assert run._sweep_alt_m() == 12.0
-    run._sweeps = 1
-    assert run._sweep_alt_m() == 32.0                          # h + R/2, below 0.9 R = 36 m
-    high = run._lawnmower()
+    assert run.search.sweep_alt_m() == 12.0
+    run.state.search.sweeps = 1
+    assert run.search.sweep_alt_m() == 32.0                          # h + R/2, below 0.9 R = 36 m
+    high = run.search.lawnmower()
     assert np.all(high[:, 2] == 32.0) and len(high) > 2
-    run._sweeps = 2
-    assert run._sweep_alt_m() == 12.0
+    run.state.search.sweeps = 2
+    assert run.search.sweep_alt_m() == 12.0
 
 
 def test_a_target_beside_an_obstacle_is_approached_along_a_planned_path_not_directly() -> None:
     # block faces at x = 28.5 m; clearance 2.5 m: an aim 2 m off it is not flown at directly, 5 m off is
     run = _runner_at([6.0, 30.0, 12.0], [0.0, 0.0, 0.0],
                      fio=[{"min_cell": [10, 5, 0], "size_cells": [2, 10, 16]}])
-    assert not run._line_of_sight(np.array([26.5, 30.0, 12.0]))
-    assert run._line_of_sight(np.array([23.5, 30.0, 12.0]))
+    assert not run.pursuit.line_of_sight(np.array([26.5, 30.0, 12.0]))
+    assert run.pursuit.line_of_sight(np.array([23.5, 30.0, 12.0]))
     # nor when the line it would brake along runs into the band: at 8 m/s east it stops 15.6 m on
-    run.pos, run.vel = np.array([12.0, 30.0, 12.0]), np.array([8.0, 0.0, 0.0])
-    assert not run._line_of_sight(np.array([12.0, 40.0, 12.0]))
-    run.pos = np.array([10.0, 30.0, 12.0])
-    assert run._line_of_sight(np.array([10.0, 40.0, 12.0]))
+    run.state.pos, run.state.vel = np.array([12.0, 30.0, 12.0]), np.array([8.0, 0.0, 0.0])
+    assert not run.pursuit.line_of_sight(np.array([12.0, 40.0, 12.0]))
+    run.state.pos = np.array([10.0, 30.0, 12.0])
+    assert run.pursuit.line_of_sight(np.array([10.0, 40.0, 12.0]))
 
 
 def test_a_replan_far_from_the_block_hands_over_along_the_old_path() -> None:
@@ -198,26 +198,27 @@ def test_a_replan_far_from_the_block_hands_over_along_the_old_path() -> None:
     # expected to take 3.5 s of flight: the new path starts 28 + 12.8 + 2 m along the old one, round
     # the corner, and is reached from wherever the vehicle then is along the old path, never across
     run, v = _recorded_runner_at([20.0, 20.0, 12.0], [8.0, 0.0, 0.0])
-    run._plan_wall_ema_s, run._upload_s_per_item = 3.5, 0.0      # the fake's speed-up is 1
+    run.state.flight.plan_wall_ema_s = 3.5          # the fake's speed-up is 1
+    run.state.flight.upload_s_per_item = 0.0
     old = np.array([[10.0, 20.0, 12.0], [60.0, 20.0, 12.0], [60.0, 90.0, 12.0]])
-    far = run.grid.enu_to_cell(np.array([[60.0, 85.0, 12.0]]))
-    start = run._start_point(old, far)
+    far = run.ctx.grid.enu_to_cell(np.array([[60.0, 85.0, 12.0]]))
+    start = run.flight.start_point(old, far)
     assert v.sent == []                                        # no brake
     assert start == pytest.approx([60.0, 22.8, 12.0])
-    occ = run._planning_occ()
+    occ = run.ctx.margins.planning_occ()
     new = _path([start, start + np.array([-20.0, 10.0, 0.0])])
     here = np.array([45.0, 20.0, 12.0])                        # not yet at the corner
-    lead = run._lead_in(occ, start, new, here=here).path_enu_m
+    lead = run.flight.lead_in(occ, start, new, here=here).path_enu_m
     assert lead[:3] == pytest.approx(np.array([here, [60.0, 20.0, 12.0], start]))
     # further than expected: back along the old path to the start, not across the corner
-    run._start_point(old, far)
+    run.flight.start_point(old, far)
     here = np.array([60.0, 30.0, 12.0])
-    lead = run._lead_in(occ, start, new, here=here).path_enu_m
+    lead = run.flight.lead_in(occ, start, new, here=here).path_enu_m
     assert lead[:2] == pytest.approx(np.array([here, start]))
     # a block within the hold range of that start: it brakes first
-    near = run.grid.enu_to_cell(np.array([[60.0, 40.0, 12.0]]))
-    run._start_point(old, near)
-    assert len(v.sent) == 1 and run._handover is None
+    near = run.ctx.grid.enu_to_cell(np.array([[60.0, 40.0, 12.0]]))
+    run.flight.start_point(old, near)
+    assert len(v.sent) == 1 and run.state.flight.handover is None
 
 
 class _DeafToTheFirstStart(FakeVehicle):
@@ -249,9 +250,9 @@ def test_paths_keep_off_the_ground() -> None:
     sc = small_scenario([{"id": "s", "kind": "static", "cell": [16, 28, 4]}],
                         fio=[{"min_cell": [0, 14, 2], "size_cells": [32, 3, 9]}])
     run = SearchAndCapture(sc, _vehicle(sc), RunOptions())
-    occ = run._planning_occ()
+    occ = run.ctx.margins.planning_occ()
     assert occ[:, :, 0].all()
-    path = run.planner.plan(occ, run.known.occupancy, np.array([48.0, 20.0, 9.0]),
+    path = run.planner.plan(occ, run.ctx.known.occupancy, np.array([48.0, 20.0, 9.0]),
                             np.array([48.0, 75.0, 9.0]))
     assert path.reached, path.message
     assert path.path_enu_m[:, 2].min() >= 1.5
@@ -287,10 +288,10 @@ def test_the_brake_is_aimed_from_the_newest_report() -> None:
     # vehicle has flown on 10 s by the time the brake goes out
     run, v = _recorded_runner_at([40.0, 40.0, 12.0], [0.0, 0.0, 0.0])
     v.latest = lambda: _report_of(run, [60.0, 40.0, 12.0], [8.0, 0.0, 0.0], t_s=15.0)
-    stop = run._brake()
+    stop = run.flight.brake()
     assert stop == pytest.approx([60.0 + 0.8 + 12.8, 40.0, 12.0], abs=0.05)   # 8 m/s: lag + braking
     lat, lon, alt = v.sent[-1]
-    sent = run.origin.to_enu(np.array([lat, lon, run.origin.alt_m]))
+    sent = run.state.origin.to_enu(np.array([lat, lon, run.state.origin.alt_m]))
     assert np.array([sent[0], sent[1], alt]) == pytest.approx(stop, abs=1e-3)
 
 
@@ -327,13 +328,13 @@ def test_a_track_estimated_outside_the_world_is_not_chased() -> None:
     run = _runner_at([40.0, 40.0, 12.0], [0.0, 0.0, 0.0])
 
     def snap(track_id: int, pos) -> TrackSnapshot:
-        return TrackSnapshot(track_id, TrackStatus.CONFIRMED, run.t, np.array(pos, dtype=float),
-                             np.zeros(3), np.eye(3), 10, 0, run.t)
+        return TrackSnapshot(track_id, TrackStatus.CONFIRMED, run.state.t, np.array(pos, dtype=float),
+                             np.zeros(3), np.eye(3), 10, 0, run.state.t)
 
     far = snap(7, [784.0, -76.0, -576.0])       # what a diverged filter reported on the real ArduCopter
     near = snap(8, [80.0, 60.0, 6.0])
-    assert run._choose_target((far,)) is None
-    assert run._choose_target((far, near)) is near
+    assert run.pursuit.choose_target((far,)) is None
+    assert run.pursuit.choose_target((far, near)) is near
 
 
 class _CountingSensor:
@@ -360,23 +361,23 @@ def test_what_the_vehicle_flew_past_between_two_steps_is_sensed() -> None:
 
     run = _runner_at([10.0, 10.0, 12.0], [8.0, 0.0, 0.0])
     cube = FroCube(CuboidSpec((12, 10, 3), (2, 2, 2)), appear_s=0.5)
-    run.world._fro_pending.append(cube)
+    run.ctx.world._fro_pending.append(cube)
     cells = tuple(np.argwhere(np.ones((2, 2, 2), bool)).T + np.array([[12], [10], [3]]))
     run.vehicle._pending = [_report_of(run, [10.0 + 8.0 * k, 10.0, 12.0], [8.0, 0.0, 0.0], t_s=float(k))
                             for k in range(1, 11)]
     run._ingest()
-    assert run.pos == pytest.approx([90.0, 10.0, 12.0], abs=1e-3)
-    _, upd = run._sense()
-    assert run.world.static_occupancy[cells].all()          # it appeared ...
-    assert run.known.occupancy[cells].all()                 # ... and was seen from the track
+    assert run.state.pos == pytest.approx([90.0, 10.0, 12.0], abs=1e-3)
+    _, upd = run.senses.sense()
+    assert run.ctx.world.static_occupancy[cells].all()          # it appeared ...
+    assert run.ctx.known.occupancy[cells].all()                 # ... and was seen from the track
     assert {tuple(c) for c in upd.new_occupied} >= set(zip(*cells, strict=True))
-    assert run.world.time_s == pytest.approx(10.0)          # the world is at the newest report
+    assert run.ctx.world.time_s == pytest.approx(10.0)          # the world is at the newest report
     # the step after senses from there on only (nothing new flown: one look, from the newest report)
     looks: list[np.ndarray] = []
-    run.sensor = _CountingSensor(run.sensor, looks)     # type: ignore[assignment]
+    run.ctx.sensor = _CountingSensor(run.ctx.sensor, looks)     # type: ignore[assignment]
     run.vehicle._pending = [_report_of(run, [92.0, 10.0, 12.0], [8.0, 0.0, 0.0], t_s=10.25)]
     run._ingest()
-    run._sense()
+    run.senses.sense()
     assert len(looks) == 1 and looks[0] == pytest.approx([92.0, 10.0, 12.0], abs=1e-3)
 
 

@@ -1,0 +1,112 @@
+"""The loop's pure kinematics, called directly: braking distance and stop point, GUIDED targets it stops
+at, carrots, lead-ins (through the stop point and along the old path), corner holds, climbs split."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from uavnav.geo import GeoOrigin
+from uavnav.runner.kinematics import (
+    arc_points,
+    braking_distance_m,
+    braking_stop,
+    carrot,
+    corner_holds,
+    cumulative_length_m,
+    densify_climbs,
+    handover_lead_in,
+    stop_lead_in,
+    stops_at_target,
+)
+from uavnav.runner.pathing import PlannedPath
+from uavnav.world.grid import GridSpec
+
+GRID = GridSpec((32, 32, 16), 3.0, GeoOrigin(47.0, 8.0, 400.0))
+
+
+def _path(points) -> PlannedPath:
+    pts = np.array(points, dtype=float)
+    return PlannedPath(pts, True, "test", 0.0, 0, 0.0, pts[-1])
+
+
+def test_braking_distance_is_lag_flight_plus_v2_over_2a() -> None:
+    assert braking_distance_m(8.0, 0.25, 2.5) == pytest.approx(2.0 + 12.8)
+    assert braking_distance_m(0.0, 1.0, 2.5) == 0.0
+    stop = braking_stop(np.array([20.0, 20.0, 12.0]), np.array([8.0, 0.0, 0.0]), 0.25, 2.5, GRID)
+    assert stop == pytest.approx([34.8, 20.0, 12.0])
+    # clipped into the grid and above the ground
+    low = braking_stop(np.array([90.0, 20.0, 1.5]), np.array([8.0, 0.0, -2.0]), 0.0, 2.5, GRID)
+    assert low[0] < GRID.extent_m[0] - 1.5 and low[2] == pytest.approx(1.0)
+
+
+def test_a_guided_target_is_the_stop_point_only_straight_ahead_and_beyond_the_braking_distance() -> None:
+    pos, v = np.array([10.0, 10.0, 12.0]), np.array([5.0, 0.0, 0.0])        # brakes in 5 m
+    assert stops_at_target(pos, v, pos + np.array([20.0, 0.0, 0.0]), 2.5)
+    assert not stops_at_target(pos, v, pos + np.array([4.0, 0.0, 0.0]), 2.5)   # nearer than it can stop
+    assert not stops_at_target(pos, v, pos + np.array([11.0, 2.0, 0.0]), 2.5)   # 10° off its heading
+    assert stops_at_target(pos, v, pos + np.array([0.01, 0.0, 0.0]), 2.5)   # already there
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.lists(st.floats(-50, 50), min_size=3, max_size=3), st.floats(1.0, 30.0), st.floats(0.5, 10.0))
+def test_a_carrot_is_on_the_line_and_within_its_limits(d, h_m, v_m) -> None:
+    pos = np.array([40.0, 40.0, 20.0])
+    target = pos + np.array(d)
+    c = carrot(pos, target, h_m, v_m)
+    step = c - pos
+    assert np.linalg.norm(step[:2]) <= h_m + 1e-9 and abs(step[2]) <= v_m + 1e-9
+    if np.linalg.norm(d) > 1e-9:     # on the segment to the target
+        f = float(step @ np.array(d)) / float(np.array(d) @ np.array(d))
+        assert 0.0 <= f <= 1.0 + 1e-9 and step == pytest.approx(f * np.array(d), abs=1e-9)
+
+
+def test_the_stop_lead_in_drops_a_stop_vertex_that_is_straight_on() -> None:
+    occ = GRID.empty()
+    here, stop = np.array([27.0, 20.0, 12.0]), np.array([34.8, 20.0, 12.0])
+    north = stop_lead_in(occ, GRID, here, stop, _path([stop, stop + np.array([0.0, 30.0, 0.0])]))
+    assert north.path_enu_m[:2] == pytest.approx(np.array([here, stop]))
+    on = stop_lead_in(occ, GRID, here, stop, _path([stop, stop + np.array([30.0, 1.0, 0.0])]))
+    assert on.path_enu_m == pytest.approx(np.array([here, stop + np.array([30.0, 1.0, 0.0])]))
+    assert on.length_m == pytest.approx(float(np.linalg.norm(on.path_enu_m[1] - here)))
+    # straight on but the shortcut is not free: the stop vertex stays
+    occ[GRID.enu_to_cell(stop + np.array([3.0, 0.5, 0.0]))[0], 7, 4] = True
+    blocked = stop_lead_in(occ, GRID, here, stop, _path([stop, stop + np.array([30.0, 1.0, 0.0])]))
+    assert len(blocked.path_enu_m) == 3
+
+
+def test_the_handover_lead_in_follows_the_old_path_forward_or_back() -> None:
+    old = np.array([[20.0, 20.0, 12.0], [60.0, 20.0, 12.0], [60.0, 90.0, 12.0]])
+    cum = cumulative_length_m(old)
+    assert cum.tolist() == [0.0, 40.0, 110.0]
+    start = arc_points(old, cum, 42.8, 42.8)[-1]
+    assert start == pytest.approx([60.0, 22.8, 12.0])
+    new = _path([start, start + np.array([-20.0, 10.0, 0.0])])
+    fwd = handover_lead_in(np.array([45.0, 20.0, 12.0]), old, cum, 42.8, new).path_enu_m
+    assert fwd[:3] == pytest.approx(np.array([[45.0, 20.0, 12.0], [60.0, 20.0, 12.0], start]))
+    back = handover_lead_in(np.array([60.0, 30.0, 12.0]), old, cum, 42.8, new).path_enu_m
+    assert back[:2] == pytest.approx(np.array([[60.0, 30.0, 12.0], start]))
+    # arc points backwards pass the vertices in reverse
+    assert arc_points(old, cum, 50.0, 30.0) == pytest.approx(
+        np.array([[60.0, 30.0, 12.0], [60.0, 20.0, 12.0], [50.0, 20.0, 12.0]]))
+
+
+def test_corner_holds_only_at_turns_near_a_known_obstacle() -> None:
+    occ = GRID.empty()
+    occ[10:12, 5:15, :] = True                  # a block over x 28.5-34.5 m, y 13.5-43.5 m
+    path = np.array([[6.0, 11.0, 12.0], [26.0, 11.0, 12.0], [26.0, 50.0, 12.0], [40.0, 50.0, 12.0],
+                     [60.0, 50.0, 12.0]])
+    holds = corner_holds(path, occ, GRID, clearance=2.5, corner_radius_m=2.0, hold_s=1.0)
+    assert holds.tolist() == [1.0, 0.0, 0.0, 0.0]
+    assert corner_holds(path[:2], occ, GRID, 2.5, 2.0, 1.0).tolist() == [0.0]
+
+
+def test_climbs_are_split_into_legs_of_at_most_the_step() -> None:
+    out = densify_climbs(np.array([[0.0, 0.0, 10.0], [30.0, 0.0, 20.0], [40.0, 0.0, 20.0]]), 3.0)
+    assert len(out) == 1 + 4 + 1
+    assert np.abs(np.diff(out[:, 2])).max() <= 3.0 + 1e-9
+    assert out[-1] == pytest.approx([40.0, 0.0, 20.0]) and math.isclose(out[3][0], 22.5)

@@ -1,0 +1,243 @@
+"""Commanding the vehicle: tying the scenario's frame to it, GUIDED repositions, braking to the stop
+point before a plan, where a replan starts, leading a new path in from where the vehicle is, and flying
+a path as an uploaded mission or by repositions.
+
+The planner and the upload take time while the vehicle flies on, so no new path starts where the
+vehicle was: either it brakes first (:meth:`Flight.brake`) and the path starts at its stop point, or
+it flies on along the old path, still clear there, and the new one starts where it is expected by
+then (:meth:`Flight.start_point`); :meth:`Flight.lead_in` joins the new path to the newest report.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from uavnav.geo import GeoOrigin
+from uavnav.mission import MissionEnd, mission_from_path
+from uavnav.runner.context import RunContext
+from uavnav.runner.geometry import segment_is_free
+from uavnav.runner.kinematics import (
+    arc_points,
+    braking_distance_m,
+    braking_stop,
+    clip_to_grid,
+    corner_holds,
+    cumulative_length_m,
+    densify_climbs,
+    handover_lead_in,
+    stop_lead_in,
+    stops_at_target,
+)
+from uavnav.runner.options import FlightMode
+from uavnav.runner.pathing import PlannedPath, path_ahead
+from uavnav.runner.state import RunState
+from uavnav.runner.vehicle import Telemetry
+
+
+class Flight:
+    """The vehicle's side of the loop (see the module docstring)."""
+
+    def __init__(self, ctx: RunContext, state: RunState) -> None:
+        self.ctx, self.s = ctx, state
+
+    # -- the frame ---------------------------------------------------------------------------------
+    def anchor(self, tel: Telemetry) -> None:
+        """Tie the scenario's ENU frame to the vehicle: home is the start cell's ground point.
+
+        With the bundled mock the home is set there; an external vehicle's home re-anchors the geodetic
+        origin so that its home is the start cell (the world keeps its ENU geometry).
+        """
+        grid = self.ctx.grid
+        o = grid.origin
+        start = grid.cell_to_enu(self.ctx.uav.start_cell)
+        ground = np.array([start[0], start[1], 0.0])
+        home_amsl = float(tel.alt_amsl_m - tel.relative_alt_m)
+        got = o.to_enu(np.array([tel.lat_deg, tel.lon_deg, o.alt_m]))
+        offset_m = float(np.linalg.norm(got[:2] - ground[:2]))
+        lat0, lon0 = o.lat_deg, o.lon_deg
+        if offset_m > 5.0:
+            import pymap3d
+
+            lat0, lon0, _ = pymap3d.enu2geodetic(-ground[0], -ground[1], 0.0, tel.lat_deg, tel.lon_deg,
+                                                 o.alt_m)
+            self.s.event("anchor", f"vehicle home is {offset_m:.0f} m from the scenario's start cell; the "
+                         "scenario is re-anchored on the vehicle's home")
+        # ENU up is height above home (the vehicle's relative altitude), so the origin takes home's AMSL
+        self.s.origin = GeoOrigin(float(lat0), float(lon0), home_amsl)
+        lat_h, lon_h, _ = self.s.origin.to_geodetic(ground)
+        self.s.home = GeoOrigin(float(lat_h), float(lon_h), home_amsl)
+
+    def enu(self, tel: Telemetry) -> np.ndarray:
+        o = self.s.origin
+        assert o is not None, "anchor() first"
+        e, n, _ = o.to_enu(np.array([tel.lat_deg, tel.lon_deg, o.alt_m]))
+        return np.array([float(e), float(n), tel.relative_alt_m])
+
+    def newest(self) -> tuple[np.ndarray, np.ndarray]:
+        """(position, velocity) of the newest report (sensing and tracking since the step took time)."""
+        now = self.ctx.vehicle.latest()
+        return self.enu(now), np.asarray(now.vel_enu_m_s, dtype=float)
+
+    def clip(self, p: np.ndarray) -> np.ndarray:
+        return clip_to_grid(p, self.ctx.grid, self.ctx.opt.min_goal_alt_m)
+
+    def in_world(self, p: np.ndarray) -> bool:
+        """Inside the grid, give or take ``world_slack_cells`` (a track's noise near the edge)."""
+        slack = self.ctx.opt.world_slack_cells * self.ctx.grid.cell_size_m
+        q = np.asarray(p, dtype=float)
+        return bool(np.all(q >= -slack) and np.all(q <= self.ctx.grid.extent_m + slack))
+
+    # -- GUIDED and braking --------------------------------------------------------------------------
+    def goto(self, enu: np.ndarray) -> None:
+        assert self.s.origin is not None
+        self.s.flight.guided_enu_m = np.asarray(enu, dtype=float).copy()
+        lat, lon, _ = self.s.origin.to_geodetic(np.asarray(enu, dtype=float))
+        self.ctx.vehicle.goto(float(lat), float(lon), float(enu[2]))
+        self.s.stats.repositions += 1
+
+    def stop_point(self, lag_s: float | None = None, *, physical: bool = False,
+                   state: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+        """Where the vehicle comes to rest if it brakes ``lag_s`` after the last report (default: one
+        report interval, the age of a report plus the command's way back), along its velocity; or the
+        GUIDED target it is flying straight at, if it can stop there (kinematics.stops_at_target).
+
+        With ``physical`` it is that point even behind a known obstacle (for checks of the line); else
+        a plan starts where the vehicle is then (it will fly that far anyway).
+        """
+        opt = self.ctx.opt
+        lag = self.s.report_dt_s if lag_s is None else lag_s
+        pos, v = (self.s.pos, self.s.vel) if state is None else state
+        if float(np.linalg.norm(v)) < opt.rest_speed_m_s:
+            return pos.copy()
+        g = self.s.flight.guided_enu_m
+        if g is not None and stops_at_target(pos, v, g, opt.brake_accel_m_s2, opt.guided_straight_deg):
+            return g.copy()
+        stop = braking_stop(pos, v, lag, opt.brake_accel_m_s2, self.ctx.grid, opt.min_goal_alt_m)
+        if not physical and not segment_is_free(self.ctx.known.occupancy, self.ctx.grid, pos, stop):
+            return pos.copy()
+        return stop
+
+    def brake(self) -> np.ndarray:
+        """Before planning: brake (GUIDED) to the stop point; -> that point, where the new path starts.
+
+        The planner and the upload take time while the vehicle flies on. Left on its old mission it
+        could be anywhere along it when the new one takes over (past the new obstacle that made the
+        replan, on a path it blocks), and the new first leg from there would be checked by nothing.
+        Braking puts it on the line to the stop point, or at rest at its end; no other command stops it
+        sooner. (ArduCopter pauses a mission the same way, at its stopping point along the velocity.)
+        The stop point is from the newest report, not the step's: at speed-up 10 on a busy machine the
+        real PX4 was braked back to where it had been, through the obstacle it had just flown into.
+        """
+        stop = self.stop_point(state=self.newest())
+        self.goto(stop)
+        self.s.flight.handover = None
+        return stop
+
+    def expected_plan_latency_s(self, items: int) -> float:
+        """World seconds a plan and an upload of ``items`` are expected to take (measured wall time
+        × the vehicle's speed-up)."""
+        f = self.s.flight
+        return (f.plan_wall_ema_s + items * f.upload_s_per_item) * max(self.ctx.vehicle.speedup, 1.0)
+
+    def start_point(self, old_path_enu_m: np.ndarray, new_cells: np.ndarray | None) -> np.ndarray:
+        """Where a replan of a path the vehicle is flying starts; -> that point.
+
+        Far from a block (or with none: the intercept moved), the vehicle flies on along the old path,
+        which is still clear there, while the planner and the upload work; the new path starts where it
+        is expected by then (plus its stopping distance) and is handed over to along the old path (see
+        :meth:`lead_in`). A block nearer than the hold range plus that flight, an old path that ends
+        sooner, or a vehicle at rest, and it brakes first (:meth:`brake`): braking before every replan
+        cost whole sweeps where moving obstacles kept brushing the path.
+        """
+        opt = self.ctx.opt
+        speed = float(np.linalg.norm(self.s.vel))
+        if speed < opt.handover_min_speed_m_s:
+            return self.brake()
+        ahead = path_ahead(np.asarray(old_path_enu_m, dtype=float), self.s.pos)
+        cum = cumulative_length_m(ahead)
+        d = braking_distance_m(speed, self.expected_plan_latency_s(len(ahead) + 3),
+                               opt.brake_accel_m_s2) + opt.handover_slack_m
+        if d >= cum[-1] - 1.0:
+            return self.brake()
+        if new_cells is not None and len(new_cells):
+            near = arc_points(ahead, cum, 0.0, min(d + opt.hold_range_m, cum[-1]))
+            if self.ctx.margins.near_new_cells(near, new_cells):
+                return self.brake()
+        self.s.flight.handover = (ahead, cum, d)
+        return arc_points(ahead, cum, d, d)[-1]
+
+    def lead_in(self, occ: np.ndarray, stop: np.ndarray, path: PlannedPath,
+                here: np.ndarray | None = None) -> PlannedPath:
+        """The new path flown from ``here`` (default: the newest report): along the old path after a
+        hand-over (kinematics.handover_lead_in), else through the stop point (kinematics.stop_lead_in)."""
+        if not path.reached:
+            return path
+        if here is None:
+            here = self.newest()[0]
+        handover, self.s.flight.handover = self.s.flight.handover, None
+        if handover is not None:
+            ahead, cum, d = handover
+            return handover_lead_in(here, ahead, cum, d, path)
+        return stop_lead_in(occ, self.ctx.grid, here, stop, path, self.ctx.opt.lead_in_straight_deg)
+
+    def count_plan(self, path: PlannedPath) -> None:
+        st, f = self.s.stats, self.s.flight
+        st.plans += 1
+        f.plan_wall_ema_s = 0.7 * f.plan_wall_ema_s + 0.3 * path.elapsed_s
+        st.plan_wall_s += path.elapsed_s
+        if path.reached:
+            st.planned_length_m += path.length_m
+            st.planned_turns += path.turns
+        else:
+            st.plan_failures += 1
+
+    # -- missions ------------------------------------------------------------------------------------
+    def corner_holds(self, path_enu_m: np.ndarray) -> np.ndarray:
+        opt = self.ctx.opt
+        return corner_holds(path_enu_m, self.ctx.known.occupancy, self.ctx.grid, self.ctx.margins.clear_m,
+                            opt.corner_radius_m, opt.corner_hold_s, opt.corner_turn_deg)
+
+    def wants_upload(self, path_enu_m: np.ndarray) -> bool:
+        """A pursuit path is uploaded when it is long and the upload short against the time to go."""
+        opt = self.ctx.opt
+        est_upload_s = (len(path_enu_m) + 3) * self.s.flight.upload_s_per_item * \
+            max(self.ctx.vehicle.speedup, 1.0)
+        time_to_go = float(np.linalg.norm(np.diff(path_enu_m, axis=0), axis=1).sum()) / self.ctx.uav.speed_m_s
+        return time_to_go >= opt.upload_min_time_to_go_s and est_upload_s <= opt.upload_fraction * time_to_go
+
+    def fly_mission(self, path_enu_m: np.ndarray) -> FlightMode:
+        """Upload and start a mission along the path (climbs split, holds at tight corners)."""
+        ctx, s = self.ctx, self.s
+        assert s.origin is not None
+        flown = densify_climbs(path_enu_m, ctx.opt.carrot_v_m)
+        mission = mission_from_path(flown, s.origin, flavour=ctx.opt.flavour, home=s.home,
+                                    speed_m_s=ctx.uav.speed_m_s, acceptance_radius_m=ctx.opt.mission_accept_m,
+                                    hold_time_s=self.corner_holds(flown), end=MissionEnd.LOITER)
+        st = ctx.vehicle.upload_mission(mission)
+        s.stats.uploads += 1
+        s.stats.upload_items += st.items
+        s.stats.upload_wall_s += st.wall_s
+        s.flight.upload_s_per_item = 0.5 * s.flight.upload_s_per_item + 0.5 * st.wall_s / max(st.items, 1)
+        s.last_mission = mission
+        ctx.vehicle.start_mission()
+        # the stall watchdog counts from the start: planning and the upload took time that the vehicle
+        # spent holding at its stop point (70 s of world time at speed-up 10 on a busy machine), and the
+        # reports of it are not in yet
+        now = ctx.vehicle.latest()
+        s.moved_from, s.moved_t = self.enu(now), now.time_boot_s - s.t_boot0
+        s.flight.guided_enu_m = None
+        s.flight.mission_end_enu_m = np.asarray(path_enu_m[-1], dtype=float)
+        return FlightMode.AUTO
+
+    def mission_finished(self) -> bool:
+        """The uploaded mission is on its last item (the loiter) and the UAV is at that point."""
+        cur, total = self.ctx.vehicle.mission_current()
+        end = self.s.flight.mission_end_enu_m
+        near = max(2 * self.ctx.opt.waypoint_accept_m, self.ctx.opt.mission_end_m)
+        return total > 0 and cur >= total - 1 and end is not None and \
+            float(np.linalg.norm(end - self.s.pos)) < near
+
+
+def fmt_enu(p: np.ndarray) -> str:
+    return "(" + ", ".join(f"{v:.0f}" for v in p) + ") m"
+
