@@ -55,7 +55,7 @@ def one(scenario, seed: int, speedup: float, algo: str | None, reports_dir: Path
         "ospa_m": tot.get("ospa_mean_m"), "replans": tot.get("replans"), "uploads": tot.get("uploads"),
         "path_length_m": tot.get("path_length_m"),
         # the referee is blind between two reports: a long silence makes a kept margin less certain
-        "max_report_gap_s": tot.get("max_report_gap_s"), "plan_wall_s": tot.get("plan_wall_s"),
+        "max_report_gap_s": tot.get("max_report_gap_s"), "plan_world_s": tot.get("plan_world_s"),
     }
 
 

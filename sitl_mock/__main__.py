@@ -48,6 +48,12 @@ def build_parser() -> argparse.ArgumentParser:
         "flavour's SITL: ArduPilot tcpin:127.0.0.1:5760, PX4 udpout to 14550 and 14540)",
     )
     ap.add_argument("--speedup", type=float, default=1.0, help="simulated seconds per wall second")
+    ap.add_argument(
+        "--lockstep",
+        action="store_true",
+        help="simulated time stands still until a ground station sends MAV_CMD_USER_1 (31010, SIM_STEP) "
+        "with param1 = the simulated time in s to run to; --speedup is then unused",
+    )
     ap.add_argument("--home", type=_home, default=MockConfig.home, metavar="LAT,LON,ALT")
     ap.add_argument("--sysid", type=int, default=1)
     ap.add_argument(
@@ -138,6 +144,7 @@ def main(argv: list[str] | None = None) -> int:
             upload_timeout_s=args.upload_timeout,
             parent_pid=args.parent_pid,
             upload_retry_s=args.upload_retry,
+            lockstep=args.lockstep,
         )
         server = MockServer(cfg)
         urls = server.open()

@@ -90,6 +90,9 @@ EKF_FLAGS_GPS = (
     | mavlink.EKF_PRED_POS_HORIZ_ABS
 )
 MAX_INTERVAL_US = 60_000_000  # ArduPilot clamps longer intervals to a minute
+MAV_CMD_SIM_STEP = mavlink.MAV_CMD_USER_1
+"""Lockstep stepping (COMMAND_LONG/INT, the first user-defined command id, 31010): param1 = simulated
+time in seconds since boot to run to. See :meth:`MockServer._cmd_sim_step` and ``sitl_mock.clock``."""
 MISSION_COMPIDS = (0, mavlink.MAV_COMP_ID_MISSIONPLANNER)
 
 
@@ -114,6 +117,7 @@ class MockConfig:
     parent_pid: int | None = None  # exit when this process is gone (no orphaned mocks after a killed test)
     max_stream_wall_hz: float = 25.0  # no stream faster than this in wall time, whatever the speedup
     heartbeat_wall_hz: float = 1.0
+    lockstep: bool = False  # simulated time passes only on MAV_CMD_SIM_STEP (see sitl_mock.clock)
 
 
 class Recorder:
@@ -144,7 +148,7 @@ class MockServer:
     def __init__(self, config: MockConfig) -> None:
         self.cfg = config
         self.flavor: Flavor = get_flavor(config.flavor)
-        self.clock = SimClock(config.speedup)
+        self.clock = SimClock(config.speedup, lockstep=config.lockstep)
         self.params = ParamTable(self.flavor.name, config.sysid)
         lat, lon, alt = config.home
         self.vehicle = Vehicle(
@@ -288,18 +292,11 @@ class MockServer:
     def run(self) -> None:
         if not self.endpoints:
             self.open()
-        dt = self.clock.step_s
         next_parent_check = 0.0
         try:
             while not self._stop.is_set():
                 now = time.monotonic()
-                for _ in range(self.clock.steps_due(max_steps=400)):
-                    self.vehicle.step(dt)
-                    self.clock.advance()
-                    if self.clock.sim_s >= self._next_stream_due_s:
-                        self._streams(now)
-                    if self.recorder:
-                        self.recorder.tick(self.vehicle)
+                self._run_steps(self.clock.steps_due(max_steps=400), now)
                 if now >= next_parent_check:
                     next_parent_check = now + 1.0
                     if self.cfg.parent_pid is not None and os.getppid() != self.cfg.parent_pid:
@@ -333,6 +330,18 @@ class MockServer:
                             break
         finally:
             self.close()
+
+    def _run_steps(self, n: int, now: float) -> None:
+        """``n`` fixed physics steps, each stream sent at the step it falls due (so a message carries
+        the state and time_boot_ms of that step, not of the end of a batch)."""
+        dt = self.clock.step_s
+        for _ in range(n):
+            self.vehicle.step(dt)
+            self.clock.advance()
+            if self.clock.sim_s >= self._next_stream_due_s:
+                self._streams(now)
+            if self.recorder:
+                self.recorder.tick(self.vehicle)
 
     def _receive(self, link: Link, data: bytes, now: float) -> None:
         for m in link.parse(data):
@@ -393,7 +402,10 @@ class MockServer:
 
     def _set_stream(self, link: Link, name: str, hz: float) -> None:
         st = link.streams[name]
-        st[0] = 1.0 / hz if hz > 0 else 0.0
+        interval = 1.0 / hz if hz > 0 else 0.0
+        if self.clock.lockstep and interval == st[0]:
+            return  # asked again for the rate it has (a GCS's periodic re-request): keep its phase
+        st[0] = interval
         st[1] = self.clock.sim_s
 
     # ================================================================ events
@@ -467,7 +479,8 @@ class MockServer:
         when the next one falls due (the physics loop calls back then, so a message carries the
         state and time_boot_ms of the step it was due at, not of the end of a batch)."""
         sim = self.clock.sim_s
-        min_wall = 1.0 / self.cfg.max_stream_wall_hz
+        # in lockstep nothing is capped: the ground station set the pace and waits for every message
+        min_wall = 0.0 if self.clock.lockstep else 1.0 / self.cfg.max_stream_wall_hz
         next_due = math.inf
         for link in list(self.links):
             for name, st in link.streams.items():
@@ -482,8 +495,7 @@ class MockServer:
                     msg = self._msg(name)
                     if msg is not None:
                         link.send(msg, now)
-                    continue
-                next_due = min(next_due, due)
+                next_due = min(next_due, due)  # a stream just sent is due again then, in these steps
         self._next_stream_due_s = next_due
 
     def _msg(self, name: str) -> Any:
@@ -756,10 +768,11 @@ class MockServer:
         handler = self._command_handlers().get(command)
         after: list[Any] = []
         result = R.MAV_RESULT_UNSUPPORTED if handler is None else handler(link, p, frame, after)
+        param2 = self.clock.time_boot_ms & 0x7FFFFFFF if command == MAV_CMD_SIM_STEP else 0
         self._send(
             link,
             mavlink.MAVLink_command_ack_message(
-                command, result, 0, 0, m.get_srcSystem(), m.get_srcComponent()
+                command, result, 0, param2, m.get_srcSystem(), m.get_srcComponent()
             ),
         )
         for msg in after:  # the message a REQUEST_MESSAGE asked for follows its ACK
@@ -783,7 +796,27 @@ class MockServer:
             C.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: self._cmd_capabilities,
             C.MAV_CMD_GET_HOME_POSITION: self._cmd_home,
             C.MAV_CMD_DO_CHANGE_SPEED: self._cmd_change_speed,
+            MAV_CMD_SIM_STEP: self._cmd_sim_step,
         }
+
+    def _cmd_sim_step(self, link: Link, p: tuple[float, ...], frame: int | None, after: list[Any]) -> int:
+        """MAV_CMD_SIM_STEP (lockstep only): run to simulated time param1 (seconds since boot, the
+        clock of time_boot_ms; to the first physics step at or after it), at once. The telemetry of
+        those steps is sent before the ACK, whose result_param2 is time_boot_ms after them. A target
+        not ahead runs nothing (so a resent command does not step twice). DENIED when free-running,
+        and for param1 < 0 or more than an hour ahead."""
+        if not self.clock.lockstep:
+            return R.MAV_RESULT_DENIED
+        target = p[0]
+        if not (math.isfinite(target) and 0.0 <= target <= self.clock.sim_s + 3600.0):
+            return R.MAV_RESULT_DENIED
+        now = time.monotonic()
+        self._run_steps(self.clock.steps_to(target), now)
+        for lk in self.links:  # a mode or arming change in these steps: its HEARTBEAT before the ACK
+            if self._last_heartbeat_wall.get(lk.id) == -math.inf and lk.id not in self._heartbeat_off:
+                lk.send(self._msg("HEARTBEAT"), now)
+                self._last_heartbeat_wall[lk.id] = now
+        return R.MAV_RESULT_ACCEPTED
 
     def _cmd_arm(self, link: Link, p: tuple[float, ...], frame: int | None, after: list[Any]) -> int:
         v = self.vehicle

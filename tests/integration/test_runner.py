@@ -116,7 +116,7 @@ def test_an_unreachable_target_is_given_up_with_a_reason(tmp_path: Path) -> None
            {"min_cell": [26, 19, 0], "size_cells": [1, 3, 1]},
            {"min_cell": [26, 23, 0], "size_cells": [1, 3, 1]},
            {"min_cell": [19, 19, 7], "size_cells": [7, 7, 1]}]
-    sc = small_scenario([{"id": "boxed", "kind": "static", "cell": [22, 22, 2]}], fio=box, budget_s=300.0)
+    sc = small_scenario([{"id": "boxed", "kind": "static", "cell": [22, 22, 2]}], fio=box, budget_s=90.0)
     out = run_session(sc, speedup=SPEEDUP, out_dir=tmp_path, picture=False,
                       options=RunOptions(max_plan_failures=2))
     rep = out.report

@@ -1,6 +1,10 @@
 """``uavnav run`` (the search-and-capture loop on a scenario) and ``uavnav demo`` (the shipped scenario on
 the bundled SITL mock). Exit codes: 0 all targets captured, 1 not (time budget, unreachable, link lost),
-2 bad input."""
+2 bad input.
+
+Without ``--connect`` the bundled mock runs in lockstep with the loop (uavnav.runner.session): the same
+scenario, seed and options give the same run on any machine; ``--free-run`` runs it on the wall clock.
+"""
 
 from __future__ import annotations
 
@@ -20,8 +24,12 @@ def _common(p: argparse.ArgumentParser) -> None:
     from uavnav.planning.api import ALGORITHMS
 
     p.add_argument("--algo", choices=ALGORITHMS, help="planner (default: the scenario's, hgso)")
+    p.add_argument("--free-run", action="store_true",
+                   help="run the bundled mock free-running at --speedup (as a SITL does, e.g. to watch it "
+                        "from a ground station) instead of in lockstep with the loop; the run then "
+                        "depends on the machine's load")
     p.add_argument("--speedup", type=float, default=DEFAULT_SPEEDUP, metavar="K",
-                   help="simulated seconds per wall second of the bundled mock "
+                   help="with --free-run: simulated seconds per wall second of the bundled mock "
                         f"(default {DEFAULT_SPEEDUP:g})")
     p.add_argument("--seed", type=int, help="world seed (default: the scenario's)")
     p.add_argument("--out-dir", type=Path, default=Path("out"), metavar="DIR",
@@ -69,7 +77,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     quiet = getattr(args, "quiet", False)
     with LiveView(f"uavnav run {scenario.name}", enabled=not (args.no_live or quiet or args.json)) as view:
         outcome = run_session(scenario, connect=args.connect, speedup=args.speedup, options=opts,
-                              out_dir=args.out_dir, progress=view, record=args.record)
+                              out_dir=args.out_dir, progress=view, record=args.record,
+                              lockstep=args.connect is None and not args.free_run)
     rep = outcome.report
     if args.json:
         print(json.dumps(rep, indent=2))

@@ -134,10 +134,23 @@ class Flight:
         return stop
 
     def expected_plan_latency_s(self, items: int) -> float:
-        """World seconds a plan and an upload of ``items`` are expected to take (measured wall time
-        × the vehicle's speed-up)."""
+        """World seconds a plan and an upload of ``items`` are expected to take (runner.latency)."""
         f = self.s.flight
-        return (f.plan_wall_ema_s + items * f.upload_s_per_item) * max(self.ctx.vehicle.speedup, 1.0)
+        return f.plan_s_ema + items * f.upload_s_per_item
+
+    def planned(self, path: PlannedPath) -> PlannedPath:
+        """A plan is done: the world time it took passes (lockstep: the modelled time, flown now, so
+        the lead-in starts where the vehicle has got to meanwhile; else what the machine took × the
+        speed-up, flown already) and is learnt for the next hand-over. -> the path."""
+        vehicle = self.ctx.vehicle
+        if vehicle.lockstep:
+            dt = self.ctx.opt.latency.plan_s(path.evaluations)
+            vehicle.spend(dt)
+        else:
+            dt = path.elapsed_s * max(vehicle.speedup, 1.0)
+        self.s.flight.plan_s_ema = 0.7 * self.s.flight.plan_s_ema + 0.3 * dt
+        self.s.stats.plan_world_s += dt
+        return path
 
     def start_point(self, old_path_enu_m: np.ndarray, new_cells: np.ndarray | None) -> np.ndarray:
         """Where a replan of a path the vehicle is flying starts; -> that point.
@@ -181,9 +194,8 @@ class Flight:
         return stop_lead_in(occ, self.ctx.grid, here, stop, path, self.ctx.opt.lead_in_straight_deg)
 
     def count_plan(self, path: PlannedPath) -> None:
-        st, f = self.s.stats, self.s.flight
+        st = self.s.stats
         st.plans += 1
-        f.plan_wall_ema_s = 0.7 * f.plan_wall_ema_s + 0.3 * path.elapsed_s
         st.plan_wall_s += path.elapsed_s
         if path.reached:
             st.planned_length_m += path.length_m
@@ -200,8 +212,7 @@ class Flight:
     def wants_upload(self, path_enu_m: np.ndarray) -> bool:
         """A pursuit path is uploaded when it is long and the upload short against the time to go."""
         opt = self.ctx.opt
-        est_upload_s = (len(path_enu_m) + 3) * self.s.flight.upload_s_per_item * \
-            max(self.ctx.vehicle.speedup, 1.0)
+        est_upload_s = (len(path_enu_m) + 3) * self.s.flight.upload_s_per_item
         time_to_go = float(np.linalg.norm(np.diff(path_enu_m, axis=0), axis=1).sum()) / self.ctx.uav.speed_m_s
         return time_to_go >= opt.upload_min_time_to_go_s and est_upload_s <= opt.upload_fraction * time_to_go
 
@@ -214,10 +225,16 @@ class Flight:
                                     speed_m_s=ctx.uav.speed_m_s, acceptance_radius_m=ctx.opt.mission_accept_m,
                                     hold_time_s=self.corner_holds(flown), end=MissionEnd.LOITER)
         st = ctx.vehicle.upload_mission(mission)
+        if ctx.vehicle.lockstep:        # the vehicle flies on (brakes, holds) while the items go out
+            dt = ctx.opt.latency.upload_s(st.items)
+            ctx.vehicle.spend(dt)
+        else:
+            dt = st.wall_s * max(ctx.vehicle.speedup, 1.0)
         s.stats.uploads += 1
         s.stats.upload_items += st.items
         s.stats.upload_wall_s += st.wall_s
-        s.flight.upload_s_per_item = 0.5 * s.flight.upload_s_per_item + 0.5 * st.wall_s / max(st.items, 1)
+        s.stats.upload_world_s += dt
+        s.flight.upload_s_per_item = 0.5 * s.flight.upload_s_per_item + 0.5 * dt / max(st.items, 1)
         s.last_mission = mission
         ctx.vehicle.start_mission()
         # the stall watchdog counts from the start: planning and the upload took time that the vehicle

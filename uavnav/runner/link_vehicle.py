@@ -4,6 +4,12 @@ The link's Vehicle keeps the latest state; the runner needs every position repor
 captures and safety on each), so this adapter subscribes to GLOBAL_POSITION_INT itself and buffers them.
 It also watches HEARTBEAT: no heartbeat for ``heartbeat_timeout_s`` (wall) means the link is lost, and
 every call then raises LinkError instead of waiting.
+
+With ``lockstep`` (the bundled mock started with ``--lockstep``) the vehicle's clock stands still until
+this adapter steps it: a wait for a newer report sends SIM_STEP (``MAV_CMD_USER_1``, param1 = the
+simulated time to run to, ``lockstep_step_s`` on) and returns once its ACK is in; the reports of those
+steps arrive before the ACK on the same link, and the receive thread handles messages in order, so
+they are all buffered by then. :meth:`LinkVehicle.spend` steps the modelled time of a plan or upload.
 """
 
 from __future__ import annotations
@@ -17,13 +23,15 @@ from typing import Any
 
 from pymavlink.dialects.v20 import common as mav
 
-from uavnav.errors import CommandRejected, LinkError, LinkTimeout
+from uavnav.errors import CommandRejected, LinkError, LinkTimeout, MissionError
 from uavnav.link.vehicle import Vehicle
 from uavnav.mission import Mission
 from uavnav.mission.mission import Flavour
 from uavnav.runner.vehicle import Telemetry, UploadStats
 
 log = logging.getLogger(__name__)
+
+MAV_CMD_SIM_STEP = mav.MAV_CMD_USER_1   # the bundled mock's lockstep command (sitl_mock.server)
 
 QUIET_STREAMS = (mav.MAVLINK_MSG_ID_ATTITUDE, mav.MAVLINK_MSG_ID_ATTITUDE_QUATERNION,
                  mav.MAVLINK_MSG_ID_ATTITUDE_TARGET, mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
@@ -40,9 +48,13 @@ class LinkVehicle:
 
     def __init__(self, vehicle: Vehicle, *, speedup: float = 1.0, speed_m_s: float | None = None,
                  heartbeat_timeout_s: float = 3.0, position_rate_hz: float = 10.0,
-                 ready_timeout_s: float = 30.0, quiet_streams: bool = True) -> None:
+                 ready_timeout_s: float = 30.0, quiet_streams: bool = True, lockstep: bool = False,
+                 lockstep_step_s: float = 0.25) -> None:
         self.v = vehicle
-        self._speedup = float(speedup)
+        self._speedup = 1.0 if lockstep else float(speedup)
+        self._lockstep = lockstep
+        self.lockstep_step_s = lockstep_step_s
+        self._sim_s = 0.0                      # lockstep: the simulated time stepped to so far
         self.speed_m_s = speed_m_s
         self.heartbeat_timeout_s = heartbeat_timeout_s
         self.ready_timeout_s = ready_timeout_s
@@ -51,8 +63,14 @@ class LinkVehicle:
         self._buf: deque[Telemetry] = deque(maxlen=100_000)
         self._last: Telemetry | None = None
         self._last_hb = time.monotonic()
+        if lockstep and vehicle.requests is not None:
+            # every stream asked for while the clock stands at 0, so their phases do not depend on
+            # when the request thread got round to them
+            vehicle.requests.first_round.wait(ready_timeout_s)
         sysid = vehicle.identity.system_id
-        self._sub = vehicle.conn.subscribe(lambda m: self._on(m, sysid), ("GLOBAL_POSITION_INT", "HEARTBEAT"))
+        self._step_ack: tuple[int, int] | None = None    # (result, time_boot_ms) of the last SIM_STEP ACK
+        self._sub = vehicle.conn.subscribe(lambda m: self._on(m, sysid),
+                                           ("GLOBAL_POSITION_INT", "HEARTBEAT", "COMMAND_ACK"))
         try:   # ask for position reports often; the vehicle caps the rate as it likes
             vehicle.command_result(mav.MAV_CMD_SET_MESSAGE_INTERVAL, mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
                                    1e6 / position_rate_hz)
@@ -74,6 +92,11 @@ class LinkVehicle:
         with self._cond:
             if msg.get_type() == "HEARTBEAT":
                 self._last_hb = time.monotonic()
+                return
+            if msg.get_type() == "COMMAND_ACK":
+                if msg.command == MAV_CMD_SIM_STEP:
+                    self._step_ack = (msg.result, msg.result_param2)
+                    self._cond.notify_all()
                 return
             tel = Telemetry(msg.time_boot_ms / 1000.0, msg.lat / 1e7, msg.lon / 1e7, msg.alt / 1000.0,
                             msg.relative_alt / 1000.0, self.v.telemetry.armed, self.v.mode or "",
@@ -98,6 +121,60 @@ class LinkVehicle:
     def speedup(self) -> float:
         return self._speedup
 
+    @property
+    def lockstep(self) -> bool:
+        return self._lockstep
+
+    def _now_s(self) -> float:
+        with self._cond:
+            last = self._last.time_boot_s if self._last is not None else 0.0
+        return max(self._sim_s, last)
+
+    def _step_to(self, time_boot_s: float, *, resend_wall_s: float = 0.5) -> None:
+        """Lockstep: let the vehicle run to ``time_boot_s`` (its clock) and wait for the ACK.
+
+        Sent as a bare COMMAND_LONG and answered on this adapter's own subscription (one thread
+        hand-off: 0.7 ms a step on 127.0.0.1, against 9 ms through the link's command machine on a
+        loaded machine); resent when no ACK comes within ``resend_wall_s`` (the target is absolute,
+        so a resent step does not step twice).
+        """
+        target_ms = round(time_boot_s * 1000.0)
+        ident = self.v.identity
+        msg = mav.MAVLink_command_long_message(ident.system_id, ident.component_id, MAV_CMD_SIM_STEP, 0,
+                                               float(time_boot_s), 0, 0, 0, 0, 0, 0)
+        deadline = time.monotonic() + self.heartbeat_timeout_s
+        while True:
+            self._check_alive()
+            with self._cond:
+                self._step_ack = None
+            self.v.conn.send(msg)
+            resend = time.monotonic() + resend_wall_s
+            with self._cond:
+                while self._step_ack is None and time.monotonic() < resend:
+                    self._cond.wait(resend - time.monotonic())
+                ack = self._step_ack
+            if ack is not None:
+                result, boot_ms = ack
+                if result != mav.MAV_RESULT_ACCEPTED:
+                    raise LinkError(f"the vehicle refused SIM_STEP to {time_boot_s:.2f} s (MAV_RESULT "
+                                    f"{result}): is it the bundled mock started with --lockstep?")
+                if boot_ms >= target_ms - 1:      # not the late ACK of an earlier step
+                    break
+            if time.monotonic() > deadline:
+                raise LinkTimeout(f"no answer to SIM_STEP within {self.heartbeat_timeout_s:g} s")
+        self._sim_s = max(self._sim_s, float(time_boot_s))
+
+    def spend(self, world_s: float) -> None:
+        if self._lockstep and world_s > 0:
+            self._step_to(self._now_s() + world_s)
+
+    def _pause(self, world_s: float) -> None:
+        """Wait ``world_s`` of the vehicle's time (lockstep: step it; else sleep that long in wall time)."""
+        if self._lockstep:
+            self._step_to(self._now_s() + world_s)
+        else:
+            time.sleep(world_s)
+
     def latest(self) -> Telemetry:
         self._check_alive()
         with self._cond:
@@ -113,6 +190,13 @@ class LinkVehicle:
 
     def wait_newer(self, time_boot_s: float, timeout_wall_s: float) -> Telemetry:
         deadline = time.monotonic() + timeout_wall_s
+        while self._lockstep:
+            with self._cond:
+                if self._last is not None and self._last.time_boot_s > time_boot_s:
+                    return self._last
+            if time.monotonic() > deadline:
+                raise LinkTimeout(f"no position report from the vehicle for {timeout_wall_s:g} s")
+            self._step_to(max(self._now_s(), time_boot_s) + self.lockstep_step_s)
         with self._cond:
             while self._last is None or self._last.time_boot_s <= time_boot_s:
                 self._check_alive()
@@ -125,7 +209,14 @@ class LinkVehicle:
     def arm_and_takeoff(self, alt_m: float) -> None:
         self._check_alive()
         deadline = time.monotonic() + self.ready_timeout_s
-        self.v.wait_ready(self.ready_timeout_s)
+        while True:     # lockstep: the GPS fix and the home come with simulated time, so step to them
+            try:
+                self.v.wait_ready(0.05 if self._lockstep else self.ready_timeout_s)
+                break
+            except LinkTimeout:
+                if not self._lockstep or time.monotonic() > deadline:
+                    raise
+                self._pause(self.lockstep_step_s)
         while True:
             try:
                 self.v.takeoff(alt_m, wait=False)
@@ -136,7 +227,7 @@ class LinkVehicle:
                 if time.monotonic() + self.takeoff_retry_s > deadline:
                     raise
                 log.info("takeoff refused (%s); asking again in %.1f s", exc, self.takeoff_retry_s)
-                time.sleep(self.takeoff_retry_s)
+                self._pause(self.takeoff_retry_s)
                 self._check_alive()
 
     def upload_mission(self, mission: Mission) -> UploadStats:
@@ -144,8 +235,6 @@ class LinkVehicle:
         t0 = time.monotonic()
         rep = self.v.upload_mission(mission, verify=True)
         if not rep.verified:
-            from uavnav.errors import MissionError
-
             raise MissionError("the vehicle does not hold the mission that was sent (read-back differs)")
         return UploadStats(sum(rep.counts.values()), time.monotonic() - t0)
 

@@ -53,6 +53,8 @@ class SearchAndCapture:
         self.opt = options or RunOptions()
         self.ctx = RunContext.build(scenario, vehicle, self.opt)
         self.state = RunState(step_s=self.opt.tick_s)
+        k = max(vehicle.speedup, 1.0)       # first guesses, learnt as the run goes (Flight.planned)
+        self.state.flight.plan_s_ema, self.state.flight.upload_s_per_item = 0.5 * k, 0.02 * k
         self.flight = Flight(self.ctx, self.state)
         self.senses = Senses(self.ctx, self.state, self.flight)
         self.search = SearchPhase(self.ctx, self.state, self.flight)

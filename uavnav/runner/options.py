@@ -3,8 +3,10 @@ named states: the phase of a run, how a pursuit path is flown, and how a run end
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from enum import StrEnum
+
+from uavnav.runner.latency import LatencyModel
 
 
 class Phase(StrEnum):
@@ -104,3 +106,5 @@ class RunOptions:
     corner_hold_s: float = 1.0              # so missions stop (hold) at corners nearer an obstacle than
                                             # the clearance plus that radius (ArduPilot: whole seconds)
     corner_turn_deg: float = 20.0           # corners turning less than this never hold
+    # -- lockstep ----------------------------------------------------------------------------------
+    latency: LatencyModel = field(default_factory=LatencyModel)   # world time of plans and uploads

@@ -10,6 +10,7 @@ known obstacles.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -38,6 +39,7 @@ class PlannedPath:
     elapsed_s: float
     goal_enu_m: np.ndarray
     message: str = ""
+    evaluations: int = 0          # the planner's objective evaluations (A*: nodes generated), all legs
 
 
 @dataclass
@@ -68,18 +70,20 @@ class PathPlanner:
             which = "start" if start is None else "goal"
             return self._failed(goal_enu_m, t0, f"no free cell near the {which} in the planning map")
         self.calls += 1
+        evaluations = 0
         if np.array_equal(start, goal):
             cells = np.array([start, goal], dtype=float)
         else:
             res = plan_cells(plan_occ, tuple(int(v) for v in start), tuple(int(v) for v in goal),
                              algorithm=self.algorithm, seed=self.seed + self.calls, **self.params)
+            evaluations = _evaluations(res)
             if not res.reached:
-                return self._failed(goal_enu_m, t0, f"{self.algorithm} did not reach the goal")
+                return self._failed(goal_enu_m, t0, f"{self.algorithm} did not reach the goal", evaluations)
             cells = np.asarray(res.path, dtype=float)
-        return self._finish(plan_occ, known_occ, cells, start_enu_m, goal_enu_m, t0)
+        return self._finish(plan_occ, known_occ, cells, start_enu_m, goal_enu_m, t0, evaluations)
 
     def _finish(self, plan_occ: np.ndarray, known_occ: np.ndarray, cells: np.ndarray,
-                start_enu_m: np.ndarray, goal_enu_m: np.ndarray, t0: float) -> PlannedPath:
+                start_enu_m: np.ndarray, goal_enu_m: np.ndarray, t0: float, evaluations: int) -> PlannedPath:
         grid = self.grid
         pts = smooth_cells(plan_occ, cells, grid)
         # keep the exact end points where the short hop to them is clear of known obstacles
@@ -94,7 +98,7 @@ class PathPlanner:
 
         return PlannedPath(pts, True, self.algorithm, length,
                            count_turns(pts, grid.cell_size_m) if len(pts) > 2 else 0,
-                           time.perf_counter() - t0, goal_enu_m)
+                           time.perf_counter() - t0, goal_enu_m, evaluations=evaluations)
 
     def _safe_end(self, known_occ: np.ndarray, last_enu_m: np.ndarray,
                   goal_enu_m: np.ndarray) -> np.ndarray | None:
@@ -135,9 +139,10 @@ class PathPlanner:
         res = replan(plan_occ, prev, start=tuple(int(v) for v in start), goal=tuple(int(v) for v in goal),
                      algorithm=self.algorithm, seed=self.seed + self.calls, **self.params)
         if not res.reached:
-            return self.plan(plan_occ, known_occ, start_enu_m, goal_enu_m)
+            again = self.plan(plan_occ, known_occ, start_enu_m, goal_enu_m)
+            return dataclasses.replace(again, evaluations=again.evaluations + _evaluations(res))
         return self._finish(plan_occ, known_occ, np.asarray(res.path, dtype=float), start_enu_m,
-                            goal_enu_m, t0)
+                            goal_enu_m, t0, _evaluations(res))
 
     def plan_through(self, plan_occ: np.ndarray, known_occ: np.ndarray, start_enu_m: np.ndarray,
                      points_enu_m: np.ndarray) -> PlannedPath:
@@ -145,13 +150,14 @@ class PathPlanner:
         t0 = time.perf_counter()
         pieces = [np.asarray(start_enu_m, dtype=float)[None]]
         cur = np.asarray(start_enu_m, dtype=float)
-        skipped = 0
+        skipped = evaluations = 0
         for p in np.asarray(points_enu_m, dtype=float):
             if segment_is_free(plan_occ, self.grid, cur, p):     # a clear straight leg needs no planner
                 pieces.append(p[None])
                 cur = p
                 continue
             leg = self.plan(plan_occ, known_occ, cur, p)
+            evaluations += leg.evaluations
             if not leg.reached:
                 skipped += 1
                 continue
@@ -160,11 +166,16 @@ class PathPlanner:
         pts = dedupe_points(np.vstack(pieces))
         length = float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
         return PlannedPath(pts, len(pts) > 1, self.algorithm, length, 0, time.perf_counter() - t0,
-                           pts[-1], f"{skipped} legs skipped" if skipped else "")
+                           pts[-1], f"{skipped} legs skipped" if skipped else "", evaluations)
 
-    def _failed(self, goal: np.ndarray, t0: float, msg: str) -> PlannedPath:
+    def _failed(self, goal: np.ndarray, t0: float, msg: str, evaluations: int = 0) -> PlannedPath:
         return PlannedPath(np.zeros((0, 3)), False, self.algorithm, 0.0, 0, time.perf_counter() - t0, goal,
-                           msg)
+                           msg, evaluations)
+
+
+def _evaluations(res: object) -> int:
+    """The objective evaluations a planning result reports (0 if its API does not say)."""
+    return int(getattr(res, "evaluations", 0) or 0)
 
 
 def path_ahead(path_enu_m: np.ndarray, pos_enu_m: np.ndarray) -> np.ndarray:

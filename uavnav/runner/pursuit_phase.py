@@ -176,7 +176,7 @@ class PursuitPhase:
             path = ctx.planner.repair(occ, ctx.known.occupancy, start, old)
         else:
             path = ctx.planner.plan(occ, ctx.known.occupancy, start, goal)
-        path = self.flight.lead_in(occ, start, path)
+        path = self.flight.lead_in(occ, start, self.flight.planned(path))
         self.flight.count_plan(path)
         pu.last_plan_s = s.t
         if not path.reached:

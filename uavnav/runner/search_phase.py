@@ -50,7 +50,8 @@ class SearchPhase:
         rest = sw.points[sw.next:]
         stop = self.flight.brake()
         occ = ctx.margins.planning_occ(self.ceiling_m())
-        path = self.flight.lead_in(occ, stop, ctx.planner.plan_through(occ, ctx.known.occupancy, stop, rest))
+        path = self.flight.planned(ctx.planner.plan_through(occ, ctx.known.occupancy, stop, rest))
+        path = self.flight.lead_in(occ, stop, path)
         self.flight.count_plan(path)
         if not path.reached:
             s.event("search", f"no search path from here ({path.message}); holding, retrying")
@@ -83,8 +84,8 @@ class SearchPhase:
             s.stats.replan("search path blocked")
             start = self.flight.start_point(sw.path, new_occupied)   # brakes first if it must
             occ = ctx.margins.planning_occ(self.ceiling_m())
-            path = self.flight.lead_in(occ, start, ctx.planner.repair(occ, ctx.known.occupancy, start,
-                                                                      sw.path))
+            path = self.flight.planned(ctx.planner.repair(occ, ctx.known.occupancy, start, sw.path))
+            path = self.flight.lead_in(occ, start, path)
             self.flight.count_plan(path)
             if path.reached:
                 sw.path = path.path_enu_m

@@ -1,5 +1,10 @@
-"""One run end to end: the vehicle (the bundled mock started at a speed-up, or ``--connect URL``), the
-loop, and the outputs. This is what ``uavnav run`` and ``uavnav demo`` call.
+"""One run end to end: the vehicle (the bundled mock, in lockstep by default or free-running at a
+speed-up, or ``--connect URL``), the loop, and the outputs. This is what ``uavnav run`` and ``uavnav
+demo`` call.
+
+In lockstep (sitl_mock.clock) the mock's time passes only when the loop steps it, and planning and
+uploading take the modelled time of uavnav.runner.latency, so a scenario, a seed and the options
+determine the whole run. With ``connect`` the loop runs on the vehicle's own clock.
 
 The mock is started with its home on the scenario's start cell (on the ground) and stopped by PID when the
 run ends, whatever the outcome; ``record`` asks it for its own record of the true flight (JSON lines).
@@ -42,22 +47,28 @@ def run_session(scenario: Scenario, *, connect: str | None = None, speedup: floa
                 options: RunOptions | None = None, out_dir: Path | None = None,
                 progress: Callable[[Progress], None] | None = None, record: Path | None = None,
                 picture: bool = True, on_mock: Callable[[Any], None] | None = None,
-                connect_timeout_s: float = 10.0) -> SessionOutcome:
-    """Run the loop once and write the outputs; never raises for a run-time failure (it is reported)."""
+                connect_timeout_s: float = 10.0, lockstep: bool | None = None) -> SessionOutcome:
+    """Run the loop once and write the outputs; never raises for a run-time failure (it is reported).
+
+    ``lockstep`` (default: with the bundled mock, i.e. without ``connect``) steps the mock's clock from
+    the loop; ``speedup`` is then unused.
+    """
     from uavnav.runner.link_vehicle import LinkVehicle
 
     opt = options or RunOptions()
+    lockstep = connect is None if lockstep is None else lockstep
     mock = None
     vehicle = None
     url = connect
-    effective_speedup = speedup if connect is None else 1.0
+    effective_speedup = speedup if connect is None and not lockstep else 1.0
     try:
         if connect is None:
             from sitl_mock.process import MockStartError, start_mock
 
             try:
                 mock = start_mock(flavor=opt.flavour, speedup=speedup, home=mock_home(scenario),
-                                  record=str(record) if record else None)
+                                  record=str(record) if record else None,
+                                  extra_args=["--lockstep"] if lockstep else None)
             except MockStartError as exc:
                 raise LinkError(f"could not start the bundled SITL mock: {exc}") from exc
             url = mock.gcs_url
@@ -65,7 +76,8 @@ def run_session(scenario: Scenario, *, connect: str | None = None, speedup: floa
                 on_mock(mock)
         assert url is not None
         vehicle = LinkVehicle.connect(url, speedup=effective_speedup, speed_m_s=scenario.uav.speed_m_s,
-                                      timeout_s=connect_timeout_s)
+                                      timeout_s=connect_timeout_s, lockstep=lockstep,
+                                      lockstep_step_s=opt.tick_s)
         if connect is not None:
             opt = _with_flavour(opt, vehicle.v.flavour)
         runner = SearchAndCapture(scenario, vehicle, opt, progress=progress)

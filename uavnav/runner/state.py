@@ -87,11 +87,13 @@ class Stats:
     uploads: int = 0
     upload_items: int = 0
     upload_wall_s: float = 0.0
+    upload_world_s: float = 0.0       # world time the uploads took (measured, or modelled in lockstep)
     repositions: int = 0
     planned_length_m: float = 0.0
     fro_appeared: int = 0
     planned_turns: int = 0
     plan_wall_s: float = 0.0
+    plan_world_s: float = 0.0         # world time the plans took (measured, or modelled in lockstep)
     replan_reasons: dict[str, int] = field(default_factory=dict)
 
     def replan(self, reason: str) -> None:
@@ -118,8 +120,8 @@ class FlightState:
     guided_enu_m: np.ndarray | None = None                 # the last GUIDED target, while it is flown
     handover: tuple[np.ndarray, np.ndarray, float] | None = None   # see flight.Flight.start_point
     mission_end_enu_m: np.ndarray | None = None
-    plan_wall_ema_s: float = 0.5                           # wall seconds a plan takes
-    upload_s_per_item: float = 0.02                        # wall; refined by every upload
+    plan_s_ema: float = 0.5                    # world seconds a plan takes (runner.latency)
+    upload_s_per_item: float = 0.02            # world seconds per uploaded item; refined by every upload
 
 
 @dataclass

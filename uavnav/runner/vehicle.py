@@ -3,7 +3,7 @@
 The runner speaks to the vehicle only through :class:`VehicleIO`; :mod:`uavnav.runner.link_vehicle`
 implements it over uavnav.link (pymavlink) for the bundled mock or any PX4 / ArduPilot. The vehicle's
 telemetry is the truth about where the UAV is; its clock (``time_boot_ms``) is the world's clock, so the
-world and the vehicle stay in step at any simulator speed-up.
+world and the vehicle stay in step at any simulator speed-up, and in lockstep.
 """
 
 from __future__ import annotations
@@ -44,6 +44,18 @@ class VehicleIO(Protocol):
     @property
     def speedup(self) -> float:
         """Simulated seconds per wall second (1.0 for a real vehicle); sizes wall-clock timeouts."""
+        ...
+
+    @property
+    def lockstep(self) -> bool:
+        """True when the vehicle's clock advances only when the runner lets it (the bundled mock in
+        lockstep, the unit tests' fake): then the runner's own work takes no world time unless it
+        says so with :meth:`spend`."""
+        ...
+
+    def spend(self, world_s: float) -> None:
+        """Let ``world_s`` of the vehicle's time pass (lockstep: the modelled time a plan or an upload
+        takes, flown meanwhile; otherwise nothing: that time passed by itself)."""
         ...
 
     def latest(self) -> Telemetry:

@@ -1,7 +1,8 @@
 """A small in-process kinematic vehicle for the loop's unit tests (the integration tests fly the mock).
 
-It implements uavnav.runner.vehicle.VehicleIO with a deterministic clock: simulated time advances by
-``dt_s`` each time the runner waits for a report, so a test is exactly repeatable and needs no network.
+It implements uavnav.runner.vehicle.VehicleIO with a deterministic clock (lockstep): simulated time
+advances by ``dt_s`` each time the runner waits for a report, and by what it spends planning and
+uploading, so a test is exactly repeatable and needs no network.
 Missions are flown item by item (takeoff, waypoints, loiter, RTL) at the commanded speed; GUIDED goes
 straight to the last reposition target.
 """
@@ -39,6 +40,15 @@ class FakeVehicle:
     @property
     def speedup(self) -> float:
         return 1.0
+
+    @property
+    def lockstep(self) -> bool:
+        return True
+
+    def spend(self, world_s: float) -> None:
+        for _ in range(round(world_s / self.dt)):
+            self._advance()
+            self._pending.append(self._report())
 
     # --- VehicleIO ---------------------------------------------------------------------------------
     def latest(self) -> Telemetry:

@@ -198,7 +198,7 @@ def test_a_replan_far_from_the_block_hands_over_along_the_old_path() -> None:
     # expected to take 3.5 s of flight: the new path starts 28 + 12.8 + 2 m along the old one, round
     # the corner, and is reached from wherever the vehicle then is along the old path, never across
     run, v = _recorded_runner_at([20.0, 20.0, 12.0], [8.0, 0.0, 0.0])
-    run.state.flight.plan_wall_ema_s = 3.5          # the fake's speed-up is 1
+    run.state.flight.plan_s_ema = 3.5
     run.state.flight.upload_s_per_item = 0.0
     old = np.array([[10.0, 20.0, 12.0], [60.0, 20.0, 12.0], [60.0, 90.0, 12.0]])
     far = run.ctx.grid.enu_to_cell(np.array([[60.0, 85.0, 12.0]]))
