@@ -10,6 +10,8 @@ then (:meth:`Flight.start_point`); :meth:`Flight.lead_in` joins the new path to 
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from uavnav.geo import GeoOrigin
@@ -188,10 +190,21 @@ class Flight:
         if here is None:
             here = self.newest()[0]
         handover, self.s.flight.handover = self.s.flight.handover, None
-        if handover is not None:
-            ahead, cum, d = handover
-            return handover_lead_in(here, ahead, cum, d, path)
-        return stop_lead_in(occ, self.ctx.grid, here, stop, path, self.ctx.opt.lead_in_straight_deg)
+        if handover is None:
+            return stop_lead_in(occ, self.ctx.grid, here, stop, path, self.ctx.opt.lead_in_straight_deg)
+        ahead, cum, d = handover
+        led = handover_lead_in(here, ahead, cum, d, path)
+        # The hand-over trusts that the vehicle is on the old path, whose legs were checked. Where it
+        # is not (it flew something else while the plan took long: the real PX4 was 70 m off it once,
+        # and the lead-in cut the corner of a known building), the legs from here to the new path are
+        # checked now, and if they do not keep the margin it brakes and the caller plans again.
+        n_lead = len(led.path_enu_m) - len(path.path_enu_m) + 1
+        if n_lead >= 2 and not self.ctx.margins.legs_keep_margin(led.path_enu_m[:n_lead + 1]):
+            self.brake()
+            return dataclasses.replace(path, reached=False,
+                                       message="the vehicle is off the old path and the way back to "
+                                               "the new one is not clear; braking")
+        return led
 
     def count_plan(self, path: PlannedPath) -> None:
         st = self.s.stats

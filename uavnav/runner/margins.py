@@ -9,6 +9,7 @@ world's truth (that is the referee's).
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -96,6 +97,19 @@ class Margins:
             if aim is not None:
                 return aim
         return None
+
+    def legs_keep_margin(self, polyline_enu_m: np.ndarray, tolerance_m: float = 0.1) -> bool:
+        """Does every leg of the polyline keep the safety margin from known obstacles, or, for a leg that
+        starts inside the margin, come no nearer than its start (it can only be left)? Sampled every
+        0.5 m."""
+        known = self.known.occupancy
+        m = self.safety_margin_m
+        pts = np.asarray(polyline_enu_m, dtype=float)
+        for a, b in itertools.pairwise(pts):
+            need = min(m, float(clearance_m(known, self.grid, a, m + 1.0)[0])) - tolerance_m
+            if segment_clearance_m(known, self.grid, a, b, m + 1.0, step_m=0.5) < need:
+                return False
+        return True
 
     def straight_flight_is_clear(self, pos_enu_m: np.ndarray, stop_enu_m: np.ndarray,
                                  aim_enu_m: np.ndarray) -> bool:
