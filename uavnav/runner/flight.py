@@ -178,8 +178,20 @@ class Flight:
             near = arc_points(ahead, cum, 0.0, min(d + opt.hold_range_m, cum[-1]))
             if self.ctx.margins.near_new_cells(near, new_cells):
                 return self.brake()
+        # It flies on to the start and stops there: a plan that takes longer than expected leaves it
+        # waiting at the start, not flying on blind into what made the replan (the real ArduCopter,
+        # planning 3x slower than its estimate on a loaded machine, flew into the new cube). The
+        # straight line there keeps the margin, or it goes only to the end of the leg it is on.
+        here = self.newest()[0]
+        start = arc_points(ahead, cum, d, d)[-1]
+        if not self.ctx.margins.legs_keep_margin(np.vstack([here, start])):
+            d = min(d, float(cum[1]))
+            start = arc_points(ahead, cum, d, d)[-1]
+            if not self.ctx.margins.legs_keep_margin(np.vstack([here, start])):
+                return self.brake()
+        self.goto(start)
         self.s.flight.handover = (ahead, cum, d)
-        return arc_points(ahead, cum, d, d)[-1]
+        return start
 
     def lead_in(self, occ: np.ndarray, stop: np.ndarray, path: PlannedPath,
                 here: np.ndarray | None = None) -> PlannedPath:

@@ -203,8 +203,10 @@ def test_a_replan_far_from_the_block_hands_over_along_the_old_path() -> None:
     old = np.array([[10.0, 20.0, 12.0], [60.0, 20.0, 12.0], [60.0, 90.0, 12.0]])
     far = run.ctx.grid.enu_to_cell(np.array([[60.0, 85.0, 12.0]]))
     start = run.flight.start_point(old, far)
-    assert v.sent == []                                        # no brake
     assert start == pytest.approx([60.0, 22.8, 12.0])
+    # no brake: it flies on to the start (the straight line there keeps the margin) and would wait
+    # there if the plan took longer than expected
+    assert len(v.sent) == 1 and run.state.flight.guided_enu_m == pytest.approx(start)
     occ = run.ctx.margins.planning_occ()
     new = _path([start, start + np.array([-20.0, 10.0, 0.0])])
     here = np.array([45.0, 20.0, 12.0])                        # not yet at the corner
@@ -217,8 +219,10 @@ def test_a_replan_far_from_the_block_hands_over_along_the_old_path() -> None:
     assert lead[:2] == pytest.approx(np.array([here, start]))
     # a block within the hold range of that start: it brakes first
     near = run.ctx.grid.enu_to_cell(np.array([[60.0, 40.0, 12.0]]))
-    run.flight.start_point(old, near)
-    assert len(v.sent) == 1 and run.state.flight.handover is None
+    sent = len(v.sent)
+    stop = run.flight.start_point(old, near)
+    assert len(v.sent) == sent + 1 and run.state.flight.handover is None
+    assert stop == pytest.approx(start)      # the GUIDED target it is already stopping at
 
 
 class _DeafToTheFirstStart(FakeVehicle):
