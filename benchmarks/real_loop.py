@@ -53,7 +53,7 @@ def one(kind: str, scenario, speedup: float, reports_dir: Path | None, run: int)
         "min_known_obstacle_m": tot.get("min_known_obstacle_distance_m"),
         "min_obstacle_m": tot.get("min_obstacle_distance_m"), "sim_time_s": r.get("sim_time_s"),
         "wall_s": round(wall, 1), "loop_wall_s": r.get("wall_time_s"), "plans": tot.get("plans"),
-        "plan_wall_s": tot.get("plan_wall_s"), "uploads": tot.get("uploads"),
+        "plan_world_s": tot.get("plan_world_s"), "uploads": tot.get("uploads"),
         "reports": tot.get("reports"), "message": r.get("message"),
     }
 
