@@ -23,7 +23,7 @@ from typing import Any
 
 from pymavlink.dialects.v20 import common as mav
 
-from uavnav.errors import CommandRejected, LinkError, LinkTimeout, MissionError
+from uavnav.errors import CommandRejected, LinkError, LinkTimeout, MissionError, MissionRejected
 from uavnav.link.vehicle import Vehicle
 from uavnav.mission import Mission
 from uavnav.mission.mission import Flavour
@@ -230,10 +230,22 @@ class LinkVehicle:
                 self._pause(self.takeoff_retry_s)
                 self._check_alive()
 
+    # a vehicle that answers a whole transfer with the generic error (the real PX4 under a loaded
+    # machine, now and then, at seq 0) holds its old mission: the same upload is tried again this often
+    TRANSIENT_REJECT_TRIES = 3
+
     def upload_mission(self, mission: Mission) -> UploadStats:
         self._check_alive()
         t0 = time.monotonic()
-        rep = self.v.upload_mission(mission, verify=True)
+        for attempt in range(1, self.TRANSIENT_REJECT_TRIES + 1):
+            try:
+                rep = self.v.upload_mission(mission, verify=True)
+                break
+            except MissionRejected as exc:
+                if exc.result != mav.MAV_MISSION_ERROR or attempt == self.TRANSIENT_REJECT_TRIES:
+                    raise
+                log.warning("upload answered %s; trying again (%d/%d)", exc, attempt,
+                            self.TRANSIENT_REJECT_TRIES)
         if not rep.verified:
             raise MissionError("the vehicle does not hold the mission that was sent (read-back differs)")
         return UploadStats(sum(rep.counts.values()), time.monotonic() - t0)
