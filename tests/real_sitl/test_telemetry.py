@@ -38,3 +38,26 @@ def test_wait_ready_asks_for_telemetry_on_arducopter(real_ardupilot: Any) -> Non
     assert got["home"] is not None
     assert got["landed"] == MAV.MAV_LANDED_STATE_ON_GROUND
     assert got["arm"] == MAV.MAV_RESULT_ACCEPTED, got["texts"]
+
+
+def _reboot(url: str) -> dict[str, Any]:
+    with Vehicle.connect(url) as v:
+        v.wait_ready(30.0)
+        assert v.requests is not None
+        rounds = v.requests.rounds
+        got: dict[str, Any] = {"reboot": v.command_result(MAV.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN, 1)}
+        # it comes back with a fresh clock and none of the streams asked for: uavnav sees the restart
+        # (a heartbeat gap, the clock going back), asks again, and the vehicle gets ready again
+        v.telemetry.wait_for(lambda t: t.reboots >= 1 or t.link_drops >= 1, 60.0, "the restart")
+        v.wait_ready(60.0)
+        got["rounds"] = v.requests.rounds - rounds
+        v.telemetry.wait_for(lambda t: t.reboots >= 1, 10.0, "the fresh clock")
+        got["reboots"] = v.telemetry.reboots
+        return got
+
+
+def test_telemetry_is_asked_for_again_after_arducopter_reboots(real_ardupilot: Any) -> None:
+    got = real_ardupilot.call(_reboot, real_ardupilot.url)
+    assert got["reboot"] == MAV.MAV_RESULT_ACCEPTED
+    assert got["rounds"] >= 1
+    assert got["reboots"] >= 1     # the reports that came back carry the rebooted vehicle's clock
