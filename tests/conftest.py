@@ -66,8 +66,8 @@ def _real(kind: str) -> Iterator[Any]:
     from tests import autopilots
 
     path, env = _firmware(kind)
-    if path is None:  # reached only through getfixturevalue in a test not named in _needs
-        raise RuntimeError(f"this test needs {env}; request the real_{kind} fixture directly")
+    if path is None:  # reached only through getfixturevalue in a test _needs did not see: skip too
+        pytest.skip(autopilots.skip_reason(env))
     if not path.exists():
         pytest.fail(f"{env}={path}: no such file")
     ap = autopilots.ardupilot(path) if kind == "ardupilot" else autopilots.px4(path)

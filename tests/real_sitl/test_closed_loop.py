@@ -46,9 +46,11 @@ def _landed(url: str, timeout_s: float) -> bool:
         return False
 
 
-@pytest.mark.parametrize("kind", ["px4", "ardupilot"])
-def test_the_loop_captures_a_target_keeps_the_margin_and_lands(kind: str,
+# the parameter's name is what tests/conftest.py reads to skip a test whose firmware is not named
+@pytest.mark.parametrize("real_firmware", ["px4", "ardupilot"])
+def test_the_loop_captures_a_target_keeps_the_margin_and_lands(real_firmware: str,
                                                                request: pytest.FixtureRequest) -> None:
+    kind = real_firmware
     ap = request.getfixturevalue(f"real_{kind}")
     sc = one_target_scenario()
     out = ap.call(run_session, sc, connect=ap.url, options=RunOptions(), picture=False)
