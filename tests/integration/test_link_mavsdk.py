@@ -56,7 +56,7 @@ def test_mavsdk_refusal_is_translated(sitl_mock) -> None:
 @pytest.mark.parametrize(("url", "expected"), [
     ("udpout:127.0.0.1:14550", "udpout://127.0.0.1:14550"), ("udpin:0.0.0.0:14540", "udpin://0.0.0.0:14540"),
     ("tcp:127.0.0.1:5760", "tcpout://127.0.0.1:5760"), ("tcpin:127.0.0.1:5760", "tcpin://127.0.0.1:5760"),
-    ("/dev/ttyUSB0,921600", "serial:///dev/ttyUSB0:921600"), ("udpin://:14540", "udpin://:14540"),
+    ("/dev/ttyUSB0,921600", "serial:///dev/ttyUSB0:921600"), ("udpin://:14540", "udpin://0.0.0.0:14540"),
 ])
 def test_mavsdk_urls(url: str, expected: str) -> None:
     assert mavsdk_url(url) == expected

@@ -32,6 +32,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from uavnav.errors import ConfigError, LinkError, LinkTimeout
 from uavnav.link.framing import FrameReader, encode, fast_encodable
+from uavnav.link.urls import no_answer_hint, pymavlink_url
 from uavnav.mission.mission import Flavour
 
 log = logging.getLogger(__name__)
@@ -99,6 +100,7 @@ def parse_signing_key(key: str | bytes) -> bytes:
 
 def _open_transport(url: str, baud: int, source_system: int, source_component: int) -> Any:
     """pymavlink transport for ``url`` (serial: ``/dev/ttyX``, ``/dev/ttyX,BAUD``, ``serial:DEV:BAUD``)."""
+    url = pymavlink_url(url, baud=baud)  # either spelling (MAVSDK's too), checked before any socket opens
     if url.startswith("serial:"):
         device, _, rate = url[len("serial:"):].partition(":")
         if rate:
@@ -201,7 +203,7 @@ class MavConnection:
         except ConfigError:
             raise
         except Exception as exc:  # pymavlink raises bare OSError / SerialException / socket.error
-            raise LinkError(f"cannot open {url}: {exc}") from exc
+            raise LinkError(f"cannot open {url}: {exc}; {no_answer_hint(url)}") from exc
         conn = cls(transport, url, source_system=source_system, source_component=source_component,
                    heartbeat_hz=heartbeat_hz)
         if key is not None:
@@ -411,7 +413,8 @@ class MavConnection:
         with self.subscribe(on_heartbeat, ("HEARTBEAT",)):
             if not got.wait(timeout_s):
                 who = f"system {target_system}" if target_system is not None else "any vehicle"
-                raise LinkTimeout(f"no HEARTBEAT from {who} on {self.url} within {timeout_s:g} s")
+                raise LinkTimeout(f"no HEARTBEAT from {who} on {self.url} within {timeout_s:g} s; "
+                                  f"{no_answer_hint(self.url)}")
         self.identity = found[0]
         log.info("vehicle on %s: system %d component %d, %s", self.url, self.identity.system_id,
                  self.identity.component_id, self.identity.flavour)

@@ -11,20 +11,19 @@ from __future__ import annotations
 
 import asyncio
 import logging
-import re
 import time
 from collections.abc import Sequence
 from dataclasses import replace
 from typing import Any
 
 from uavnav.errors import (
-    ConfigError,
     LinkError,
     LinkTimeout,
     MissionError,
     MissionRejected,
     MissionVerifyError,
 )
+from uavnav.link import urls
 from uavnav.link.connection import MAV
 from uavnav.link.plan import PlanProgress, PlanUploadReport, plan_flavour
 from uavnav.link.wire import MISSION_TYPE_NAMES
@@ -41,19 +40,9 @@ log = logging.getLogger(__name__)
 
 
 def mavsdk_url(url: str) -> str:
-    """A pymavlink connection string as MAVSDK spells it (``udpout:H:P`` → ``udpout://H:P``,
+    """``url`` in pymavlink or MAVSDK spelling as MAVSDK takes it (``udpout:H:P`` → ``udpout://H:P``,
     ``tcp:H:P`` → ``tcpout://H:P``, ``/dev/ttyUSB0,57600`` → ``serial:///dev/ttyUSB0:57600``)."""
-    if "://" in url:
-        return url
-    m = re.fullmatch(r"(udpin|udpout|udp|tcp|tcpin):([^:]*):(\d+)", url)
-    if m:
-        scheme = {"udp": "udpin", "tcp": "tcpout"}.get(m[1], m[1])
-        return f"{scheme}://{m[2] or '0.0.0.0'}:{m[3]}"
-    m = re.fullmatch(r"(?:serial:)?(/[^,:]+)[,:]?(\d*)", url)
-    if m:
-        return f"serial://{m[1]}:{m[2] or 57600}"
-    raise ConfigError(f"cannot express {url!r} as a MAVSDK connection URL", field="--connect",
-                      expected="udpin:/udpout:/tcp:/tcpin:HOST:PORT or a serial device")
+    return urls.mavsdk_url(url)
 
 
 def _route_mavsdk_log() -> None:
@@ -128,7 +117,8 @@ class MavsdkMissions:
                 await mavsdk.add_any_connection(murl)
                 system = await mavsdk.first_autopilot(timeout_s=timeout_s)
                 if system is None:
-                    raise LinkTimeout(f"MAVSDK found no autopilot on {murl} within {timeout_s:g} s")
+                    raise LinkTimeout(f"MAVSDK found no autopilot on {murl} within {timeout_s:g} s; "
+                                      f"{urls.no_answer_hint(murl)}")
                 autopilot = await system.autopilot_type()
                 name = str(getattr(autopilot, "name", autopilot)).upper()
                 return system, Flavour.ARDUPILOT if "ARDU" in name else Flavour.PX4
