@@ -50,7 +50,7 @@ def test_upload_download_clear_round_trip_with_json(mock, tmp_path: Path) -> Non
 
     wpl = tmp_path / "back.waypoints"
     r = uavnav("download", "--connect", mock.gcs_url, "--out", str(wpl))
-    assert r.returncode == 0 and "40 mission items" in r.stdout
+    assert r.returncode == 0 and "39 mission items" in r.stdout  # 40 on the wire: seq 0 is home
     assert compare_missions(mission, load_mission(wpl), "ardupilot") == []
 
     r = uavnav("clear", "--connect", mock.gcs_url, "--mission-type", "all", "--json")

@@ -27,6 +27,7 @@ COMMANDS = (
     ("upload", "uavnav.cli.mission_cmds", "upload a .plan or .waypoints mission to a vehicle and verify it"),
     ("download", "uavnav.cli.mission_cmds", "download the vehicle's mission into a .plan or .waypoints file"),
     ("clear", "uavnav.cli.mission_cmds", "clear the vehicle's mission (or fence / rally points)"),
+    ("fly", "uavnav.cli.fly_cmds", "fly a mission: upload FILE (optional), arm, AUTO, follow it to the end"),
     ("run", "uavnav.cli.run_cmds", "fly the search-and-capture loop on a scenario"),
     ("demo", "uavnav.cli.run_cmds", "search and capture three targets on the bundled SITL mock"),
 )
@@ -82,7 +83,11 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     levels = (logging.WARNING, logging.INFO, logging.DEBUG)
     level = logging.ERROR if args.quiet else levels[min(args.verbose, 2)]
-    logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
+    from uavnav.cli.logs import StderrNow
+
+    handler = StderrNow()
+    handler.setFormatter(logging.Formatter("%(levelname)s %(name)s: %(message)s"))
+    logging.basicConfig(level=level, handlers=[handler])
     if not getattr(args, "func", None):
         parser.print_help()
         return EXIT_BAD_INPUT

@@ -45,8 +45,9 @@ def _retries(text: str) -> int:
 
 def _link_args(p: argparse.ArgumentParser, *, backend: bool = True) -> None:
     p.add_argument("--connect", required=True, metavar="URL",
-                   help="pymavlink connection string: udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT, "
-                        "tcpin:HOST:PORT, or a serial device such as /dev/ttyUSB0,57600")
+                   help="where the vehicle is, in pymavlink or MAVSDK spelling: udpin:0.0.0.0:14540 = "
+                        "udpin://0.0.0.0:14540 (PX4 SITL), tcp:127.0.0.1:5760 (ArduPilot SITL), "
+                        "udpout:HOST:PORT, tcpin:HOST:PORT, /dev/ttyUSB0,57600 = serial:///dev/ttyUSB0:57600")
     p.add_argument("--baud", type=int, default=57600, help="serial baud rate (default 57600)")
     if backend:
         p.add_argument("--backend", choices=BACKENDS, default="pymavlink",
@@ -82,7 +83,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                        description="Read the mission (and fence and rally points) from the vehicle at "
                                    "--connect and write them to --out (format from its suffix).")
     _link_args(p)
-    p.add_argument("--out", required=True, metavar="FILE", help=".plan or .waypoints file to write")
+    p.add_argument("--out", required=True, metavar="FILE",
+                   help=".plan or .waypoints file to write; - = stdout: a table on a terminal (like "
+                        "MAVProxy's wp list), QGC WPL 110 text when piped")
     p.add_argument("--mission-type", choices=TYPE_CHOICES, default="all",
                    help="which lists to download (default all; .waypoints holds the mission only)")
     p.set_defaults(func=cmd_download)
@@ -126,7 +129,8 @@ def _progress(args: argparse.Namespace) -> Iterator[Any]:
         def update(phase: str, done: int, total: int) -> None:
             if phase not in tasks:
                 tasks[phase] = bar.add_task(phase, total=max(total, 1))
-            bar.update(tasks[phase], completed=done if total else 1, total=max(total, 1))
+            bar.update(tasks[phase], completed=done if total else 1, total=max(total, 1),
+                       description=phase if total else f"{phase} (none)")
         yield update
 
 
@@ -181,9 +185,12 @@ def cmd_upload(args: argparse.Namespace) -> int:
         if not path.is_file():
             raise ConfigError("no such file", source=args.file, expected="a .plan or .waypoints file")
         mission = load_mission(path)
-        types = [t for t in _types(args.mission_type) if t == 0 or mission.items_of(t)]
-        if args.mission_type not in ("all", "mission") and not mission.items_of(types[0]):
-            raise ConfigError(f"{args.file} has no {args.mission_type} items", field="--mission-type")
+        wanted = _types(args.mission_type)
+        if args.mission_type not in ("all", "mission") and not mission.items_of(wanted[0]):
+            raise ConfigError(f"the file has no {args.mission_type} items", source=args.file,
+                              field="--mission-type", expected="--mission-type mission or all, or a .plan "
+                              f"file with a {'geoFence' if wanted[0] == 1 else 'rallyPoints'} section")
+        types = [t for t in wanted if t == 0 or mission.items_of(t)]
         t0 = time.monotonic()
         with _open(args) as target, _progress(args) as progress:
             kw: dict[str, Any] = {"verify": not args.no_verify, "progress": progress, "mission_types": types}
@@ -194,8 +201,8 @@ def cmd_upload(args: argparse.Namespace) -> int:
     except UavnavError as exc:
         return _failure(args, exc)
     counts = {MISSION_TYPE_NAMES[t]: n for t, n in report.counts.items()}
-    what = ", ".join(f"{n} {name} items" for name, n in counts.items())
     check = "verified by read-back" if report.verified else "NOT verified (--no-verify)"
+    what = _what(mission, report.counts, report.flavour)
     _emit(args, {"ok": True, "command": "upload", "file": args.file, "connect": args.connect,
                  "backend": args.backend, "counts": counts, "verified": report.verified,
                  "flavour": report.flavour, "rounds": report.rounds, "elapsed_s": round(elapsed, 3),
@@ -205,30 +212,72 @@ def cmd_upload(args: argparse.Namespace) -> int:
     return 0
 
 
-def cmd_download(args: argparse.Namespace) -> int:
+def _counts(mission: Any, types: list[int]) -> dict[str, int]:
+    """Items per list as on the wire (ArduPilot's mission list includes its home slot)."""
     from uavnav.link.wire import MISSION_TYPE_NAMES
-    from uavnav.mission import save_mission
 
+    return {MISSION_TYPE_NAMES[t]: len(mission.items_of(t)) for t in types}
+
+
+def _what(mission: Any, counts: dict[int, int], flavour: Any) -> str:
+    """``19 mission items (+ home slot 0), 5 fence items``: what the file holds, not the wire count."""
+    from uavnav.cli.listing import count_text
+    from uavnav.mission.mission import Flavour
+
+    parts = []
+    for t, n in counts.items():
+        if t == 0:
+            home = Flavour(flavour).reserves_home and n > 0
+            text = count_text(n - 1 if home else n, "mission item")
+            parts.append(text + " (+ home slot 0)" if home else text)
+        else:
+            parts.append(count_text(n, "fence item" if t == 1 else "rally point"))
+    return ", ".join(parts)
+
+
+def cmd_download(args: argparse.Namespace) -> int:
+    from uavnav.cli.listing import mission_summary, mission_table
+    from uavnav.mission import save_mission
+    from uavnav.mission.formats.wpl import mission_to_wpl_text
+
+    to_stdout = args.out == "-"
     try:
         out = Path(args.out)
         types = _types(args.mission_type)
-        if out.suffix.lower() != ".plan" and types != [0]:
-            types = [0]  # WPL files hold the mission only
-        if out.parent and not out.parent.exists():
+        table = to_stdout and sys.stdout.isatty()
+        if to_stdout and args.json:
+            raise ConfigError("--out - prints the mission on stdout, and so does --json", field="--out",
+                              expected="--out FILE with --json")
+        if not table and (to_stdout or out.suffix.lower() != ".plan") and types != [0]:
+            types = [0]  # WPL holds the mission only
+        if not to_stdout and out.parent and not out.parent.exists():
             raise ConfigError("directory does not exist", source=str(out.parent), field="--out")
         t0 = time.monotonic()
         with _open(args) as target, _progress(args) as progress:
             mission = target.download_mission(mission_types=types, progress=progress)
-        save_mission(mission, out)
+        if not to_stdout:
+            save_mission(mission, out)
         elapsed = time.monotonic() - t0
     except UavnavError as exc:
         return _failure(args, exc)
-    counts = {MISSION_TYPE_NAMES[t]: len(mission.items_of(t)) for t in types}
-    what = ", ".join(f"{n} {name} items" for name, n in counts.items())
-    _emit(args, {"ok": True, "command": "download", "out": str(out), "connect": args.connect,
+    if table:
+        from rich.console import Console
+
+        Console().print(mission_table(mission, f"{args.connect}: {mission_summary(mission)}"))
+        return 0
+    if to_stdout:
+        sys.stdout.write(mission_to_wpl_text(mission))
+        sys.stdout.flush()
+    where = "stdout" if to_stdout else str(out)
+    counts = _counts(mission, types)
+    text = f"downloaded {mission_summary(mission)} from {args.connect} into {where} in {elapsed:.2f} s"
+    if to_stdout:  # stdout holds the mission: the report goes to stderr
+        if not args.quiet:
+            print(text, file=sys.stderr)
+        return 0
+    _emit(args, {"ok": True, "command": "download", "out": where, "connect": args.connect,
                  "backend": args.backend, "counts": counts, "flavour": str(mission.flavour),
-                 "elapsed_s": round(elapsed, 3)},
-          f"downloaded {what} from {args.connect} into {out} in {elapsed:.2f} s")
+                 "elapsed_s": round(elapsed, 3)}, text)
     return 0
 
 

@@ -21,8 +21,18 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, help="planner and world seed (default: the scenario's)")
     p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                    help="planner parameter, e.g. max_evals=6000 (repeatable)")
-    p.add_argument("--out", metavar="JSON", help="write the plan here")
-    p.add_argument("--png", metavar="PNG", help="draw the world with the smoothed path here")
+    p.add_argument("--out", metavar="JSON",
+                   help="write the plan (raw path, smoothed curve, waypoints) as JSON")
+    p.add_argument("--mission", metavar="FILE",
+                   help="write the smoothed path as a mission to fly: FILE.plan (QGroundControl) or "
+                        "FILE.waypoints (QGC WPL 110), then `uavnav upload FILE --connect URL`")
+    p.add_argument("--flavour", "--flavor", choices=("ardupilot", "px4"), default="ardupilot",
+                   help="mission numbering for --mission (ArduPilot reserves seq 0 for home; default "
+                        "ardupilot; uploads convert to the vehicle's own)")
+    p.add_argument("--end", choices=("rtl", "land", "loiter"), default="rtl",
+                   help="what the --mission does after the last waypoint (default rtl)")
+    p.add_argument("--png", metavar="PNG",
+                   help="draw the world with the raw path, smoothed path and waypoints")
     p.add_argument("--json", action="store_true", help="print the plan summary as JSON")
     p.set_defaults(func=cmd_plan)
 
@@ -68,10 +78,46 @@ def plan_document(sp: ScenarioPlan) -> dict[str, Any]:
     return doc
 
 
+MISSION_SUFFIXES = (".plan", ".waypoints", ".txt", ".mission")
+
+
+def _check_outputs(args: argparse.Namespace) -> None:
+    """Before planning (which takes seconds): --out is JSON, --mission a mission file."""
+    if args.out and Path(args.out).suffix.lower() in MISSION_SUFFIXES:
+        raise ConfigError(f"{args.out!r} is a mission file name, but --out writes uavnav's plan JSON",
+                          source="<args>", field="--out", expected=f"--mission {args.out} for a mission to "
+                          "upload, or --out NAME.json")
+    if args.mission and Path(args.mission).suffix.lower() not in MISSION_SUFFIXES:
+        raise ConfigError(f"{args.mission!r}", source="<args>", field="--mission",
+                          expected="a .plan or .waypoints file name (the suffix picks the format)")
+
+
+def write_plan_mission(scenario: Any, sp: ScenarioPlan, out: str | Path, *, flavour: str = "ardupilot",
+                       end: str = "rtl") -> Any:
+    """The smoothed path of ``sp`` as a mission file, with the builder the runner uses: takeoff over the
+    start, the scenario's speed, one waypoint per smoothed waypoint, then ``end``. The planned home is
+    the ground below the start cell. Returns the Mission written."""
+    from uavnav.geo import GeoOrigin
+    from uavnav.mission import write_path_mission
+
+    if sp.smooth is None or not sp.result.reached:
+        raise ConfigError(f"no path to the goal ({sp.result.message})", source=scenario.source,
+                          field="--mission", expected="a plan that reaches the goal")
+    origin = scenario.origin
+    start = scenario.grid.cell_to_enu(scenario.uav.start_cell)
+    lat, lon, _ = origin.to_geodetic([start[0], start[1], 0.0])
+    home = GeoOrigin(float(lat), float(lon), origin.alt_m)
+    waypoints = sp.smooth.waypoints_enu_m
+    takeoff = None if waypoints[0][2] >= 1.0 else scenario.uav.takeoff_alt_m
+    return write_path_mission(waypoints, origin, out, flavour=flavour, home=home, takeoff_alt_m=takeoff,
+                              speed_m_s=scenario.uav.speed_m_s, end=end)
+
+
 def cmd_plan(args: argparse.Namespace) -> int:
     from uavnav.planning.api import plan_scenario
     from uavnav.world.scenario import load_scenario, resolve_scenario_path
 
+    _check_outputs(args)
     scenario = load_scenario(resolve_scenario_path(args.scenario))
     world = scenario.build_world(args.seed)
     sp = plan_scenario(scenario, world=world, algorithm=args.algo, seed=args.seed,
@@ -79,6 +125,9 @@ def cmd_plan(args: argparse.Namespace) -> int:
     doc = plan_document(sp)
     if args.out:
         Path(args.out).write_text(json.dumps(doc, indent=1))
+    mission = None
+    if args.mission:
+        mission = write_plan_mission(scenario, sp, args.mission, flavour=args.flavour, end=args.end)
     if args.png:
         from uavnav.viz import save_world_png
 
@@ -98,4 +147,9 @@ def cmd_plan(args: argparse.Namespace) -> int:
         if sp.smooth is not None:
             print(f"  smoothed: {len(sp.smooth.waypoints_enu_m)} mission waypoints, "
                   f"{sp.smooth.length_m:.1f} m, collision-free: {sp.smooth.collision_free}")
+        if mission is not None:
+            from uavnav.cli.listing import mission_summary
+
+            print(f"  mission: {args.mission}, {mission_summary(mission)}; fly it with "
+                  f"`uavnav upload {args.mission} --connect URL`")
     return 0 if r.reached else 1

@@ -1,6 +1,6 @@
 """Missions: wire items and the one item <-> MISSION_ITEM_INT codec (items.py), the Mission container
-(mission.py), the path -> mission builder (builder.py), .plan / WPL files (formats/), and readback
-comparison (compare.py).
+(mission.py), the path -> mission builder (builder.py), path -> mission file in one call (export.py),
+.plan / WPL files (formats/), and readback comparison (compare.py).
 
 The names below are imported on first use (PEP 562), so ``uavnav.mission.items`` — all the link's wire
 level needs — does not pull in numpy through the builder and the comparison.
@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Any
 
 _HOME = {
     "MissionBuilder": "builder", "MissionEnd": "builder", "mission_from_path": "builder",
-    "Difference": "compare", "compare_missions": "compare",
+    "Difference": "compare", "compare_missions": "compare", "write_path_mission": "export",
     "load_mission": "formats", "save_mission": "formats",
     "MissionItem": "items",
     "FenceCircle": "mission", "FencePolygon": "mission", "Flavour": "mission", "HomePosition": "mission",
@@ -23,12 +23,13 @@ _HOME = {
 __all__ = [
     "Difference", "FenceCircle", "FencePolygon", "Flavour", "HomePosition", "Mission", "MissionBuilder",
     "MissionEnd", "MissionItem", "RallyPoint", "compare_missions", "convert_flavour", "load_mission",
-    "mission_from_path", "save_mission",
+    "mission_from_path", "save_mission", "write_path_mission",
 ]
 
 if TYPE_CHECKING:
     from uavnav.mission.builder import MissionBuilder, MissionEnd, mission_from_path
     from uavnav.mission.compare import Difference, compare_missions
+    from uavnav.mission.export import write_path_mission
     from uavnav.mission.formats import load_mission, save_mission
     from uavnav.mission.items import MissionItem
     from uavnav.mission.mission import (

@@ -1,0 +1,167 @@
+"""``uavnav fly``: upload a mission file (optional), arm, fly it in AUTO and follow it to the end.
+
+Exit codes: 0 the mission completed (and, when it ends in RTL or LAND, the vehicle is down and disarmed),
+1 it did not (time limit, link lost, a refused command), 2 bad input, 130 interrupted: on Ctrl-C or
+SIGTERM the vehicle is commanded to ``--on-abort`` (RTL by default) and the command says so.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import signal
+import sys
+import time
+from collections.abc import Callable
+from typing import Any
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from uavnav.errors import ConfigError, LinkTimeout, UavnavError
+
+ABORT_ACTIONS = ("rtl", "hold", "land")
+_ENDS_ON_GROUND = (mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH, mavlink.MAV_CMD_NAV_LAND)
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add ``uavnav fly`` to the ``uavnav`` parser."""
+    from uavnav.cli.mission_cmds import _link_args, _positive
+
+    p = sub.add_parser("fly", help="fly a mission: upload FILE (optional), arm, AUTO, follow it to the end",
+                       description="Upload FILE (verified) if given, wait until the vehicle is ready to arm, "
+                                   "start the mission and follow it item by item until it completes (and, "
+                                   "for an RTL or LAND end, until the vehicle has landed and disarmed).")
+    p.add_argument("file", metavar="FILE", nargs="?",
+                   help=".plan or .waypoints mission to upload first (default: fly what the vehicle holds)")
+    _link_args(p, backend=False)
+    p.add_argument("--wait-ready", type=_positive, default=60.0, metavar="S",
+                   help="wait this long for a GPS fix, home and the pre-arm checks (default 60)")
+    p.add_argument("--max-time", type=_positive, default=900.0, metavar="S",
+                   help="give up after this many wall seconds of flight and command --on-abort (900)")
+    p.add_argument("--on-abort", choices=ABORT_ACTIONS, default="rtl",
+                   help="what the vehicle is told on Ctrl-C, SIGTERM or --max-time (default rtl)")
+    p.set_defaults(func=cmd_fly)
+
+
+def _abort(vehicle: Any, action: str) -> str:
+    """Command the safe state; returns what was done, for the one line the user reads."""
+    try:
+        if action == "rtl":
+            vehicle.return_to_launch()
+        elif action == "land":
+            vehicle.land()
+        else:
+            vehicle.set_mode("LOITER" if str(vehicle.flavour) == "ardupilot" else "HOLD")
+    except UavnavError as exc:
+        return f"commanding {action.upper()} FAILED ({exc}): take control of the vehicle"
+    return f"commanded {action.upper()}"
+
+
+def _follow(vehicle: Any, last_seq: int, ends_on_ground: bool, max_time_s: float,
+            show: Callable[[int, int, Any], None] | None) -> str:
+    """Wait until the mission is done; returns how it ended ("completed" or why not)."""
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < max_time_s:
+        p = vehicle.mission_progress()
+        tel = vehicle.telemetry
+        if show is not None:
+            show(max(p.current_seq, 0), last_seq, tel.position)
+        if vehicle.conn.closed:
+            return "the link closed"
+        done = (p.last_reached_seq is not None and p.last_reached_seq >= last_seq) or \
+            p.state == mavlink.MISSION_STATE_COMPLETE
+        if done and (not ends_on_ground or not vehicle.armed):
+            return "completed"
+        time.sleep(0.2)
+    return f"not completed within --max-time {max_time_s:g} s"
+
+
+def cmd_fly(args: argparse.Namespace) -> int:
+    from uavnav.cli.listing import mission_summary
+    from uavnav.cli.mission_cmds import _config
+    from uavnav.link.vehicle import Vehicle
+    from uavnav.mission import load_mission
+
+    mission = None
+    if args.file:
+        mission = load_mission(args.file)
+        if not mission.nav_items:
+            raise ConfigError("the mission is empty", source=args.file, expected="a mission with items")
+    say = (lambda text: None) if args.quiet else (lambda text: print(text, file=sys.stderr))
+    vehicle = Vehicle.connect(args.connect, timeout_s=args.connect_timeout, signing_key=args.signing_key,
+                              baud=args.baud, config=_config(args))
+    stop: list[str] = []
+
+    def on_term(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, on_term)
+    started = False
+    try:
+        if mission is not None:
+            vehicle.upload_mission(mission, verify=True, wait_ready_s=args.wait_ready)
+            say(f"uploaded {mission_summary(mission)} (verified)")
+        held = vehicle.download_mission()
+        if not held.nav_items:
+            raise ConfigError("the vehicle holds no mission", field="FILE",
+                              expected="a mission file to upload, or `uavnav upload FILE` first")
+        last_seq = held.items[-1].seq
+        ends_on_ground = held.items[-1].command in _ENDS_ON_GROUND
+        vehicle.wait_ready(args.wait_ready)
+        # from the first item: after a flown mission the vehicle's current item is its last one, and
+        # ArduCopter refuses AUTO on the ground unless the current item is a takeoff
+        vehicle.set_current(held.nav_items[0].seq)
+        vehicle.start_mission()
+        started = True
+        say(f"flying {mission_summary(held)} on {args.connect}")
+        with _bar(args, last_seq) as show:
+            how = _follow(vehicle, last_seq, ends_on_ground, args.max_time, show)
+        if how != "completed":
+            stop.append(_abort(vehicle, args.on_abort))
+            say(f"uavnav fly: mission {how}; {stop[-1]}")
+            return 1
+        say("mission completed" + (", landed and disarmed" if ends_on_ground else ""))
+        return 0
+    except KeyboardInterrupt:
+        if started:
+            say(f"uavnav fly: interrupted; {_abort(vehicle, args.on_abort)}")
+        else:
+            say("uavnav fly: interrupted before the mission started; nothing commanded")
+        return 130
+    except LinkTimeout as exc:
+        if started:
+            raise LinkTimeout(f"{exc}; {_abort(vehicle, args.on_abort)}") from exc
+        raise
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        vehicle.close()
+
+
+class _bar:
+    """A one-line progress bar on stderr (item n of N, height); nothing without a terminal or with -q."""
+
+    def __init__(self, args: argparse.Namespace, last_seq: int) -> None:
+        self.enabled = not args.quiet and sys.stderr.isatty()
+        self.last_seq = last_seq
+
+    def __enter__(self) -> Callable[[int, int, Any], None] | None:
+        if not self.enabled:
+            return None
+        from rich.console import Console
+        from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+        self._progress = Progress(TextColumn("mission item {task.completed:>3.0f} of {task.total:.0f}"),
+                                  BarColumn(), TextColumn("{task.fields[alt]}"), TimeElapsedColumn(),
+                                  console=Console(stderr=True))
+        self._progress.__enter__()
+        task = self._progress.add_task("fly", total=self.last_seq, alt="")
+
+        def show(seq: int, last: int, position: Any) -> None:
+            alt = "" if position is None or not math.isfinite(position.rel_alt_m) \
+                else f"{position.rel_alt_m:5.1f} m above home"
+            self._progress.update(task, completed=seq, alt=alt)
+        return show
+
+    def __exit__(self, *exc: object) -> None:
+        if self.enabled:
+            self._progress.__exit__(None, None, None)
