@@ -1,11 +1,15 @@
-"""3D pictures of a world (matplotlib, Agg backend: no display needed).
+"""Pictures of a world (matplotlib, Agg backend: no display needed): a 3D view and a top-down map side by
+side, a legend with full names outside both.
 
-Colours follow the paper's figures: green UAV, red static target, yellow moving target, blue
-time-varying target, black dynamic obstacles, grey cuboids (FIO) and small grey cubes (FRO). Axes are
-ENU metres from the scenario origin.
+Colours follow the paper's figures where it has them: green UAV, red static target, yellow moving target,
+blue time-varying target, black dynamic obstacles; buildings (the paper's FIO, fixed individual
+obstacles) slate grey, the random obstacles that appear at run time (FRO) tan, random blocks of a density
+fill light blue. Obstacles are drawn faint and paths on top, so a path through a dense map stays visible.
+Axes are ENU metres from the scenario origin; lines are cut where they leave the world's box.
 
-Reusable by the other parts of the stack: :func:`draw_world` onto any 3D axes, then :func:`draw_paths`
-for planned paths, flown tracks or target tracks; or :func:`save_world_png` for the whole figure.
+Reusable by the other parts of the stack: :func:`draw_world` / :func:`draw_world_top` onto any axes, then
+:func:`draw_paths` for planned paths, flown tracks or target tracks and :func:`draw_points` for
+waypoints or captures; or :func:`save_world_png` for the whole figure.
 """
 
 from __future__ import annotations
@@ -20,6 +24,7 @@ matplotlib.use("Agg")   # before pyplot: never needs a display
 
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.collections import PolyCollection
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
 if TYPE_CHECKING:
@@ -33,11 +38,24 @@ COLOURS = {
     "moving": "gold",
     "time_varying": "blue",
     "dynamic": "black",
-    "fio": "grey",
-    "fill": "darkgrey",
-    "fro": "dimgrey",
+    "fio": "slategrey",
+    "fill": "lightsteelblue",
+    "fro": "tan",
 }
-PATH_COLOURS = ("tab:purple", "tab:cyan", "tab:orange", "tab:pink", "tab:brown", "tab:olive")
+NAMES = {
+    "fio": "building (fixed obstacle, FIO)",
+    "fill": "random block (density fill)",
+    "fro": "random obstacle (appears in flight, FRO)",
+    "dynamic": "moving obstacle",
+    "static": "static target",
+    "moving": "moving target",
+    "time_varying": "time-varying target",
+    "uav": "UAV start",
+}
+# Paths (planned, flown) and tracks (targets, estimates) draw from palettes that share no colour with each
+# other or with the markers above, so "flown" never looks like a track estimate.
+PATH_COLOURS = ("darkviolet", "deepskyblue", "darkorange", "deeppink", "saddlebrown")
+TRACK_COLOURS = ("tab:olive", "tab:cyan", "tab:pink", "teal", "tab:brown", "navy", "salmon", "darkkhaki")
 
 # The 6 faces of a unit cube as corner indices into _CORNERS.
 _CORNERS = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [0, 0, 1], [1, 0, 1], [1, 1, 1], [0, 1, 1]],
@@ -45,6 +63,7 @@ _CORNERS = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [0, 0, 1], [1, 
 _FACES = np.array([[0, 1, 2, 3], [4, 5, 6, 7], [0, 1, 5, 4], [2, 3, 7, 6], [1, 2, 6, 5], [0, 3, 7, 4]])
 
 PathsArg = Mapping[str, np.ndarray] | Sequence[np.ndarray] | None
+StylesArg = Mapping[str, Mapping[str, Any]] | None
 
 
 def cuboid_faces(cuboids: Sequence[CuboidSpec], cell_size_m: float) -> np.ndarray:
@@ -55,6 +74,27 @@ def cuboid_faces(cuboids: Sequence[CuboidSpec], cell_size_m: float) -> np.ndarra
     size = np.array([c.size_cells for c in cuboids], float) * cell_size_m
     corners = lo[:, None, :] + _CORNERS[None, :, :] * size[:, None, :]      # (N, 8, 3)
     return corners[:, _FACES, :].reshape(-1, 4, 3)
+
+
+def _footprints(cuboids: Sequence[CuboidSpec], cell_size_m: float) -> np.ndarray:
+    """(N, 4, 2) east/north rectangles of cell blocks, for the top-down view."""
+    if not cuboids:
+        return np.zeros((0, 4, 2))
+    lo = (np.array([c.min_cell for c in cuboids], float)[:, :2] - 0.5) * cell_size_m
+    size = np.array([c.size_cells for c in cuboids], float)[:, :2] * cell_size_m
+    unit = np.array([[0, 0], [1, 0], [1, 1], [0, 1]], float)
+    return lo[:, None, :] + unit[None, :, :] * size[:, None, :]
+
+
+def _obstacle_layers(world: World, t: float, show_fro: bool, show_fill: bool,
+                     show_future_fro: bool) -> list[tuple[str, Sequence[CuboidSpec], float]]:
+    """(kind, cuboids, 3D alpha), bottom layer first."""
+    layers: list[tuple[str, Sequence[CuboidSpec], float]] = [("fio", world.fio, 0.22)]
+    if show_fill and world.fill_blocks:
+        layers.append(("fill", world.fill_blocks, 0.2))
+    if show_fro and world.fro:
+        layers.append(("fro", [c.cube for c in world.fro if show_future_fro or c.appear_s <= t], 0.3))
+    return layers
 
 
 def _add_cuboids(ax: Any, cuboids: Sequence[CuboidSpec], cell_size_m: float, colour: str, alpha: float,
@@ -77,14 +117,58 @@ def _as_named(paths: PathsArg, prefix: str) -> list[tuple[str, np.ndarray]]:
     return [(f"{prefix} {i + 1}", np.asarray(v, float).reshape(-1, 3)) for i, v in enumerate(paths)]
 
 
-def draw_paths(ax: Any, paths: PathsArg, *, kind: str = "path", colours: Sequence[str] = PATH_COLOURS,
-               linewidth: float = 1.8) -> None:
-    """Draw ENU-metre polylines: ``kind="path"`` solid (planned), ``"track"`` dashed (flown / target)."""
-    ls = "-" if kind == "path" else "--"
+def clip_to_box(pts: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """``pts`` (N, 3) with the points outside the box [lo, hi] set to NaN: matplotlib breaks the line
+    there instead of drawing it out of the picture (3D axes do not clip)."""
+    out = np.array(pts, dtype=float, copy=True)
+    outside = ((out < lo) | (out > hi)).any(axis=1)
+    out[outside] = np.nan
+    return out
+
+
+def _box(world: World) -> tuple[np.ndarray, np.ndarray]:
+    half = world.cell_size_m / 2
+    return np.full(3, -half), np.asarray(world.grid.extent_m, float) - half
+
+
+def draw_paths(ax: Any, paths: PathsArg, *, kind: str = "path", colours: Sequence[str] | None = None,
+               linewidth: float | None = None, styles: StylesArg = None, world: World | None = None,
+               top_down: bool = False, label: bool = True) -> None:
+    """Draw ENU-metre polylines: ``kind="path"`` solid (planned, flown), ``"track"`` dashed (targets,
+    estimates), each with a start circle and an end square. ``styles`` overrides matplotlib keywords per
+    name; with ``world`` the lines are cut at its box; ``top_down`` draws east/north on a 2D axes."""
+    colours = colours or (PATH_COLOURS if kind == "path" else TRACK_COLOURS)
+    base = {"ls": "-" if kind == "path" else "--", "lw": linewidth or (2.2 if kind == "path" else 1.3)}
     for i, (name, pts) in enumerate(_as_named(paths, kind)):
-        if len(pts):
-            ax.plot(pts[:, 0], pts[:, 1], pts[:, 2], ls=ls, lw=linewidth, color=colours[i % len(colours)],
-                    label=name, zorder=5)
+        if not len(pts):
+            continue
+        if world is not None:
+            pts = clip_to_box(pts, *_box(world))
+        style = {**base, "zorder": 5, "color": colours[i % len(colours)], **(styles or {}).get(name, {})}
+        mark_ends = style.pop("ends", True)  # styles may say ends=False
+        coords = (pts[:, 0], pts[:, 1]) if top_down else (pts[:, 0], pts[:, 1], pts[:, 2])
+        ax.plot(*coords, label=name if label else None, **style)
+        ends = pts[np.isfinite(pts).all(axis=1)]
+        if len(ends) > 1 and mark_ends:
+            for point, marker in ((ends[0], "o"), (ends[-1], "s")):
+                xyz = point[:2] if top_down else point
+                ax.plot(*[[v] for v in xyz], marker=marker, ms=5, ls="", color=style["color"], mec="k",
+                        mew=0.5, zorder=6)
+
+
+def draw_points(ax: Any, points: Mapping[str, np.ndarray] | None, *, top_down: bool = False,
+                label: bool = True) -> None:
+    """Marked positions (ENU metres): mission waypoints, captures... Each name gets its own marker."""
+    markers = (("D", "white", 22), ("*", "crimson", 140), ("P", "orange", 50), ("X", "magenta", 50))
+    for i, (name, pts) in enumerate((points or {}).items()):
+        p = np.asarray(pts, float).reshape(-1, 3)
+        if not len(p):
+            continue
+        m, c, size = markers[i % len(markers)]
+        coords = (p[:, 0], p[:, 1]) if top_down else (p[:, 0], p[:, 1], p[:, 2])
+        kw = {} if top_down else {"depthshade": False}
+        ax.scatter(*coords, marker=m, s=size, c=c, edgecolors="k", linewidths=0.7, zorder=9,
+                   label=name if label else None, **kw)
 
 
 def draw_world(ax: Any, world: World, *, t_s: float | None = None, uav_pos_enu_m: np.ndarray | None = None,
@@ -92,7 +176,7 @@ def draw_world(ax: Any, world: World, *, t_s: float | None = None, uav_pos_enu_m
                show_future_fro: bool = False) -> None:
     """Draw ``world`` at time ``t_s`` (default: its current time) on a 3D axes.
 
-    Obstacles get zorder 1, markers 3-8, paths 5: with ``ax.computed_zorder = False`` (as
+    Obstacles get zorder 1, markers 3-9, paths 5-6: with ``ax.computed_zorder = False`` (as
     :func:`world_figure` sets) paths and targets stay visible through dense obstacles.
 
     ``uav_pos_enu_m`` defaults to the scenario start. ``known`` additionally marks the cells the UAV
@@ -100,26 +184,14 @@ def draw_world(ax: Any, world: World, *, t_s: float | None = None, uav_pos_enu_m
     """
     t = world.time_s if t_s is None else t_s
     cs = world.cell_size_m
-    _add_cuboids(ax, world.fio, cs, COLOURS["fio"], 0.35, edge="dimgrey", label="FIO")
-    if show_fill and world.fill_blocks:
-        _add_cuboids(ax, world.fill_blocks, cs, COLOURS["fill"], 0.25, label="random blocks")
-    if show_fro and world.fro:
-        cubes = [c.cube for c in world.fro if show_future_fro or c.appear_s <= t]
-        _add_cuboids(ax, cubes, cs, COLOURS["fro"], 0.55, label="FRO")
+    for kind, cuboids, alpha in _obstacle_layers(world, t, show_fro, show_fill, show_future_fro):
+        _add_cuboids(ax, cuboids, cs, COLOURS[kind], alpha, edge="dimgrey" if kind == "fio" else None,
+                     label=NAMES[kind])
     if world.dynamic:
         d = world.dynamic_positions_enu_m(t)
         ax.scatter(d[:, 0], d[:, 1], d[:, 2], c=COLOURS["dynamic"], s=14, depthshade=False,
-                   label="dynamic obstacle", zorder=3)
-    labelled: set[str] = set()
-    names = {"static": "static target", "moving": "moving target", "time_varying": "time-varying target"}
-    for g in world.targets:
-        p = g.position_enu_m(t)
-        present = g.present(t)
-        lab = names[g.kind] if g.kind not in labelled else None
-        labelled.add(g.kind)
-        ax.scatter([p[0]], [p[1]], [p[2]], s=60, depthshade=False, edgecolors="k", linewidths=0.6,
-                   c=COLOURS[g.kind] if present else "none", label=lab, zorder=6)
-        ax.text(p[0], p[1], p[2], f" {g.id}", fontsize=6, zorder=7)
+                   label=NAMES["dynamic"], zorder=3)
+    _draw_targets(ax, world, t, top_down=False)
     if known is not None:
         k = np.argwhere(known.occupancy & ~world.fio_occupancy)
         if len(k):
@@ -127,38 +199,101 @@ def draw_world(ax: Any, world: World, *, t_s: float | None = None, uav_pos_enu_m
             ax.scatter(e[:, 0], e[:, 1], e[:, 2], s=1, c="tab:red", alpha=0.3, label="known (sensed)",
                        zorder=2)
     u = world.start_enu_m if uav_pos_enu_m is None else np.asarray(uav_pos_enu_m, float)
-    ax.scatter([u[0]], [u[1]], [u[2]], s=80, c=COLOURS["uav"], edgecolors="k", depthshade=False, label="UAV",
-               zorder=8)
-    ext = world.grid.extent_m
-    half = cs / 2
-    ax.set_xlim(-half, ext[0] - half)
-    ax.set_ylim(-half, ext[1] - half)
-    ax.set_zlim(-half, ext[2] - half)
+    ax.scatter([u[0]], [u[1]], [u[2]], s=80, c=COLOURS["uav"], edgecolors="k", depthshade=False,
+               label=NAMES["uav"] if uav_pos_enu_m is None else "UAV", zorder=8)
+    lo, hi = _box(world)
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.set_zlim(lo[2], hi[2])
     ax.set_xlabel("east [m]")
     ax.set_ylabel("north [m]")
     ax.set_zlabel("up [m]")
-    ax.set_box_aspect(tuple(ext))
+    ax.set_box_aspect(tuple(world.grid.extent_m))
+
+
+def _draw_targets(ax: Any, world: World, t: float, *, top_down: bool) -> None:
+    labelled: set[str] = set()
+    for g in world.targets:
+        p = g.position_enu_m(t)
+        present = g.present(t)
+        lab = None if g.kind in labelled else NAMES[g.kind] + ("" if present else " (hollow: absent now)")
+        labelled.add(g.kind)
+        face = COLOURS[g.kind] if present else "none"
+        if top_down:
+            ax.scatter([p[0]], [p[1]], s=60, edgecolors="k", linewidths=0.6, c=face, label=lab, zorder=7)
+            ax.annotate(g.id, (p[0], p[1]), xytext=(4, 4), textcoords="offset points", fontsize=7, zorder=7)
+        else:
+            ax.scatter([p[0]], [p[1]], [p[2]], s=60, depthshade=False, edgecolors="k", linewidths=0.6,
+                       c=face, label=lab, zorder=6)
+            ax.text(p[0], p[1], p[2], f" {g.id}", fontsize=6, zorder=7)
+
+
+def draw_world_top(ax: Any, world: World, *, t_s: float | None = None, show_fro: bool = True,
+                   show_fill: bool = True, show_future_fro: bool = False) -> None:
+    """The world from above on a 2D axes (east right, north up): obstacle footprints (darker where
+    taller), moving obstacles, targets and the UAV start, at time ``t_s``."""
+    t = world.time_s if t_s is None else t_s
+    cs = world.cell_size_m
+    top = float(world.grid.extent_m[2])
+    # buildings last: from above they stand over the small cubes around them
+    for kind, cuboids, _ in _obstacle_layers(world, t, show_fro, show_fill, show_future_fro)[::-1]:
+        rects = _footprints(cuboids, cs)
+        if not len(rects):
+            continue
+        heights = np.array([(c.min_cell[2] + c.size_cells[2]) * cs for c in cuboids])
+        alpha = 0.7 + 0.3 * np.clip(heights / top, 0, 1) if kind == "fio" else 0.4
+        ax.add_collection(PolyCollection(rects, facecolors=COLOURS[kind], alpha=alpha,
+                                         edgecolors="dimgrey" if kind == "fio" else "none", linewidths=0.4,
+                                         zorder=1))
+    if world.dynamic:
+        d = world.dynamic_positions_enu_m(t)
+        ax.scatter(d[:, 0], d[:, 1], c=COLOURS["dynamic"], s=12, zorder=3)
+    _draw_targets(ax, world, t, top_down=True)
+    u = world.start_enu_m
+    ax.scatter([u[0]], [u[1]], s=80, c=COLOURS["uav"], edgecolors="k", zorder=8)
+    lo, hi = _box(world)
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.set_aspect("equal")
+    ax.set_xlabel("east [m]")
+    ax.set_ylabel("north [m]")
+    ax.set_title("from above", fontsize=9)
+    ax.grid(alpha=0.3)
 
 
 def world_figure(world: World, *, paths: PathsArg = None, tracks: PathsArg = None, title: str | None = None,
                  t_s: float | None = None, elev: float = 28.0, azim: float = -60.0,
+                 points: Mapping[str, np.ndarray] | None = None, styles: StylesArg = None,
                  **draw_kw: Any) -> Any:
-    """A new figure with the world, planned ``paths`` (solid) and ``tracks`` (dashed), ENU metres."""
-    fig = plt.figure(figsize=(8, 7))
-    ax = fig.add_subplot(projection="3d")
+    """A new figure: the 3D world and the top-down map side by side, planned or flown ``paths`` (solid),
+    target ``tracks`` (dashed) and marked ``points`` on both, one legend to the right of them."""
+    fig = plt.figure(figsize=(14.5, 6.2))
+    ax = fig.add_axes((-0.01, 0.02, 0.43, 0.9), projection="3d")
     ax.computed_zorder = False      # obstacles behind, paths and markers on top: readable, not exact depth
     draw_world(ax, world, t_s=t_s, **draw_kw)
-    draw_paths(ax, paths, kind="path")
-    draw_paths(ax, tracks, kind="track", colours=PATH_COLOURS[::-1])
+    draw_paths(ax, paths, kind="path", styles=styles, world=world)
+    draw_paths(ax, tracks, kind="track", styles=styles, world=world)
+    draw_points(ax, points)
     ax.view_init(elev=elev, azim=azim)
+    top = fig.add_axes((0.47, 0.1, 0.28, 0.78))
+    top_kw = {k: v for k, v in draw_kw.items() if k in ("show_fro", "show_fill", "show_future_fro")}
+    draw_world_top(top, world, t_s=t_s, **top_kw)
+    draw_paths(top, paths, kind="path", styles=styles, world=world, top_down=True, label=False)
+    draw_paths(top, tracks, kind="track", styles=styles, world=world, top_down=True, label=False)
+    draw_points(top, points, top_down=True, label=False)
     t = world.time_s if t_s is None else t_s
-    ax.set_title(title or f"{world.scenario.name}  (t = {t:.0f} s, seed {world.seed})", fontsize=10)
-    ax.legend(loc="upper left", fontsize=7, markerscale=0.8)
+    fig.suptitle(title or f"{world.scenario.name}  (t = {t:.0f} s, seed {world.seed})", fontsize=11)
+    handles, labels = ax.get_legend_handles_labels()
+    if paths or tracks:
+        handles.append(plt.Line2D([], [], marker="o", ls="", color="grey", mec="k", mew=0.5))
+        labels.append("start of a line (end: square)")
+    fig.legend(handles, labels, loc="center left", bbox_to_anchor=(0.77, 0.5), fontsize=8, frameon=False,
+               markerscale=0.9)
     return fig
 
 
 def save_world_png(world: World, path: str | Path, *, paths: PathsArg = None, tracks: PathsArg = None,
-                   title: str | None = None, dpi: int = 110, **kw: Any) -> Path:
+                   title: str | None = None, dpi: int = 100, **kw: Any) -> Path:
     """Draw the world (see :func:`world_figure`) and write it as a PNG; returns the path written."""
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -131,10 +131,14 @@ def cmd_plan(args: argparse.Namespace) -> int:
     if args.png:
         from uavnav.viz import save_world_png
 
-        paths = {f"{sp.result.algorithm} (raw)": sp.result.path * sp.cell_size_m}
+        raw = f"raw {sp.result.algorithm} path (grid cells)"
+        paths = {raw: sp.result.path * sp.cell_size_m}
+        styles = {raw: {"lw": 1.2, "ls": ":", "marker": ".", "ms": 4, "zorder": 7}}  # over the smoothed
+        points = {}
         if sp.smooth is not None:
-            paths["smoothed"] = sp.smooth.curve_enu_m
-        save_world_png(world, args.png, paths=paths,
+            paths["smoothed path (Catmull-Rom)"] = sp.smooth.curve_enu_m
+            points["mission waypoints"] = sp.smooth.waypoints_enu_m
+        save_world_png(world, args.png, paths=paths, points=points, styles=styles,
                        title=f"{scenario.name}: {sp.result.algorithm}, {sp.result.message}")
     r = sp.result
     if args.json:

@@ -1,0 +1,45 @@
+"""The pictures' rules that a glance would miss: lines cut at the world's box, palettes that never share a
+colour, a legend outside the axes with full names, both panels drawn."""
+
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import given
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+from uavnav import viz
+from uavnav.world import load_scenario
+from uavnav.world.scenario import resolve_scenario_path
+
+
+@given(arrays(float, st.tuples(st.integers(1, 30), st.just(3)), elements=st.floats(-50, 150)))
+def test_clip_keeps_exactly_the_points_inside_the_box(pts: np.ndarray) -> None:
+    lo, hi = np.zeros(3), np.full(3, 100.0)
+    out = viz.clip_to_box(pts, lo, hi)
+    inside = ((pts >= lo) & (pts <= hi)).all(axis=1)
+    np.testing.assert_array_equal(out[inside], pts[inside])
+    assert np.isnan(out[~inside]).all()
+
+
+def test_palettes_share_no_colour_with_each_other_or_the_markers() -> None:
+    used = [*viz.PATH_COLOURS, *viz.TRACK_COLOURS, *viz.COLOURS.values()]
+    assert len(set(used)) == len(used)
+
+
+def test_figure_has_a_3d_and_a_top_down_panel_and_an_outside_legend(tmp_path) -> None:
+    w = load_scenario(resolve_scenario_path("map5")).build_world()
+    far = np.array([[10.0, 10, 10], [60, 60, 20], [400, 60, 20]])  # leaves the 128 m box
+    fig = viz.world_figure(w, paths={"flown": far}, tracks={"T2 estimate": far[::-1]},
+                           points={"capture": far[1:2]})
+    try:
+        ax3d, top = fig.axes
+        assert ax3d.name == "3d" and top.name == "rectilinear"
+        (legend,) = fig.legends
+        labels = [t.get_text() for t in legend.get_texts()]
+        assert "building (fixed obstacle, FIO)" in labels and "flown" in labels and "capture" in labels
+        assert legend.get_window_extent().x0 >= top.get_window_extent().x1  # beside, not over, the map
+        drawn = [line for line in top.get_lines() if len(line.get_xdata()) == 3]
+        assert len(drawn) == 2 and all(np.isnan(line.get_xdata()).sum() == 1 for line in drawn)  # cut
+    finally:
+        viz.plt.close(fig)
