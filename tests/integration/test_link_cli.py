@@ -90,6 +90,7 @@ def test_no_vehicle_exits_1_naming_the_url(tmp_path: Path) -> None:
     finally:
         s.close()
     assert r.returncode == 1 and url in r.stderr and "HEARTBEAT" in r.stderr
+    assert "is the autopilot running" in r.stderr and "tcp:127.0.0.1:5760" in r.stderr  # what to check
 
 
 @pytest.mark.parametrize(("args", "needle"), [
@@ -106,3 +107,48 @@ def test_bad_input_exits_2_with_a_clear_message(tmp_path: Path, args: list[str],
     r = uavnav(*[a.format(dir=tmp_path) for a in args])
     assert r.returncode == 2, (r.stdout, r.stderr)
     assert needle in r.stderr and "Traceback" not in r.stderr
+
+
+@pytest.mark.parametrize(("args", "needle"), [
+    (["upload", "{dir}/x.plan", "--connect", "udpout:127.0.0.1:9", "--mission-type", "fence"],
+     "no fence items"),
+    (["download", "--connect", "udpout:127.0.0.1:99999", "--out", "{dir}/x.plan"], "port '99999'"),
+    (["download", "--connect", "udpout://:14550", "--out", "{dir}/x.plan"], "no host"),
+    (["upload", "{dir}/x.plan", "--connect", "tcp://127.0.0.1:70000"], "port '70000'"),
+    (["plan", "map5", "--out", "{dir}/p.plan"], "--mission {dir}/p.plan"),
+    (["plan", "map5", "--mission", "{dir}/p.json"], "--mission"),
+])
+def test_bad_input_in_process_is_one_line_exit_2(tmp_path: Path, capsys, args: list[str],
+                                                  needle: str) -> None:
+    from uavnav.cli import main
+
+    save_mission(mission_of(5, "px4"), tmp_path / "x.plan")
+    assert main([a.format(dir=tmp_path) for a in args]) == 2
+    err = capsys.readouterr().err
+    assert needle.format(dir=tmp_path) in err and len(err.strip().splitlines()) == 1
+
+
+def test_plan_to_mission_to_vehicle_and_back(tmp_path: Path, capsys) -> None:
+    """The walkthrough: plan a mission file, upload it, list it (WPL on a pipe), fly it to the end."""
+    from sitl_mock.process import MockProcess
+    from uavnav.cli import main
+
+    plan = tmp_path / "m.plan"
+    assert main(["-q", "plan", "map5", "--mission", str(plan)]) == 0
+    mission = load_mission(plan)
+    assert [i.command for i in mission.nav_items][:2] == [22, 178] and mission.nav_items[-1].command == 20
+    n = len(mission.nav_items)
+    m = MockProcess(flavor="ardupilot", speedup=100, gps_delay_s=0.2).start()
+    try:
+        url = m.gcs_url.replace("udpout:", "udpout://")  # the MAVSDK spelling works on pymavlink too
+        assert main(["upload", str(plan), "--connect", url, "--wait-ready", "20"]) == 0
+        assert f"uploaded {n} mission items (+ home slot 0)" in capsys.readouterr().out
+        assert main(["download", "--connect", m.gcs_url, "--out", "-"]) == 0
+        out, err = capsys.readouterr()
+        lines = out.splitlines()
+        assert lines[0] == "QGC WPL 110" and len(lines) == 1 + 1 + n  # header, home, the items
+        assert f"downloaded {n} mission items" in err
+        assert main(["fly", "--connect", m.gcs_url, "--max-time", "60"]) == 0
+        assert "mission completed, landed and disarmed" in capsys.readouterr().err
+    finally:
+        m.stop()

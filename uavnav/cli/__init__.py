@@ -105,3 +105,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         # `uavnav show --json | head`: the reader left; not our failure, and no traceback at exit.
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return EXIT_OK
+    except OSError as exc:
+        if exc.filename is None:
+            raise
+        # a path the user gave that cannot be made or written (--out-dir /proc/x, a read-only --out)
+        if args.verbose >= 2:
+            logging.exception("uavnav error")
+        print(f"uavnav {args.command}: error: {exc.filename}: {exc.strerror or exc} (expected a path this "
+              "user can write)", file=sys.stderr)
+        return EXIT_BAD_INPUT

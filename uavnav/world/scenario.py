@@ -263,13 +263,14 @@ def shipped_scenarios() -> list[Path]:
 
 
 def resolve_scenario_path(name_or_path: str | Path) -> Path:
-    """A path as given if it exists, else a shipped scenario by name (``map5`` or ``map5.toml``)."""
+    """A path as given if it exists, else a shipped scenario by name (``map5``, ``map5.toml`` or, from any
+    directory, ``missions/map5.toml``)."""
     p = Path(name_or_path)
     if p.exists():
         return p
     stem = p.name[:-5] if p.name.endswith(".toml") else p.name
     shipped = MISSIONS_DIR / f"{stem}.toml"
-    if p.parent == Path(".") and shipped.exists():
+    if p.parent in (Path("."), Path("missions")) and shipped.exists():
         return shipped
     names = ", ".join(q.stem for q in shipped_scenarios()) or "none found"
     raise ConfigError("no such file", source=str(name_or_path), field="<file>",
@@ -277,8 +278,9 @@ def resolve_scenario_path(name_or_path: str | Path) -> Path:
 
 
 def load_scenario(path: str | Path) -> Scenario:
-    """Read and check a scenario file; ConfigError (naming file, field, expected) on any bad input."""
-    p = Path(path)
+    """Read and check a scenario file, or a shipped one by name (``"map5"``; see resolve_scenario_path);
+    ConfigError (naming file, field, expected) on any bad input."""
+    p = Path(path) if Path(path).exists() else resolve_scenario_path(path)
     source = str(path)
     try:
         raw = p.read_bytes()
