@@ -1,11 +1,22 @@
-"""The README's Quick start is the contract with users and with CI: keep them the same."""
+"""The README is the contract with users and with CI.
+
+- Its Quick start has the two commands, and CI runs the test command exactly.
+- Every ```python block of README.md and docs/*.md runs as written, from a directory that is not the
+  repository (so no example leans on relative paths), the blocks of one page in order in one namespace
+  (a page may build on its earlier blocks). Examples that need a vehicle start the bundled mock
+  themselves and stop it.
+"""
 
 from __future__ import annotations
 
 import re
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parent.parent
+PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+_BLOCK = re.compile(r"^```python\n(.*?)^```", flags=re.S | re.M)
 
 
 def _quick_start_commands() -> list[str]:
@@ -24,3 +35,28 @@ def test_quick_start_has_exactly_two_commands() -> None:
 def test_ci_runs_the_readme_test_command_exactly() -> None:
     ci_lines = (ROOT / ".ci" / "run").read_text().splitlines()
     assert _quick_start_commands()[1] in ci_lines
+
+
+def python_blocks(page: Path) -> list[tuple[int, str]]:
+    """(line number, code) of every ```python block of ``page``."""
+    text = page.read_text(encoding="utf-8")
+    return [(text.count("\n", 0, m.start()) + 2, m.group(1)) for m in _BLOCK.finditer(text)]
+
+
+def test_the_readme_has_runnable_examples() -> None:
+    assert len(python_blocks(ROOT / "README.md")) >= 4
+
+
+@pytest.mark.timeout(120)
+@pytest.mark.parametrize("page", [p for p in PAGES if python_blocks(p)], ids=lambda p: p.name)
+def test_python_blocks_run_as_written(page: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                      capsys: pytest.CaptureFixture[str]) -> None:
+    monkeypatch.chdir(tmp_path)
+    namespace: dict[str, object] = {"__name__": f"{page.stem}_examples"}
+    for line, code in python_blocks(page):
+        where = f"{page.relative_to(ROOT)}:{line}"
+        try:
+            exec(compile(code, where, "exec"), namespace)
+        except Exception as exc:  # name the block, not this test's line
+            pytest.fail(f"the python block at {where} does not run: {type(exc).__name__}: {exc}")
+    capsys.readouterr()
