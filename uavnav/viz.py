@@ -55,7 +55,7 @@ NAMES = {
 # Paths (planned, flown) and tracks (targets, estimates) draw from palettes that share no colour with each
 # other or with the markers above, so "flown" never looks like a track estimate.
 PATH_COLOURS = ("darkviolet", "deepskyblue", "darkorange", "deeppink", "saddlebrown")
-TRACK_COLOURS = ("tab:olive", "tab:cyan", "tab:pink", "teal", "tab:brown", "navy", "salmon", "darkkhaki")
+TRACK_COLOURS = ("tab:olive", "tab:cyan", "tab:pink", "navy", "tab:brown", "teal", "salmon", "darkkhaki")
 
 # The 6 faces of a unit cube as corner indices into _CORNERS.
 _CORNERS = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [0, 0, 1], [1, 0, 1], [1, 1, 1], [0, 1, 1]],
@@ -134,9 +134,10 @@ def _box(world: World) -> tuple[np.ndarray, np.ndarray]:
 def draw_paths(ax: Any, paths: PathsArg, *, kind: str = "path", colours: Sequence[str] | None = None,
                linewidth: float | None = None, styles: StylesArg = None, world: World | None = None,
                top_down: bool = False, label: bool = True) -> None:
-    """Draw ENU-metre polylines: ``kind="path"`` solid (planned, flown), ``"track"`` dashed (targets,
-    estimates), each with a start circle and an end square. ``styles`` overrides matplotlib keywords per
-    name; with ``world`` the lines are cut at its box; ``top_down`` draws east/north on a 2D axes."""
+    """Draw ENU-metre polylines: ``kind="path"`` solid (planned, flown), ``"track"`` dashed (targets;
+    dotted when the name says "estimate"), each with a start circle and an end square. ``styles``
+    overrides matplotlib keywords per name; with ``world`` the lines are cut at its box; ``top_down``
+    draws east/north on a 2D axes."""
     colours = colours or (PATH_COLOURS if kind == "path" else TRACK_COLOURS)
     base = {"ls": "-" if kind == "path" else "--", "lw": linewidth or (2.2 if kind == "path" else 1.3)}
     for i, (name, pts) in enumerate(_as_named(paths, kind)):
@@ -144,7 +145,9 @@ def draw_paths(ax: Any, paths: PathsArg, *, kind: str = "path", colours: Sequenc
             continue
         if world is not None:
             pts = clip_to_box(pts, *_box(world))
-        style = {**base, "zorder": 5, "color": colours[i % len(colours)], **(styles or {}).get(name, {})}
+        dotted = {"ls": ":", "lw": base["lw"] + 0.3} if kind == "track" and "estimate" in name else {}
+        style = {**base, **dotted, "zorder": 5, "color": colours[i % len(colours)],
+                 **(styles or {}).get(name, {})}
         mark_ends = style.pop("ends", True)  # styles may say ends=False
         coords = (pts[:, 0], pts[:, 1]) if top_down else (pts[:, 0], pts[:, 1], pts[:, 2])
         ax.plot(*coords, label=name if label else None, **style)
@@ -158,13 +161,19 @@ def draw_paths(ax: Any, paths: PathsArg, *, kind: str = "path", colours: Sequenc
 
 def draw_points(ax: Any, points: Mapping[str, np.ndarray] | None, *, top_down: bool = False,
                 label: bool = True) -> None:
-    """Marked positions (ENU metres): mission waypoints, captures... Each name gets its own marker."""
-    markers = (("D", "white", 22), ("*", "crimson", 140), ("P", "orange", 50), ("X", "magenta", 50))
+    """Marked positions (ENU metres): mission waypoints (white diamonds), captures (red stars), others
+    with a marker per name."""
+    markers = (("P", "orange", 50), ("X", "magenta", 50), ("v", "cyan", 40))
     for i, (name, pts) in enumerate((points or {}).items()):
         p = np.asarray(pts, float).reshape(-1, 3)
         if not len(p):
             continue
-        m, c, size = markers[i % len(markers)]
+        if "capture" in name:
+            m, c, size = "*", "crimson", 160
+        elif "waypoint" in name:
+            m, c, size = "D", "white", 22
+        else:
+            m, c, size = markers[i % len(markers)]
         coords = (p[:, 0], p[:, 1]) if top_down else (p[:, 0], p[:, 1], p[:, 2])
         kw = {} if top_down else {"depthshade": False}
         ax.scatter(*coords, marker=m, s=size, c=c, edgecolors="k", linewidths=0.7, zorder=9,

@@ -58,9 +58,23 @@ def _position(item: MissionItem) -> tuple[str, str, str]:
     return f"{item.lat_deg:.7f}", f"{item.lon_deg:.7f}", f"{item.z:.1f} {_FRAMES.get(item.frame, '')}".strip()
 
 
+# What param1..4 mean for the common commands (MAVLink's MAV_CMD definitions), so the table can say so.
+_PARAM_NAMES = {
+    mavlink.MAV_CMD_NAV_WAYPOINT: ("hold_s", "accept_m", "pass_m", "yaw_deg"),
+    mavlink.MAV_CMD_NAV_TAKEOFF: ("pitch_deg", "", "", "yaw_deg"),
+    mavlink.MAV_CMD_DO_CHANGE_SPEED: ("speed_type", "speed_m_s", "throttle_pct", ""),
+    mavlink.MAV_CMD_NAV_LOITER_TIME: ("time_s", "", "radius_m", ""),
+    mavlink.MAV_CMD_NAV_LOITER_UNLIM: ("", "", "radius_m", "yaw_deg"),
+    mavlink.MAV_CMD_NAV_LAND: ("abort_alt_m", "", "", "yaw_deg"),
+}
+
+
 def _params(item: MissionItem) -> str:
-    """The non-zero params as ``p2=8``; NaN (\"unchanged\") left out too."""
-    return " ".join(f"p{i}={v:g}" for i, v in enumerate(item.params(), 1) if v and not math.isnan(v))
+    """The params that say something (not 0, not NaN = unchanged), named where the command is known:
+    ``speed_m_s=8``, else ``p3=-1``."""
+    names = _PARAM_NAMES.get(item.command, ("", "", "", ""))
+    return " ".join(f"{names[i] or f'p{i + 1}'}={v:g}" for i, v in enumerate(item.params())
+                    if v and not math.isnan(v))
 
 
 def mission_table(mission: Mission, title: str) -> Any:
