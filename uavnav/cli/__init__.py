@@ -70,6 +70,12 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
         else:
             for name, _, help_text in (c for c in COMMANDS if c[1] == module):
                 sub.add_parser(name, help=help_text, add_help=False)
+    for name in (c for c, m, _ in COMMANDS if m in modules):
+        # `uavnav plan map5 -q` as well as `uavnav -q plan map5`; unset unless given after the command
+        p = sub.choices[name]
+        p.add_argument("-v", "--verbose", action="count", default=argparse.SUPPRESS, help=argparse.SUPPRESS)
+        p.add_argument("-q", "--quiet", action="store_true", default=argparse.SUPPRESS,
+                       help=argparse.SUPPRESS)
     return parser
 
 
