@@ -60,3 +60,10 @@ def test_python_blocks_run_as_written(page: Path, tmp_path: Path, monkeypatch: p
         except Exception as exc:  # name the block, not this test's line
             pytest.fail(f"the python block at {where} does not run: {type(exc).__name__}: {exc}")
     capsys.readouterr()
+
+
+@pytest.mark.parametrize("page", PAGES, ids=lambda p: p.name)
+def test_relative_links_point_at_files_that_exist(page: Path) -> None:
+    targets = re.findall(r"\]\(([^)#\s]+)(?:#[^)]*)?\)", page.read_text(encoding="utf-8"))
+    missing = [t for t in targets if "://" not in t and not (page.parent / t).exists()]
+    assert not missing, f"{page.relative_to(ROOT)} links to missing files: {missing}"
