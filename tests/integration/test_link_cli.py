@@ -40,6 +40,7 @@ def test_upload_download_clear_round_trip_with_json(mock, tmp_path: Path) -> Non
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
     assert out["ok"] and out["verified"] and out["counts"] == {"mission": 40, "fence": 5, "rally": 2}
+    assert out["home_slot"]  # the 40 on the wire are home + 39 mission items
 
     back = tmp_path / "back.plan"
     r = uavnav("download", "--connect", mock.gcs_url, "--out", str(back), "--json")

@@ -202,9 +202,10 @@ def cmd_upload(args: argparse.Namespace) -> int:
         return _failure(args, exc)
     counts = {MISSION_TYPE_NAMES[t]: n for t, n in report.counts.items()}
     check = "verified by read-back" if report.verified else "NOT verified (--no-verify)"
-    what = _what(mission, report.counts, report.flavour)
+    what = _what(report.counts, report.flavour)
     _emit(args, {"ok": True, "command": "upload", "file": args.file, "connect": args.connect,
                  "backend": args.backend, "counts": counts, "verified": report.verified,
+                 "home_slot": _home_slot(report.flavour, counts),
                  "flavour": report.flavour, "rounds": report.rounds, "elapsed_s": round(elapsed, 3),
                  "opaque_ids": {MISSION_TYPE_NAMES[t]: i for t, i in report.opaque_ids.items()},
                  "skipped": [MISSION_TYPE_NAMES[t] for t in report.skipped]},
@@ -219,15 +220,21 @@ def _counts(mission: Any, types: list[int]) -> dict[str, int]:
     return {MISSION_TYPE_NAMES[t]: len(mission.items_of(t)) for t in types}
 
 
-def _what(mission: Any, counts: dict[int, int], flavour: Any) -> str:
+def _home_slot(flavour: Any, counts: dict[str, int]) -> bool:
+    """Whether ``counts["mission"]`` (wire items) includes ArduPilot's seq-0 home slot."""
+    from uavnav.mission.mission import Flavour
+
+    return Flavour(flavour).reserves_home and counts.get("mission", 0) > 0
+
+
+def _what(counts: dict[int, int], flavour: Any) -> str:
     """``19 mission items (+ home slot 0), 5 fence items``: what the file holds, not the wire count."""
     from uavnav.cli.listing import count_text
-    from uavnav.mission.mission import Flavour
 
     parts = []
     for t, n in counts.items():
         if t == 0:
-            home = Flavour(flavour).reserves_home and n > 0
+            home = _home_slot(flavour, {"mission": n})
             text = count_text(n - 1 if home else n, "mission item")
             parts.append(text + " (+ home slot 0)" if home else text)
         else:
@@ -277,6 +284,7 @@ def cmd_download(args: argparse.Namespace) -> int:
         return 0
     _emit(args, {"ok": True, "command": "download", "out": where, "connect": args.connect,
                  "backend": args.backend, "counts": counts, "flavour": str(mission.flavour),
+                 "home_slot": _home_slot(mission.flavour, counts),
                  "elapsed_s": round(elapsed, 3)}, text)
     return 0
 

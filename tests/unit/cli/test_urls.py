@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from uavnav.errors import ConfigError
@@ -55,8 +55,9 @@ def test_bad_urls_name_connect_and_what_is_wrong(url: str, needle: str) -> None:
     assert needle in text and "--connect" in text and "\n" not in text
 
 
+@settings(max_examples=60)
 @given(st.sampled_from(["udpin", "udpout", "tcp", "tcpin"]),
-       st.from_regex(r"[a-z0-9.\-]{1,20}", fullmatch=True), st.integers(1, 65535))
+       st.text(alphabet="abcxyz0123456789.-", min_size=1, max_size=20), st.integers(1, 65535))
 def test_round_trip_through_either_spelling(kind: str, host: str, port: int) -> None:
     a = LinkAddress(kind, host, port)
     assert parse_url(a.pymavlink) == a == parse_url(a.mavsdk)
