@@ -80,7 +80,7 @@ def cmd_fly(args: argparse.Namespace) -> int:
     from uavnav.cli.listing import mission_summary
     from uavnav.cli.mission_cmds import _config
     from uavnav.link.vehicle import Vehicle
-    from uavnav.mission import load_mission
+    from uavnav.mission import HomePosition, convert_flavour, load_mission
 
     mission = None
     if args.file:
@@ -99,9 +99,12 @@ def cmd_fly(args: argparse.Namespace) -> int:
     started = False
     try:
         if mission is not None:
-            vehicle.upload_mission(mission, verify=True, wait_ready_s=args.wait_ready)
+            report = vehicle.upload_mission(mission, verify=True, wait_ready_s=args.wait_ready)
             say(f"uploaded {mission_summary(mission)} (verified)")
-        held = vehicle.download_mission()
+            # what the vehicle holds, as it numbers it (the read-back just compared equal)
+            held = convert_flavour(mission, report.flavour, default_home=HomePosition(0.0, 0.0, 0.0))
+        else:
+            held = vehicle.download_mission()
         if not held.nav_items:
             raise ConfigError("the vehicle holds no mission", field="FILE",
                               expected="a mission file to upload, or `uavnav upload FILE` first")
