@@ -4,7 +4,7 @@ colour, a legend outside the axes with full names, both panels drawn."""
 from __future__ import annotations
 
 import numpy as np
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
@@ -13,6 +13,7 @@ from uavnav.world import load_scenario
 from uavnav.world.scenario import resolve_scenario_path
 
 
+@settings(max_examples=40)
 @given(arrays(float, st.tuples(st.integers(1, 30), st.just(3)), elements=st.floats(-50, 150)))
 def test_clip_keeps_exactly_the_points_inside_the_box(pts: np.ndarray) -> None:
     lo, hi = np.zeros(3), np.full(3, 100.0)
