@@ -27,6 +27,7 @@ COMMANDS = (
     ("upload", "uavnav.cli.mission_cmds", "upload a .plan or .waypoints mission to a vehicle and verify it"),
     ("download", "uavnav.cli.mission_cmds", "download the vehicle's mission into a .plan or .waypoints file"),
     ("clear", "uavnav.cli.mission_cmds", "clear the vehicle's mission (or fence / rally points)"),
+    ("fly", "uavnav.cli.fly_cmds", "fly a mission: upload FILE (optional), arm, AUTO, follow it to the end"),
     ("run", "uavnav.cli.run_cmds", "fly the search-and-capture loop on a scenario"),
     ("demo", "uavnav.cli.run_cmds", "search and capture three targets on the bundled SITL mock"),
 )
@@ -69,6 +70,12 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
         else:
             for name, _, help_text in (c for c in COMMANDS if c[1] == module):
                 sub.add_parser(name, help=help_text, add_help=False)
+    for name in (c for c, m, _ in COMMANDS if m in modules):
+        # `uavnav plan map5 -q` as well as `uavnav -q plan map5`; unset unless given after the command
+        p = sub.choices[name]
+        p.add_argument("-v", "--verbose", action="count", default=argparse.SUPPRESS, help=argparse.SUPPRESS)
+        p.add_argument("-q", "--quiet", action="store_true", default=argparse.SUPPRESS,
+                       help=argparse.SUPPRESS)
     return parser
 
 
@@ -82,7 +89,11 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     levels = (logging.WARNING, logging.INFO, logging.DEBUG)
     level = logging.ERROR if args.quiet else levels[min(args.verbose, 2)]
-    logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
+    from uavnav.cli.logs import StderrNow
+
+    handler = StderrNow()
+    handler.setFormatter(logging.Formatter("%(levelname)s %(name)s: %(message)s"))
+    logging.basicConfig(level=level, handlers=[handler])
     if not getattr(args, "func", None):
         parser.print_help()
         return EXIT_BAD_INPUT
@@ -100,3 +111,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         # `uavnav show --json | head`: the reader left; not our failure, and no traceback at exit.
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return EXIT_OK
+    except OSError as exc:
+        if exc.filename is None:
+            raise
+        # a path the user gave that cannot be made or written (--out-dir /proc/x, a read-only --out)
+        if args.verbose >= 2:
+            logging.exception("uavnav error")
+        print(f"uavnav {args.command}: error: {exc.filename}: {exc.strerror or exc} (expected a path this "
+              "user can write)", file=sys.stderr)
+        return EXIT_BAD_INPUT
