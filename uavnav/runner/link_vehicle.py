@@ -230,9 +230,11 @@ class LinkVehicle:
                 self._pause(self.takeoff_retry_s)
                 self._check_alive()
 
-    # a vehicle that answers a whole transfer with the generic error (the real PX4 under a loaded
-    # machine, now and then, at seq 0) holds its old mission: the same upload is tried again this often
-    TRANSIENT_REJECT_TRIES = 3
+    # a vehicle that answers a transfer with the generic error holds its old mission: the same upload is
+    # tried again this often. The real PX4 at speed-up 10 times a transfer out after 5 s of its clock
+    # (0.5 s of wall time): on a loaded machine it drops the transfer, answers the items still coming
+    # with "IGN MISSION_ITEM: No transfer" and MAV_MISSION_ERROR, and a fresh transfer goes through
+    TRANSIENT_REJECT_TRIES = 5
 
     def upload_mission(self, mission: Mission) -> UploadStats:
         self._check_alive()
