@@ -1,13 +1,25 @@
-"""Planner benchmark: the paper's Experiments 1 and 2, the length target, scaling, and repair time.
+"""Planner benchmark: every planner against Lazy Theta* and A* on the paper's map kinds; the paper's
+Experiments 1 and 2, the length target, scaling and repair time.
 
-    python benchmarks/planner.py --seeds 10 --workers 2 --out bench-out
+    python benchmarks/planner.py            # the any-angle comparison (part "anyangle"), 10 seeds
+    python benchmarks/planner.py --quick    # the same, 3 seeds (1 on 256³): a few minutes
+    python benchmarks/planner.py --parts paper,length,scaling,repair --seeds 10 --workers 2
 
-writes CSVs (one row per run, and the summaries) into ``--out`` and prints Markdown tables (the ones
-in README "Planning"). Everything goes through the same tasks as ``uavnav bench``
-(:mod:`uavnav.bench.experiments`). Times are wall-clock medians on a shared machine: compare them
-with the A* times measured in the same run, not across machines.
+writes CSVs (one row per run, and the summaries) into ``--out`` and prints Markdown tables. Times are
+wall-clock medians on a shared machine: compare them with Lazy Theta* and A* measured in the same run,
+not across machines.
 
-Parts (``--parts``, default all):
+``anyangle`` (default): the worlds of ``uavnav bench`` (seed i builds the scenario's world from its seed
++ i, start = the UAV start, goal = the static target, t = 0) for the kinds empty (map1), FIO (map2),
+FIO+FRO (map3), 20/25/30 % density (map5_density20/25/30) at 64³ and FIO+FRO at 256³ (map3 ×4). Every
+planner runs with ``plan()``'s defaults (length-oriented weights k1 = 1, k2 = 0.5/rad, k3 = 2). Each
+returned path is re-checked by an independent test (slab test of every leg against the closed cube of
+every occupied cell near it). Length is given as a ratio to the shortest collision-free path known for
+that world: Lazy Theta*'s path pulled taut (many tightening passes), or any planner's path if shorter —
+an upper bound on the any-angle optimum, so the true ratios are at least these. Then ``replan`` after a
+3×3×3 block dropped on the middle of the longest leg of hGSO's path (the ``repair`` part's change).
+
+Other parts (``--parts``):
 
 * ``paper``   — Experiment 1 (Map1–Map5) and 2 (Map 5 at 30/25/20 %): six planners + A*, with the
   scenario files' cost constants (k1 per metre, k2 per radian of turning, k3 per metre left).
@@ -22,6 +34,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import itertools
 import sys
 import time
 from pathlib import Path
@@ -43,6 +56,149 @@ from uavnav.bench.experiments import (  # noqa: E402
 )
 
 LENGTH_WEIGHTS = (("k1", 1.0), ("k2", 0.5), ("k3", 2.0))
+ANYANGLE_KINDS = (("empty", "map1", 1), ("FIO", "map2", 1), ("FIO+FRO", "map3", 1),
+                  ("20 %", "map5_density20", 1), ("25 %", "map5_density25", 1),
+                  ("30 %", "map5_density30", 1), ("256³ FIO+FRO", "map3", 4))
+ANYANGLE_PLANNERS = ("hgso", "hiwo", "hbbo", "gso", "iwo", "bbo", "astar", "theta")
+
+
+def independent_free(occ: np.ndarray, path: np.ndarray) -> bool:
+    """Strict collision check that shares no code with the planner: for every leg, the slab test
+    against the closed cube [c − ½, c + ½]³ of every occupied cell in the leg's bounding box (± 1), and
+    the grid's bounds (outside counts as occupied)."""
+    path = np.asarray(path, dtype=float)
+    hi_grid = np.asarray(occ.shape) - 0.5
+    if np.any(path < -0.5) or np.any(path > hi_grid):
+        return False
+    if len(path) == 1:
+        path = np.vstack([path, path])
+    for a, b in itertools.pairwise(path):
+        lo = np.maximum(np.floor(np.minimum(a, b)).astype(int) - 1, 0)
+        hi = np.minimum(np.ceil(np.maximum(a, b)).astype(int) + 2, occ.shape)
+        cells = np.argwhere(occ[lo[0]:hi[0], lo[1]:hi[1], lo[2]:hi[2]]) + lo
+        if not len(cells):
+            continue
+        d = b - a
+        t0 = np.zeros(len(cells))
+        t1 = np.ones(len(cells))
+        ok = np.ones(len(cells), dtype=bool)
+        for ax in range(3):
+            cmin, cmax = cells[:, ax] - 0.5, cells[:, ax] + 0.5
+            if abs(d[ax]) < 1e-15:
+                ok &= (a[ax] >= cmin) & (a[ax] <= cmax)
+                continue
+            ta, tb = (cmin - a[ax]) / d[ax], (cmax - a[ax]) / d[ax]
+            t0 = np.maximum(t0, np.minimum(ta, tb))
+            t1 = np.minimum(t1, np.maximum(ta, tb))
+        if np.any(ok & (t0 <= t1)):
+            return False
+    return True
+
+
+def anyangle_world(kind: str, scenario: str, scale: int, seed: int) -> list[dict[str, Any]]:
+    """Every planner on one world, the reference length, and hGSO's replan after a new obstacle."""
+    from uavnav.bench.experiments import load_task_world
+    from uavnav.planning import plan, replan
+    from uavnav.planning.shortcut import tighten
+    from uavnav.planning.traversal import path_is_free
+
+    _, occ, start, goal = load_task_world(Task(scenario, "theta", seed, scale))
+    rows = []
+    for algo in ANYANGLE_PLANNERS:
+        res = plan(occ, start, goal, algorithm=algo, seed=seed)
+        free = independent_free(occ, res.path)
+        swarm = getattr(res, "swarm", None)
+        rows.append({"kind": kind, "seed": seed, "algorithm": algo, "reached": bool(res.reached),
+                     "free": free, "length": res.length, "time_s": res.elapsed_s, "cost": res.cost,
+                     "evaluations": res.evaluations,
+                     "seed_cost": getattr(swarm, "seed_cost", float("nan")),
+                     "swarm_cost": getattr(swarm, "swarm_cost", float("nan")),
+                     "swarm_evals": getattr(swarm, "evaluations", float("nan")), "_path": res.path})
+    theta = next(r for r in rows if r["algorithm"] == "theta")
+    taut = tighten(occ, theta["_path"], passes=60) if theta["reached"] else None
+    best = float(np.linalg.norm(np.diff(taut, axis=0), axis=1).sum()) if taut is not None and \
+        path_is_free(occ, taut) else np.inf
+    for r in rows:
+        if r["reached"] and r["free"]:
+            best = min(best, r["length"])
+    hg = next(r for r in rows if r["algorithm"] == "hgso")
+    rep_s, rep_ok = float("nan"), False
+    if hg["reached"] and len(hg["_path"]) > 1:
+        path = hg["_path"]
+        k = int(np.argmax(np.linalg.norm(np.diff(path, axis=0), axis=1)))
+        mid = np.round(0.5 * (path[k] + path[k + 1])).astype(int)
+        changed = occ.copy()
+        changed[tuple(slice(max(0, c - 1), c + 2) for c in mid)] = True
+        changed[start] = changed[goal] = False
+        rep = replan(changed, path, algorithm="hgso", seed=seed)
+        rep_s, rep_ok = rep.elapsed_s, bool(rep.reached and independent_free(changed, rep.path))
+    for r in rows:
+        r["ratio"] = r["length"] / best if r["reached"] and r["free"] else float("nan")
+        r["replan_s"], r["replan_ok"] = (rep_s, rep_ok) if r is hg else (float("nan"), False)
+        del r["_path"]
+    return rows
+
+
+def _warm_up() -> None:
+    """Compile the numba kernels and fill caches before anything is timed."""
+    from uavnav.planning import plan
+
+    occ = np.zeros((16, 16, 16), dtype=bool)
+    occ[8, :12, :] = True
+    for algo in ANYANGLE_PLANNERS:
+        plan(occ, (1, 1, 1), (14, 2, 3), algorithm=algo, seed=0)
+
+
+def part_anyangle(args: argparse.Namespace, out: Path) -> None:
+    _warm_up()
+    rows: list[dict[str, Any]] = []
+    t0 = time.perf_counter()
+    for kind, scenario, scale in ANYANGLE_KINDS:
+        seeds = args.seeds if scale == 1 else max(1, args.seeds // 3)
+        for seed in range(seeds):
+            rows += anyangle_world(kind, scenario, scale, seed)
+        print(f"  {kind}: {seeds} worlds ({time.perf_counter() - t0:.0f} s)", file=sys.stderr, flush=True)
+    write_csv(out / "anyangle_runs.csv", rows)
+    kinds = [k for k, _, _ in ANYANGLE_KINDS]
+    print("\n### Length / any-angle reference (median, worst) and median time, plan() defaults\n")
+    print("| planner | " + " | ".join(kinds) + " | success |")
+    print("|---|" + "---|" * (len(kinds) + 1))
+    for algo in ANYANGLE_PLANNERS:
+        cells = []
+        mine = [r for r in rows if r["algorithm"] == algo]
+        for kind in kinds:
+            rs = [r for r in mine if r["kind"] == kind]
+            ratios = [r["ratio"] for r in rs if np.isfinite(r["ratio"])]
+            t_ms = 1e3 * float(np.median([r["time_s"] for r in rs]))
+            if ratios:
+                cells.append(f"{np.median(ratios):.3f} ({max(ratios):.3f}), {t_ms:.1f} ms")
+            else:
+                cells.append(f"–, {t_ms:.1f} ms")
+        ok = np.mean([r["reached"] and r["free"] for r in mine])
+        bad = sum(r["reached"] and not r["free"] for r in mine)
+        print(f"| {algo} | " + " | ".join(cells) + f" | {ok:.0%}{f', {bad} NOT FREE' if bad else ''} |")
+    print("\n### The swarm's own contribution (hierarchical planners; medians)\n")
+    print("| planner | kind | cost of the best seed | cost after the swarm | final cost | "
+          "swarm evaluations |")
+    print("|---|---|---|---|---|---|")
+    for algo in ("hgso", "hiwo", "hbbo"):
+        for kind in kinds:
+            rs = [r for r in rows if r["algorithm"] == algo and r["kind"] == kind]
+            med = {k: float(np.nanmedian([r[k] for r in rs])) if any(np.isfinite(r[k]) for r in rs)
+                   else float("nan") for k in ("seed_cost", "swarm_cost", "cost", "swarm_evals")}
+            print(f"| {algo} | {kind} | {med['seed_cost']:.2f} | {med['swarm_cost']:.2f} | "
+                  f"{med['cost']:.2f} | {med['swarm_evals']:.0f} |")
+    rep = [r for r in rows if r["algorithm"] == "hgso" and np.isfinite(r["replan_s"])]
+    for kind in kinds:
+        rs = [r for r in rep if r["kind"] == kind]
+        if rs:
+            t_ms = [1e3 * r["replan_s"] for r in rs]
+            print(f"replan after a new obstacle, {kind}: median {np.median(t_ms):.2f}"
+                  f" ms, max {max(t_ms):.2f} ms, "
+                  f"{np.mean([r['replan_ok'] for r in rs]):.0%} reached and free")
+    allr = [r["replan_s"] for r in rep if r["kind"] != "256³ FIO+FRO"]
+    if allr:
+        print(f"replan, all 64³ kinds: median {1e3 * np.median(allr):.2f} ms")
 
 
 def write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
@@ -161,16 +317,20 @@ def part_repair(args: argparse.Namespace, out: Path) -> None:
           f"max {np.max(allt):.4f} s")
 
 
-PARTS = {"paper": part_paper, "length": part_length, "scaling": part_scaling, "repair": part_repair}
+PARTS = {"anyangle": part_anyangle, "paper": part_paper, "length": part_length, "scaling": part_scaling,
+         "repair": part_repair}
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=10)
+    ap.add_argument("--quick", action="store_true", help="3 seeds (1 on 256³)")
     ap.add_argument("--workers", type=int, default=1)
-    ap.add_argument("--parts", default=",".join(PARTS))
+    ap.add_argument("--parts", default="anyangle", help=f"comma-separated, of {', '.join(PARTS)}")
     ap.add_argument("--out", default="bench-out", help="directory for the CSVs (not committed)")
     args = ap.parse_args()
+    if args.quick:
+        args.seeds = 3
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     for name in args.parts.split(","):

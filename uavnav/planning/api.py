@@ -41,13 +41,15 @@ from uavnav.planning.cost import CostTerms, CostWeights, PathCost, count_turns, 
 from uavnav.planning.optim import OPTIMIZERS, make_optimizer
 from uavnav.planning.problem import PlanProblem
 from uavnav.planning.swarm import SwarmParams, plan_swarm
+from uavnav.planning.theta import lazy_theta
 from uavnav.planning.traversal import inside_length, path_blocked, segments_blocked
 
 if TYPE_CHECKING:
     from uavnav.planning.smoothing import SmoothPath
     from uavnav.world import Scenario, World
 
-ALGORITHMS = ("gso", "hgso", "iwo", "hiwo", "bbo", "hbbo", "astar")
+ALGORITHMS = ("gso", "hgso", "iwo", "hiwo", "bbo", "hbbo", "astar", "theta")
+REFERENCES = ("astar", "theta")  # exact grid searches: no swarm, no parameters but the cost weights
 
 
 @dataclass(frozen=True)
@@ -79,7 +81,7 @@ def _split_params(algorithm: str, params: dict[str, Any]) -> tuple[CostWeights, 
     params = dict(params)
     pop = params.pop("population", None)
     iters = params.pop("iterations", None)
-    if pop is not None and algorithm != "astar":
+    if pop is not None and algorithm not in REFERENCES:
         # IWO's population grows from ``popsize`` seeds up to ``max_popsize``: the file's size is the cap.
         key = "max_popsize" if algorithm.endswith("iwo") else "popsize"
         params.setdefault(key, int(pop))
@@ -87,8 +89,8 @@ def _split_params(algorithm: str, params: dict[str, Any]) -> tuple[CostWeights, 
         params.setdefault("max_evals", int(iters) * int(pop or 50))
     weights = CostWeights(**{k: float(params.pop(k)) for k in list(params) if k in _WEIGHT_NAMES})
     swarm = SwarmParams(**{k: params.pop(k) for k in list(params) if k in _SWARM_NAMES})
-    if algorithm == "astar" and params:
-        raise PlanningError(f"astar has no parameter(s) {', '.join(sorted(params))}")
+    if algorithm in REFERENCES and params:
+        raise PlanningError(f"{algorithm} has no parameter(s) {', '.join(sorted(params))}")
     return weights, swarm, params
 
 
@@ -128,6 +130,10 @@ def plan(occupancy: np.ndarray, start: Any, goal: Any, algorithm: str = "hgso", 
         res = astar(occ, problem.start, problem.goal)
         path = res.path.astype(float) if res.reached else problem.start[None].astype(float)
         expanded, evaluations = res.expanded, res.generated
+    elif algorithm == "theta":
+        res = lazy_theta(occ, problem.start, problem.goal)
+        path = res.path.astype(float) if res.reached else problem.start[None].astype(float)
+        expanded, evaluations = res.expanded, res.generated
     else:
         base = algorithm[1:] if algorithm.startswith("h") else algorithm
         if base not in OPTIMIZERS:
@@ -156,8 +162,8 @@ def finish_result(problem: PlanProblem, path: np.ndarray, weights: CostWeights, 
         left = float(np.linalg.norm(problem.goal - path[-1]))
         total = terms.total - weights.k3 * terms.left + weights.k3 * left
         terms = dataclasses.replace(terms, left=left, total=total)
-    status = "reached the goal" if reached else (
-        f"stopped {terms.left:.1f} cells short of the goal" if algorithm != "astar" else "no path exists")
+    short = f"stopped {terms.left:.1f} cells short of the goal"
+    status = "reached the goal" if reached else (short if algorithm not in REFERENCES else "no path exists")
     msg = status if message is None else f"{status} ({message})"
     return PlanResult(path=path, reached=reached, length=polyline_length(path), turns=count_turns(path),
                       cost=terms.total, expanded_nodes=int(expanded), evaluations=int(evaluations),
@@ -196,7 +202,7 @@ def plan_scenario(scenario: Scenario, *, world: World | None = None, algorithm: 
     g = tuple(int(v) for v in (goal if goal is not None else scenario.goal_cell))
     merged = {**scenario_params(scenario), **params}
     algo = algorithm or scenario.planner.algorithm
-    if algo == "astar":
+    if algo in REFERENCES:
         merged = {k: v for k, v in merged.items() if k in _WEIGHT_NAMES}
     occ = np.array(world.occupancy, dtype=bool)
     res = plan(occ, s, g, algorithm=algo, seed=scenario.seed if seed is None else int(seed), **merged)

@@ -1,4 +1,4 @@
-"""Deterministic 26-connected A* on the occupancy grid: the reference planner (``algorithm="astar"``).
+"""Deterministic 26-connected A* on the occupancy grid: the grid reference planner (``algorithm="astar"``).
 
 Hart, Nilsson & Raphael, "A formal basis for the heuristic determination of minimum cost paths" (1968).
 Moves go to any of the 26 neighbours with Euclidean step cost 1, √2 or √3. A diagonal move is allowed
@@ -10,15 +10,21 @@ empty 26-connected grid, hence admissible and consistent:
 
 Ties in f are broken towards larger g (deeper nodes), then by insertion order, so the result is
 deterministic. ``expanded`` counts the nodes taken off the open list and expanded (each at most once).
+
+:func:`astar_weighted` is the same search with a per-cell cost factor ``w >= 1`` (a step costs its
+length times the mean factor of its two cells; the heuristic stays admissible) on an explicit free mask:
+the hierarchical planners' coarse route search (:mod:`uavnav.planning.seeds`).
 """
 
 from __future__ import annotations
 
-import heapq
-import itertools
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
+
+from uavnav.planning.gridsearch import flat_index, heap_pop, heap_push, move_ok, moves, unflat
+from uavnav.planning.traversal import Padded, padded
 
 _SQ2 = np.sqrt(2.0)
 _SQ3 = np.sqrt(3.0)
@@ -33,84 +39,98 @@ class AStarResult:
     generated: int = 0   # successors whose cost was computed and pushed onto the open list
 
 
-def _moves() -> list[tuple[tuple[int, int, int], float, list[tuple[int, int, int]]]]:
-    """(offset, step cost, cells of the crossed unit block that must be free besides the target)."""
-    out = []
-    for d in itertools.product((-1, 0, 1), repeat=3):
-        if d == (0, 0, 0):
-            continue
-        axes = [i for i in range(3) if d[i]]
-        need = []
-        for sub in itertools.product((0, 1), repeat=len(axes)):
-            if all(sub) or not any(sub):
-                continue
-            c = [0, 0, 0]
-            for ax, on in zip(axes, sub, strict=True):
-                c[ax] = d[ax] if on else 0
-            need.append(tuple(c))
-        out.append((d, (1.0, _SQ2, _SQ3)[len(axes) - 1], need))
-    return out
-
-
-_MOVES = _moves()
-
-
 def octile(a: np.ndarray, b: np.ndarray) -> float:
     d = np.sort(np.abs(np.asarray(b, dtype=float) - np.asarray(a, dtype=float)))
     return float(_SQ3 * d[0] + _SQ2 * (d[1] - d[0]) + (d[2] - d[1]))
 
 
-def astar(occ: np.ndarray, start: np.ndarray, goal: np.ndarray) -> AStarResult:
-    """Shortest 26-connected, corner-cut-free path from ``start`` to ``goal`` (integer cells)."""
-    # Pad with an occupied border so neighbours never leave the array.
-    pad = np.pad(np.asarray(occ, dtype=bool), 1, constant_values=True)
-    free = ~pad.ravel()
-    sy, sz = pad.shape[1] * pad.shape[2], pad.shape[2]
-    flat = lambda c: (int(c[0]) + 1) * sy + (int(c[1]) + 1) * sz + (int(c[2]) + 1)  # noqa: E731
-    moves = [(d[0] * sy + d[1] * sz + d[2], cost, [n[0] * sy + n[1] * sz + n[2] for n in need])
-             for d, cost, need in _MOVES]
-    s, g = flat(start), flat(goal)
-    gx, gy, gz = (int(v) + 1 for v in goal)
-    g_cost = {s: 0.0}
-    parent = {s: -1}
-    closed: set[int] = set()
-    counter = itertools.count()
-    open_heap = [(octile(start, goal), 0.0, next(counter), s)]
+@njit(cache=True)
+def _search(free: np.ndarray, weight: np.ndarray, strides: np.ndarray, s: int, g: int, off: np.ndarray,
+            step: np.ndarray, need: np.ndarray, n_need: np.ndarray) -> tuple[np.ndarray, int, int, float]:
+    n = free.size
+    g_cost = np.full(n, np.inf)
+    parent = np.full(n, -1, dtype=np.int64)
+    closed = np.zeros(n, dtype=np.bool_)
+    weighted = weight.size > 0
+    sx, sy = strides[0], strides[1]
+    gx, gy, gz = g // sx, (g % sx) // sy, g % sy
+    heap = np.empty((1024, 4))
+    size = 0
+    counter = 0
+    g_cost[s] = 0.0
+    heap = heap_push(heap, size, 0.0, 0.0, 0.0, s)
+    size += 1
     expanded = 0
     generated = 0
-    while open_heap:
-        u = heapq.heappop(open_heap)[3]
-        if u in closed:
+    while size > 0:
+        size = heap_pop(heap, size)
+        u = int(heap[size, 3])
+        if closed[u]:
             continue
-        closed.add(u)
+        closed[u] = True
         if u == g:
             break
         expanded += 1
         gu = g_cost[u]
-        for off, step, need in moves:
-            v = u + off
-            if not free[v] or v in closed:
+        for m in range(26):
+            v = u + off[m]
+            if closed[v] or not move_ok(free, u, m, off, need, n_need):
                 continue
-            if need and not all(free[u + n] for n in need):
-                continue
-            gv = gu + step
-            if gv < g_cost.get(v, np.inf):
+            c = step[m] * (0.5 * (weight[u] + weight[v]) if weighted else 1.0)
+            gv = gu + c
+            if gv < g_cost[v]:
                 generated += 1
                 g_cost[v] = gv
                 parent[v] = u
-                vx, rem = divmod(v, sy)
-                vy, vz = divmod(rem, sz)
-                d = sorted((abs(vx - gx), abs(vy - gy), abs(vz - gz)))
-                h = _SQ3 * d[0] + _SQ2 * (d[1] - d[0]) + (d[2] - d[1])
-                heapq.heappush(open_heap, (gv + h, -gv, next(counter), v))
-    if g not in closed:
-        return AStarResult(np.empty((0, 3), dtype=np.int64), False, expanded, float("inf"), generated)
-    cells = []
+                d0 = abs(v // sx - gx)
+                d1 = abs((v % sx) // sy - gy)
+                d2 = abs(v % sy - gz)
+                lo = min(d0, d1, d2)
+                hi = max(d0, d1, d2)
+                mid = d0 + d1 + d2 - lo - hi
+                h = 1.7320508075688772 * lo + 1.4142135623730951 * (mid - lo) + (hi - mid)
+                counter += 1
+                heap = heap_push(heap, size, gv + h, -gv, float(counter), v)
+                size += 1
+    if not closed[g]:
+        return np.empty(0, dtype=np.int64), expanded, generated, np.inf
+    count = 0
     u = g
     while u != -1:
-        x, rem = divmod(u, sy)
-        y, z = divmod(rem, sz)
-        cells.append((x - 1, y - 1, z - 1))
+        count += 1
         u = parent[u]
-    path = np.array(cells[::-1], dtype=np.int64)
-    return AStarResult(path, True, expanded, g_cost[g], generated)
+    out = np.empty(count, dtype=np.int64)
+    u = g
+    for i in range(count - 1, -1, -1):
+        out[i] = u
+        u = parent[u]
+    return out, expanded, generated, g_cost[g]
+
+
+def _run(pad: Padded, free: np.ndarray, weight: np.ndarray, start: np.ndarray,
+         goal: np.ndarray) -> AStarResult:
+    off, step, need, n_need = moves(pad)
+    nodes, expanded, generated, cost = _search(free, weight, pad.strides, flat_index(pad, start),
+                                               flat_index(pad, goal), off, step, need, n_need)
+    if len(nodes) == 0:
+        return AStarResult(np.empty((0, 3), dtype=np.int64), False, expanded, float("inf"), generated)
+    return AStarResult(unflat(pad, nodes), True, expanded, float(cost), generated)
+
+
+def astar(occ: np.ndarray | Padded, start: np.ndarray, goal: np.ndarray) -> AStarResult:
+    """Shortest 26-connected, corner-cut-free path from ``start`` to ``goal`` (integer cells)."""
+    pad = padded(occ)
+    return _run(pad, ~pad.flat, np.zeros(0), np.asarray(start), np.asarray(goal))
+
+
+def astar_weighted(occ: np.ndarray | Padded, start: np.ndarray, goal: np.ndarray, weight: np.ndarray,
+                   allowed: np.ndarray | None = None) -> AStarResult:
+    """A* where a step costs its length times the mean of ``weight`` (shaped like ``occ``, >= 1) at its two
+    cells; only cells that are free and ``allowed`` (a bool array like ``occ``, default all) are used.
+    ``length`` is then the weighted cost."""
+    pad = padded(occ)
+    free = ~pad.flat
+    if allowed is not None:
+        free &= np.pad(np.asarray(allowed, dtype=bool), 1, constant_values=False).ravel()
+    w = np.pad(np.asarray(weight, dtype=float), 1, constant_values=1.0).ravel()
+    return _run(pad, free, w, np.asarray(start), np.asarray(goal))
