@@ -1,34 +1,40 @@
 """The planner's public entry points: :func:`plan` on a grid, :func:`plan_scenario` on a scenario.
 
-``plan(occupancy, start, goal, algorithm="hgso", seed=0, **params) -> PlanResult``
+``plan(occupancy, start, goal, algorithm="hgso", seed=0, *, hierarchical=None, **params) -> PlanResult``
 
 * ``occupancy`` — numpy bool array (X, Y, Z), True = occupied; never modified (a read-only view is used).
 * ``start``, ``goal`` — integer cell indices (x, y, z), inside the grid and free.
-* ``algorithm`` — ``gso``, ``hgso``, ``iwo``, ``hiwo``, ``bbo``, ``hbbo`` (swarm planners; the h-prefix
-  is the hierarchical wrapper over the resolution pyramid) or ``astar`` (26-connected reference).
+* ``algorithm`` — the optimizer ``gso``, ``iwo``, ``bbo`` (swarm planners), or a reference search:
+  ``astar`` (26-connected grid optimum) or ``theta`` (Lazy Theta*, any-angle). The names ``hgso``,
+  ``hiwo``, ``hbbo`` are the same optimizers with ``hierarchical=True``.
+* ``hierarchical`` — swarm planners only: True runs the hierarchical planner (coarse seeds, the swarm,
+  tightening, :func:`~uavnav.planning.swarm.plan_seeded`), False the optimizer alone on the full grid.
+  None (default): as the name says (``hgso`` hierarchical, ``gso`` flat).
 * ``seed`` — fixes every random choice: same input and seed, same result.
 * ``params`` — planner settings (fields of :class:`~uavnav.planning.swarm.SwarmParams`), cost weights
   (``k1``, ``k2``, ``k3``, ``k_collision``, ``k_hit``) and the optimizer's own parameters (e.g.
   ``popsize``); ``population``/``iterations`` (the scenario files' names) set ``popsize`` and
-  ``max_evals = population · iterations``. An unknown name raises :class:`PlanningError`.
+  ``max_evals = population · iterations`` (the cap on the hierarchical planner's budget, which follows
+  the difficulty of the query below it). An unknown name raises :class:`PlanningError`.
 
-Invalid input raises :class:`~uavnav.errors.PlanningError` saying what is wrong; not reaching the goal is
-``reached=False`` with the collision-free part of the path up to where an obstacle stops it.
+Invalid input raises :class:`~uavnav.errors.PlanningError` saying what is wrong. The outcome is
+``PlanResult.status`` (:class:`PlanStatus`); a path that does not reach the goal is the collision-free
+part of it up to where an obstacle stops it.
 
 Counting (for the paper's "expanded nodes" column):
 
-* ``expanded_nodes`` — A*: the nodes taken off the open list and expanded (their successors
-  generated), each at most once. Swarm planners: the number of distinct grid cells, summed over the
-  pyramid levels used, whose occupancy the planner examined while scoring candidate paths (every cell
-  an evaluated segment's exact voxel traversal passed through, including local repair; the soft
-  coarse levels score an occupied-fraction field, not occupancy, and add none).
-* ``evaluations`` — swarm planners: objective evaluations (one per candidate path scored). A*: successor
-  nodes whose cost was computed (pushes onto the open list).
+* ``expanded_nodes`` — A*/Lazy Theta*: the nodes taken off the open list and expanded, each at most
+  once. Swarm planners: the distinct grid cells whose occupancy the planner examined while scoring
+  candidate paths (every cell an evaluated segment's exact voxel traversal passed through), plus, for
+  the hierarchical planner, the nodes its seed searches expanded.
+* ``evaluations`` — swarm planners: objective evaluations (one per candidate path scored; 0 when the
+  straight line is free). A*/Lazy Theta*: successor nodes whose cost improved (pushes onto the open list).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import enum
 import time
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
@@ -40,7 +46,7 @@ from uavnav.planning.astar import astar
 from uavnav.planning.cost import CostTerms, CostWeights, PathCost, count_turns, polyline_length
 from uavnav.planning.optim import OPTIMIZERS, make_optimizer
 from uavnav.planning.problem import PlanProblem
-from uavnav.planning.swarm import SwarmParams, plan_swarm
+from uavnav.planning.swarm import SwarmParams, SwarmReport, plan_swarm
 from uavnav.planning.theta import lazy_theta
 from uavnav.planning.traversal import inside_length, path_blocked, segments_blocked
 
@@ -52,13 +58,23 @@ ALGORITHMS = ("gso", "hgso", "iwo", "hiwo", "bbo", "hbbo", "astar", "theta")
 REFERENCES = ("astar", "theta")  # exact grid searches: no swarm, no parameters but the cost weights
 
 
+class PlanStatus(enum.Enum):
+    """How a planning run ended."""
+
+    REACHED = "reached the goal"
+    STOPPED = "stopped short of the goal"   # a swarm planner's path ends where an obstacle stops it
+    NO_PATH = "no path exists"              # an exact search (A*, Lazy Theta*) proved the goal unreachable
+
+
 @dataclass(frozen=True)
 class PlanResult:
     """One planning run. ``path`` is (N, 3) float in cell coordinates (integer = cell centre); the first
-    point is the start and, when ``reached``, the last is the goal. Lengths are in cells."""
+    point is the start and, when the status is REACHED, the last is the goal. Lengths are in cells.
+    ``swarm`` (hierarchical planners) says what the swarm itself did; ``detail`` how the result came
+    about (e.g. ``replan``'s "repaired locally")."""
 
     path: np.ndarray
-    reached: bool
+    status: PlanStatus
     length: float
     turns: int
     cost: float
@@ -70,7 +86,21 @@ class PlanResult:
     cost_terms: CostTerms
     levels: tuple[int, ...] = ()
     repaired_legs: int = 0
-    message: str = ""
+    detail: str = ""
+    swarm: SwarmReport | None = None
+
+    @property
+    def reached(self) -> bool:
+        """True when the path ends at the goal (status REACHED); kept for callers of the earlier API."""
+        return self.status is PlanStatus.REACHED
+
+    @property
+    def message(self) -> str:
+        """The status in words, with the detail and, when stopped, how far short."""
+        text = self.status.value
+        if self.status is PlanStatus.STOPPED:
+            text = f"stopped {self.cost_terms.left:.1f} cells short of the goal"
+        return f"{text} ({self.detail})" if self.detail else text
 
 
 _WEIGHT_NAMES = {f.name for f in dataclasses.fields(CostWeights)}
@@ -113,12 +143,27 @@ def _truncate(occ: np.ndarray, path: np.ndarray) -> np.ndarray:
     return keep
 
 
-def plan(occupancy: np.ndarray, start: Any, goal: Any, algorithm: str = "hgso", seed: int = 0,
-         **params: Any) -> PlanResult:
-    """Plan a collision-free path from ``start`` to ``goal`` on ``occupancy`` (see the module docs)."""
-    t0 = time.perf_counter()
+def resolve_algorithm(algorithm: str, hierarchical: bool | None) -> tuple[str, bool]:
+    """(optimizer or reference name, hierarchical) from a name and the ``hierarchical`` argument."""
     if algorithm not in ALGORITHMS:
         raise PlanningError(f"unknown algorithm {algorithm!r}, expected one of {', '.join(ALGORITHMS)}")
+    if algorithm in REFERENCES:
+        if hierarchical:
+            raise PlanningError(f"{algorithm} is an exact search: hierarchical=True does not apply")
+        return algorithm, False
+    named = algorithm.startswith("h")
+    base = algorithm[1:] if named else algorithm
+    if named and hierarchical is False:
+        raise PlanningError(f"{algorithm!r} is hierarchical; use {base!r} with hierarchical=False")
+    return base, named if hierarchical is None else bool(hierarchical)
+
+
+def plan(occupancy: np.ndarray, start: Any, goal: Any, algorithm: str = "hgso", seed: int = 0, *,
+         hierarchical: bool | None = None, **params: Any) -> PlanResult:
+    """Plan a collision-free path from ``start`` to ``goal`` on ``occupancy`` (see the module docs)."""
+    t0 = time.perf_counter()
+    base, hier = resolve_algorithm(algorithm, hierarchical)
+    algorithm = ("h" if hier else "") + base
     if not isinstance(seed, int | np.integer) or isinstance(seed, bool):
         raise PlanningError(f"seed must be an integer, got {seed!r}")
     problem = PlanProblem.create(occupancy, start, goal)
@@ -126,6 +171,7 @@ def plan(occupancy: np.ndarray, start: Any, goal: Any, algorithm: str = "hgso", 
     occ = problem.occupancy
     levels: tuple[int, ...] = ()
     repaired = 0
+    report = None
     if algorithm == "astar":
         res = astar(occ, problem.start, problem.goal)
         path = res.path.astype(float) if res.reached else problem.start[None].astype(float)
@@ -135,22 +181,21 @@ def plan(occupancy: np.ndarray, start: Any, goal: Any, algorithm: str = "hgso", 
         path = res.path.astype(float) if res.reached else problem.start[None].astype(float)
         expanded, evaluations = res.expanded, res.generated
     else:
-        base = algorithm[1:] if algorithm.startswith("h") else algorithm
         if base not in OPTIMIZERS:
             raise PlanningError(f"no optimizer {base!r} registered for {algorithm!r}")
         optimizer = make_optimizer(base, **opt_params)
-        out = plan_swarm(problem, optimizer, hierarchical=algorithm.startswith("h"),
-                         rng=np.random.default_rng(int(seed)), weights=weights, params=swarm_params)
+        out = plan_swarm(problem, optimizer, hierarchical=hier, rng=np.random.default_rng(int(seed)),
+                         weights=weights, params=swarm_params)
         path = out.path
         expanded, evaluations = out.expanded_nodes, out.evaluations
-        levels, repaired = out.levels_used, out.repaired_legs
+        levels, repaired, report = out.levels_used, out.repaired_legs, out.report
     return finish_result(problem, path, weights, algorithm=algorithm, seed=int(seed), expanded=expanded,
-                         evaluations=evaluations, t0=t0, levels=levels, repaired=repaired)
+                         evaluations=evaluations, t0=t0, levels=levels, repaired=repaired, swarm=report)
 
 
 def finish_result(problem: PlanProblem, path: np.ndarray, weights: CostWeights, *, algorithm: str, seed: int,
                   expanded: int, evaluations: int, t0: float, levels: tuple[int, ...] = (),
-                  repaired: int = 0, message: str | None = None) -> PlanResult:
+                  repaired: int = 0, detail: str = "", swarm: SwarmReport | None = None) -> PlanResult:
     """Score a final path (truncated to its free prefix if needed) into a PlanResult."""
     occ = problem.occupancy
     path = _truncate(occ, np.asarray(path, dtype=float))
@@ -162,13 +207,12 @@ def finish_result(problem: PlanProblem, path: np.ndarray, weights: CostWeights, 
         left = float(np.linalg.norm(problem.goal - path[-1]))
         total = terms.total - weights.k3 * terms.left + weights.k3 * left
         terms = dataclasses.replace(terms, left=left, total=total)
-    short = f"stopped {terms.left:.1f} cells short of the goal"
-    status = "reached the goal" if reached else (short if algorithm not in REFERENCES else "no path exists")
-    msg = status if message is None else f"{status} ({message})"
-    return PlanResult(path=path, reached=reached, length=polyline_length(path), turns=count_turns(path),
+    status = PlanStatus.REACHED if reached else (
+        PlanStatus.NO_PATH if algorithm in REFERENCES else PlanStatus.STOPPED)
+    return PlanResult(path=path, status=status, length=polyline_length(path), turns=count_turns(path),
                       cost=terms.total, expanded_nodes=int(expanded), evaluations=int(evaluations),
                       elapsed_s=time.perf_counter() - t0, algorithm=algorithm, seed=int(seed),
-                      cost_terms=terms, levels=levels, repaired_legs=repaired, message=msg)
+                      cost_terms=terms, levels=levels, repaired_legs=repaired, detail=detail, swarm=swarm)
 
 
 @dataclass(frozen=True)
@@ -192,7 +236,7 @@ def scenario_params(scenario: Scenario) -> dict[str, Any]:
 
 def plan_scenario(scenario: Scenario, *, world: World | None = None, algorithm: str | None = None,
                   seed: int | None = None, start: Any = None, goal: Any = None, smooth: bool = True,
-                  **params: Any) -> ScenarioPlan:
+                  hierarchical: bool | None = None, **params: Any) -> ScenarioPlan:
     """Plan on a scenario's world (built from its seed unless given) from the UAV start to the goal
     target, with the scenario's planner settings (``params`` override them), then smooth the path."""
     from uavnav.planning.smoothing import smooth_path
@@ -205,6 +249,7 @@ def plan_scenario(scenario: Scenario, *, world: World | None = None, algorithm: 
     if algo in REFERENCES:
         merged = {k: v for k, v in merged.items() if k in _WEIGHT_NAMES}
     occ = np.array(world.occupancy, dtype=bool)
-    res = plan(occ, s, g, algorithm=algo, seed=scenario.seed if seed is None else int(seed), **merged)
+    res = plan(occ, s, g, algorithm=algo, seed=scenario.seed if seed is None else int(seed),
+               hierarchical=hierarchical, **merged)
     sm = smooth_path(occ, res.path, cell_size_m=world.cell_size_m) if smooth and len(res.path) > 1 else None
     return ScenarioPlan(scenario.name, res, sm, s, g, float(world.cell_size_m))

@@ -48,8 +48,11 @@ def octile(a: np.ndarray, b: np.ndarray) -> float:
 def _search(free: np.ndarray, weight: np.ndarray, strides: np.ndarray, s: int, g: int, off: np.ndarray,
             step: np.ndarray, need: np.ndarray, n_need: np.ndarray) -> tuple[np.ndarray, int, int, float]:
     n = free.size
-    g_cost = np.full(n, np.inf)
-    parent = np.full(n, -1, dtype=np.int64)
+    # np.zeros and np.empty leave untouched pages unallocated (a 256³ grid is 17 M nodes); a node's g and
+    # parent are set when it is first seen.
+    g_cost = np.empty(n)
+    parent = np.empty(n, dtype=np.int64)
+    seen = np.zeros(n, dtype=np.bool_)
     closed = np.zeros(n, dtype=np.bool_)
     weighted = weight.size > 0
     sx, sy = strides[0], strides[1]
@@ -58,6 +61,8 @@ def _search(free: np.ndarray, weight: np.ndarray, strides: np.ndarray, s: int, g
     size = 0
     counter = 0
     g_cost[s] = 0.0
+    seen[s] = True
+    parent[s] = -1
     heap = heap_push(heap, size, 0.0, 0.0, 0.0, s)
     size += 1
     expanded = 0
@@ -78,6 +83,9 @@ def _search(free: np.ndarray, weight: np.ndarray, strides: np.ndarray, s: int, g
                 continue
             c = step[m] * (0.5 * (weight[u] + weight[v]) if weighted else 1.0)
             gv = gu + c
+            if not seen[v]:
+                seen[v] = True
+                g_cost[v] = np.inf
             if gv < g_cost[v]:
                 generated += 1
                 g_cost[v] = gv

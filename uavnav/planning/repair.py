@@ -1,4 +1,5 @@
-"""Local repair of blocked legs, and replanning when the known map changes.
+"""Local repair of blocked legs (below :func:`~uavnav.planning.api.plan`; :mod:`uavnav.planning.replan`
+uses it above).
 
 A path whose legs are mostly free but with some legs blocked (the swarm's result on a cluttered level,
 or a good path after a new obstacle, a dynamic obstacle or a moved goal) is repaired *only where it is
@@ -7,27 +8,18 @@ blocked*: each blocked leg ``a -> b`` becomes a small problem for the same optim
 If ``a -> m -> b`` is free the leg is replaced; otherwise the leg is split at the best free ``m`` and
 both halves are repaired the same way (recursive bisection, bounded depth). Free legs are never touched.
 
-:func:`replan` applies this to a previous plan on a changed map (finest level first); if the local
-repair cannot clear the path it replans from the last free vertex before the first blocked leg with the
-full planner, keeping the free prefix.
 """
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 
-from uavnav.errors import PlanningError
 from uavnav.planning.cost import CostWeights, PathCost
 from uavnav.planning.optim.base import IterState, Optimizer
 from uavnav.planning.problem import Corridor
-from uavnav.planning.traversal import Padded, _occupied, padded, path_blocked, path_is_free, segments_blocked
-
-if TYPE_CHECKING:
-    from uavnav.planning.api import PlanResult
+from uavnav.planning.traversal import Padded, _occupied, padded, path_blocked, segments_blocked
 
 
 @dataclass(frozen=True)
@@ -156,94 +148,10 @@ def repair_path(occ: np.ndarray | Padded, path: np.ndarray, optimizer: Optimizer
     return RepairOutcome(np.array(out), fixed, failed, rep.nfev, tuple(spans))
 
 
-def _trim_to(path: np.ndarray, start: np.ndarray) -> np.ndarray:
-    """The rest of ``path`` from its point nearest to ``start`` on, beginning at ``start``."""
-    a, b = path[:-1], path[1:]
-    ab = b - a
-    den = np.maximum((ab * ab).sum(axis=1), 1e-12)
-    t = np.clip(((start - a) * ab).sum(axis=1) / den, 0.0, 1.0)
-    d = np.linalg.norm(a + t[:, None] * ab - start, axis=1)
-    i = int(np.argmin(d))
-    return np.vstack([start, path[i + 1:]])
+def __getattr__(name: str) -> object:
+    """``replan`` lived here before it moved above ``plan`` (uavnav.planning.replan); old imports work."""
+    if name == "replan":
+        from uavnav.planning.replan import replan
 
-
-def replan(occupancy: np.ndarray, previous_path: np.ndarray, *, start: object = None, goal: object = None,
-           algorithm: str = "hgso", seed: int = 0, **params: object) -> PlanResult:
-    """Repair a previous plan on a changed map; only the blocked part of the path changes.
-
-    ``previous_path`` (N, 3) cell coordinates. ``start`` (optional): where the UAV is now, the path is
-    cut to begin there. ``goal`` (optional): a moved goal replaces the last point. Blocked legs are
-    repaired locally on the full-resolution grid with the optimizer of ``algorithm``; the repaired
-    stretches (only those) are then pulled taut. If local repair cannot clear the path, the planner is
-    run again from the last free vertex before the first blocked leg, keeping the free prefix.
-    """
-    from uavnav.planning.api import ALGORITHMS, _split_params, finish_result, plan
-    from uavnav.planning.optim import make_optimizer
-    from uavnav.planning.problem import PlanProblem
-    from uavnav.planning.shortcut import tighten
-
-    t0 = time.perf_counter()
-    prev = np.asarray(previous_path, dtype=float)
-    if prev.ndim != 2 or prev.shape[1] != 3 or len(prev) < 1 or not np.all(np.isfinite(prev)):
-        raise PlanningError(f"previous_path must be an (N, 3) array of finite cell coordinates, got shape "
-                            f"{prev.shape}")
-    if algorithm not in ALGORITHMS or algorithm == "astar":
-        raise PlanningError(f"replan needs a swarm algorithm, one of {', '.join(ALGORITHMS[:-1])}; "
-                            f"got {algorithm!r}")
-    s = np.round(prev[0]).astype(int) if start is None else start
-    g = np.round(prev[-1]).astype(int) if goal is None else goal
-    problem = PlanProblem.create(occupancy, s, g)
-    occ = padded(problem.occupancy)
-    path = prev.copy()
-    if start is not None:
-        path = _trim_to(path, problem.start.astype(float)) if len(path) > 1 else problem.start[None] * 1.0
-    path[0] = problem.start
-    if goal is not None:
-        path = np.vstack([path, problem.goal.astype(float)]) if len(path) == 1 else path
-        path[-1] = problem.goal
-    if len(path) == 1:
-        path = np.vstack([path, path])
-    weights, sp, opt_params = _split_params(algorithm, dict(params))
-    base = algorithm[1:] if algorithm.startswith("h") else algorithm
-    optimizer = make_optimizer(base, **opt_params)
-    rng = np.random.default_rng(int(seed))
-    visited = np.zeros(problem.occupancy.shape, dtype=bool)
-    evals = repaired = 0
-    spans: list[tuple[int, int]] = []
-    for attempt in range(sp.repair_attempts):
-        if path_is_free(occ, path):
-            break
-        if attempt > 0:
-            from uavnav.planning.swarm import widen_blocked
-
-            path = widen_blocked(occ, path)
-            spans = []
-        rep = repair_path(occ, path, optimizer, rng=rng, weights=weights, visited=visited)
-        path, evals, repaired = rep.path, evals + rep.evaluations, repaired + rep.repaired_legs
-        spans = list(rep.spans)
-    message = "repaired locally"
-    if not path_is_free(occ, path):
-        # Escalate: plan again from the last free vertex before the first blocked leg.
-        i = int(np.argmax(path_blocked(occ, path)))
-        cut = np.round(path[i]).astype(int)
-        if i > 0 and not _point_free(occ, cut.astype(float)):
-            i, cut = 0, problem.start
-        full = plan(problem.occupancy, cut, problem.goal, algorithm=algorithm, seed=seed, **params)
-        joint = [] if np.array_equal(cut, path[i]) else [cut.astype(float)]
-        path = np.vstack([path[: i + 1], *joint, full.path[1:]]) if len(full.path) > 1 else path[: i + 1]
-        evals += full.evaluations
-        message = "replanned from the last free vertex"
-    elif spans:
-        # Pull only the repaired stretches taut (with one kept vertex either side as fixed ends).
-        out = [path[: spans[0][0] + 1]]
-        for k, (a, b) in enumerate(spans):
-            piece = tighten(occ, path[a:b + 1])
-            out.append(piece[1:])
-            nxt = spans[k + 1][0] if k + 1 < len(spans) else len(path) - 1
-            out.append(path[b + 1:nxt + 1])
-        path = np.vstack(out)
-    else:
-        message = "path still free, unchanged"
-    return finish_result(problem, path, weights, algorithm=f"replan:{algorithm}", seed=int(seed),
-                         expanded=int(visited.sum()), evaluations=evals, t0=t0, repaired=repaired,
-                         message=message)
+        return replan
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -1,10 +1,24 @@
-"""Path planning with a swarm optimizer, flat or over the resolution pyramid.
+"""Path planning with a swarm optimizer, flat or hierarchical.
 
 Flat (``gso``/``iwo``/``bbo``): the optimizer places K waypoints relative to the straight start–goal
 line on the full-resolution grid, scored by :class:`~uavnav.planning.cost.PathCost`.
 
-Hierarchical (``hgso``/``hiwo``/``hbbo``, :class:`~uavnav.planning.hierarchical.Hierarchical`): the
-stages are pyramid levels, coarsest first. The top level is the coarsest one on which start and goal
+Hierarchical (``hgso``/``hiwo``/``hbbo``, the default ``pyramid="routes"``, :func:`plan_seeded`):
+
+1. A free straight line is returned at once: it is the optimum of the paper's cost (shortest, no turn,
+   nothing left), so no swarm is run (``evaluations = 0``).
+2. Deterministic seeds (:mod:`uavnav.planning.seeds`): an exact search on the coarse level finds routes
+   in up to three homotopy classes; each is refined to a strictly free level-0 path in a tube around it.
+3. The swarm decides: the seeds, resampled to the same number K of waypoints (K follows the hardest
+   seed: the difficulty), and noisy copies of them are its first population in one box that holds them
+   all; it minimises the paper's exact cost on level 0 with a budget proportional to its dimension and
+   to the number of seeds. The path is the cheapest *strictly free* path it evaluated.
+4. Any-angle tightening (:func:`~uavnav.planning.shortcut.finish`) of that path, kept only if it does
+   not raise the paper's cost. :class:`SwarmReport` gives the cost of the best seed, after the swarm,
+   and the evaluations, so the swarm's own contribution is measured.
+
+The earlier level-by-level swarm over the pyramid is still there (``pyramid="soft"`` or ``"any"``):
+the stages are pyramid levels, coarsest first. The top level is the coarsest one on which start and goal
 are still connected through free cells; there the optimizer decides the topology (which side of each
 obstacle) with a few waypoints. Each finer level maps the coarser solution down (coarse ``c`` -> fine
 ``2c + 0.5``), shortcuts it, and lets the optimizer move its vertices and the midpoints of its legs
@@ -24,11 +38,12 @@ from scipy import ndimage
 
 from uavnav.planning.cost import CostWeights, DensityCost, PathCost, density_pyramid, geodesic_to_goal
 from uavnav.planning.hierarchical import Hierarchical, Stage
-from uavnav.planning.optim.base import Optimizer, OptimizeResult
+from uavnav.planning.optim.base import IterState, Optimizer, OptimizeResult
 from uavnav.planning.problem import Corridor, PlanProblem
 from uavnav.planning.repair import repair_path
+from uavnav.planning.seeds import SeedParams, find_seeds
 from uavnav.planning.shortcut import finish
-from uavnav.planning.traversal import Padded, path_blocked, path_is_free
+from uavnav.planning.traversal import Padded, path_blocked, path_is_free, segments_blocked
 from uavnav.world.pyramid import build_pyramid
 
 _SIX = ndimage.generate_binary_structure(3, 1)
@@ -52,9 +67,26 @@ class SwarmParams:
     extra_passes: int = 0         # soft pyramid: more level-0 corridor passes around the finished path
     stall_fraction: float = 0.5   # a level stops after this share of its budget without improvement
     fallback_any: bool = True     # soft pyramid failed -> plan again on the any-child pyramid
-    pyramid: str = "soft"         # "soft": coarse levels score occupied fractions; "any": any-child rule
+    # "routes": seeded swarm (plan_seeded); "soft"/"any": the level-by-level swarm over the pyramid whose
+    # coarse levels score occupied fractions / use the any-child rule
+    pyramid: str = "routes"
     density_measure: str = "mean"  # soft pyramid: "mean", "mean+walls" or "lines" (density_pyramid)
-    top_size: int = 16            # soft pyramid: the top level keeps at least this many cells per axis
+    top_size: int = 16            # the coarse (top) level keeps at least this many cells per axis
+    routes: int = 3               # "routes": homotopy classes seeded
+    evals_per_dim: int = 12       # "routes": budget = this × dimension × seeds (capped by max_evals)
+    min_evals: int = 120          # "routes": the smallest budget
+    max_waypoints: int = 16       # "routes": K at most
+
+
+@dataclass(frozen=True)
+class SwarmReport:
+    """What the swarm itself did (``pyramid="routes"``), in the paper's cost."""
+
+    seeds: int            # seed paths (homotopy classes) it started from; 0: the straight line was free
+    seed_cost: float      # the cheapest seed's cost
+    swarm_cost: float     # the cheapest strictly free path it evaluated
+    evaluations: int      # its objective evaluations
+    tightened: bool       # the final any-angle tightening lowered the cost and was kept
 
 
 @dataclass(frozen=True)
@@ -64,6 +96,7 @@ class SwarmOutcome:
     expanded_nodes: int
     levels_used: tuple[int, ...]
     repaired_legs: int
+    report: SwarmReport | None = None
 
 
 def level_point(p0: np.ndarray, level: int) -> np.ndarray:
@@ -226,6 +259,8 @@ def plan_swarm(problem: PlanProblem, optimizer: Optimizer, *, hierarchical: bool
     """
     occ = problem.occupancy
     soft = None
+    if hierarchical and params.pyramid == "routes":
+        return plan_seeded(problem, optimizer, rng=rng, weights=weights, params=params)
     if hierarchical and params.pyramid == "soft":
         # Small grids still get a coarse level or two: the top keeps >= 4 cells and a quarter of the grid.
         min_size = min(params.top_size, max(4, min(occ.shape) // 4))
@@ -255,6 +290,90 @@ def plan_swarm(problem: PlanProblem, optimizer: Optimizer, *, hierarchical: bool
             out = dataclasses.replace(again, evaluations=again.evaluations + evaluations,
                                       expanded_nodes=again.expanded_nodes + expanded)
     return out
+
+
+def _resample(path: np.ndarray, k: int) -> np.ndarray:
+    """K interior points on the polyline: its own interior vertices, plus points on its longest legs
+    (the same polyline) until there are K."""
+    pts = [p for p in np.asarray(path, dtype=float)]
+    while len(pts) - 2 < k:
+        legs = [np.linalg.norm(pts[i + 1] - pts[i]) for i in range(len(pts) - 1)]
+        i = int(np.argmax(legs))
+        pts.insert(i + 1, 0.5 * (pts[i] + pts[i + 1]))
+    return np.array(pts[1:-1])
+
+
+def _decimate(path: np.ndarray, k: int) -> np.ndarray:
+    """At most K interior vertices, evenly chosen (ends kept)."""
+    n = len(path) - 2
+    if n <= k:
+        return path
+    idx = np.unique(np.round(np.linspace(1, n, k)).astype(int))
+    return np.concatenate([path[:1], path[idx], path[-1:]])
+
+
+def plan_seeded(problem: PlanProblem, optimizer: Optimizer, *, rng: np.random.Generator,
+                weights: CostWeights, params: SwarmParams) -> SwarmOutcome:
+    """The hierarchical planner: free-line exit, coarse seeds, the swarm on the paper's cost, tightening
+    (module docs)."""
+    pad = Padded(problem.occupancy)
+    s, g = problem.start.astype(float), problem.goal.astype(float)
+    visited = np.zeros(pad.flat.size, dtype=bool)
+    cost = PathCost(pad, g, weights, visited=visited)
+    if not segments_blocked(pad, s[None], g[None])[0]:
+        line = np.stack([s, g])
+        c = float(cost(line[None])[0])
+        return SwarmOutcome(line, 0, int(visited.sum()), (), 0, SwarmReport(0, c, c, 0, False))
+    seeds = find_seeds(pad, problem.start, problem.goal, SeedParams(top_size=params.top_size,
+                                                                      routes=params.routes))
+    if not seeds.paths:
+        return SwarmOutcome(s[None], 0, seeds.expanded, (), 0, None)
+    # The seeds themselves, scored exactly: the swarm has to beat the cheapest one.
+    seed_costs = np.array([float(cost(p[None])[0]) for p in seeds.paths])
+    best = int(np.argmin(seed_costs))
+    k = int(np.clip(max(len(p) - 2 for p in seeds.paths), 1, params.max_waypoints))
+    pts = np.stack([_resample(_decimate(p, k), k) for p in seeds.paths])
+    centre = pts[best]
+    half = np.abs(pts - centre).max(axis=0) + params.corridor_half_width
+    corridor = Corridor(centre, np.repeat(np.eye(3)[None], k, axis=0), half, tuple(problem.occupancy.shape))
+    lo, hi = corridor.bounds[:, 0], corridor.bounds[:, 1]
+    x_seeds = (pts - centre).reshape(len(pts), -1)
+    copies = max(1, 8 // len(pts))
+    noise = rng.normal(0.0, params.seed_noise, (len(pts) * copies, corridor.dim))
+    x0 = np.clip(np.concatenate([x_seeds, np.repeat(x_seeds, copies, axis=0) + noise]), lo, hi)
+    budget = int(min(params.max_evals, max(params.min_evals, params.evals_per_dim * corridor.dim * len(pts))))
+    keep = {"f": float(seed_costs[best]), "path": seeds.paths[best]}
+
+    def objective(x: np.ndarray) -> np.ndarray:
+        paths = _full(s, corridor.decode(x), g)
+        t = cost.terms(paths)
+        total = t["total"]
+        # The cheapest strictly free path so far (zero inside length is not yet the strict check).
+        cand = np.flatnonzero((t["collision"] == 0) & (t["left"] == 0) & (total < keep["f"]))
+        for i in cand[np.argsort(total[cand], kind="stable")]:
+            if path_is_free(pad, paths[i]):
+                keep["f"], keep["path"] = float(total[i]), paths[i].copy()
+                break
+        return total
+
+    stall = {"f": np.inf, "at": 0}
+    stall_evals = max(1, int(params.stall_fraction * budget))
+
+    def converged(state: IterState) -> bool:
+        if state.best_f < stall["f"] - 1e-6 * (abs(stall["f"]) + 1.0):
+            stall["f"], stall["at"] = state.best_f, state.nfev
+        return state.nfev - stall["at"] >= stall_evals
+
+    res = optimizer.minimize(objective, corridor.bounds, rng=rng, max_evals=budget, x0=x0, callback=converged)
+    path, swarm_cost = keep["path"], keep["f"]
+    taut = finish(pad, path)
+    taut_cost = float(cost(taut[None])[0])
+    tightened = taut_cost <= swarm_cost and path_is_free(pad, taut)
+    if tightened:
+        path = taut
+    report = SwarmReport(len(pts), float(seed_costs[best]), swarm_cost, int(res.nfev), tightened)
+    expanded = seeds.expanded + int(visited.sum())
+    return SwarmOutcome(path, int(res.nfev), expanded, (int(np.log2(seeds.coarse_factor)), 0), 0, report)
 
 
 def widen_blocked(occ: Padded, path: np.ndarray) -> np.ndarray:

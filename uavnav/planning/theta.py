@@ -49,29 +49,35 @@ def _centre(u: int, strides: np.ndarray, out: np.ndarray) -> None:
 
 
 @njit(cache=True)
-def _dist(pos: np.ndarray, u: int, v: int) -> float:
-    dx, dy, dz = pos[u, 0] - pos[v, 0], pos[u, 1] - pos[v, 1], pos[u, 2] - pos[v, 2]
-    return np.sqrt(dx * dx + dy * dy + dz * dz)
+def _dist(strides: np.ndarray, u: int, v: int) -> float:
+    dx = u // strides[0] - v // strides[0]
+    dy = (u % strides[0]) // strides[1] - (v % strides[0]) // strides[1]
+    dz = u % strides[1] - v % strides[1]
+    return np.sqrt(float(dx * dx + dy * dy + dz * dz))
 
 
 @njit(cache=True)
 def _lazy_theta(flat: np.ndarray, strides: np.ndarray, shape: np.ndarray, s: int, g: int, off: np.ndarray,
-                need: np.ndarray, n_need: np.ndarray) -> tuple[np.ndarray, int, int, int, float]:
+                need: np.ndarray, n_need: np.ndarray,
+                h_weight: float) -> tuple[np.ndarray, int, int, int, float]:
     n = flat.size
     free = ~flat
-    g_cost = np.full(n, np.inf)
-    parent = np.full(n, -1, dtype=np.int64)
-    closed = np.zeros(n, dtype=np.bool_)
-    pos = np.empty((n, 3))  # cell centre of every node touched (filled lazily)
+    # np.zeros and np.empty leave untouched pages unallocated (a 256³ grid is 17 M nodes); a node's g and
+    # parent are set when it is first seen.
+    g_cost = np.empty(n)
+    parent = np.empty(n, dtype=np.int64)
     seen = np.zeros(n, dtype=np.bool_)
+    closed = np.zeros(n, dtype=np.bool_)
     goal = np.empty(3)
     _centre(g, strides, goal)
+    pa = np.empty(3)
+    pb = np.empty(3)
+    pv = np.empty(3)
     heap = np.empty((1024, 4))
     size, counter, expanded, generated, checks = 0, 0, 0, 0, 0
-    _centre(s, strides, pos[s])
-    seen[s] = True
     g_cost[s] = 0.0
-    parent[s] = s
+    seen[s] = True
+    parent[s] = s  # the start is its own parent (line of sight to itself)
     heap = heap_push(heap, size, 0.0, 0.0, 0.0, s)
     size += 1
     while size > 0:
@@ -83,12 +89,14 @@ def _lazy_theta(flat: np.ndarray, strides: np.ndarray, shape: np.ndarray, s: int
         if p != u:
             # SetVertex: the lazily assumed line of sight from parent(u), else the best closed neighbour.
             checks += 1
-            if segment_blocked(flat, strides, shape, pos[p], pos[u]):
+            _centre(p, strides, pa)
+            _centre(u, strides, pb)
+            if segment_blocked(flat, strides, shape, pa, pb):
                 best, arg = np.inf, -1
                 for m in range(26):
                     v = u + off[m]
                     if closed[v] and move_ok(free, u, m, off, need, n_need):
-                        c = g_cost[v] + _dist(pos, u, v)
+                        c = g_cost[v] + _dist(strides, u, v)
                         if c < best:
                             best, arg = c, v
                 parent[u], g_cost[u] = arg, best
@@ -102,17 +110,18 @@ def _lazy_theta(flat: np.ndarray, strides: np.ndarray, shape: np.ndarray, s: int
             v = u + off[m]
             if closed[v] or not move_ok(free, u, m, off, need, n_need):
                 continue
+            gv = gp + _dist(strides, v, pu)  # path 2, assumed
             if not seen[v]:
-                _centre(v, strides, pos[v])
                 seen[v] = True
-            gv = gp + _dist(pos, v, pu)  # path 2, assumed
+                g_cost[v] = np.inf
             if gv < g_cost[v]:
                 generated += 1
                 g_cost[v] = gv
                 parent[v] = pu
-                ex, ey, ez = pos[v, 0] - goal[0], pos[v, 1] - goal[1], pos[v, 2] - goal[2]
+                _centre(v, strides, pv)
+                ex, ey, ez = pv[0] - goal[0], pv[1] - goal[1], pv[2] - goal[2]
                 counter += 1
-                f = gv + np.sqrt(ex * ex + ey * ey + ez * ez)
+                f = gv + h_weight * np.sqrt(ex * ex + ey * ey + ez * ez)
                 heap = heap_push(heap, size, f, -gv, float(counter), v)
                 size += 1
     if not closed[g]:
@@ -130,12 +139,22 @@ def _lazy_theta(flat: np.ndarray, strides: np.ndarray, shape: np.ndarray, s: int
     return out, expanded, generated, checks, g_cost[g]
 
 
-def lazy_theta(occ: np.ndarray | Padded, start: np.ndarray, goal: np.ndarray) -> ThetaResult:
-    """Lazy Theta* from ``start`` to ``goal`` (integer cells) on ``occ`` (True = occupied)."""
+def lazy_theta(occ: np.ndarray | Padded, start: np.ndarray, goal: np.ndarray,
+               allowed: np.ndarray | None = None, h_weight: float = 1.0) -> ThetaResult:
+    """Lazy Theta* from ``start`` to ``goal`` (integer cells) on ``occ`` (True = occupied).
+
+    ``allowed`` (bool, shaped like ``occ``), if given, restricts the search to those cells: the cells
+    outside count as occupied for moves and for line of sight (a tube around a coarse route).
+    ``h_weight`` > 1 inflates the heuristic (weighted A*'s ε): far fewer expansions, paths up to ε times
+    longer; the reference planner (``algorithm="theta"``) uses 1."""
     pad = padded(occ)
     off, _, need, n_need = moves(pad)
+    flat = pad.flat
+    if allowed is not None:
+        flat = flat | ~np.pad(np.asarray(allowed, dtype=bool), 1, constant_values=False).ravel()
     nodes, expanded, generated, checks, length = _lazy_theta(
-        pad.flat, pad.strides, pad.shape, flat_index(pad, start), flat_index(pad, goal), off, need, n_need)
+        flat, pad.strides, pad.shape, flat_index(pad, start), flat_index(pad, goal), off, need, n_need,
+        float(h_weight))
     if len(nodes) == 0:
         return ThetaResult(np.empty((0, 3), dtype=np.int64), False, expanded, float("inf"), generated, checks)
     return ThetaResult(unflat(pad, nodes), True, expanded, float(length), generated, checks)

@@ -1,0 +1,165 @@
+"""Seed routes for the hierarchical planners: an exact search on the coarse level, several homotopy
+classes, each refined to a collision-free level-0 path inside a tube around it.
+
+This is the deterministic part of hGSO/hIWO/hBBO (the swarm then decides among and refines these seeds
+by the paper's cost, :mod:`uavnav.planning.swarm`):
+
+1. **Coarse level.** Level ``L`` of the pyramid (a coarse cell is ``f = 2^L`` fine cells per axis; the
+   top keeps >= ``top_size`` cells per axis) stores the *occupied fraction* ``d`` of each coarse cell.
+   A* on it (:func:`~uavnav.planning.astar.astar_weighted`) charges a step its length times
+   ``1 + λ·d`` (mean of its two cells), so routes prefer sparse space without calling cluttered but
+   passable space blocked; a coarse cell that is entirely occupied is blocked.
+2. **Homotopy classes.** After each route its cells (and their neighbours) cost ``1 + penalty`` times
+   more and the search is repeated: the next route goes round the other side of whatever the first
+   passed, unless that is much longer (routes costing more than ``max_detour`` × the first are dropped).
+3. **Refinement.** Each route's coarse cells, dilated by ``tube`` coarse cells, become the cells a
+   Lazy Theta* (:mod:`uavnav.planning.theta`) may use on the next finer level kept (each level is 4×
+   finer than the last, down to level 0). On level 0 the result passes the strict check. If a tube
+   holds no path it is widened; the last resort is Lazy Theta* on the whole grid.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import ndimage
+
+from uavnav.planning.astar import astar_weighted
+from uavnav.planning.theta import lazy_theta
+from uavnav.planning.traversal import Padded
+
+_CUBE = np.ones((3, 3, 3), dtype=bool)
+
+
+@dataclass(frozen=True)
+class SeedParams:
+    top_size: int = 16         # the coarse level keeps at least this many cells per axis
+    routes: int = 3            # homotopy classes tried
+    density_weight: float = 4.0  # λ: a step through a half-full coarse cell costs 1 + λ/2 per cell
+    penalty: float = 3.0       # cost factor added to a found route's cells before the next search
+    max_detour: float = 1.5    # drop routes costing more than this × the first (coarse weighted cost)
+    tube: int = 1              # coarse cells either side of a route a finer search may use
+    h_weight: float = 2.0      # ε of the refining Lazy Theta* (the swarm and the tightening do the rest)
+
+
+@dataclass(frozen=True)
+class Seeds:
+    paths: tuple[np.ndarray, ...]  # level-0 float paths, start..goal, each strictly free
+    coarse_factor: int
+    expanded: int                  # nodes expanded by all the searches
+
+
+def _fraction(occ: np.ndarray, f: int) -> np.ndarray:
+    """Occupied fraction of every f×f×f block (the grid padded with free cells to a multiple of f).
+    Summed by halving each axis in turn in small integers (much faster than a float mean on 256³)."""
+    pad = [(0, (-s) % f) for s in occ.shape]
+    o = np.pad(occ, pad, constant_values=False) if any(p for _, p in pad) else occ
+    counts = o.view(np.uint8).astype(np.uint32) if f > 4 else o.view(np.uint8)
+    k = 1
+    while k < f:
+        counts = counts[0::2] + counts[1::2]
+        counts = counts[:, 0::2] + counts[:, 1::2]
+        counts = counts[:, :, 0::2] + counts[:, :, 1::2]
+        k *= 2
+    return counts / float(f**3)
+
+
+def _expand(mask: np.ndarray, f: int, shape: tuple[int, ...]) -> np.ndarray:
+    """A coarse mask at factor ``f`` as a mask on a grid ``shape`` (each coarse cell -> its f³ cells)."""
+    fine = np.repeat(np.repeat(np.repeat(mask, f, axis=0), f, axis=1), f, axis=2)
+    return fine[: shape[0], : shape[1], : shape[2]]
+
+
+def _route_mask(cells: np.ndarray, shape: tuple[int, ...], radius: int) -> np.ndarray:
+    mask = np.zeros(shape, dtype=bool)
+    mask[tuple(cells.T)] = True
+    return ndimage.binary_dilation(mask, _CUBE, iterations=radius) if radius > 0 else mask
+
+
+def coarse_factor(shape: tuple[int, ...], top_size: int) -> int:
+    f = 1
+    while min(shape) // (2 * f) >= top_size:
+        f *= 2
+    return f
+
+
+def find_seeds(pad: Padded, start: np.ndarray, goal: np.ndarray, params: SeedParams) -> Seeds:
+    """Up to ``params.routes`` strictly free level-0 paths from different homotopy classes."""
+    occ = np.asarray(pad.occ, dtype=bool)
+    shape = occ.shape
+    f = coarse_factor(shape, params.top_size)
+    expanded = 0
+    if f == 1:
+        res = lazy_theta(pad, start, goal)
+        paths = (res.path.astype(float),) if res.reached else ()
+        return Seeds(paths, 1, res.expanded)
+    dens = _fraction(occ, f)
+    cs, cg = start // f, goal // f
+    blocked = dens >= 1.0 - 1e-9
+    blocked[tuple(cs)] = blocked[tuple(cg)] = False
+    weight = 1.0 + params.density_weight * dens
+    routes: list[np.ndarray] = []
+    first_cost = np.inf
+    for _ in range(params.routes):
+        res = astar_weighted(blocked, cs, cg, weight)
+        expanded += res.expanded
+        if not res.reached or res.length > params.max_detour * first_cost:
+            break
+        first_cost = min(first_cost, res.length)
+        routes.append(res.path)
+        weight = weight + params.penalty * _route_mask(res.path, dens.shape, 1) * weight
+    paths = []
+    blocked_at = {f: dens >= 1.0 - 1e-9}
+    for route in routes:
+        path, n = _refine(pad, occ, start, goal, route, f, params.tube, params.h_weight, blocked_at)
+        expanded += n
+        if path is not None and not any(len(p) == len(path) and np.allclose(p, path) for p in paths):
+            paths.append(path)
+    if not paths:
+        res = lazy_theta(pad, start, goal)
+        expanded += res.expanded
+        if res.reached:
+            paths.append(res.path.astype(float))
+    return Seeds(tuple(paths), f, expanded)
+
+
+def _refine(pad: Padded, occ: np.ndarray, start: np.ndarray, goal: np.ndarray, route: np.ndarray, f: int,
+            tube: int, eps: float, blocked_at: dict[int, np.ndarray]) -> tuple[np.ndarray | None, int]:
+    """A coarse route (cells at factor f) -> a level-0 path through its tube, via factor f/4, f/16, ..."""
+    expanded = 0
+    cells, level_f = route, f
+    while level_f > 1:
+        finer = max(1, level_f // 4)
+        mask = _expand(_route_mask(cells, tuple(-(-s // level_f) for s in occ.shape), tube), level_f // finer,
+                       tuple(-(-s // finer) for s in occ.shape))
+        if finer > 1:
+            if finer not in blocked_at:
+                blocked_at[finer] = _fraction(occ, finer) >= 1.0 - 1e-9
+            grid = blocked_at[finer].copy()
+            s, g = start // finer, goal // finer
+            grid[tuple(s)] = grid[tuple(g)] = False
+            res = lazy_theta(grid, s, g, allowed=mask, h_weight=eps)
+        else:
+            res = lazy_theta(pad, start, goal, allowed=mask, h_weight=eps)
+        expanded += res.expanded
+        if not res.reached:
+            if tube < 4:
+                return _refine(pad, occ, start, goal, route, f, 2 * tube, eps, blocked_at)
+            return None, expanded
+        # The any-angle path's legs, as the cells they pass at this level, are the next route.
+        cells, level_f = _leg_cells(res.path), finer
+        if finer == 1:
+            return res.path.astype(float), expanded
+    return None, expanded
+
+
+def _leg_cells(path: np.ndarray) -> np.ndarray:
+    """The cells within half a cell of an integer polyline's legs (sampled every quarter cell)."""
+    pts = [path[:1].astype(float)]
+    for a, b in itertools.pairwise(path):
+        n = max(1, int(np.ceil(4 * np.linalg.norm(b - a))))
+        t = (np.arange(1, n + 1) / n)[:, None]
+        pts.append(a + t * (b - a))
+    return np.unique(np.floor(np.concatenate(pts) + 0.5).astype(np.int64), axis=0)
