@@ -48,7 +48,7 @@ from uavnav.planning.optim import OPTIMIZERS, make_optimizer
 from uavnav.planning.problem import PlanProblem
 from uavnav.planning.swarm import SwarmParams, SwarmReport, plan_swarm
 from uavnav.planning.theta import lazy_theta
-from uavnav.planning.traversal import inside_length, path_blocked, segments_blocked
+from uavnav.planning.traversal import Padded, inside_length, path_blocked, segments_blocked
 
 if TYPE_CHECKING:
     from uavnav.planning.smoothing import SmoothPath
@@ -124,7 +124,7 @@ def _split_params(algorithm: str, params: dict[str, Any]) -> tuple[CostWeights, 
     return weights, swarm, params
 
 
-def _truncate(occ: np.ndarray, path: np.ndarray) -> np.ndarray:
+def _truncate(occ: Padded, path: np.ndarray) -> np.ndarray:
     """The collision-free prefix of ``path``: up to just before the first blocked leg enters an obstacle."""
     blocked = path_blocked(occ, path)
     if not blocked.any():
@@ -168,7 +168,7 @@ def plan(occupancy: np.ndarray, start: Any, goal: Any, algorithm: str = "hgso", 
         raise PlanningError(f"seed must be an integer, got {seed!r}")
     problem = PlanProblem.create(occupancy, start, goal)
     weights, swarm_params, opt_params = _split_params(algorithm, params)
-    occ = problem.occupancy
+    occ = problem.grid
     levels: tuple[int, ...] = ()
     repaired = 0
     report = None
@@ -197,7 +197,7 @@ def finish_result(problem: PlanProblem, path: np.ndarray, weights: CostWeights, 
                   expanded: int, evaluations: int, t0: float, levels: tuple[int, ...] = (),
                   repaired: int = 0, detail: str = "", swarm: SwarmReport | None = None) -> PlanResult:
     """Score a final path (truncated to its free prefix if needed) into a PlanResult."""
-    occ = problem.occupancy
+    occ = problem.grid
     path = _truncate(occ, np.asarray(path, dtype=float))
     reached = bool(len(path) >= 1 and np.array_equal(path[-1], problem.goal.astype(float))
                    and not path_blocked(occ, path).any())

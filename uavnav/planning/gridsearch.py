@@ -8,6 +8,7 @@ move's segment passes the strict check (:func:`uavnav.planning.traversal.segment
 
 from __future__ import annotations
 
+import functools
 import itertools
 
 import numpy as np
@@ -19,7 +20,11 @@ from uavnav.planning.traversal import Padded
 def moves(pad: Padded) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The 26 moves on ``pad``: (flat offset (26,), step length (26,), cells of the crossed unit block
     that must also be free as flat offsets (26, 6), how many of those (26,))."""
-    sx, sy, _ = (int(v) for v in pad.strides)
+    return _moves(int(pad.strides[0]), int(pad.strides[1]))
+
+
+@functools.lru_cache(maxsize=64)
+def _moves(sx: int, sy: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     off, step, need, n_need = [], [], np.zeros((26, 6), dtype=np.int64), []
     for d in itertools.product((-1, 0, 1), repeat=3):
         if d == (0, 0, 0):

@@ -10,11 +10,13 @@ with the coarser solution.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
 
 from uavnav.errors import PlanningError
+from uavnav.planning.traversal import Padded
 
 
 @dataclass(frozen=True)
@@ -24,6 +26,11 @@ class PlanProblem:
     occupancy: np.ndarray
     start: np.ndarray
     goal: np.ndarray
+
+    @functools.cached_property
+    def grid(self) -> Padded:
+        """The padded lookup of the occupancy, built once per problem."""
+        return Padded(self.occupancy)
 
     @classmethod
     def create(cls, occupancy: object, start: object, goal: object) -> PlanProblem:

@@ -117,6 +117,38 @@ class _LegRepairer:
         return first + second, ok1 and ok2
 
 
+def _entry_cell(occ: Padded, p: np.ndarray) -> np.ndarray | None:
+    """A free cell centre joined to the point ``p`` by a strictly free segment (p's own cell first)."""
+    base = np.floor(p + 0.5)
+    corners = np.floor(p)[None] + np.array([[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)])
+    cands = np.concatenate([base[None], corners[np.argsort(np.linalg.norm(corners - p, axis=1))]])
+    ok = ~segments_blocked(occ, np.repeat(p[None], len(cands), 0), cands)
+    return cands[int(np.argmax(ok))].astype(np.int64) if ok.any() else None
+
+
+def detour(occ: Padded, a: np.ndarray, b: np.ndarray, margin: float = 4.0) -> np.ndarray | None:
+    """A strictly free polyline a -> b (a and b included) found by Lazy Theta* inside the box around the
+    leg grown by ``margin`` cells (doubled once if that box holds no way round), or None."""
+    from uavnav.planning.theta import lazy_theta
+
+    ca, cb = _entry_cell(occ, a), _entry_cell(occ, b)
+    if ca is None or cb is None:
+        return None
+    shape = np.asarray(occ.shape)
+    for m in (margin, 2.0 * margin + 0.25 * float(np.linalg.norm(b - a))):
+        lo = np.maximum(np.floor(np.minimum(a, b) - m).astype(int), 0)
+        hi = np.minimum(np.ceil(np.maximum(a, b) + m).astype(int) + 1, shape)
+        # The search runs on the box cut out of the grid: outside it counts as occupied.
+        box = np.ascontiguousarray(occ.occ[lo[0]:hi[0], lo[1]:hi[1], lo[2]:hi[2]])
+        res = lazy_theta(box, ca - lo, cb - lo)
+        if res.reached:
+            pts = [a] + ([ca.astype(float)] if not np.array_equal(ca, a) else [])
+            pts += [(c + lo).astype(float) for c in res.path[1:-1]]
+            pts += ([cb.astype(float)] if not np.array_equal(cb, b) else []) + [b]
+            return np.array(pts)
+    return None
+
+
 def repair_path(occ: np.ndarray | Padded, path: np.ndarray, optimizer: Optimizer, *, rng: np.random.Generator,
                 weights: CostWeights, scale: float = 1.0, visited: np.ndarray | None = None,
                 max_depth: int = 5, evals_per_leg: int = 240) -> RepairOutcome:

@@ -17,10 +17,10 @@ from uavnav.errors import PlanningError
 from uavnav.planning.api import REFERENCES, PlanResult, _split_params, finish_result, plan, resolve_algorithm
 from uavnav.planning.optim import make_optimizer
 from uavnav.planning.problem import PlanProblem
-from uavnav.planning.repair import _point_free, repair_path
+from uavnav.planning.repair import _point_free, detour, repair_path
 from uavnav.planning.shortcut import tighten
 from uavnav.planning.swarm import widen_blocked
-from uavnav.planning.traversal import padded, path_blocked, path_is_free
+from uavnav.planning.traversal import Padded, path_blocked, path_is_free
 
 
 def _trim_to(path: np.ndarray, start: np.ndarray) -> np.ndarray:
@@ -32,6 +32,23 @@ def _trim_to(path: np.ndarray, start: np.ndarray) -> np.ndarray:
     d = np.linalg.norm(a + t[:, None] * ab - start, axis=1)
     i = int(np.argmin(d))
     return np.vstack([start, path[i + 1:]])
+
+
+def _detours(occ: Padded, path: np.ndarray) -> tuple[np.ndarray, list[tuple[int, int]], int]:
+    """Each blocked leg replaced by a local Lazy Theta* detour (repair.detour); a leg without one stays
+    (the swarm's repair takes it). Returns (path, spans of the replaced legs, legs replaced)."""
+    blocked = path_blocked(occ, path)
+    out = [path[0]]
+    spans = []
+    for i, is_blocked in enumerate(blocked):
+        way = detour(occ, path[i], path[i + 1]) if is_blocked else None
+        if way is None:
+            out.append(path[i + 1])
+            continue
+        first = len(out) - 1
+        out.extend(way[1:])
+        spans.append((first, len(out) - 1))
+    return np.array(out), spans, len(spans)
 
 
 def replan(occupancy: np.ndarray, previous_path: np.ndarray, *, start: object = None, goal: object = None,
@@ -57,7 +74,7 @@ def replan(occupancy: np.ndarray, previous_path: np.ndarray, *, start: object = 
     s = np.round(prev[0]).astype(int) if start is None else start
     g = np.round(prev[-1]).astype(int) if goal is None else goal
     problem = PlanProblem.create(occupancy, s, g)
-    occ = padded(problem.occupancy)
+    occ = problem.grid
     path = prev.copy()
     if start is not None:
         path = _trim_to(path, problem.start.astype(float)) if len(path) > 1 else problem.start[None] * 1.0
@@ -70,15 +87,19 @@ def replan(occupancy: np.ndarray, previous_path: np.ndarray, *, start: object = 
     weights, sp, opt_params = _split_params(algorithm, dict(params))
     optimizer = make_optimizer(base, **opt_params)
     rng = np.random.default_rng(int(seed))
-    visited = np.zeros(problem.occupancy.shape, dtype=bool)
+    visited = None  # cells the swarm's repair examined (allocated only if it runs)
     evals = repaired = 0
     spans: list[tuple[int, int]] = []
+    if not path_is_free(occ, path):
+        path, spans, repaired = _detours(occ, path)
     for attempt in range(sp.repair_attempts):
         if path_is_free(occ, path):
             break
         if attempt > 0:
             path = widen_blocked(occ, path)
             spans = []
+        if visited is None:
+            visited = np.zeros(problem.occupancy.shape, dtype=bool)
         rep = repair_path(occ, path, optimizer, rng=rng, weights=weights, visited=visited)
         path, evals, repaired = rep.path, evals + rep.evaluations, repaired + rep.repaired_legs
         spans = list(rep.spans)
@@ -107,5 +128,5 @@ def replan(occupancy: np.ndarray, previous_path: np.ndarray, *, start: object = 
     else:
         detail = "path still free, unchanged"
     return finish_result(problem, path, weights, algorithm=f"replan:{algorithm}", seed=int(seed),
-                         expanded=int(visited.sum()), evaluations=evals, t0=t0, repaired=repaired,
-                         detail=detail)
+                         expanded=0 if visited is None else int(visited.sum()), evaluations=evals,
+                         t0=t0, repaired=repaired, detail=detail)

@@ -41,7 +41,7 @@ class SeedParams:
     penalty: float = 3.0       # cost factor added to a found route's cells before the next search
     max_detour: float = 1.5    # drop routes costing more than this × the first (coarse weighted cost)
     tube: int = 1              # coarse cells either side of a route a finer search may use
-    h_weight: float = 2.0      # ε of the refining Lazy Theta* (the swarm and the tightening do the rest)
+    h_weight: float = 1.0      # ε of the refining Lazy Theta* (> 1: faster, but 2-3 % longer on 25 % maps)
 
 
 @dataclass(frozen=True)

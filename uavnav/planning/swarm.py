@@ -316,7 +316,7 @@ def plan_seeded(problem: PlanProblem, optimizer: Optimizer, *, rng: np.random.Ge
                 weights: CostWeights, params: SwarmParams) -> SwarmOutcome:
     """The hierarchical planner: free-line exit, coarse seeds, the swarm on the paper's cost, tightening
     (module docs)."""
-    pad = Padded(problem.occupancy)
+    pad = problem.grid
     s, g = problem.start.astype(float), problem.goal.astype(float)
     visited = np.zeros(pad.flat.size, dtype=bool)
     cost = PathCost(pad, g, weights, visited=visited)
@@ -328,6 +328,9 @@ def plan_seeded(problem: PlanProblem, optimizer: Optimizer, *, rng: np.random.Ge
                                                                       routes=params.routes))
     if not seeds.paths:
         return SwarmOutcome(s[None], 0, seeds.expanded, (), 0, None)
+    # Each seed pulled taut first: the classes are then compared on their merit, not on the zig-zags of
+    # a grid search.
+    seeds = dataclasses.replace(seeds, paths=tuple(finish(pad, p) for p in seeds.paths))
     # The seeds themselves, scored exactly: the swarm has to beat the cheapest one.
     seed_costs = np.array([float(cost(p[None])[0]) for p in seeds.paths])
     best = int(np.argmin(seed_costs))

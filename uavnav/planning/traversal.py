@@ -34,7 +34,9 @@ class Padded:
     def __init__(self, occ: np.ndarray) -> None:
         self.occ = occ
         self.shape = np.asarray(occ.shape, dtype=np.int64)
-        self.flat = np.pad(np.asarray(occ, dtype=bool), 1, constant_values=True).ravel()
+        grid = np.ones(tuple(s + 2 for s in occ.shape), dtype=bool)  # faster than np.pad
+        grid[1:-1, 1:-1, 1:-1] = occ
+        self.flat = grid.ravel()
         self.strides = np.array([(occ.shape[1] + 2) * (occ.shape[2] + 2), occ.shape[2] + 2, 1],
                                 dtype=np.int64)
 
