@@ -44,6 +44,7 @@ from uavnav.planning.repair import repair_path
 from uavnav.planning.seeds import SeedParams, find_seeds
 from uavnav.planning.shortcut import finish
 from uavnav.planning.traversal import Padded, path_blocked, path_is_free, segments_blocked
+from uavnav.planning.voxel_kernels import crossings
 from uavnav.world.pyramid import build_pyramid
 
 _SIX = ndimage.generate_binary_structure(3, 1)
@@ -318,12 +319,13 @@ def plan_seeded(problem: PlanProblem, optimizer: Optimizer, *, rng: np.random.Ge
     (module docs)."""
     pad = problem.grid
     s, g = problem.start.astype(float), problem.goal.astype(float)
-    visited = np.zeros(pad.flat.size, dtype=bool)
-    cost = PathCost(pad, g, weights, visited=visited)
     if not segments_blocked(pad, s[None], g[None])[0]:
         line = np.stack([s, g])
-        c = float(cost(line[None])[0])
-        return SwarmOutcome(line, 0, int(visited.sum()), (), 0, SwarmReport(0, c, c, 0, False))
+        c = weights.k1 * float(np.linalg.norm(g - s))  # the paper's cost of a free line: its length
+        cells = len(crossings(s, g)) - 1  # the cells the check passed through
+        return SwarmOutcome(line, 0, cells, (), 0, SwarmReport(0, c, c, 0, False))
+    visited = np.zeros(pad.flat.size, dtype=bool)
+    cost = PathCost(pad, g, weights, visited=visited)
     seeds = find_seeds(pad, problem.start, problem.goal, SeedParams(top_size=params.top_size,
                                                                       routes=params.routes))
     if not seeds.paths:
