@@ -102,3 +102,34 @@ def test_result_is_frozen() -> None:
     res = plan(np.zeros((4, 4, 4), dtype=bool), (0, 0, 0), (3, 3, 3), algorithm="astar")
     with pytest.raises(AttributeError):
         res.reached = False  # type: ignore[misc]
+
+
+def test_hierarchy_by_parameter_and_by_name_are_the_same_planner() -> None:
+    occ = wall_world()
+    by_name = plan(occ, (1, 1, 1), (14, 1, 1), algorithm="hgso", seed=2)
+    by_flag = plan(occ, (1, 1, 1), (14, 1, 1), algorithm="gso", hierarchical=True, seed=2)
+    np.testing.assert_array_equal(by_name.path, by_flag.path)
+    assert by_flag.algorithm == "hgso"
+    with pytest.raises(PlanningError, match="hierarchical=False"):
+        plan(occ, (1, 1, 1), (14, 1, 1), algorithm="hgso", hierarchical=False)
+    with pytest.raises(PlanningError, match="exact search"):
+        plan(occ, (1, 1, 1), (14, 1, 1), algorithm="theta", hierarchical=True)
+
+
+def test_a_free_straight_line_needs_no_swarm_and_the_report_says_what_the_swarm_did() -> None:
+    occ = np.zeros((20, 20, 20), dtype=bool)
+    res = plan(occ, (0, 0, 0), (19, 7, 3))
+    assert res.reached and len(res.path) == 2 and res.evaluations == 0
+    assert res.swarm is not None and res.swarm.seeds == 0 and res.swarm.evaluations == 0
+    walled = plan(wall_world(), (1, 1, 1), (14, 1, 1), seed=1)
+    rep = walled.swarm
+    assert rep is not None and rep.seeds >= 1 and rep.evaluations == walled.evaluations > 0
+    # The swarm keeps the cheapest strictly free path it saw: never worse than its best seed.
+    assert rep.swarm_cost <= rep.seed_cost + 1e-9 and walled.cost <= rep.swarm_cost + 1e-9
+
+
+def test_replan_still_importable_from_its_old_module() -> None:
+    from uavnav.planning import replan
+    from uavnav.planning.repair import replan as old
+
+    assert old is replan

@@ -30,7 +30,7 @@ def worlds(draw: st.DrawFn) -> tuple[np.ndarray, tuple[int, int, int], tuple[int
 
 
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(worlds(), st.sampled_from(["hgso", "hiwo", "hbbo", "gso", "astar"]), st.integers(0, 3))
+@given(worlds(), st.sampled_from(["hgso", "hiwo", "hbbo", "gso", "astar", "theta"]), st.integers(0, 3))
 def test_paths_are_free_start_at_start_and_end_at_goal_when_reached(world, algo, seed) -> None:
     occ, start, goal = world
     res = plan(occ, start, goal, algorithm=algo, seed=seed, max_evals=600)
