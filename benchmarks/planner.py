@@ -6,8 +6,9 @@ Experiments 1 and 2, the length target, scaling and repair time.
     python benchmarks/planner.py --parts paper,length,scaling,repair --seeds 10 --workers 2
 
 writes CSVs (one row per run, and the summaries) into ``--out`` and prints Markdown tables. Times are
-wall-clock medians on a shared machine: compare them with Lazy Theta* and A* measured in the same run,
-not across machines.
+medians on a shared machine: compare them with Lazy Theta* and A* measured in the same run, not across
+machines. The any-angle table gives wall and CPU time (every planner is single-threaded; on a loaded
+machine the CPU time is the steadier of the two).
 
 ``anyangle`` (default): the worlds of ``uavnav bench`` (seed i builds the scenario's world from its seed
 + i, start = the UAV start, goal = the static target, t = 0) for the kinds empty (map1), FIO (map2),
@@ -105,11 +106,14 @@ def anyangle_world(kind: str, scenario: str, scale: int, seed: int) -> list[dict
     _, occ, start, goal = load_task_world(Task(scenario, "theta", seed, scale))
     rows = []
     for algo in ANYANGLE_PLANNERS:
+        cpu0 = time.process_time()
         res = plan(occ, start, goal, algorithm=algo, seed=seed)
+        cpu = time.process_time() - cpu0
         free = independent_free(occ, res.path)
         swarm = getattr(res, "swarm", None)
         rows.append({"kind": kind, "seed": seed, "algorithm": algo, "reached": bool(res.reached),
-                     "free": free, "length": res.length, "time_s": res.elapsed_s, "cost": res.cost,
+                     "free": free, "length": res.length, "time_s": res.elapsed_s, "cpu_s": cpu,
+                     "cost": res.cost,
                      "evaluations": res.evaluations,
                      "seed_cost": getattr(swarm, "seed_cost", float("nan")),
                      "swarm_cost": getattr(swarm, "swarm_cost", float("nan")),
@@ -122,7 +126,7 @@ def anyangle_world(kind: str, scenario: str, scale: int, seed: int) -> list[dict
         if r["reached"] and r["free"]:
             best = min(best, r["length"])
     hg = next(r for r in rows if r["algorithm"] == "hgso")
-    rep_s, rep_ok = float("nan"), False
+    rep_s, rep_cpu, rep_ok = float("nan"), float("nan"), False
     if hg["reached"] and len(hg["_path"]) > 1:
         path = hg["_path"]
         k = int(np.argmax(np.linalg.norm(np.diff(path, axis=0), axis=1)))
@@ -130,11 +134,14 @@ def anyangle_world(kind: str, scenario: str, scale: int, seed: int) -> list[dict
         changed = occ.copy()
         changed[tuple(slice(max(0, c - 1), c + 2) for c in mid)] = True
         changed[start] = changed[goal] = False
+        cpu0 = time.process_time()
         rep = replan(changed, path, algorithm="hgso", seed=seed)
+        rep_cpu = time.process_time() - cpu0
         rep_s, rep_ok = rep.elapsed_s, bool(rep.reached and independent_free(changed, rep.path))
     for r in rows:
         r["ratio"] = r["length"] / best if r["reached"] and r["free"] else float("nan")
-        r["replan_s"], r["replan_ok"] = (rep_s, rep_ok) if r is hg else (float("nan"), False)
+        r["replan_s"], r["replan_cpu_s"], r["replan_ok"] = (rep_s, rep_cpu, rep_ok) if r is hg else (
+            float("nan"), float("nan"), False)
         del r["_path"]
     return rows
 
@@ -160,7 +167,7 @@ def part_anyangle(args: argparse.Namespace, out: Path) -> None:
         print(f"  {kind}: {seeds} worlds ({time.perf_counter() - t0:.0f} s)", file=sys.stderr, flush=True)
     write_csv(out / "anyangle_runs.csv", rows)
     kinds = [k for k, _, _ in ANYANGLE_KINDS]
-    print("\n### Length / any-angle reference (median, worst) and median time, plan() defaults\n")
+    print("\n### Length / any-angle reference (median, worst); median wall / CPU time; plan() defaults\n")
     print("| planner | " + " | ".join(kinds) + " | success |")
     print("|---|" + "---|" * (len(kinds) + 1))
     for algo in ANYANGLE_PLANNERS:
@@ -170,10 +177,9 @@ def part_anyangle(args: argparse.Namespace, out: Path) -> None:
             rs = [r for r in mine if r["kind"] == kind]
             ratios = [r["ratio"] for r in rs if np.isfinite(r["ratio"])]
             t_ms = 1e3 * float(np.median([r["time_s"] for r in rs]))
-            if ratios:
-                cells.append(f"{np.median(ratios):.3f} ({max(ratios):.3f}), {t_ms:.1f} ms")
-            else:
-                cells.append(f"–, {t_ms:.1f} ms")
+            c_ms = 1e3 * float(np.median([r["cpu_s"] for r in rs]))
+            ratio = f"{np.median(ratios):.3f} ({max(ratios):.3f})" if ratios else "–"
+            cells.append(f"{ratio}, {t_ms:.1f} / {c_ms:.1f} ms")
         ok = np.mean([r["reached"] and r["free"] for r in mine])
         bad = sum(r["reached"] and not r["free"] for r in mine)
         print(f"| {algo} | " + " | ".join(cells) + f" | {ok:.0%}{f', {bad} NOT FREE' if bad else ''} |")
@@ -193,12 +199,14 @@ def part_anyangle(args: argparse.Namespace, out: Path) -> None:
         rs = [r for r in rep if r["kind"] == kind]
         if rs:
             t_ms = [1e3 * r["replan_s"] for r in rs]
-            print(f"replan after a new obstacle, {kind}: median {np.median(t_ms):.2f}"
-                  f" ms, max {max(t_ms):.2f} ms, "
+            c_ms = [1e3 * r["replan_cpu_s"] for r in rs]
+            print(f"replan after a new obstacle, {kind}: median {np.median(t_ms):.2f} ms wall, "
+                  f"{np.median(c_ms):.2f} ms CPU, max {max(t_ms):.2f} ms wall, "
                   f"{np.mean([r['replan_ok'] for r in rs]):.0%} reached and free")
-    allr = [r["replan_s"] for r in rep if r["kind"] != "256³ FIO+FRO"]
+    allr = [r for r in rep if r["kind"] != "256³ FIO+FRO"]
     if allr:
-        print(f"replan, all 64³ kinds: median {1e3 * np.median(allr):.2f} ms")
+        print(f"replan, all 64³ kinds: median {1e3 * np.median([r['replan_s'] for r in allr]):.2f} ms wall, "
+              f"{1e3 * np.median([r['replan_cpu_s'] for r in allr]):.2f} ms CPU")
 
 
 def write_csv(path: Path, rows: list[dict[str, Any]]) -> None:

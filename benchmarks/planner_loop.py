@@ -5,7 +5,8 @@ planner settings (its algorithm, k1..k3, population and iterations), as the runn
 
 Seed i builds the scenario's world from its seed + i and plans from the UAV start to each target's
 cell; then a 3×3×3 block is dropped on the middle of the longest leg and ``replan`` repairs the path.
-Run it with ``PYTHONPATH`` pointing at another checkout to time that one the same way.
+Times are CPU time (the planner is single-threaded; steadier than wall time on a shared machine). Run
+it with ``PYTHONPATH`` pointing at another checkout to time that one the same way.
 """
 
 from __future__ import annotations
@@ -45,9 +46,9 @@ def main() -> int:
             goal = tuple(int(v) for v in target.cell)
             if occ[goal] or occ[start] or goal == start:
                 continue
-            t0 = time.perf_counter()
+            t0 = time.process_time()
             res = plan(occ, start, goal, algorithm=algo, seed=i, **params)
-            plans.append(time.perf_counter() - t0)
+            plans.append(time.process_time() - t0)
             if not res.reached or len(res.path) < 2:
                 ok.append(False)
                 continue
@@ -57,12 +58,12 @@ def main() -> int:
             changed = occ.copy()
             changed[tuple(slice(max(0, c - 1), c + 2) for c in mid)] = True
             changed[start] = changed[goal] = False
-            t0 = time.perf_counter()
+            t0 = time.process_time()
             rep = replan(changed, res.path, algorithm=algo, seed=i, **params)
-            replans.append(time.perf_counter() - t0)
+            replans.append(time.process_time() - t0)
             ok.append(bool(rep.reached and path_is_free(changed, rep.path)))
     p, r = 1e3 * np.array(plans), 1e3 * np.array(replans)
-    print(f"{args.scenario} ({algo}, {len(plans)} plans): plan median {np.median(p):.1f} ms "
+    print(f"{args.scenario} ({algo}, {len(plans)} plans, CPU time): plan median {np.median(p):.1f} ms "
           f"(90 % {np.quantile(p, 0.9):.1f}, max {p.max():.1f}); replan after a new obstacle median "
           f"{np.median(r):.2f} ms (90 % {np.quantile(r, 0.9):.2f}, max {r.max():.2f}); "
           f"{np.mean(ok):.0%} reached and free")

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from uavnav.planning.gridsearch import flat_index, heap_pop, heap_push, move_ok, moves, unflat
+from uavnav.planning.gridsearch import flat_index, heap_pop, heap_push, move_ok, moves, trace, unflat
 from uavnav.planning.traversal import Padded, padded
 
 _SQ2 = np.sqrt(2.0)
@@ -102,17 +102,7 @@ def _search(free: np.ndarray, weight: np.ndarray, strides: np.ndarray, s: int, g
                 size += 1
     if not closed[g]:
         return np.empty(0, dtype=np.int64), expanded, generated, np.inf
-    count = 0
-    u = g
-    while u != -1:
-        count += 1
-        u = parent[u]
-    out = np.empty(count, dtype=np.int64)
-    u = g
-    for i in range(count - 1, -1, -1):
-        out[i] = u
-        u = parent[u]
-    return out, expanded, generated, g_cost[g]
+    return trace(parent, s, g), expanded, generated, g_cost[g]
 
 
 def _run(pad: Padded, free: np.ndarray, weight: np.ndarray, start: np.ndarray,

@@ -68,6 +68,22 @@ def move_ok(free: np.ndarray, u: int, m: int, off: np.ndarray, need: np.ndarray,
     return True
 
 
+@njit(cache=True)
+def trace(parent: np.ndarray, s: int, g: int) -> np.ndarray:
+    """The nodes from ``s`` to ``g`` following parent pointers back from ``g``."""
+    count = 1
+    u = g
+    while u != s:
+        count += 1
+        u = parent[u]
+    out = np.empty(count, dtype=np.int64)
+    u = g
+    for i in range(count - 1, -1, -1):
+        out[i] = u
+        u = parent[u]
+    return out
+
+
 # A min-heap of (key1, key2, key3, node) rows in a float array, keys compared lexicographically.
 
 @njit(cache=True)

@@ -1,7 +1,9 @@
-"""The hierarchical wrapper (the paper's h-prefix): one meta-optimizer that drives *any* optimizer.
+"""The hierarchical wrapper: one meta-optimizer that drives *any* optimizer coarse to fine.
 
-hGSO, hIWO and hBBO are ``Hierarchical(GSO())``, ``Hierarchical(IWO())``, ``Hierarchical(BBO())``.
-The wrapper runs its inner optimizer over a coarse-to-fine sequence of *stages*; each stage gets an
+It drives the level-by-level swarm planners (``SwarmParams.pyramid="soft"`` or ``"any"``; the default
+hierarchical planner since 2026-12-17 is :func:`uavnav.planning.swarm.plan_seeded`), and as
+``Hierarchical(GSO())`` etc. it joins the optimizer contract suite. The wrapper runs its inner
+optimizer over a coarse-to-fine sequence of *stages*; each stage gets an
 objective, bounds, a share of the evaluation budget and an initial population built from the previous
 stage's solution. The path planner's stages are the levels of the resolution pyramid (coarse level
 decides the topology, finer levels adjust inside the coarser solution's corridor, see

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from uavnav.planning.gridsearch import flat_index, heap_pop, heap_push, move_ok, moves, unflat
+from uavnav.planning.gridsearch import flat_index, heap_pop, heap_push, move_ok, moves, trace, unflat
 from uavnav.planning.traversal import Padded, padded
 from uavnav.planning.voxel_kernels import segment_blocked
 
@@ -126,17 +126,7 @@ def _lazy_theta(flat: np.ndarray, strides: np.ndarray, shape: np.ndarray, s: int
                 size += 1
     if not closed[g]:
         return np.empty(0, dtype=np.int64), expanded, generated, checks, np.inf
-    count = 1
-    u = g
-    while u != s:
-        count += 1
-        u = parent[u]
-    out = np.empty(count, dtype=np.int64)
-    u = g
-    for i in range(count - 1, -1, -1):
-        out[i] = u
-        u = parent[u]
-    return out, expanded, generated, checks, g_cost[g]
+    return trace(parent, s, g), expanded, generated, checks, g_cost[g]
 
 
 def lazy_theta(occ: np.ndarray | Padded, start: np.ndarray, goal: np.ndarray,
