@@ -150,10 +150,10 @@ def _warm_up() -> None:
     """Compile the numba kernels and fill caches before anything is timed."""
     from uavnav.planning import plan
 
-    occ = np.zeros((16, 16, 16), dtype=bool)
-    occ[8, :12, :] = True
+    occ = np.zeros((64, 64, 64), dtype=bool)
+    occ[30, :50, :] = True  # big enough for the hierarchical planners' coarse level
     for algo in ANYANGLE_PLANNERS:
-        plan(occ, (1, 1, 1), (14, 2, 3), algorithm=algo, seed=0)
+        plan(occ, (1, 1, 1), (60, 2, 3), algorithm=algo, seed=0)
 
 
 def part_anyangle(args: argparse.Namespace, out: Path) -> None:

@@ -34,9 +34,9 @@ def main() -> int:
     sc = load_scenario(resolve_scenario_path(args.scenario))
     params = scenario_params(sc)
     algo = sc.planner.algorithm
-    occ0 = np.zeros((16, 16, 16), dtype=bool)
-    occ0[8, :12] = True
-    plan(occ0, (1, 1, 1), (14, 2, 3), algorithm=algo, **params)  # compile / warm up before timing
+    occ0 = np.zeros((64, 64, 64), dtype=bool)
+    occ0[30, :50] = True
+    plan(occ0, (1, 1, 1), (60, 2, 3), algorithm=algo, **params)  # compile / warm up before timing
     plans, replans, ok = [], [], []
     for i in range(args.seeds):
         world = sc.build_world(sc.seed + i)
