@@ -96,6 +96,18 @@ def independent_free(occ: np.ndarray, path: np.ndarray) -> bool:
     return True
 
 
+def block_on_longest_leg(occ: np.ndarray, path: np.ndarray, start: tuple[int, int, int],
+                         goal: tuple[int, int, int]) -> np.ndarray:
+    """A copy of ``occ`` with a 3×3×3 block dropped on the middle of the path's longest leg (the
+    ``repair`` part's change; start and goal kept free)."""
+    k = int(np.argmax(np.linalg.norm(np.diff(path, axis=0), axis=1)))
+    mid = np.round(0.5 * (path[k] + path[k + 1])).astype(int)
+    changed = occ.copy()
+    changed[tuple(slice(max(0, c - 1), c + 2) for c in mid)] = True
+    changed[start] = changed[goal] = False
+    return changed
+
+
 def anyangle_world(kind: str, scenario: str, scale: int, seed: int) -> list[dict[str, Any]]:
     """Every planner on one world, the reference length, and hGSO's replan after a new obstacle."""
     from uavnav.bench.experiments import load_task_world
@@ -129,11 +141,7 @@ def anyangle_world(kind: str, scenario: str, scale: int, seed: int) -> list[dict
     rep_s, rep_cpu, rep_ok = float("nan"), float("nan"), False
     if hg["reached"] and len(hg["_path"]) > 1:
         path = hg["_path"]
-        k = int(np.argmax(np.linalg.norm(np.diff(path, axis=0), axis=1)))
-        mid = np.round(0.5 * (path[k] + path[k + 1])).astype(int)
-        changed = occ.copy()
-        changed[tuple(slice(max(0, c - 1), c + 2) for c in mid)] = True
-        changed[start] = changed[goal] = False
+        changed = block_on_longest_leg(occ, path, start, goal)
         cpu0 = time.process_time()
         rep = replan(changed, path, algorithm="hgso", seed=seed)
         rep_cpu = time.process_time() - cpu0

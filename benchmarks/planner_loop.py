@@ -20,6 +20,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
+from planner import block_on_longest_leg  # benchmarks/planner.py, this script's folder
+
 from uavnav.planning import plan, replan
 from uavnav.planning.api import scenario_params
 from uavnav.planning.traversal import path_is_free
@@ -52,12 +54,7 @@ def main() -> int:
             if not res.reached or len(res.path) < 2:
                 ok.append(False)
                 continue
-            legs = np.linalg.norm(np.diff(res.path, axis=0), axis=1)
-            k = int(np.argmax(legs))
-            mid = np.round(0.5 * (res.path[k] + res.path[k + 1])).astype(int)
-            changed = occ.copy()
-            changed[tuple(slice(max(0, c - 1), c + 2) for c in mid)] = True
-            changed[start] = changed[goal] = False
+            changed = block_on_longest_leg(occ, res.path, start, goal)
             t0 = time.process_time()
             rep = replan(changed, res.path, algorithm=algo, seed=i, **params)
             replans.append(time.process_time() - t0)
