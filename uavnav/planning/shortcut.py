@@ -68,8 +68,9 @@ def tighten(occ: np.ndarray | Padded, path: np.ndarray, passes: int = 4) -> np.n
             a, v, b = pts[i - 1], pts[i], pts[i + 1]
             ab = b - a
             den = float(ab @ ab)
-            c = a + (np.clip((v - a) @ ab / den, 0.0, 1.0) if den > 0 else 0.0) * ab
-            if np.linalg.norm(c - v) < 1e-9:
+            c = a + (min(max(float((v - a) @ ab) / den, 0.0), 1.0) if den > 0 else 0.0) * ab
+            off = c - v
+            if float(off @ off) < 1e-18:
                 del pts[i]
                 continue
             cand = v + _ALPHAS[:, None] * (c - v)
@@ -83,7 +84,8 @@ def tighten(occ: np.ndarray | Padded, path: np.ndarray, passes: int = 4) -> np.n
                     del pts[i]
                     moved = True
                     continue
-                if np.linalg.norm(cand[k] - v) > 1e-3:
+                step = cand[k] - v
+                if float(step @ step) > 1e-6:
                     pts[i] = cand[k]
                     moved = True
             i += 1
