@@ -162,6 +162,7 @@ def _warm_up() -> None:
     occ[30, :50, :] = True  # big enough for the hierarchical planners' coarse level
     for algo in ANYANGLE_PLANNERS:
         plan(occ, (1, 1, 1), (60, 2, 3), algorithm=algo, seed=0)
+        plan(occ, (1, 1, 1), (20, 2, 3), algorithm=algo, seed=0)  # a free straight line
 
 
 def part_anyangle(args: argparse.Namespace, out: Path) -> None:

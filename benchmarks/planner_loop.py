@@ -39,6 +39,7 @@ def main() -> int:
     occ0 = np.zeros((64, 64, 64), dtype=bool)
     occ0[30, :50] = True
     plan(occ0, (1, 1, 1), (60, 2, 3), algorithm=algo, **params)  # compile / warm up before timing
+    plan(occ0, (1, 1, 1), (20, 2, 3), algorithm=algo, **params)
     plans, replans, ok = [], [], []
     for i in range(args.seeds):
         world = sc.build_world(sc.seed + i)
