@@ -72,6 +72,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--mission-type", choices=TYPE_CHOICES, default="all",
                    help="which lists of FILE to upload (default all it has: mission, and fence / rally)")
     p.add_argument("--no-verify", action="store_true", help="skip the read-back comparison")
+    p.add_argument("--allow-implausible", action="store_true",
+                   help="accept altitudes, hold times, radii and speeds beyond the plausibility limits "
+                        "(docs/limits.md); wire types and MAVLink meaning are always checked")
     p.add_argument("--wait-ready", type=_positive, nargs="?", const=30.0, default=0.0, metavar="S",
                    help="if the vehicle has no home yet, keep trying for S seconds (default 30)")
     p.add_argument("--skip-unchanged", action="store_true",
@@ -180,7 +183,7 @@ def cmd_upload(args: argparse.Namespace) -> int:
         path = Path(args.file)
         if not path.is_file():
             raise ConfigError("no such file", source=args.file, expected="a .plan or .waypoints file")
-        mission = load_mission(path)
+        mission = load_mission(path, allow_implausible=args.allow_implausible)
         types = [t for t in _types(args.mission_type) if t == 0 or mission.items_of(t)]
         if args.mission_type not in ("all", "mission") and not mission.items_of(types[0]):
             raise ConfigError(f"{args.file} has no {args.mission_type} items", field="--mission-type")

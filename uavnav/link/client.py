@@ -19,6 +19,7 @@ from uavnav.link.upload import UploadMachine, UploadResult
 from uavnav.link.wire import OPERATION_CANCELLED, ProgressCallback
 from uavnav.mission.items import MISSION_TYPE_MISSION, MissionItem
 from uavnav.mission.mission import Flavour
+from uavnav.mission.validate import check_semantics
 
 log = logging.getLogger(__name__)
 
@@ -96,6 +97,7 @@ class MissionClient:
         the vehicle says it is not ready (no home yet).
         """
         assert self._send is not None
+        check_semantics(items, source="upload")  # before the first byte: nothing unchecked on the wire
         ready_deadline = self.clock() + wait_ready_s
         best, idle_rounds = -2, 0
         while True:

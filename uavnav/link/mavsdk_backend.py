@@ -168,6 +168,9 @@ class MavsdkMissions:
 
     # ------------------------------------------------------------------ wire level
     def upload_items(self, items: Sequence[MissionItem], *, mission_type: int = MISSION_TYPE_MISSION) -> None:
+        from uavnav.mission.validate import check_semantics
+
+        check_semantics(items, source="upload")  # before the first byte: nothing unchecked on the wire
         # MAVSDK insists that exactly one item is marked current (CURRENT_INVALID otherwise): the first,
         # as QGroundControl does; the vehicle treats it as vehicle state, not content
         first_current = not any(it.current for it in items) or sum(1 for it in items if it.current) > 1

@@ -37,6 +37,7 @@ from uavnav.mission.mission import (
     home_item,
     rally_to_items,
 )
+from uavnav.mission.validate import validate_mission
 
 _RELATIVE_FRAMES = {mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT}
 _ABSOLUTE_FRAMES = {mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_FRAME_GLOBAL_INT}
@@ -60,7 +61,7 @@ class MissionBuilder:
     def __init__(self, home: HomePosition, *, flavour: Flavour | str = Flavour.PX4,
                  frame: int = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
                  cruise_speed_m_s: float = 15.0, hover_speed_m_s: float = 5.0,
-                 vehicle_type: int = mavlink.MAV_TYPE_QUADROTOR) -> None:
+                 vehicle_type: int = mavlink.MAV_TYPE_QUADROTOR, allow_implausible: bool = False) -> None:
         if frame not in _RELATIVE_FRAMES | _ABSOLUTE_FRAMES:
             raise MissionError(f"builder frame {frame} is not supported; expected "
                                "MAV_FRAME_GLOBAL_RELATIVE_ALT(_INT) or MAV_FRAME_GLOBAL(_INT)")
@@ -69,6 +70,7 @@ class MissionBuilder:
         self.frame = frame
         self._settings = dict(cruise_speed_m_s=cruise_speed_m_s, hover_speed_m_s=hover_speed_m_s,
                               vehicle_type=vehicle_type)
+        self.allow_implausible = allow_implausible
         self._items: list[MissionItem] = []
         self._fence: tuple[MissionItem, ...] = ()
         self._rally: tuple[MissionItem, ...] = ()
@@ -144,9 +146,11 @@ class MissionBuilder:
         return self
 
     def build(self) -> Mission:
-        """The frozen Mission."""
-        return Mission(items=tuple(self._items), flavour=self.flavour, home=self.home,
-                       fence_items=self._fence, rally_items=self._rally, **self._settings)
+        """The frozen Mission, checked by uavnav.mission.validate (plausibility too, unless the builder
+        was made with ``allow_implausible=True``)."""
+        mission = Mission(items=tuple(self._items), flavour=self.flavour, home=self.home,
+                          fence_items=self._fence, rally_items=self._rally, **self._settings)
+        return validate_mission(mission, source="<builder>", allow_implausible=self.allow_implausible)
 
 
 def path_to_geodetic(path_enu_m: np.ndarray, origin: GeoOrigin) -> np.ndarray:
@@ -169,12 +173,14 @@ def mission_from_path(path_enu_m: np.ndarray, origin: GeoOrigin, *,
                       geofence_polygons: Sequence[FencePolygon] = (),
                       geofence_circles: Sequence[FenceCircle] = (),
                       rally_points: Sequence[RallyPoint] = (),
-                      cruise_speed_m_s: float = 15.0, hover_speed_m_s: float = 5.0) -> Mission:
+                      cruise_speed_m_s: float = 15.0, hover_speed_m_s: float = 5.0,
+                      allow_implausible: bool = False) -> Mission:
     """A smoothed ENU path from ``origin`` -> Mission (see the module docstring for the items).
 
     ``home`` (default: the origin) is the planned home and the reference of relative altitudes.
     ``takeoff_alt_m`` defaults to the first point's altitude; ``speed_m_s=None`` omits DO_CHANGE_SPEED.
     ``hold_time_s`` is one hold for every waypoint or one per waypoint (the path's points after the first).
+    The mission is checked by uavnav.mission.validate (``allow_implausible`` skips the plausibility part).
     """
     lla = path_to_geodetic(path_enu_m, origin)
     home_pos = home or origin
@@ -183,7 +189,7 @@ def mission_from_path(path_enu_m: np.ndarray, origin: GeoOrigin, *,
         raise MissionError(f"frame {frame} has no altitude; expected a GLOBAL frame")
     alt = lla[:, 2] - planned_home.alt_m if frame in _RELATIVE_FRAMES else lla[:, 2]
     b = MissionBuilder(planned_home, flavour=flavour, frame=frame, cruise_speed_m_s=cruise_speed_m_s,
-                       hover_speed_m_s=hover_speed_m_s)
+                       hover_speed_m_s=hover_speed_m_s, allow_implausible=allow_implausible)
     b.takeoff(lla[0, 0], lla[0, 1], float(alt[0]) if takeoff_alt_m is None else takeoff_alt_m)
     if speed_m_s is not None:
         b.change_speed(speed_m_s)

@@ -27,6 +27,7 @@ from uavnav.mission.items import (
     canonical_frame,
     deg_to_e7,
 )
+from uavnav.mission.validate import check_wire_types
 
 
 class Flavour(enum.StrEnum):
@@ -117,6 +118,9 @@ class Mission:
         for name, items, mtype in (("items", self.items, MISSION_TYPE_MISSION),
                                    ("fence_items", self.fence_items, MISSION_TYPE_FENCE),
                                    ("rally_items", self.rally_items, MISSION_TYPE_RALLY)):
+            # Every field fits its wire type, so packing can never raise mid-transfer (what the fields
+            # mean is checked by the readers, the builder and the upload entry: uavnav.mission.validate).
+            check_wire_types(items, source=f"Mission.{name}")
             for i, item in enumerate(items):
                 if item.seq != i:
                     raise MissionError(f"Mission.{name}[{i}] has seq {item.seq}; seqs must run 0..n-1")

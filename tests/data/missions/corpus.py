@@ -66,7 +66,7 @@ def _rows(flavour: Flavour) -> list[tuple[int, int, tuple[float, float, float, f
         ]
     return [
         *common,
-        (C.MAV_CMD_CONDITION_DISTANCE, MIS, (30.0, NAN, 0.0, 0.0), 0.0),
+        (C.MAV_CMD_CONDITION_DISTANCE, MIS, (30.0, 2.5, 0.0, 0.0), 0.0),  # "Empty" param2: kept
         (C.MAV_CMD_DO_LAND_START, MIS, (0.0, 0.0, 0.0, 0.0), 0.0),
         (C.MAV_CMD_NAV_LAND, REL, (5.0, 1.0, 0.0, -45.0), 0.0),
         (C.MAV_CMD_NAV_RETURN_TO_LAUNCH, MIS, (1.0, 0.0, 0.0, 0.0), 0.0),

@@ -22,6 +22,7 @@ from uavnav.mission.mission import (
     home_item,
     rally_to_items,
 )
+from uavnav.mission.validate import nan_params
 
 ORIGIN = GeoOrigin(47.397742, 8.545594, 488.0)
 
@@ -71,10 +72,21 @@ frames = st.sampled_from([mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_FRAME_GLOBAL_REL
 
 @st.composite
 def mission_items(draw, seq: int) -> MissionItem:
-    return MissionItem(seq=seq, frame=draw(frames), command=draw(commands), current=draw(st.integers(0, 1)),
-                       autocontinue=draw(st.integers(0, 1)), param1=draw(param), param2=draw(param),
-                       param3=draw(param), param4=draw(param), x=draw(lat_e7), y=draw(lon_e7),
-                       z=draw(st.one_of(st.floats(-500, 10000), st.just(math.nan))))
+    """An item that passes uavnav.mission.validate's semantic checks (NaN only where the MAV_CMD docs
+    give it a meaning, no negative hold / time / radius where those have minValue 0); values may be
+    implausible (the round-trip tests load with allow_implausible=True)."""
+    command = draw(commands)
+    nan_ok = nan_params(command)
+    ps = [draw(param if k in nan_ok else _f) for k in range(1, 5)]
+    if command in (mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_CMD_NAV_LOITER_TIME,
+                   mavlink.MAV_CMD_CONDITION_DELAY):
+        ps[0] = abs(ps[0])
+    if command == mavlink.MAV_CMD_NAV_WAYPOINT:
+        ps[1] = abs(ps[1])
+    return MissionItem(seq=seq, frame=draw(frames), command=command, current=draw(st.integers(0, 1)),
+                       autocontinue=draw(st.integers(0, 1)), param1=ps[0], param2=ps[1],
+                       param3=ps[2], param4=ps[3], x=draw(lat_e7), y=draw(lon_e7),
+                       z=draw(st.floats(-500, 10000)))
 
 
 @st.composite

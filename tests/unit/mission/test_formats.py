@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import re
 from pathlib import Path
 
 import pytest
@@ -151,7 +152,7 @@ def test_wpl_refuses_fence_and_rally_rather_than_dropping_them(full_mission, tmp
 @given(missions())
 def test_plan_round_trip_is_exact(tmp_path, mission):
     save_mission(mission, tmp_path / "rt.plan")
-    back = load_mission(tmp_path / "rt.plan")
+    back = load_mission(tmp_path / "rt.plan", allow_implausible=True)
     assert back.flavour is mission.flavour and back.home == mission.home
     assert_same_items(back.items, mission.items, compare_current=False)  # .plan does not store current
     assert back.fence_items == mission.fence_items and back.rally_items == mission.rally_items
@@ -163,7 +164,7 @@ def test_plan_round_trip_is_exact(tmp_path, mission):
 @given(missions(with_fence_rally=False))
 def test_wpl_round_trip_is_exact(tmp_path, mission):
     save_mission(mission, tmp_path / "rt.waypoints")
-    back = load_mission(tmp_path / "rt.waypoints", flavour=mission.flavour)
+    back = load_mission(tmp_path / "rt.waypoints", flavour=mission.flavour, allow_implausible=True)
     assert back.home == mission.home
     assert_same_items(back.items, mission.items)
 
@@ -313,12 +314,24 @@ def test_unknown_suffix_and_missing_file(tmp_path):
 
 def test_nan_params_survive_both_formats(tmp_path):
     item = MissionItem(seq=0, frame=C.MAV_FRAME_GLOBAL_RELATIVE_ALT, command=C.MAV_CMD_NAV_WAYPOINT,
-                       param1=math.nan, param4=math.nan, x=1, y=2, z=math.nan)
+                       param4=math.nan, x=1, y=2, z=10.0)  # NAV_WAYPOINT param4: "NaN = current yaw mode"
     m = Mission(items=(item,), flavour=Flavour.PX4, home=HomePosition(0.0, 0.0, 0.0))
     for name in ("n.plan", "n.waypoints"):
         save_mission(m, tmp_path / name)
         back = load_mission(tmp_path / name, flavour="px4")
         assert_same_items(back.items, m.items)
+
+
+@pytest.mark.parametrize(("field", "where"), [("param1", ("params[0]", "PARAM1")),
+                                             ("z", ("params[6]", "ALTITUDE"))])
+def test_nan_where_the_command_gives_it_no_meaning_is_refused(tmp_path, field, where):
+    item = MissionItem(seq=0, frame=C.MAV_FRAME_GLOBAL_RELATIVE_ALT, command=C.MAV_CMD_NAV_WAYPOINT,
+                       x=1, y=2, **{"z": 10.0, field: math.nan})
+    m = Mission(items=(item,), flavour=Flavour.PX4, home=HomePosition(0.0, 0.0, 0.0))
+    for name, fragment in zip(("n.plan", "n.waypoints"), where, strict=True):
+        save_mission(m, tmp_path / name)
+        with pytest.raises(MissionFileError, match=rf"{name}: .*{re.escape(fragment)}"):
+            load_mission(tmp_path / name, flavour="px4")
 
 
 # A plan in the shape QGroundControl 4.x saves (keys we do not write included: globalPlanAltitudeMode,

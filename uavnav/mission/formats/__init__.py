@@ -28,14 +28,20 @@ def _kind(path: Path) -> str:
                            expected=_EXPECTED)
 
 
-def load_mission(path: str | Path, *, flavour: Flavour | str | None = None) -> Mission:
+def load_mission(path: str | Path, *, flavour: Flavour | str | None = None,
+                 allow_implausible: bool = False) -> Mission:
     """Read a mission file. ``flavour`` converts the numbering (ArduPilot's home slot) after reading;
-    by default a .plan keeps its firmwareType's flavour and a WPL file is ArduPilot-numbered."""
+    by default a .plan keeps its firmwareType's flavour and a WPL file is ArduPilot-numbered.
+
+    Every item is checked by uavnav.mission.validate (wire types, MAV_CMD / MAV_FRAME, NaN rules and,
+    unless ``allow_implausible``, plausible altitudes, times and radii): MissionFileError names the file,
+    the line or JSON path, the field and what was expected."""
     path = Path(path)
     if _kind(path) == "plan":
-        mission = read_plan(path)
+        mission = read_plan(path, allow_implausible=allow_implausible)
         return mission if flavour is None else convert_flavour(mission, flavour)
-    return read_wpl(path, Flavour.ARDUPILOT if flavour is None else flavour)
+    return read_wpl(path, Flavour.ARDUPILOT if flavour is None else flavour,
+                    allow_implausible=allow_implausible)
 
 
 def save_mission(mission: Mission, path: str | Path) -> None:

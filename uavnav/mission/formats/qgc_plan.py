@@ -33,7 +33,7 @@ from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from uavnav.errors import MissionError
+from uavnav.errors import MissionError, MissionFileError
 from uavnav.mission.formats._check import FieldReader
 from uavnav.mission.items import (
     MissionItem,
@@ -53,8 +53,17 @@ from uavnav.mission.mission import (
     items_to_rally,
     rally_to_items,
 )
+from uavnav.mission.validate import validate_items
+from uavnav.safe_parse import load_json, read_bounded
 
 GROUND_STATION = "uavnav"
+#: 65,535 items as QGC writes them (indented, ~700 bytes each) fit
+MAX_FILE_BYTES = 64 * 1024 * 1024
+# MissionItem field -> where a SimpleItem keeps it
+_KEY_OF = {"param1": "params[0]", "param2": "params[1]", "param3": "params[2]", "param4": "params[3]",
+           "x": "params[4]", "y": "params[5]", "z": "params[6]", "command": "command", "frame": "frame",
+           "autocontinue": "autoContinue", "current": "(current)", "seq": "(seq)", "mission_type": "(type)"}
+_HOME_KEY = {"x": "[0]", "y": "[1]", "z": "[2]"}
 # QGroundControlQmlGlobal::AltMode: 1 relative, 2 absolute, 4 terrain frame.
 _ALTITUDE_MODE = {mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT: 1, mavlink.MAV_FRAME_GLOBAL: 2,
                   mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT: 4}
@@ -122,30 +131,24 @@ def write_plan(mission: Mission, path: str | Path) -> None:
     Path(path).write_text(text + "\n", encoding="utf-8")
 
 
-def _reject_constant(name: str) -> float:
-    raise ValueError(f"{name} is not JSON (QGC writes NaN as null)")
-
-
-def read_plan(path: str | Path) -> Mission:
-    """Read a QGroundControl .plan file; malformed input raises MissionFileError naming the field."""
+def read_plan(path: str | Path, *, allow_implausible: bool = False) -> Mission:
+    """Read a QGroundControl .plan file; malformed input and items that fail uavnav.mission.validate
+    raise MissionFileError naming the JSON path of the field."""
     source = str(path)
     r = FieldReader(source)
+    data = read_bounded(path, MAX_FILE_BYTES, what=".plan file", error=MissionFileError)
     try:
-        text = Path(path).read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise r.fail("", f"cannot be read: {exc}", "a readable UTF-8 .plan file") from exc
-    try:
-        doc = json.loads(text, parse_constant=_reject_constant)
-    except json.JSONDecodeError as exc:
-        raise r.fail(f"line {exc.lineno} column {exc.colno}", f"is not valid JSON: {exc.msg}",
-                     "a QGroundControl .plan JSON document") from exc
-    except ValueError as exc:
-        raise r.fail("", str(exc), "null for NaN") from exc
-    return plan_dict_to_mission(doc, source)
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise r.fail("<file>", f"is not UTF-8 ({exc.reason} at byte {exc.start})",
+                     "a UTF-8 .plan file") from None
+    doc = load_json(text, source=source, error=MissionFileError)
+    return plan_dict_to_mission(doc, source, allow_implausible=allow_implausible)
 
 
-def plan_dict_to_mission(doc: Any, source: str = "<plan>") -> Mission:
-    """A parsed .plan document -> Mission (validated like QGC's loader, with named errors)."""
+def plan_dict_to_mission(doc: Any, source: str = "<plan>", *, allow_implausible: bool = False) -> Mission:
+    """A parsed .plan document -> Mission (validated like QGC's loader, then by uavnav.mission.validate,
+    with named errors)."""
     r = FieldReader(source)
     doc = r.obj(doc, "<document>")
     file_type = r.key(doc, "fileType", "")
@@ -170,8 +173,12 @@ def plan_dict_to_mission(doc: Any, source: str = "<plan>") -> Mission:
     if flavour.reserves_home:
         items.append(MissionItem(seq=0, frame=mavlink.MAV_FRAME_GLOBAL, command=mavlink.MAV_CMD_NAV_WAYPOINT,
                                  x=deg_to_e7(home.lat_deg), y=deg_to_e7(home.lon_deg), z=home.alt_m))
+    paths = ["mission.plannedHomePosition"] if flavour.reserves_home else []  # seq -> JSON path
     jump_ids: dict[int, int] = {}
     jumps: list[tuple[int, str]] = []
+    if len(raw_items) + len(paths) > 0xFFFF:
+        raise r.fail("mission.items", f"has {len(raw_items):,} items",
+                     f"at most {0xFFFF - len(paths):,} (MISSION_COUNT is uint16)")
     for i, raw in enumerate(raw_items):
         f = f"mission.items[{i}]"
         obj = r.obj(raw, f)
@@ -197,6 +204,7 @@ def plan_dict_to_mission(doc: Any, source: str = "<plan>") -> Mission:
         items.append(MissionItem(seq=seq, frame=frame, command=command, autocontinue=int(auto),
                                  param1=p[0], param2=p[1], param3=p[2], param4=p[3],
                                  x=deg_to_e7(lat), y=deg_to_e7(lon), z=z))
+        paths.append(f)
     for seq, f in jumps:  # DO_JUMP param1: doJumpId in the file -> seq on the wire
         target = items[seq].param1
         if not math.isfinite(target) or int(target) not in jump_ids:
@@ -204,11 +212,25 @@ def plan_dict_to_mission(doc: Any, source: str = "<plan>") -> Mission:
                          "the doJumpId of another item")
         items[seq] = replace(items[seq], param1=float(jump_ids[int(target)]))
 
-    fence_items, rally_items = (), ()
+    fence_items: tuple[MissionItem, ...] = ()
+    rally_items: tuple[MissionItem, ...] = ()
+    fence_paths: list[str] = []
     if "geoFence" in doc:
-        fence_items = _read_fence(r, doc["geoFence"])
+        fence_items, fence_paths = _read_fence(r, doc["geoFence"])
     if "rallyPoints" in doc:
         rally_items = _read_rally(r, doc["rallyPoints"])
+
+    def locate(mission_type: int, seq: int, field: str) -> str:
+        if mission_type == 1:
+            return f"{fence_paths[seq]} ({field})"
+        if mission_type == 2:
+            return f"rallyPoints.points[{seq}]{_HOME_KEY.get(field, f' ({field})')}"
+        if paths[seq] == "mission.plannedHomePosition":
+            return f"{paths[seq]}{_HOME_KEY.get(field, f' ({field})')}"
+        return f"{paths[seq]}.{_KEY_OF.get(field, field)}"
+
+    for mtype, its in ((0, items), (1, fence_items), (2, rally_items)):
+        validate_items(its, mtype, source=source, locate=locate, allow_implausible=allow_implausible)
     try:
         return Mission(items=tuple(items), flavour=flavour, home=home, fence_items=fence_items,
                        rally_items=rally_items, cruise_speed_m_s=cruise, hover_speed_m_s=hover,
@@ -217,8 +239,10 @@ def plan_dict_to_mission(doc: Any, source: str = "<plan>") -> Mission:
         raise r.fail("mission", str(exc)) from exc
 
 
-def _read_fence(r: FieldReader, raw: Any) -> tuple[MissionItem, ...]:
+def _read_fence(r: FieldReader, raw: Any) -> tuple[tuple[MissionItem, ...], list[str]]:
+    """The fence items and, per item, the JSON path it came from."""
     fence = r.obj(raw, "geoFence")
+    paths: list[str] = []
     r.version(fence, "geoFence", 2)
     polygons = []
     for i, raw_poly in enumerate(r.arr(r.key(fence, "polygons", "geoFence", []), "geoFence.polygons")):
@@ -232,6 +256,7 @@ def _read_fence(r: FieldReader, raw: Any) -> tuple[MissionItem, ...]:
         for k, v in enumerate(verts):
             v = r.arr(v, f"{f}.polygon[{k}]", 2)
             vs.append((r.lat(v[0], f"{f}.polygon[{k}][0]"), r.lon(v[1], f"{f}.polygon[{k}][1]")))
+            paths.append(f"{f}.polygon[{k}]")
         polygons.append(FencePolygon(tuple(vs), inclusion))
     circles = []
     for i, raw_circle in enumerate(r.arr(r.key(fence, "circles", "geoFence", []), "geoFence.circles")):
@@ -245,7 +270,11 @@ def _read_fence(r: FieldReader, raw: Any) -> tuple[MissionItem, ...]:
             raise r.fail(f"{f}.circle.radius", f"is {radius}", "a radius > 0 m")
         circles.append(FenceCircle(r.lat(center[0], f"{f}.circle.center[0]"),
                                    r.lon(center[1], f"{f}.circle.center[1]"), radius, inclusion))
-    return fence_to_items(polygons, circles)
+    circle_paths = [f"geoFence.circles[{i}].circle" for i in range(len(circles))]
+    if len(paths) + len(circle_paths) > 0xFFFF:
+        raise r.fail("geoFence", f"has {len(paths) + len(circle_paths):,} vertices and circles",
+                     "at most 65,535 fence items (MISSION_COUNT is uint16)")
+    return fence_to_items(polygons, circles), paths + circle_paths
 
 
 def _read_rally(r: FieldReader, raw: Any) -> tuple[MissionItem, ...]:

@@ -24,10 +24,19 @@ from pymavlink.dialects.v20 import common as mavlink
 from uavnav.errors import MissionError, MissionFileError
 from uavnav.mission.items import MissionItem, canonical_frame, deg_to_e7
 from uavnav.mission.mission import Flavour, HomePosition, Mission, convert_flavour
+from uavnav.mission.validate import MAX_ITEMS, validate_items
+from uavnav.safe_parse import read_bounded
 
 HEADER = "QGC WPL 110"
 _COLUMNS = ("INDEX", "CURRENT", "FRAME", "COMMAND", "PARAM1", "PARAM2", "PARAM3", "PARAM4", "LATITUDE",
             "LONGITUDE", "ALTITUDE", "AUTOCONTINUE")
+# MissionItem field -> the column that holds it (for errors naming the line and the column)
+_COLUMN_OF = {"seq": "INDEX", "mission_type": "INDEX", "current": "CURRENT", "frame": "FRAME",
+              "command": "COMMAND", "param1": "PARAM1", "param2": "PARAM2", "param3": "PARAM3",
+              "param4": "PARAM4", "x": "LATITUDE", "y": "LONGITUDE", "z": "ALTITUDE",
+              "autocontinue": "AUTOCONTINUE"}
+#: 65,535 items of ~100 bytes, with room for comments and wide number formats
+MAX_FILE_BYTES = 32 * 1024 * 1024
 
 
 def _e7_text(v: int) -> str:
@@ -61,19 +70,23 @@ def write_wpl(mission: Mission, path: str | Path) -> None:
     Path(path).write_text(mission_to_wpl_text(mission), encoding="utf-8")
 
 
-def read_wpl(path: str | Path, flavour: Flavour | str = Flavour.ARDUPILOT) -> Mission:
-    """Read a QGC WPL 110 file as a ``flavour`` mission; malformed lines raise MissionFileError."""
+def read_wpl(path: str | Path, flavour: Flavour | str = Flavour.ARDUPILOT, *,
+             allow_implausible: bool = False) -> Mission:
+    """Read a QGC WPL 110 file as a ``flavour`` mission; malformed lines and items that fail
+    uavnav.mission.validate raise MissionFileError naming the line and the column."""
     source = str(path)
+    data = read_bounded(path, MAX_FILE_BYTES, what="QGC WPL 110 text file", error=MissionFileError)
     try:
-        text = Path(path).read_text(encoding="utf-8-sig")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise MissionFileError(f"cannot be read: {exc}", source=source,
-                               expected="a readable QGC WPL 110 text file") from exc
-    return wpl_text_to_mission(text, source, flavour)
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise MissionFileError(f"is not UTF-8 text ({exc.reason} at byte {exc.start})", source=source,
+                               field="<file>", expected="a QGC WPL 110 text file") from None
+    return wpl_text_to_mission(text, source, flavour, allow_implausible=allow_implausible)
 
 
 def wpl_text_to_mission(text: str, source: str = "<wpl>",
-                        flavour: Flavour | str = Flavour.ARDUPILOT) -> Mission:
+                        flavour: Flavour | str = Flavour.ARDUPILOT, *,
+                        allow_implausible: bool = False) -> Mission:
     """WPL 110 text -> Mission (ArduPilot numbering in the file, converted to ``flavour``)."""
     lines = text.splitlines()
     if not lines or lines[0].strip() != HEADER:
@@ -81,15 +94,25 @@ def wpl_text_to_mission(text: str, source: str = "<wpl>",
         raise MissionFileError(f"header is {got!r}", source=source, field="line 1",
                                expected=f"{HEADER!r} as the first line")
     items: list[MissionItem] = []
+    line_of: list[int] = []
     for lineno, line in enumerate(lines[1:], start=2):
         stripped = line.strip()
         if not stripped or stripped.startswith("#"):  # blank lines and mavwp-style comments
             continue
+        if len(items) == MAX_ITEMS:
+            raise MissionFileError(f"is item {MAX_ITEMS + 1:,}", source=source, field=f"line {lineno}",
+                                   expected=f"at most {MAX_ITEMS:,} items (MISSION_COUNT is uint16)")
         item = _parse_line(stripped, len(items), source, lineno)
+        line_of.append(lineno)
         if item.seq == 0 and item.command == 0:
             # Mission Planner may write its home line with command 0; mavwp reads it as a waypoint too
             item = replace(item, command=mavlink.MAV_CMD_NAV_WAYPOINT)
         items.append(item)
+
+    def locate(mission_type: int, seq: int, field: str) -> str:
+        return f"line {line_of[seq]} (seq {seq}) {_COLUMN_OF.get(field, field)}"
+
+    validate_items(items, 0, source=source, locate=locate, allow_implausible=allow_implausible)
     home = HomePosition(items[0].lat_deg, items[0].lon_deg, items[0].z) if items else None
     mission = Mission(items=tuple(items), flavour=Flavour.ARDUPILOT, home=home)
     return convert_flavour(mission, flavour)
@@ -103,22 +126,25 @@ def _parse_line(line: str, seq: int, source: str, lineno: int) -> MissionItem:
         raise MissionFileError(f"has {len(cols)} columns", source=source, field=field,
                                expected=f"{len(_COLUMNS)} tab-separated columns ({' '.join(_COLUMNS)})")
 
+    def bad(k: int, expected: str) -> MissionFileError:
+        text = cols[k] if len(cols[k]) <= 24 else f"{cols[k][:20]}... ({len(cols[k])} characters)"
+        return MissionFileError(f"{_COLUMNS[k]} is {text!r}", source=source, field=field, expected=expected)
+
     def integer(k: int) -> int:
+        if len(cols[k]) > 20:  # nothing on the wire is wider than 20 digits; int() of 5,000 raises
+            raise bad(k, "an integer of at most 20 digits")
         try:
             return int(cols[k])
         except ValueError:
-            raise MissionFileError(f"{_COLUMNS[k]} is {cols[k]!r}", source=source, field=field,
-                                   expected="an integer") from None
+            raise bad(k, "an integer") from None
 
     def number(k: int, *, finite: bool = False) -> float:
         try:
             x = float(cols[k])
         except ValueError:
-            raise MissionFileError(f"{_COLUMNS[k]} is {cols[k]!r}", source=source, field=field,
-                                   expected="a number") from None
+            raise bad(k, "a number") from None
         if finite and not math.isfinite(x):
-            raise MissionFileError(f"{_COLUMNS[k]} is {cols[k]!r}", source=source, field=field,
-                                   expected="a finite number") from None
+            raise bad(k, "a finite number")
         return x
 
     index = integer(0)
