@@ -12,7 +12,7 @@ import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
 from tests.integration.link_helpers import HOME, fence_and_rally, mission_of, vehicle_on_mock
-from uavnav.errors import LinkTimeout, MissionRejected, VehicleNotReady
+from uavnav.errors import LinkTimeout, MissionFileError, MissionRejected, VehicleNotReady
 from uavnav.link.client import MissionClient
 from uavnav.link.connection import MavConnection
 from uavnav.mission import compare_missions
@@ -118,8 +118,11 @@ def test_each_rejection_code_surfaces_as_mission_rejected_with_that_code(flavor:
             if flavor == "px4" and code not in PX4_CHECKS:
                 continue  # PX4's parse_mavlink_mission_item checks no position and no DO_JUMP target
             items = [*good[:2], MissionItem(seq=2, **{**ITEM, **change}), good[3]]
+            if code != mav.MAV_MISSION_UNSUPPORTED:  # uavnav's own check refuses it before sending
+                with pytest.raises(MissionFileError, match="mission item 2"):
+                    client.upload_items(items)
             with pytest.raises(MissionRejected) as info:
-                client.upload_items(items)
+                client.upload_items(items, check=False)
             assert info.value.result == code, (code, change)
             assert info.value.seq == 2
             got = client.download_items()  # atomic: the good plan is still there

@@ -211,9 +211,10 @@ def cmd_upload(args: argparse.Namespace) -> int:
 def cmd_download(args: argparse.Namespace) -> int:
     from uavnav.link.wire import MISSION_TYPE_NAMES
     from uavnav.mission import save_mission
+    from uavnav.output_paths import check_output_file
 
     try:
-        out = Path(args.out)
+        out = check_output_file(args.out, "--out")
         types = _types(args.mission_type)
         if out.suffix.lower() != ".plan" and types != [0]:
             types = [0]  # WPL files hold the mission only

@@ -45,6 +45,17 @@ def parse_params(items: list[str]) -> dict[str, Any]:
     return out
 
 
+def _checked_args(args: argparse.Namespace) -> dict[str, Any]:
+    """Before any work: the output paths can be written, the --param values are in range
+    (docs/limits.md); returns the checked parameters."""
+    from uavnav.output_paths import check_output_file
+    from uavnav.planner_limits import check_planner_params
+
+    check_output_file(args.out, "--out")
+    check_output_file(args.png, "--png")
+    return check_planner_params(parse_params(args.param), source="<args>", prefix="--param")
+
+
 def plan_document(sp: ScenarioPlan) -> dict[str, Any]:
     """The JSON written by ``uavnav plan --out``: raw path (cells), smoothed curve and waypoints (ENU m)."""
     r = sp.result
@@ -72,10 +83,10 @@ def cmd_plan(args: argparse.Namespace) -> int:
     from uavnav.planning.api import plan_scenario
     from uavnav.world.scenario import load_scenario, resolve_scenario_path
 
+    params = _checked_args(args)
     scenario = load_scenario(resolve_scenario_path(args.scenario))
     world = scenario.build_world(args.seed)
-    sp = plan_scenario(scenario, world=world, algorithm=args.algo, seed=args.seed,
-                       **parse_params(args.param))
+    sp = plan_scenario(scenario, world=world, algorithm=args.algo, seed=args.seed, **params)
     doc = plan_document(sp)
     if args.out:
         Path(args.out).write_text(json.dumps(doc, indent=1))

@@ -56,11 +56,14 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
+    from uavnav.output_paths import check_output_dir, check_output_file
     from uavnav.runner.live import LiveView
     from uavnav.runner.loop import RunOptions
     from uavnav.runner.session import run_session
     from uavnav.world.scenario import load_scenario, resolve_scenario_path
 
+    check_output_dir(args.out_dir, "--out-dir")
+    check_output_file(args.record, "--record")
     if not (math.isfinite(args.speedup) and 0 < args.speedup <= MAX_SPEEDUP):
         raise ConfigError(f"{args.speedup}", source="<args>", field="--speedup",
                           expected=f"a number in (0, {MAX_SPEEDUP:g}]")

@@ -58,6 +58,9 @@ def summary(world: World) -> dict[str, Any]:
 
 
 def cmd_show(args: argparse.Namespace) -> int:
+    from uavnav.output_paths import check_output_file
+
+    check_output_file(args.out, "--out")
     if not math.isfinite(args.time_s) or args.time_s < 0:
         raise ConfigError(f"{args.time_s!r}", source="<args>", field="--time", expected="a time >= 0 s")
     if args.seed is not None and args.seed < 0:

@@ -87,17 +87,19 @@ class MissionClient:
 
     def upload_items(self, items: Sequence[MissionItem], *, mission_type: int = MISSION_TYPE_MISSION,
                      progress: ProgressCallback | None = None, wait_ready_s: float = 0.0,
-                     attempts: int = 3) -> UploadResult:
+                     attempts: int = 3, check: bool = True) -> UploadResult:
         """Upload ``items``; returns when the vehicle ACKs ACCEPTED, raises otherwise.
 
         A transfer lost to the link (LinkTimeout before the last item, or the vehicle's
         OPERATION_CANCELLED after its own timeout) is cancelled and started again; it gives up after
         ``attempts`` consecutive rounds that got no further than the best one before. The vehicle keeps
         its previous plan until an upload completes. ``wait_ready_s``: how long to keep retrying while
-        the vehicle says it is not ready (no home yet).
+        the vehicle says it is not ready (no home yet). ``check=False`` skips uavnav.mission.validate's
+        check_semantics (only to test what a vehicle itself refuses).
         """
         assert self._send is not None
-        check_semantics(items, source="upload")  # before the first byte: nothing unchecked on the wire
+        if check:  # before the first byte: nothing unchecked on the wire (False: to test a vehicle's checks)
+            check_semantics(items, source="upload")
         ready_deadline = self.clock() + wait_ready_s
         best, idle_rounds = -2, 0
         while True:

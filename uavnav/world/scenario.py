@@ -12,7 +12,6 @@ from __future__ import annotations
 import dataclasses
 import math
 import re
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -21,6 +20,8 @@ import numpy as np
 
 from uavnav.errors import ConfigError
 from uavnav.geo import GeoOrigin
+from uavnav.planner_limits import check_planner_params
+from uavnav.safe_parse import load_toml, read_bounded
 from uavnav.world.grid import GridSpec
 from uavnav.world.obstacles import (
     FRO_CAP,
@@ -126,6 +127,72 @@ class Scenario:
         return World.build(self, self.seed if seed is None else seed)
 
 
+
+# ---------------------------------------------------------------------------------------------------
+# The documented range of every scenario field (docs/limits.md lists this table). Keys are dotted field
+# paths with ``[]`` for any array index; values (lo, hi, lo_open). ``_Table.number`` / ``vector`` take
+# their bounds from here. Grid-dependent bounds (cells inside the grid, block sizes up to the grid's
+# side) are checked where the grid is known. The upper bounds keep work bounded: a world is built and
+# stepped in time proportional to time_budget_s (``show --time 7200`` takes ~12 s), and per target.
+
+MAX_TIME_BUDGET_S = 7_200.0   # 2 h: longer than any multicopter flies on one battery
+MAX_LIST = 1_000              # entries of any array of tables or cells (targets, fio, waypoints, ...)
+MAX_TARGETS = 256
+_CELL = (-(2**31), 2**31 - 1, False)  # int32; validate() then names a cell outside the grid as such
+
+SCENARIO_RANGES: dict[str, tuple[float | None, float | None, bool]] = {
+    "seed": (0, 2**63 - 1, False),
+    "time_budget_s": (0, MAX_TIME_BUDGET_S, True),
+    "grid.size_cells": (4, 1024, False),
+    "grid.cell_size_m": (0, 1000, True),
+    "grid.origin.lat_deg": (-90, 90, False),
+    "grid.origin.lon_deg": (-180, 180, False),
+    "grid.origin.alt_m": (-500, 9000, False),
+    "uav.start_cell": _CELL,
+    "uav.speed_m_s": (0, 100, True),
+    "uav.sensor_radius_m": (0, 10_000, True),
+    "uav.sensor_noise_sigma_m": (0, 1000, False),
+    "uav.p_detect": (0, 1, True),
+    "uav.capture_radius_m": (0, 10_000, True),
+    "uav.safety_margin_m": (0, 1000, False),
+    "uav.takeoff_alt_m": (0, 10_000, True),
+    "obstacles.fio[].min_cell": _CELL,
+    "obstacles.fio[].size_cells": (1, 1024, False),
+    "obstacles.density.occupied_fraction": (0, MAX_DENSITY, False),
+    "obstacles.fro.appear_window_s": (0, MAX_TIME_BUDGET_S, False),
+    "obstacles.fro.fraction": (0, FRO_CAP, False),
+    "obstacles.fro.initial_share": (0, 1, False),
+    "obstacles.fro.min_uav_distance_m": (0, 10_000, False),
+    "obstacles.dynamic.count": (0, MAX_LIST, False),
+    "obstacles.dynamic.speed_m_s": (0, 100, True),
+    "obstacles.dynamic.turn_sigma_rad_s": (0, 10, False),
+    "targets[].cell": _CELL,
+    "targets[].velocity_m_s": (-100, 100, False),
+    "targets[].speed_m_s": (0, 100, True),
+    "targets[].turn_sigma_rad_s": (0, 10, False),
+    "targets[].waypoints_cells[]": _CELL,
+    "targets[].windows_s[]": (0, MAX_TIME_BUDGET_S, False),
+    "targets[].jumps[].t_s": (0, MAX_TIME_BUDGET_S, False),
+    "targets[].jumps[].cell": _CELL,
+    "planner.k1": (0, 1e6, False),
+    "planner.k2": (0, 1e6, False),
+    "planner.k3": (0, 1e6, False),
+}
+#: Arrays and their most entries.
+SCENARIO_LIST_LIMITS = {"targets": MAX_TARGETS, "obstacles.fio": MAX_LIST,
+                        "targets[].waypoints_cells": MAX_LIST, "targets[].windows_s": MAX_LIST,
+                        "targets[].jumps": MAX_LIST}
+_INDEX = re.compile(r"\[\d+\]")
+
+
+def _range_of(fld: str) -> tuple[float | None, float | None, bool] | None:
+    return SCENARIO_RANGES.get(_INDEX.sub("[]", fld))
+
+
+def _list_limit(fld: str) -> int | None:
+    return SCENARIO_LIST_LIMITS.get(_INDEX.sub("[]", fld))
+
+
 # ---------------------------------------------------------------------------------------------------
 # Reading and checking
 
@@ -161,6 +228,8 @@ class _Table:
     def number(self, key: str, default: Any = ..., *, lo: float | None = None, hi: float | None = None,
                lo_open: bool = False, hi_open: bool = False, integer: bool = False) -> Any:
         kind = "an integer" if integer else "a number"
+        if (known := _range_of(self.f(key))) is not None:
+            lo, hi, lo_open = known
         rng = _range_text(lo, hi, lo_open, hi_open)
         expected = f"{kind}{rng}"
         v = self.raw(key, default, expected)
@@ -191,7 +260,10 @@ class _Table:
     def vector(self, key: str, n: int, default: Any = ..., *, integer: bool = False,
                lo: float | None = None, hi: float | None = None) -> Any:
         kind = "integers" if integer else "numbers"
-        expected = f"an array of {n} {kind}{_range_text(lo, hi, False, False)}"
+        if (known := _range_of(self.f(key))) is not None:
+            lo, hi, _ = known
+        shown = "" if (lo, hi, False) == _CELL else _range_text(lo, hi, False, False)
+        expected = f"an array of {n} {kind}{shown}"
         v = self.raw(key, default, expected)
         if v is default and default is not ...:
             return v
@@ -207,6 +279,7 @@ class _Table:
         v = self.raw(key, [], "an array of tables ([[...]])")
         if not isinstance(v, list):
             raise self.error(self.f(key), f"is a {type(v).__name__}", "an array of tables ([[...]])")
+        check_length(v, self.f(key), self)
         return [_Table(item, self.source, f"{self.f(key)}[{i}]") for i, item in enumerate(v)]
 
     def done(self) -> None:
@@ -214,6 +287,13 @@ class _Table:
         if unknown:
             known = ", ".join(sorted(self.used))
             raise self.error(self.f(unknown[0]), "unknown key", f"one of: {known}")
+
+
+def check_length(v: list, fld: str, t: _Table) -> None:
+    """Arrays are bounded (SCENARIO_LIST_LIMITS): 10^6 targets is refused before any is read."""
+    limit = _list_limit(fld)
+    if limit is not None and len(v) > limit:
+        raise t.error(fld, f"has {len(v):,} entries", f"at most {limit:,}")
 
 
 def _range_text(lo: float | None, hi: float | None, lo_open: bool, hi_open: bool) -> str:
@@ -240,12 +320,17 @@ def _check_number(v: Any, fld: str, expected: str, t: _Table, lo: float | None, 
 
 def _vector(v: Any, n: int, fld: str, expected: str, t: _Table, integer: bool,
             lo: float | None = None, hi: float | None = None) -> tuple:
+    if (known := _range_of(fld)) is not None and lo is None and hi is None:
+        lo, hi, _ = known
+        if known != _CELL:
+            expected += _range_text(lo, hi, False, False)
     if not isinstance(v, list) or len(v) != n:
         raise t.error(fld, f"is {v!r}", expected)
     return tuple(_check_number(x, fld, expected, t, lo, hi, False, False, integer) for x in v)
 
 
 MAX_CELLS = 256**3       # 16 M cells: a bool grid of 16 MB plus its pyramid and the known map
+MAX_SCENARIO_BYTES = 1024 * 1024  # the shipped scenarios are < 10 kB; 1,000 targets fit in ~200 kB
 
 def _missions_dir() -> Path:
     """Shipped scenarios: <repo>/missions/ in a checkout, else the installed package uavnav.missions."""
@@ -280,18 +365,12 @@ def load_scenario(path: str | Path) -> Scenario:
     """Read and check a scenario file; ConfigError (naming file, field, expected) on any bad input."""
     p = Path(path)
     source = str(path)
+    raw = read_bounded(p, MAX_SCENARIO_BYTES, what="scenario .toml file")
     try:
-        raw = p.read_bytes()
-    except OSError as exc:
-        raise ConfigError(f"cannot read: {exc.strerror or exc}", source=source, field="<file>",
-                          expected="a readable scenario .toml file") from None
-    try:
-        data = tomllib.loads(raw.decode("utf-8"))
+        text = raw.decode("utf-8")
     except UnicodeDecodeError:
         raise ConfigError("not UTF-8 text", source=source, field="<file>", expected="a TOML file") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"not valid TOML: {exc}", source=source, field="<syntax>",
-                          expected="TOML (https://toml.io)") from None
+    data = load_toml(text, source=source)  # size, nesting, dotted keys and integer length checked first
     scenario = parse_scenario(data, source=source, default_name=p.stem)
     return scenario
 
@@ -302,17 +381,17 @@ def parse_scenario(data: dict[str, Any], *, source: str = "<scenario>",
     top = _Table(data, source, "")
     name = top.string("name", default_name)
     description = top.string("description", "")
-    seed = top.number("seed", 0, lo=0, integer=True)
-    budget = top.number("time_budget_s", 600.0, lo=0, lo_open=True)
+    seed = top.number("seed", 0, integer=True)
+    budget = top.number("time_budget_s", 600.0)
 
     g = top.table("grid", required=True)
     assert g is not None
-    size = g.vector("size_cells", 3, integer=True, lo=4, hi=1024)
-    cell = float(g.number("cell_size_m", lo=0, lo_open=True, hi=1000))
+    size = g.vector("size_cells", 3, integer=True)
+    cell = float(g.number("cell_size_m"))
     o = g.table("origin", required=True)
     assert o is not None
-    origin = GeoOrigin(float(o.number("lat_deg", lo=-90, hi=90)), float(o.number("lon_deg", lo=-180, hi=180)),
-                       float(o.number("alt_m", 0.0, lo=-500, hi=9000)))
+    origin = GeoOrigin(float(o.number("lat_deg")), float(o.number("lon_deg")),
+                       float(o.number("alt_m", 0.0)))
     o.done()
     g.done()
     if size[0] * size[1] * size[2] > MAX_CELLS:
@@ -325,13 +404,13 @@ def parse_scenario(data: dict[str, Any], *, source: str = "<scenario>",
     assert u is not None
     uav = UavSpec(
         start_cell=tuple(int(v) for v in u.vector("start_cell", 3, integer=True)),  # type: ignore[arg-type]
-        speed_m_s=float(u.number("speed_m_s", 8.0, lo=0, lo_open=True, hi=100)),
-        sensor_radius_m=float(u.number("sensor_radius_m", 30.0, lo=0, lo_open=True, hi=10_000)),
-        sensor_noise_sigma_m=float(u.number("sensor_noise_sigma_m", 0.0, lo=0, hi=1000)),
-        p_detect=float(u.number("p_detect", 1.0, lo=0, lo_open=True, hi=1)),
-        capture_radius_m=float(u.number("capture_radius_m", 3.0, lo=0, lo_open=True, hi=10_000)),
-        safety_margin_m=float(u.number("safety_margin_m", 1.0, lo=0, hi=1000)),
-        takeoff_alt_m=float(u.number("takeoff_alt_m", 10.0, lo=0, lo_open=True, hi=10_000)),
+        speed_m_s=float(u.number("speed_m_s", 8.0)),
+        sensor_radius_m=float(u.number("sensor_radius_m", 30.0)),
+        sensor_noise_sigma_m=float(u.number("sensor_noise_sigma_m", 0.0)),
+        p_detect=float(u.number("p_detect", 1.0)),
+        capture_radius_m=float(u.number("capture_radius_m", 3.0)),
+        safety_margin_m=float(u.number("safety_margin_m", 1.0)),
+        takeoff_alt_m=float(u.number("takeoff_alt_m", 10.0)),
     )
     u.done()
 
@@ -340,34 +419,34 @@ def parse_scenario(data: dict[str, Any], *, source: str = "<scenario>",
     if ob is not None:
         fio = []
         for t in ob.tables("fio"):
-            fio.append(CuboidSpec(tuple(int(v) for v in t.vector("min_cell", 3, integer=True, lo=0)),  # type: ignore[arg-type]
-                                  tuple(int(v) for v in t.vector("size_cells", 3, integer=True, lo=1))))  # type: ignore[arg-type]
+            fio.append(CuboidSpec(tuple(int(v) for v in t.vector("min_cell", 3, integer=True)),  # type: ignore[arg-type]
+                                  tuple(int(v) for v in t.vector("size_cells", 3, integer=True))))  # type: ignore[arg-type]
             t.done()
         density = None
         if (d := ob.table("density")) is not None:
             lo_b, hi_b = d.vector("block_size_cells", 2, (2, 8), integer=True, lo=1, hi=hi_cell + 1)
             if lo_b > hi_b:
                 raise d.error(d.f("block_size_cells"), f"[{lo_b}, {hi_b}]", "[min, max] with min <= max")
-            density = DensitySpec(float(d.number("occupied_fraction", lo=0, hi=MAX_DENSITY)), (lo_b, hi_b))
+            density = DensitySpec(float(d.number("occupied_fraction")), (lo_b, hi_b))
             d.done()
         fro = None
         if (f := ob.table("fro")) is not None:
             lo_s, hi_s = f.vector("size_cells", 2, (1, 3), integer=True, lo=1, hi=hi_cell + 1)
             if lo_s > hi_s:
                 raise f.error(f.f("size_cells"), f"[{lo_s}, {hi_s}]", "[min, max] with min <= max")
-            w0, w1 = f.vector("appear_window_s", 2, (10.0, 120.0), lo=0)
+            w0, w1 = f.vector("appear_window_s", 2, (10.0, 120.0))
             if w0 > w1:
                 raise f.error(f.f("appear_window_s"), f"[{w0}, {w1}]", "[start, end] with start <= end")
-            fro = FroSpec(float(f.number("fraction", 0.04, lo=0, hi=FRO_CAP)),
-                          float(f.number("initial_share", 0.5, lo=0, hi=1)),
+            fro = FroSpec(float(f.number("fraction", 0.04)),
+                          float(f.number("initial_share", 0.5)),
                           (float(w0), float(w1)), (lo_s, hi_s),
-                          float(f.number("min_uav_distance_m", 0.0, lo=0, hi=10_000)))
+                          float(f.number("min_uav_distance_m", 0.0)))
             f.done()
         dyn = None
         if (dy := ob.table("dynamic")) is not None:
-            dyn = DynamicSpec(int(dy.number("count", 6, lo=0, hi=1000, integer=True)),
-                              float(dy.number("speed_m_s", 2.0, lo=0, lo_open=True, hi=100)),
-                              float(dy.number("turn_sigma_rad_s", 0.6, lo=0, hi=10)))
+            dyn = DynamicSpec(int(dy.number("count", 6, integer=True)),
+                              float(dy.number("speed_m_s", 2.0)),
+                              float(dy.number("turn_sigma_rad_s", 0.6)))
             dy.done()
         ob.done()
         obstacles = ObstacleSpec(tuple(fio), density, fro, dyn)
@@ -383,12 +462,13 @@ def parse_scenario(data: dict[str, Any], *, source: str = "<scenario>",
         params = pl.raw("params", {}, "a table")
         if not isinstance(params, dict):
             raise pl.error(pl.f("params"), f"is {params!r}", "a table of planner parameters")
+        params = check_planner_params(params, source=source, prefix=pl.f("params"))
         planner = PlannerSpec(
             algorithm=pl.string("algorithm", "hgso", pattern=r"[a-z][a-z0-9_]*"),
             params=dict(params),
-            k1=float(pl.number("k1", 1.0, lo=0)),
-            k2=float(pl.number("k2", 1.0, lo=0)),
-            k3=float(pl.number("k3", 100.0, lo=0)),
+            k1=float(pl.number("k1", 1.0)),
+            k2=float(pl.number("k2", 1.0)),
+            k3=float(pl.number("k3", 100.0)),
         )
         pl.done()
     top.done()
@@ -409,13 +489,13 @@ def _parse_target(t: _Table, hi_cell: int) -> TargetSpec:
         motion = t.string("motion", choices=MOTIONS)
         kw["motion"] = motion
         if motion == "constant_velocity":
-            kw["velocity_m_s"] = tuple(float(v) for v in t.vector("velocity_m_s", 3, lo=-100, hi=100))
+            kw["velocity_m_s"] = tuple(float(v) for v in t.vector("velocity_m_s", 3))
             if not any(kw["velocity_m_s"]):
                 raise t.error(t.f("velocity_m_s"), "is zero", "a non-zero velocity (use kind = \"static\")")
         else:
-            kw["speed_m_s"] = float(t.number("speed_m_s", lo=0, lo_open=True, hi=100))
+            kw["speed_m_s"] = float(t.number("speed_m_s"))
         if motion == "random_walk":
-            kw["turn_sigma_rad_s"] = float(t.number("turn_sigma_rad_s", 0.5, lo=0, hi=10))
+            kw["turn_sigma_rad_s"] = float(t.number("turn_sigma_rad_s", 0.5))
         if motion in ("random_walk", "constant_velocity") and t.raw("altitude_band_cells", None) is not None:
             band = tuple(int(v) for v in t.vector("altitude_band_cells", 2, integer=True, lo=0, hi=hi_cell))
             if not band[0] <= cell[2] <= band[1]:
@@ -426,6 +506,7 @@ def _parse_target(t: _Table, hi_cell: int) -> TargetSpec:
             wps = t.raw("waypoints_cells", expected="an array of [x, y, z] cells")
             if not isinstance(wps, list) or not wps:
                 raise t.error(t.f("waypoints_cells"), f"is {wps!r}", "a non-empty array of [x, y, z] cells")
+            check_length(wps, t.f("waypoints_cells"), t)
             kw["waypoints_cells"] = tuple(
                 tuple(int(v) for v in _vector(w, 3, f"{t.f('waypoints_cells')}[{i}]",
                                               "an array of 3 integers", t, True))
@@ -435,17 +516,18 @@ def _parse_target(t: _Table, hi_cell: int) -> TargetSpec:
         wins = t.raw("windows_s", [], "an array of [start_s, end_s] pairs")
         if not isinstance(wins, list):
             raise t.error(t.f("windows_s"), f"is {wins!r}", "an array of [start_s, end_s] pairs")
+        check_length(wins, t.f("windows_s"), t)
         windows = []
         for i, w in enumerate(wins):
             fld = f"{t.f('windows_s')}[{i}]"
-            a, b = _vector(w, 2, fld, "[start_s, end_s] with 0 <= start_s < end_s", t, False, 0)
+            a, b = _vector(w, 2, fld, "[start_s, end_s] with 0 <= start_s < end_s", t, False)
             if not a < b:
                 raise t.error(fld, f"is {w!r}", "[start_s, end_s] with 0 <= start_s < end_s")
             windows.append((float(a), float(b)))
         kw["windows_s"] = tuple(windows)
         jumps = []
         for i, j in enumerate(t.tables("jumps")):
-            jumps.append(JumpSpec(float(j.number("t_s", lo=0)),
+            jumps.append(JumpSpec(float(j.number("t_s")),
                                   tuple(int(v) for v in j.vector("cell", 3, integer=True))))  # type: ignore[arg-type]
             j.done()
             del i
