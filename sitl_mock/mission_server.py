@@ -92,8 +92,10 @@ class WireItem:
         return self.x / 1e7, self.y / 1e7
 
     def crc_bytes(self) -> bytes:
+        # x / y as their low 32 bits: the same bytes as int32 for every stored item, and an item a
+        # handler has not refused yet can never make the plan id raise (struct.error mid-transfer)
         return struct.pack(
-            "<HHB4fiif",
+            "<HHB4fIIf",
             self.command,
             self.frame,
             self.autocontinue,
@@ -101,8 +103,8 @@ class WireItem:
             self.param2,
             self.param3,
             self.param4,
-            self.x,
-            self.y,
+            self.x & 0xFFFFFFFF,
+            self.y & 0xFFFFFFFF,
             self.z,
         )
 
@@ -412,6 +414,30 @@ def ardupilot_store(it: WireItem, count: int | None = None) -> tuple[int, WireIt
         if target == 0 or target >= count:  # MissionItemProtocol_Waypoints::append_item
             return C.MAV_MISSION_ERROR, None
     return result, _ap_to_item(cmd, it)
+
+
+# AP_Mission::convert_MISSION_ITEM_to_MISSION_ITEM_INT: these keep x / y as they are, every other
+# command's x / y must be a latitude / longitude in degrees (check_lat / check_lng) to be scaled by 1e7
+_AP_XY_AS_IS = frozenset(
+    {
+        C.MAV_CMD_DO_DIGICAM_CONTROL,
+        C.MAV_CMD_DO_DIGICAM_CONFIGURE,
+        C.MAV_CMD_NAV_ATTITUDE_TIME,
+        C.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW,
+    }
+)
+
+
+def ardupilot_float_result(msg: Any) -> int:
+    """ArduPilot's answer to the float MISSION_ITEM's conversion, before the item itself is checked:
+    x = 1e30 is INVALID_PARAM5_X (NaN too: fabsf(NaN) <= 90 is false), whatever the frame."""
+    if int(msg.command) in _AP_XY_AS_IS:
+        return C.MAV_MISSION_ACCEPTED
+    if not abs(msg.x) <= 90.0:
+        return C.MAV_MISSION_INVALID_PARAM5_X
+    if not abs(msg.y) <= 180.0:
+        return C.MAV_MISSION_INVALID_PARAM6_Y
+    return C.MAV_MISSION_ACCEPTED
 
 
 def ardupilot_stored(it: WireItem) -> WireItem:
@@ -900,15 +926,18 @@ class MissionServer:
                 return  # PX4: ignore; the retry timer re-requests the expected one
             self._ack(link, sysid, compid, mavlink.MAV_MISSION_INVALID_SEQUENCE, mtype)
             return
-        item = self._to_wire(msg, is_int, mtype)
-        result, stored = self.store(item, t.count, t.use_int)
-        if mtype == TYPE_MISSION and self.flavor.home_at_seq0 and item.seq == 0:
-            # ArduPilot replaces item 0 by its home anyway (set_item ignores what was sent)
-            result, stored = mavlink.MAV_MISSION_ACCEPTED, item
+        result = C.MAV_MISSION_ACCEPTED
+        if not is_int and not self.flavor.is_px4:
+            result = ardupilot_float_result(msg)
+        if result == C.MAV_MISSION_ACCEPTED:
+            item = self._to_wire(msg, is_int, mtype)
+            # ArduPilot validates seq 0 like any item (replace_item -> mavlink_int_to_mission_cmd) before
+            # it stores it; reading it back always answers the vehicle's own home (stored_item)
+            result, stored = self.store(item, t.count, t.use_int)
         if result != mavlink.MAV_MISSION_ACCEPTED:
             self.transfers.pop(self._slot(mtype), None)
             self.stats["uploads_failed"] += 1
-            self._statustext(mavlink.MAV_SEVERITY_WARNING, f"Mission item {item.seq} rejected ({result})")
+            self._statustext(mavlink.MAV_SEVERITY_WARNING, f"Mission item {msg.seq} rejected ({result})")
             self._ack(link, sysid, compid, result, mtype)
             return
         assert stored is not None
@@ -941,12 +970,16 @@ class MissionServer:
         if frame in GLOBAL_FRAMES:
             if is_int:
                 xi, yi = int(x), int(y)
-            else:
-                xi = round(x * 1e7) if math.isfinite(x) else 2**31 - 1
-                yi = round(y * 1e7) if math.isfinite(y) else 2**31 - 1
-        else:
-            xi = int(x) if math.isfinite(x) else 0
-            yi = int(y) if math.isfinite(y) else 0
+            else:  # degrees -> degE7; beyond int32 (x = 1e30) as INT32_MAX like NaN, never a bigger int
+                xi = round(x * 1e7) if abs(x) < 214.7 else 2**31 - 1
+                yi = round(y * 1e7) if abs(y) < 214.7 else 2**31 - 1
+        elif is_int:
+            xi, yi = int(x), int(y)
+        elif self.flavor.is_px4:
+            xi = int(x) if abs(x) < 2**31 else 0
+            yi = int(y) if abs(y) < 2**31 else 0
+        else:  # ArduPilot: C's float -> int32 (INT32_MIN beyond, x86)
+            xi, yi = _cast(x, 32, True), _cast(y, 32, True)
         return WireItem(
             seq=int(msg.seq),
             frame=frame,
