@@ -187,7 +187,7 @@ def check_planner_params(params: Mapping[str, Any], *, source: str, prefix: str)
     pop, iters = out.get("population"), out.get("iterations")
     if iters is not None and (pop or 50) * iters > MAX_EVALS:
         raise ConfigError(f"population x iterations = {(pop or 50) * iters:,} evaluations", source=source,
-                          field=f"{prefix} iterations", expected=f"at most {MAX_EVALS:,} evaluations")
+                          field=f"{prefix}{joint}iterations", expected=f"at most {MAX_EVALS:,} evaluations")
     need, have = estimate_memory_bytes(out), memory_budget_bytes()
     if need > have:
         raise ConfigError(f"would need about {need / 1024**2:,.0f} MiB", source=source, field=prefix,
