@@ -199,3 +199,13 @@ def test_memory_is_estimated_before_allocating(monkeypatch) -> None:
     monkeypatch.setattr(planner_limits, "memory_budget_bytes", lambda: 512 * 1024**2)
     with pytest.raises(ConfigError, match="would need about 1,3"):  # each in range, too big together
         check_planner_params({"population": 5000, "waypoints": 64, "iterations": 1}, source="s", prefix="p")
+
+
+def test_the_limits_page_names_every_range() -> None:
+    from uavnav.mission.validate import plausibility_table
+    from uavnav.planner_limits import PLANNER_PARAMS
+    from uavnav.world.scenario import SCENARIO_LIST_LIMITS, SCENARIO_RANGES
+
+    page = (Path(__file__).resolve().parents[2] / "docs" / "limits.md").read_text(encoding="utf-8")
+    names = [*SCENARIO_RANGES, *SCENARIO_LIST_LIMITS, *PLANNER_PARAMS, *(n for n, _ in plausibility_table())]
+    assert [n for n in names if f"`{n}`" not in page] == []
