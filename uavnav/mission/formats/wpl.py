@@ -121,7 +121,7 @@ def wpl_text_to_mission(text: str, source: str = "<wpl>",
 def _parse_line(line: str, seq: int, source: str, lineno: int) -> MissionItem:
     cols = line.split("\t") if "\t" in line else line.split()
     cols = [c.strip() for c in cols]
-    field = f"line {lineno}"
+    field = f"line {lineno} (seq {seq})"
     if len(cols) != len(_COLUMNS):
         raise MissionFileError(f"has {len(cols)} columns", source=source, field=field,
                                expected=f"{len(_COLUMNS)} tab-separated columns ({' '.join(_COLUMNS)})")
