@@ -1,6 +1,6 @@
 """Missions: wire items and the one item <-> MISSION_ITEM_INT codec (items.py), the Mission container
-(mission.py), the path -> mission builder (builder.py), .plan / WPL files (formats/), and readback
-comparison (compare.py).
+(mission.py), the path -> mission builder (builder.py), .plan / WPL files (formats/), readback
+comparison (compare.py) and the one check between input and the wire (validate.py, docs/limits.md).
 
 The names below are imported on first use (PEP 562), so ``uavnav.mission.items`` — all the link's wire
 level needs — does not pull in numpy through the builder and the comparison.
@@ -18,12 +18,13 @@ _HOME = {
     "MissionItem": "items",
     "FenceCircle": "mission", "FencePolygon": "mission", "Flavour": "mission", "HomePosition": "mission",
     "Mission": "mission", "RallyPoint": "mission", "convert_flavour": "mission",
+    "Plausibility": "validate", "validate_mission": "validate",
 }
 
 __all__ = [
     "Difference", "FenceCircle", "FencePolygon", "Flavour", "HomePosition", "Mission", "MissionBuilder",
-    "MissionEnd", "MissionItem", "RallyPoint", "compare_missions", "convert_flavour", "load_mission",
-    "mission_from_path", "save_mission",
+    "MissionEnd", "MissionItem", "Plausibility", "RallyPoint", "compare_missions", "convert_flavour",
+    "load_mission", "mission_from_path", "save_mission", "validate_mission",
 ]
 
 if TYPE_CHECKING:
@@ -40,6 +41,7 @@ if TYPE_CHECKING:
         RallyPoint,
         convert_flavour,
     )
+    from uavnav.mission.validate import Plausibility, validate_mission
 
 
 def __getattr__(name: str) -> Any:
