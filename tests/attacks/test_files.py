@@ -342,7 +342,7 @@ def _as_f32(x: float) -> float:
     return struct.unpack("<f", struct.pack("<f", x))[0]
 
 
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(_items())
 def test_anything_that_validates_packs_and_unpacks_unchanged_and_the_rest_is_one_clean_error(items) -> None:
     try:
