@@ -73,6 +73,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--mission-type", choices=TYPE_CHOICES, default="all",
                    help="which lists of FILE to upload (default all it has: mission, and fence / rally)")
     p.add_argument("--no-verify", action="store_true", help="skip the read-back comparison")
+    p.add_argument("--allow-implausible", action="store_true",
+                   help="accept altitudes, hold times, radii and speeds beyond the plausibility limits "
+                        "(docs/limits.md); wire types and MAVLink meaning are always checked")
     p.add_argument("--wait-ready", type=_positive, nargs="?", const=30.0, default=0.0, metavar="S",
                    help="if the vehicle has no home yet, keep trying for S seconds (default 30)")
     p.add_argument("--skip-unchanged", action="store_true",
@@ -184,7 +187,7 @@ def cmd_upload(args: argparse.Namespace) -> int:
         path = Path(args.file)
         if not path.is_file():
             raise ConfigError("no such file", source=args.file, expected="a .plan or .waypoints file")
-        mission = load_mission(path)
+        mission = load_mission(path, allow_implausible=args.allow_implausible)
         wanted = _types(args.mission_type)
         if args.mission_type not in ("all", "mission") and not mission.items_of(wanted[0]):
             raise ConfigError(f"the file has no {args.mission_type} items", source=args.file,
@@ -246,10 +249,11 @@ def cmd_download(args: argparse.Namespace) -> int:
     from uavnav.cli.listing import mission_summary, mission_table
     from uavnav.mission import save_mission
     from uavnav.mission.formats.wpl import mission_to_wpl_text
+    from uavnav.output_paths import check_output_file
 
     to_stdout = args.out == "-"
     try:
-        out = Path(args.out)
+        out = Path(args.out) if to_stdout else check_output_file(args.out, "--out")
         types = _types(args.mission_type)
         table = to_stdout and sys.stdout.isatty()
         if to_stdout and args.json:
