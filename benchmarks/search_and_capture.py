@@ -1,15 +1,17 @@
-"""Benchmark of the closed loop: ``uavnav demo``'s scenario over many world seeds on the bundled mock.
+"""Benchmark of the closed loop: many world seeds of a scenario on the bundled mock, in lockstep.
 
-    python benchmarks/search_and_capture.py --seeds 20 [--speedup 10] [--algo hgso] [--csv out.csv]
-                                            [--reports-dir DIR]
+    python benchmarks/search_and_capture.py [--scenarios search_and_capture map5] [--seeds 100]
+        [--first-seed 1] [--jobs 2 | --ray] [--algo hgso] [--out DIR]
 
-Per seed: targets captured, world time to the last capture, wall time of the whole run (mock start to
-report), minimum distance of the reported track to static obstacles (all, and those known for >= 5 s)
-against the safety margin, tracker RMSE per target kind against the sensor sigma, mean OSPA. With
-``--reports-dir`` the report.json of every run that did not capture everything or broke the margin is
-kept there (events, given-up tracks, where the least distance was), to trace it. Runs are
-sequential: the wall time is what one `uavnav demo` takes on this machine (2 cores shared with other
-work, so it is noisy — medians are reported).
+In lockstep a run is a function of (scenario, seed, options), so every figure is reproducible: a run
+that misses a target or the safety margin keeps its report.json in ``DIR/misses/`` and replays with
+``uavnav run --replay DIR/misses/<scenario>_seed<N>.json``. Runs go in parallel, ``--jobs`` local
+processes (each run starts its own mock) or Ray tasks with ``--ray``.
+
+Per run: targets captured, world time to each capture, flown length, closest approach to static
+obstacles (all, and those known for >= 5 s) and to dynamic ones, tracker RMSE and mean OSPA, plans,
+replans, the planning time (world seconds, modelled) and wall seconds. The table gives medians and the
+worst; rows go to ``DIR/runs.csv`` as they finish, so a stopped benchmark keeps what it did.
 """
 
 from __future__ import annotations
@@ -20,101 +22,143 @@ import json
 import statistics
 import sys
 import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
+from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from rich.console import Console
-from rich.table import Table
-
-from uavnav.runner.loop import RunOptions
-from uavnav.runner.session import run_session
-from uavnav.world.scenario import load_scenario, resolve_scenario_path
+COLUMNS = ["scenario", "seed", "status", "captured", "targets", "sim_time_s", "last_capture_s",
+           "capture_times_s", "path_length_m", "min_obstacle_m", "min_known_obstacle_m",
+           "min_dynamic_obstacle_m", "margin_m", "rmse_m", "ospa_m", "plans", "replans", "plan_world_s",
+           "plan_wall_s", "wall_s"]
 
 
-def one(scenario, seed: int, speedup: float, algo: str | None, reports_dir: Path | None = None) -> dict:
+def one(scenario_name: str, seed: int, algo: str | None, misses_dir: str | None) -> dict[str, Any]:
+    """One lockstep run; the row of the table (and the report kept if it missed)."""
+    from uavnav.runner.options import RunOptions
+    from uavnav.runner.session import run_session
+    from uavnav.world.scenario import load_scenario, resolve_scenario_path
+
+    sc = load_scenario(resolve_scenario_path(scenario_name))
     t0 = time.perf_counter()
-    out = run_session(scenario, speedup=speedup, options=RunOptions(seed=seed, algorithm=algo), picture=False)
+    out = run_session(sc, options=RunOptions(seed=seed, algorithm=algo), picture=False, lockstep=True)
     wall = time.perf_counter() - t0
     r = out.report
-    tot = r.get("totals", {})
-    kept = tot.get("min_known_obstacle_distance_m")
-    if reports_dir is not None and (r["status"] != "completed" or
-                                    (kept is not None and kept < scenario.uav.safety_margin_m)):
-        reports_dir.mkdir(parents=True, exist_ok=True)
-        (reports_dir / f"seed_{seed}.json").write_text(json.dumps(r, indent=1, default=str))
-    kinds = tot.get("tracker_rmse_by_kind_m", {})
-    return {
-        "seed": seed, "status": r["status"], "captured": tot.get("captured", 0),
-        "targets": tot.get("targets", 0),
-        "sim_time_s": r.get("sim_time_s"), "wall_s": round(wall, 2),
-        "min_obstacle_m": tot.get("min_obstacle_distance_m"),
+    tot = r.get("totals") or {}
+    caps = [g["capture_time_s"] for g in r.get("targets", []) if g["captured"]]
+    row = {
+        "scenario": scenario_name, "seed": seed, "status": r["status"], "captured": tot.get("captured", 0),
+        "targets": tot.get("targets", len(sc.targets)), "sim_time_s": r.get("sim_time_s"),
+        "last_capture_s": max(caps) if len(caps) == len(sc.targets) and caps else None,
+        "capture_times_s": " ".join(f"{c:.1f}" for c in caps),
+        "path_length_m": tot.get("path_length_m"), "min_obstacle_m": tot.get("min_obstacle_distance_m"),
         "min_known_obstacle_m": tot.get("min_known_obstacle_distance_m"),
-        "rmse_static_m": kinds.get("static"), "rmse_moving_m": kinds.get("moving"),
-        "rmse_time_varying_m": kinds.get("time_varying"), "rmse_all_m": tot.get("tracker_rmse_m"),
-        "ospa_m": tot.get("ospa_mean_m"), "replans": tot.get("replans"), "uploads": tot.get("uploads"),
-        "path_length_m": tot.get("path_length_m"),
-        # the referee is blind between two reports: a long silence makes a kept margin less certain
-        "max_report_gap_s": tot.get("max_report_gap_s"), "plan_world_s": tot.get("plan_world_s"),
+        "min_dynamic_obstacle_m": tot.get("min_dynamic_obstacle_distance_m"),
+        "margin_m": sc.uav.safety_margin_m, "rmse_m": tot.get("tracker_rmse_m"),
+        "ospa_m": tot.get("ospa_mean_m"), "plans": tot.get("plans"), "replans": tot.get("replans"),
+        "plan_world_s": tot.get("plan_world_s"), "plan_wall_s": (r.get("wall") or {}).get("plan_s"),
+        "wall_s": round(wall, 2),
     }
+    missed = row["captured"] < row["targets"] or (row["min_obstacle_m"] is not None and
+                                                  row["min_obstacle_m"] < row["margin_m"])
+    if misses_dir is not None and missed:
+        d = Path(misses_dir)
+        d.mkdir(parents=True, exist_ok=True)
+        (d / f"{scenario_name}_seed{seed}.json").write_text(json.dumps(r, indent=1) + "\n")
+    return row
 
 
-def _med(rows: list[dict], key: str) -> float | None:
+def _stats(rows: list[dict], key: str, worst: str) -> str:
     vals = [r[key] for r in rows if r[key] is not None]
-    return statistics.median(vals) if vals else None
+    if not vals:
+        return "-"
+    w = max(vals) if worst == "max" else min(vals)
+    return f"{statistics.median(vals):.2f} / {w:.2f}"
+
+
+def table(rows: list[dict]) -> str:
+    """The Markdown table of the benchmark (one column per scenario)."""
+    names = sorted({r["scenario"] for r in rows}, key=lambda n: [r["scenario"] for r in rows].index(n))
+    by = {n: [r for r in rows if r["scenario"] == n] for n in names}
+    lines = ["| measure (median / worst) | " + " | ".join(names) + " |",
+             "|---|" + "---|" * len(names)]
+
+    def add(label: str, f: Any) -> None:
+        lines.append(f"| {label} | " + " | ".join(f(by[n]) for n in names) + " |")
+
+    add("runs", lambda rs: str(len(rs)))
+    add("targets captured", lambda rs: f"{sum(r['captured'] for r in rs)} / {sum(r['targets'] for r in rs)}; "
+        f"all in {sum(r['captured'] == r['targets'] for r in rs)} / {len(rs)} runs")
+    add("margin kept (static obstacles)", lambda rs: f"{sum(r['status'] != 'unsafe' for r in rs)} / "
+        f"{len(rs)} (margin {rs[0]['margin_m']:g} m)")
+    add("world time to the last capture [s]", lambda rs: _stats(rs, "last_capture_s", "max"))
+    add("flown length [m]", lambda rs: _stats(rs, "path_length_m", "max"))
+    add("closest approach, static obstacles [m]", lambda rs: _stats(rs, "min_obstacle_m", "min"))
+    add("... obstacles known >= 5 s [m]", lambda rs: _stats(rs, "min_known_obstacle_m", "min"))
+    add("... dynamic obstacles [m]", lambda rs: _stats(rs, "min_dynamic_obstacle_m", "min"))
+    add("tracker RMSE [m]", lambda rs: _stats(rs, "rmse_m", "max"))
+    add("mean OSPA, c = 10 m [m]", lambda rs: _stats(rs, "ospa_m", "max"))
+    add("plans / replans per run", lambda rs: f"{statistics.median(r['plans'] or 0 for r in rs):.0f} / "
+        f"{statistics.median(r['replans'] or 0 for r in rs):.0f}")
+    add("planning per plan, world (modelled) [s]", lambda rs: _per_plan(rs, "plan_world_s"))
+    add("planning per plan, wall [s]", lambda rs: _per_plan(rs, "plan_wall_s"))
+    add("wall time per run [s]", lambda rs: _stats(rs, "wall_s", "max"))
+    return "\n".join(lines)
+
+
+def _per_plan(rows: list[dict], key: str) -> str:
+    vals = [r[key] / r["plans"] for r in rows if r[key] is not None and r["plans"]]
+    return f"{statistics.median(vals):.2f} / {max(vals):.2f}" if vals else "-"
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--scenario", default="search_and_capture")
-    ap.add_argument("--seeds", type=int, default=20)
+    ap.add_argument("--scenarios", nargs="+", default=["search_and_capture", "map5"])
+    ap.add_argument("--seeds", type=int, default=100)
     ap.add_argument("--first-seed", type=int, default=1)
-    ap.add_argument("--speedup", type=float, default=10.0)
+    ap.add_argument("--jobs", type=int, default=2, help="local processes (default 2)")
+    ap.add_argument("--ray", action="store_true", help="run the seeds as Ray tasks instead")
     ap.add_argument("--algo", default=None)
-    ap.add_argument("--csv", type=Path)
-    ap.add_argument("--reports-dir", type=Path)
+    ap.add_argument("--out", type=Path, default=Path("bench_out/search_and_capture"))
     args = ap.parse_args()
-    sc = load_scenario(resolve_scenario_path(args.scenario))
-    con = Console()
-    rows = []
-    for seed in range(args.first_seed, args.first_seed + args.seeds):
-        row = one(sc, seed, args.speedup, args.algo, args.reports_dir)
-        rows.append(row)
-        con.print(row)
-    if args.csv:
-        with args.csv.open("w", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=list(rows[0]))
-            w.writeheader()
-            w.writerows(rows)
-    margin, sigma = sc.uav.safety_margin_m, sc.uav.sensor_noise_sigma_m
-    n_t = sum(r["targets"] for r in rows)
-    n_c = sum(r["captured"] for r in rows)
-    algo = args.algo or sc.planner.algorithm
-    t = Table(title=f"{sc.name}: {len(rows)} seeds, speed-up {args.speedup:g}, {algo}")
-    t.add_column("measure")
-    t.add_column("value")
-    t.add_column("target")
-    t.add_row("targets captured", f"{n_c}/{n_t} ({100 * n_c / max(n_t, 1):.0f} %); runs with all: "
-              f"{sum(r['status'] == 'completed' for r in rows)}/{len(rows)}", "100 %")
-    mins = [r["min_obstacle_m"] for r in rows if r["min_obstacle_m"] is not None]
-    kmins = [r["min_known_obstacle_m"] for r in rows if r["min_known_obstacle_m"] is not None]
-    t.add_row("min distance to static obstacles (median / worst)",
-              f"{statistics.median(mins):.2f} / {min(mins):.2f} m; runs >= margin: "
-              f"{sum(m >= margin for m in mins)}/{len(mins)}", f">= {margin} m")
-    t.add_row("... to obstacles known >= 5 s (median / worst)",
-              f"{statistics.median(kmins):.2f} / {min(kmins):.2f} m; runs >= margin: "
-              f"{sum(m >= margin for m in kmins)}/{len(kmins)}", f">= {margin} m")
-    for k in ("static", "moving", "time_varying"):
-        med = _med(rows, f"rmse_{k}_m")
-        t.add_row(f"tracker RMSE, {k} (median)",
-                  "-" if med is None else f"{med:.2f} m = {med / sigma:.2f} sigma",
-                  "<= 0.5 sigma (CV targets)" if k == "static" else "")
-    t.add_row("OSPA c=10 m p=2 (median of run means)", f"{_med(rows, 'ospa_m'):.2f} m", "reported")
-    walls = [r["wall_s"] for r in rows]
-    t.add_row("wall time per run (median / max)", f"{statistics.median(walls):.1f} / {max(walls):.1f} s",
-              "<= 60 s")
-    t.add_row("world time to finish (median)", f"{_med(rows, 'sim_time_s'):.0f} s", "")
-    con.print(t)
+    args.out.mkdir(parents=True, exist_ok=True)
+    misses = str(args.out / "misses")
+    jobs = [(n, s) for s in range(args.first_seed, args.first_seed + args.seeds) for n in args.scenarios]
+    rows: list[dict] = []
+    t0 = time.perf_counter()
+    with (args.out / "runs.csv").open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=COLUMNS)
+        w.writeheader()
+
+        def done(row: dict) -> None:
+            rows.append(row)
+            w.writerow(row)
+            f.flush()
+            print(f"[{len(rows)}/{len(jobs)} {time.perf_counter() - t0:6.0f} s] {row['scenario']} seed "
+                  f"{row['seed']}: {row['status']}, {row['captured']}/{row['targets']}, min "
+                  f"{row['min_obstacle_m']} m, {row['wall_s']} s", flush=True)
+
+        if args.ray:
+            import ray
+
+            ray.init(num_cpus=args.jobs, include_dashboard=False, log_to_driver=False)
+            remote = ray.remote(one)
+            pending = [remote.remote(n, s, args.algo, misses) for n, s in jobs]
+            while pending:
+                ready, pending = ray.wait(pending)
+                for ref in ready:
+                    done(ray.get(ref))
+        else:
+            with ProcessPoolExecutor(max_workers=args.jobs) as pool:
+                futs = [pool.submit(one, n, s, args.algo, misses) for n, s in jobs]
+                for fut in as_completed(futs):
+                    done(fut.result())
+    rows.sort(key=lambda r: (args.scenarios.index(r["scenario"]), r["seed"]))
+    text = table(rows)
+    (args.out / "table.md").write_text(text + "\n")
+    print(text)
+    print(f"{len(rows)} runs in {time.perf_counter() - t0:.0f} s wall with {args.jobs} processes")
     return 0
 
 

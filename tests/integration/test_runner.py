@@ -151,3 +151,61 @@ def test_cli_run_refuses_bad_input_with_exit_2(tmp_path: Path, capsys) -> None:
     assert "no such file" in capsys.readouterr().err
     assert main(["run", "search_and_capture", "--speedup", "0", "--out-dir", str(tmp_path)]) == 2
     assert "--speedup" in capsys.readouterr().err
+
+
+ONE_TARGET_TOML = """
+name = "one_target"
+seed = 3
+time_budget_s = 120.0
+
+[grid]
+size_cells = [32, 32, 16]
+cell_size_m = 3.0
+origin = { lat_deg = 47.397742, lon_deg = 8.545594, alt_m = 488.0 }
+
+[uav]
+start_cell = [3, 3, 4]
+speed_m_s = 8.0
+sensor_radius_m = 40.0
+sensor_noise_sigma_m = 1.0
+p_detect = 0.9
+capture_radius_m = 4.0
+safety_margin_m = 1.5
+takeoff_alt_m = 12.0
+
+[planner]
+algorithm = "hgso"
+params = { population = 30, iterations = 60 }
+
+[obstacles]
+fio = [{ min_cell = [12, 12, 0], size_cells = [6, 6, 10] }]
+
+[[targets]]
+id = "s"
+kind = "static"
+cell = [26, 24, 2]
+"""
+
+
+def test_a_run_replays_from_its_report_to_the_same_run(tmp_path: Path, capsys, monkeypatch) -> None:
+    # lockstep: the scenario, the seed and the options determine the run, so the report replays it
+    from uavnav.runner.replay import same_run
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "one.toml").write_text(ONE_TARGET_TOML)
+    assert main(["run", "one.toml", "--out-dir", "a", "--no-live", "--no-picture"]) == 0
+    first = json.loads((tmp_path / "a" / "report.json").read_text())
+    assert first["schema_version"] == 2 and first["source"] == "one.toml"
+    assert first["options"]["seed"] == 3 and first["vehicle"]["clock"] == "lockstep"
+    assert first["events"][0]["kind"] == "takeoff" and first["speedup"] > 0
+    capsys.readouterr()
+    assert main(["run", "--replay", "a/report.json", "--out-dir", "b", "--no-live", "--no-picture"]) == 0
+    assert "the same run" in capsys.readouterr().out
+    again = json.loads((tmp_path / "b" / "report.json").read_text())
+    assert same_run(first, again) == []
+    assert again["targets"] == first["targets"] and again["totals"] == first["totals"]
+    # a changed scenario is refused, in one line
+    (tmp_path / "one.toml").write_text(ONE_TARGET_TOML.replace("budget_s = 120.0", "budget_s = 99.0"))
+    assert main(["run", "--replay", "a/report.json", "--out-dir", "c"]) == 2
+    err = capsys.readouterr().err
+    assert "has changed since the run" in err and len(err.strip().splitlines()) == 1

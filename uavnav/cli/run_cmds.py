@@ -1,9 +1,13 @@
 """``uavnav run`` (the search-and-capture loop on a scenario) and ``uavnav demo`` (the shipped scenario on
-the bundled SITL mock). Exit codes: 0 all targets captured, 1 not (time budget, unreachable, link lost),
-2 bad input.
+the bundled SITL mock). Exit codes: 0 all targets captured, 1 not (time budget, unreachable, link lost,
+the safety margin broken, a replay that differs), 2 bad input, 130 interrupted.
 
 Without ``--connect`` the bundled mock runs in lockstep with the loop (uavnav.runner.session): the same
 scenario, seed and options give the same run on any machine; ``--free-run`` runs it on the wall clock.
+``--replay report.json`` runs a reported run again and says whether it came out the same.
+
+Ctrl-C and SIGTERM stop the run safely: the vehicle is commanded to ``--on-abort`` (hold, rtl, land;
+default rtl) and report.json (status ``interrupted``), the picture and the last mission are written.
 """
 
 from __future__ import annotations
@@ -11,7 +15,10 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import signal
+import sys
 from pathlib import Path
+from typing import Any
 
 from uavnav.errors import ConfigError
 
@@ -32,6 +39,9 @@ def _common(p: argparse.ArgumentParser) -> None:
                    help="with --free-run: simulated seconds per wall second of the bundled mock "
                         f"(default {DEFAULT_SPEEDUP:g})")
     p.add_argument("--seed", type=int, help="world seed (default: the scenario's)")
+    p.add_argument("--on-abort", choices=("hold", "rtl", "land"), default="rtl",
+                   help="what the vehicle is commanded to do when the run is stopped early (Ctrl-C, "
+                        "SIGTERM, lost link, internal error); default rtl")
     p.add_argument("--out-dir", type=Path, default=Path("out"), metavar="DIR",
                    help="where report.json, trajectory.png and last_mission.plan go (default: out)")
     p.add_argument("--flavour", "--flavor", choices=("ardupilot", "px4"), default="ardupilot",
@@ -39,6 +49,7 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--record", type=Path, metavar="FILE",
                    help="ask the bundled mock for its record of the true flight (JSON lines)")
     p.add_argument("--no-live", action="store_true", help="no live progress view")
+    p.add_argument("--no-picture", action="store_true", help="do not draw trajectory.png (saves seconds)")
     p.add_argument("--json", action="store_true", help="print report.json to stdout")
 
 
@@ -46,68 +57,144 @@ def register(sub: argparse._SubParsersAction) -> None:
     """Add this area's subcommands to the ``uavnav`` parser."""
     p = sub.add_parser("run", help="fly the search-and-capture loop on a scenario",
                        description="Search for, track and capture the scenario's targets: the bundled SITL "
-                                   "mock by default, or an external vehicle with --connect.")
-    p.add_argument("scenario", metavar="SCENARIO", help="scenario file or shipped name")
+                                   "mock by default (in lockstep), or an external vehicle with --connect.")
+    p.add_argument("scenario", metavar="SCENARIO", nargs="?",
+                   help="scenario file or shipped name (not with --replay)")
     p.add_argument("--connect", metavar="URL",
                    help="pymavlink URL of an external vehicle (e.g. udpin:127.0.0.1:14550, tcp:HOST:5760)")
+    p.add_argument("--replay", type=Path, metavar="REPORT",
+                   help="run the run of a report.json again (its scenario, seed and options) and compare")
     _common(p)
     p.set_defaults(func=cmd_run)
     d = sub.add_parser("demo", help="search and capture three targets on the bundled SITL mock",
                        description=f"`uavnav run {DEMO_SCENARIO}` on the bundled mock: static, moving and "
                                    "time-varying targets among buildings, runtime obstacles and moving ones.")
     _common(d)
-    d.set_defaults(func=cmd_demo, scenario=DEMO_SCENARIO, connect=None)
+    d.set_defaults(func=cmd_demo, scenario=DEMO_SCENARIO, connect=None, replay=None)
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
     return cmd_run(args)
 
 
-def cmd_run(args: argparse.Namespace) -> int:
-    from uavnav.runner.live import LiveView
-    from uavnav.runner.loop import RunOptions
-    from uavnav.runner.session import run_session
+def _inputs(args: argparse.Namespace) -> tuple[Any, Any, dict[str, Any] | None]:
+    """(scenario, RunOptions, the report replayed or None) from the command line."""
+    from uavnav.runner.options import RunOptions
+    from uavnav.runner.replay import load_replay
     from uavnav.world.scenario import load_scenario, resolve_scenario_path
 
     if not (math.isfinite(args.speedup) and 0 < args.speedup <= MAX_SPEEDUP):
         raise ConfigError(f"{args.speedup}", source="<args>", field="--speedup",
                           expected=f"a number in (0, {MAX_SPEEDUP:g}]")
+    if args.replay is not None:
+        if args.scenario or args.seed is not None or args.algo or args.connect:
+            raise ConfigError("--replay takes the scenario, seed and options from the report",
+                              source="<args>", field="--replay",
+                              expected="no SCENARIO, --seed, --algo or --connect with it")
+        scenario, opts, original = load_replay(args.replay)
+        return scenario, opts, original
+    if not args.scenario:
+        raise ConfigError("missing", source="<args>", field="SCENARIO",
+                          expected="a scenario file or shipped name (or --replay REPORT)")
     scenario = load_scenario(resolve_scenario_path(args.scenario))
-    opts = RunOptions(algorithm=args.algo, seed=args.seed, flavour=args.flavour)
+    return scenario, RunOptions(algorithm=args.algo, seed=args.seed, flavour=args.flavour,
+                                on_abort=args.on_abort), None
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from uavnav.runner.live import LiveView
+    from uavnav.runner.replay import same_run
+    from uavnav.runner.session import run_session
+
+    scenario, opts, original = _inputs(args)
     quiet = getattr(args, "quiet", False)
-    with LiveView(f"uavnav run {scenario.name}", enabled=not (args.no_live or quiet or args.json)) as view:
-        outcome = run_session(scenario, connect=args.connect, speedup=args.speedup, options=opts,
-                              out_dir=args.out_dir, progress=view, record=args.record,
-                              lockstep=args.connect is None and not args.free_run)
+    lockstep = args.connect is None and not args.free_run
+    if original is not None and original.get("vehicle", {}).get("clock") != "lockstep":
+        print(f"uavnav run: warning: {args.replay} is not of a lockstep run; the replay is in lockstep and "
+              "need not come out the same", file=sys.stderr)
+    # SIGTERM stops the run as Ctrl-C does: the loop makes the vehicle safe and the report is written
+    previous = signal.signal(signal.SIGTERM, _terminate)
+    try:
+        with LiveView(f"uavnav run {scenario.name}", budget_s=scenario.time_budget_s,
+                      enabled=not (args.no_live or quiet or args.json)) as view:
+            outcome = run_session(scenario, connect=args.connect, speedup=args.speedup, options=opts,
+                                  out_dir=args.out_dir, progress=view, record=args.record, lockstep=lockstep,
+                                  picture=not args.no_picture)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     rep = outcome.report
+    code = outcome.exit_code
+    diff = None if original is None else same_run(original, rep)
     if args.json:
         print(json.dumps(rep, indent=2))
     elif not quiet:
         _summary(rep, args.out_dir)
-    return outcome.exit_code
+    if diff is not None:
+        if diff:
+            print(f"replay of {args.replay}: differs in {', '.join(diff)}")
+            code = max(code, 1)
+        else:
+            print(f"replay of {args.replay}: the same run (status, targets, totals, events)")
+    return code
 
 
-def _summary(rep: dict, out_dir: Path) -> None:
+def _terminate(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt(f"signal {signum}")
+
+
+def _fmt(x: Any, nd: int = 1, unit: str = "") -> str:
+    if x is None:
+        return "-"
+    return f"{x:.{nd}f}{unit}"
+
+
+def summary_lines(rep: dict[str, Any], out_dir: Path) -> tuple[list[list[str]], list[str]]:
+    """The console summary: (rows of the targets table with its header first, the lines after it)."""
+    rows = [["target", "kind", "captured", "time [s]", "capture distance [m]", "tracker error [m]"]]
+    for g in rep.get("targets", []):
+        err = None
+        if g["true_position_enu_m"] and g["estimated_position_enu_m"]:
+            err = math.dist(g["true_position_enu_m"], g["estimated_position_enu_m"])
+        rows.append([g["id"], g["kind"], "yes" if g["captured"] else "no", _fmt(g["capture_time_s"]),
+                     _fmt(g["capture_distance_m"], 2), _fmt(err, 2)])
+    lines = [f"{rep.get('scenario')}: {rep['status']} (seed {rep.get('seed')}, {rep.get('algorithm')}, "
+             f"{rep.get('vehicle', {}).get('clock')} clock)", rep["message"]]
+    tot = rep.get("totals") or {}
+    if tot:
+        margin = tot["safety_margin_m"]
+        lines.append(f"flown {_fmt(tot['path_length_m'], 0)} m, {tot['plans']} plans, "
+                     f"{tot['replans']} replans, {tot['uploads']} uploads")
+        lines.append(f"closest approach {_fmt(tot['min_obstacle_distance_m'], 2)} m to a static obstacle, "
+                     f"{_fmt(tot['min_known_obstacle_distance_m'], 2)} m to one known >= "
+                     f"{tot['known_react_s']:g} s, {_fmt(tot['min_dynamic_obstacle_distance_m'], 2)} m to a "
+                     f"moving one (safety margin {margin:g} m)")
+        lines.append(f"tracker RMSE {_fmt(tot['tracker_rmse_m'], 2)} m, OSPA {_fmt(tot['ospa_mean_m'], 2)} m "
+                     f"(sensor sigma {tot['sensor_sigma_m']:g} m)")
+    if rep.get("sim_time_s") is not None and rep.get("wall_time_s"):
+        lines.append(f"world time {_fmt(rep['sim_time_s'])} s in {_fmt(rep['wall_time_s'])} s of wall time "
+                     f"({_fmt(rep.get('speedup'))}x)")
+    files = [f for f in (rep.get("files") or {}).values() if f]
+    lines.append(f"outputs in {out_dir}/" + (f": {', '.join(files)}" if files else ""))
+    return rows, lines
+
+
+def _summary(rep: dict[str, Any], out_dir: Path) -> None:
     from rich.console import Console
     from rich.table import Table
 
+    rows, lines = summary_lines(rep, out_dir)
     con = Console()
-    tot = rep.get("totals", {})
-    t = Table(title=f"{rep.get('scenario')}: {rep['status']}")
-    for col in ("target", "kind", "captured", "t [s]", "error at capture [m]"):
-        t.add_column(col)
-    for g in rep.get("targets", []):
-        err = ""
-        if g["true_position_enu_m"] and g["estimated_position_enu_m"]:
-            err = f"{math.dist(g['true_position_enu_m'], g['estimated_position_enu_m']):.2f}"
-        t.add_row(g["id"], g["kind"], "yes" if g["captured"] else "no",
-                  f"{g['capture_time_s']:.1f}" if g["capture_time_s"] is not None else "-", err)
-    con.print(t)
-    con.print(rep["message"])
-    if tot:
-        con.print(f"flown {tot['path_length_m']:.0f} m, {tot['replans']} replans, {tot['uploads']} uploads, "
-                  f"min obstacle distance {tot['min_obstacle_distance_m']} m "
-                  f"(margin {tot['safety_margin_m']} m), "
-                  f"tracker RMSE {tot['tracker_rmse_m']} m, OSPA {tot['ospa_mean_m']} m; "
-                  f"wall {rep.get('wall_time_s')} s")
-    con.print(f"outputs in {out_dir}/")
+    if con.is_terminal:
+        t = Table(title=lines[0])
+        for i, col in enumerate(rows[0]):
+            t.add_column(col, justify="right" if i >= 3 else "left", no_wrap=True)
+        for r in rows[1:]:
+            t.add_row(*r)
+        con.print(t)
+        for line in lines[1:]:
+            con.print(line, soft_wrap=True, highlight=False)
+        return
+    # piped: plain aligned text, one line per item, never wrapped mid-value
+    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
+    out = [lines[0]] + ["  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip() for r in rows]
+    print("\n".join(out + lines[1:]))

@@ -259,6 +259,14 @@ class LinkVehicle:
         self._check_alive()
         self.v.return_to_launch()
 
+    def hold(self) -> None:
+        self._check_alive()
+        self.v.set_mode("HOLD")
+
+    def land(self) -> None:
+        self._check_alive()
+        self.v.land()
+
     def close(self) -> None:
         self._sub.close()
         self.v.close()

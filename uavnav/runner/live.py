@@ -1,7 +1,11 @@
-"""The live progress view of a run (rich), drawn on stderr so that stdout stays clean for ``--json``."""
+"""The live progress view of a run (rich), drawn on stderr so that stdout stays clean for ``--json``.
+
+Every value is padded to a fixed width, so the table does not change width between frames.
+"""
 
 from __future__ import annotations
 
+import math
 import time
 from types import TracebackType
 
@@ -9,18 +13,23 @@ from rich.console import Console
 from rich.live import Live
 from rich.table import Table
 
-from uavnav.runner.loop import Progress
+from uavnav.runner.state import Progress
+
+VALUE_WIDTH = 62
 
 
 class LiveView:
     """A small table refreshed from the loop's progress callback, at most ``max_hz`` times a second."""
 
-    def __init__(self, title: str, *, enabled: bool = True, max_hz: float = 5.0) -> None:
+    def __init__(self, title: str, *, enabled: bool = True, max_hz: float = 5.0,
+                 budget_s: float = math.inf) -> None:
         self.title = title
         self.console = Console(stderr=True)
         self.enabled = enabled and self.console.is_terminal
+        self.budget_s = budget_s
         self._period = 1.0 / max_hz
         self._last = 0.0
+        self._first: tuple[float, float] | None = None     # (wall, world time) of the first frame
         self._live: Live | None = None
 
     def __enter__(self) -> LiveView:
@@ -36,23 +45,42 @@ class LiveView:
 
     def __call__(self, p: Progress) -> None:
         now = time.monotonic()
+        if self._first is None:
+            self._first = (now, p.time_s)
         if self._live is None or now - self._last < self._period:
             return
         self._last = now
-        self._live.update(self._table(p))
+        self._live.update(self._table(p, now))
 
-    def _table(self, p: Progress | None) -> Table:
-        t = Table(title=self.title, show_header=False, min_width=60)
-        t.add_column("what", style="bold")
-        t.add_column("value")
+    def eta_wall_s(self, p: Progress, now: float) -> float | None:
+        """Wall seconds until the time budget is spent at the world speed seen so far."""
+        if self._first is None or not math.isfinite(p.budget_s):
+            return None
+        dw, dt = now - self._first[0], p.time_s - self._first[1]
+        if dw < 1.0 or dt <= 0:
+            return None
+        return max(p.budget_s - p.time_s, 0.0) * dw / dt
+
+    def _table(self, p: Progress | None, now: float = 0.0) -> Table:
+        t = Table(title=self.title, show_header=False, width=VALUE_WIDTH + 22)
+        t.add_column("what", style="bold", width=18, no_wrap=True)
+        t.add_column("value", width=VALUE_WIDTH, no_wrap=True)
+
+        def row(name: str, value: str) -> None:
+            t.add_row(name, value[:VALUE_WIDTH].ljust(VALUE_WIDTH))
+
         if p is None:
-            t.add_row("status", "connecting ...")
+            row("status", "connecting ...")
             return t
-        t.add_row("world time", f"{p.time_s:7.1f} s")
-        t.add_row("phase", p.phase + (f" (track {p.pursuing})" if p.pursuing is not None else ""))
-        t.add_row("UAV (ENU)", "  ".join(f"{v:6.1f}" for v in p.uav_enu_m) + " m")
-        t.add_row("captured", f"{p.captured} / {p.targets}")
-        t.add_row("tracks", str(p.tracks))
-        t.add_row("replans / uploads", f"{p.replans} / {p.uploads}")
-        t.add_row("last event", p.message[:70])
+        budget = p.budget_s if math.isfinite(p.budget_s) else self.budget_s
+        eta = self.eta_wall_s(p, now)
+        row("world time", f"{p.time_s:7.1f} s of {budget:5.0f} s ({100 * p.time_s / budget:3.0f} %)"
+            + (f", budget spent in <= {eta:5.0f} s wall" if eta is not None else ""))
+        row("phase", p.phase + (f" (track {p.pursuing})" if p.pursuing is not None else ""))
+        row("mission item", f"{p.mission_item:3d} / {p.mission_items:3d}" if p.mission_items > 0 else "-")
+        row("UAV (ENU)", "  ".join(f"{v:6.1f}" for v in p.uav_enu_m) + " m")
+        row("captured", f"{p.captured} / {p.targets}")
+        row("tracks", str(p.tracks))
+        row("replans / uploads", f"{p.replans:3d} / {p.uploads:3d}")
+        row("last event", p.message)
         return t

@@ -23,6 +23,7 @@ plan, are where the UAV is. Every wait is bounded; a dead link ends the run with
 
 from __future__ import annotations
 
+import logging
 import math
 import time
 from collections.abc import Callable
@@ -31,7 +32,7 @@ import numpy as np
 
 from uavnav.errors import LinkError, MissionError, UavnavError
 from uavnav.runner.context import RunContext
-from uavnav.runner.flight import Flight
+from uavnav.runner.flight import Flight, fmt_enu
 from uavnav.runner.options import FlightMode, Phase, RunOptions, RunStatus
 from uavnav.runner.pathing import PathPlanner
 from uavnav.runner.pursuit_phase import PursuitPhase
@@ -41,6 +42,8 @@ from uavnav.runner.sensing import Senses
 from uavnav.runner.state import Progress, RunResult, RunState
 from uavnav.runner.vehicle import VehicleIO
 from uavnav.world import Scenario
+
+log = logging.getLogger(__name__)
 
 __all__ = ["FlightMode", "Phase", "Progress", "RunOptions", "RunResult", "RunStatus", "SearchAndCapture"]
 
@@ -76,22 +79,57 @@ class SearchAndCapture:
         return self.ctx.planner
 
     def run(self) -> RunResult:
-        status, message = RunStatus.ERROR, ""
+        """The whole run; never raises for what happens on the way (KeyboardInterrupt included: it is
+        the INTERRUPTED status). A run that ends normally returns to launch; one stopped early
+        commands ``on_abort`` (hold, RTL, land) and says what was done."""
+        s = self.state
         try:
             status, message = self._run()
+        except KeyboardInterrupt:
+            status, message = RunStatus.INTERRUPTED, f"interrupted at t = {s.t:.1f} s"
+            s.event("interrupted", message)
         except LinkError as exc:
             status, message = RunStatus.LINK_LOST, f"link to the vehicle lost: {exc}"
-            self.state.event("link", message)
+            s.event("link", message)
         except MissionError as exc:
             status, message = RunStatus.ERROR, f"mission transfer failed: {exc}"
-            self.state.event("error", message)
-        if status != RunStatus.LINK_LOST:
-            try:
-                self.vehicle.return_to_launch()
-                self.state.event("rtl", "return to launch")
-            except UavnavError as exc:          # the run's outcome stands; say that RTL failed too
-                message += f"; RTL failed: {exc}"
+            s.event("error", message)
+        except Exception as exc:        # a bug: the vehicle is still flying, so make it safe first
+            log.exception("internal error in the loop")
+            status, message = RunStatus.ERROR, f"internal error: {type(exc).__name__}: {exc}"
+            s.event("error", message)
+        if status in (RunStatus.COMPLETED, RunStatus.TIME_BUDGET_SPENT):
+            message += self._finish("rtl")
+            message += self._judge_margin()
+            if self.ctx.referee.min_obstacle_m < self.ctx.uav.safety_margin_m:
+                status = RunStatus.UNSAFE
+        else:
+            message += self._finish(str(self.opt.on_abort))
         return self._result(status, message)
+
+    def _finish(self, action: str) -> str:
+        """Command the vehicle to ``action`` (hold | rtl | land); -> what was done, for the message."""
+        what = {"hold": "hold position", "rtl": "return to launch", "land": "land"}[action]
+        try:
+            {"hold": self.vehicle.hold, "rtl": self.vehicle.return_to_launch,
+             "land": self.vehicle.land}[action]()
+        except UavnavError as exc:          # the run's outcome stands; say that the command failed too
+            self.state.event(action, f"could not command the vehicle to {what}: {exc}")
+            return f"; could not command the vehicle to {what} ({exc}): its own failsafe decides"
+        self.state.event(action, f"commanded the vehicle to {what}")
+        return f"; commanded the vehicle to {what}"
+
+    def _judge_margin(self) -> str:
+        """'' when the flown track kept the safety margin, else what broke it (the status is UNSAFE)."""
+        ref, margin = self.ctx.referee, self.ctx.uav.safety_margin_m
+        if ref.min_obstacle_m >= margin:
+            return ""
+        at = ref.min_obstacle_at
+        where = "" if at is None else f" at t = {at[0]:.1f} s, " + fmt_enu(at[1])
+        text = f"margin broken: closest approach {ref.min_obstacle_m:.2f} m to an obstacle{where} " \
+               f"(margin {margin:g} m; {ref.min_known_obstacle_m:.2f} m to those known >= {ref.react_s:g} s)"
+        self.state.event("unsafe", text)
+        return "; " + text
 
     def _run(self) -> tuple[RunStatus, str]:
         ctx, s = self.ctx, self.state
@@ -169,10 +207,11 @@ class SearchAndCapture:
             return
         s = self.state
         msg = s.events[-1][2] if s.events else ""
+        cur, total = self.vehicle.mission_current()
         self.progress(Progress(s.t, s.phase, s.pos.copy(), len(self.ctx.referee.captures),
                                len(self.ctx.world.targets), len(self.ctx.tracker.confirmed()),
                                s.pursuit.track_id if s.pursuit else None, s.stats.replans,
-                               s.stats.uploads, msg))
+                               s.stats.uploads, msg, self.ctx.scenario.time_budget_s, cur, total))
 
     def _result(self, status: str, message: str) -> RunResult:
         ctx, s = self.ctx, self.state

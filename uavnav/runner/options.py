@@ -33,7 +33,17 @@ class RunStatus(StrEnum):
     COMPLETED = "completed"
     TIME_BUDGET_SPENT = "time_budget_spent"
     LINK_LOST = "link_lost"
-    ERROR = "error"
+    ERROR = "error"                        # a mission transfer failed, or an internal error
+    INTERRUPTED = "interrupted"            # Ctrl-C or SIGTERM
+    UNSAFE = "unsafe"                      # the flown track broke the safety margin
+
+
+class AbortAction(StrEnum):
+    """What a run that is stopped early (interrupted, link lost, error) commands the vehicle to do."""
+
+    HOLD = "hold"
+    RTL = "rtl"
+    LAND = "land"
 
 
 @dataclass(frozen=True)
@@ -46,6 +56,7 @@ class RunOptions:
     algorithm: str | None = None            # None: the scenario's planner.algorithm
     seed: int | None = None                 # None: the scenario's seed
     flavour: str = "ardupilot"
+    on_abort: AbortAction = AbortAction.RTL     # safe state when stopped early (uavnav run --on-abort)
     # -- the conductor -----------------------------------------------------------------------------
     tick_s: float = 0.25                    # least world time between two sense/track/decide steps
     link_timeout_wall_s: float = 5.0        # a wait for a report longer than this ends the run

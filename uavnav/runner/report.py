@@ -45,7 +45,8 @@ REPORT_NAME, PICTURE_NAME, MISSION_NAME = "report.json", "trajectory.png", "last
 
 
 def exit_code_for(status: str) -> int:
-    return 0 if status == "completed" else 1
+    """0 completed, 130 interrupted (as a shell reports Ctrl-C), 1 every other outcome."""
+    return 0 if status == "completed" else 130 if status == "interrupted" else 1
 
 
 def _largest_report_gap(flown: list[tuple[float, np.ndarray]]) -> dict[str, Any]:
@@ -72,8 +73,11 @@ def _vec(v: np.ndarray | None) -> list[float] | None:
 
 
 def build_report(result: RunResult, *, scenario_name: str, source: str, seed: int, algorithm: str,
-                 vehicle: dict[str, Any]) -> dict[str, Any]:
-    """The report as a JSON-ready dict (schema in the module docstring)."""
+                 vehicle: dict[str, Any], replay: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The report as a JSON-ready dict (schema in the module docstring); ``replay`` is
+    uavnav.runner.replay.replay_fields (version, scenario hash, options)."""
+    from uavnav.runner.replay import SCHEMA_VERSION, portable_source
+
     ref = result.referee
     world = result.world
     rm = ref.rmse_by_target()
@@ -121,13 +125,17 @@ def build_report(result: RunResult, *, scenario_name: str, source: str, seed: in
         "reports": len(flown),
         **_largest_report_gap(ref.flown),
     }
+    wall = result.wall_time_s
     return {
-        "status": result.status, "exit_code": exit_code_for(result.status), "message": result.message,
-        "scenario": scenario_name, "source": source, "seed": seed, "algorithm": algorithm,
-        "vehicle": vehicle, "sim_time_s": _num(result.sim_time_s), "wall_time_s": _num(result.wall_time_s),
+        "schema_version": SCHEMA_VERSION,
+        "status": str(result.status), "exit_code": exit_code_for(result.status), "message": result.message,
+        "scenario": scenario_name, "source": portable_source(source), **(replay or {}),
+        "seed": seed, "algorithm": algorithm, "vehicle": vehicle,
+        "sim_time_s": _num(result.sim_time_s), "wall_time_s": _num(wall),
+        "speedup": _num(result.sim_time_s / wall) if wall > 0 else None,   # world s per wall s, measured
         "wall": {"plan_s": _num(st["plan_wall_s"]), "upload_s": _num(st["upload_wall_s"])},
         "targets": targets, "totals": totals, "given_up": result.given_up,
-        "events": [[t, k, m] for t, k, m in result.events],
+        "events": [{"time_s": t, "kind": k, "text": m} for t, k, m in result.events],
     }
 
 

@@ -23,6 +23,7 @@ import numpy as np
 
 from uavnav.errors import LinkError
 from uavnav.runner.loop import Progress, RunOptions, RunResult, SearchAndCapture
+from uavnav.runner.replay import SCHEMA_VERSION, portable_source, replay_fields
 from uavnav.runner.report import build_report, exit_code_for, write_outputs
 from uavnav.world import Scenario
 
@@ -61,6 +62,12 @@ def run_session(scenario: Scenario, *, connect: str | None = None, speedup: floa
     vehicle = None
     url = connect
     effective_speedup = speedup if connect is None and not lockstep else 1.0
+    # the clock the run went by: lockstep (the loop steps the mock), the free-running mock at its
+    # nominal speed-up, or the external vehicle's own
+    vehicle_info: dict[str, Any] = {
+        "url": url, "flavour": opt.flavour, "bundled_mock": connect is None,
+        "clock": "lockstep" if lockstep else "free-running" if connect is None else "vehicle",
+        "nominal_speedup": effective_speedup if connect is None and not lockstep else None}
     try:
         if connect is None:
             from sitl_mock.process import MockStartError, start_mock
@@ -84,23 +91,25 @@ def run_session(scenario: Scenario, *, connect: str | None = None, speedup: floa
         result = runner.run()
         algorithm = runner.planner.algorithm
         seed = runner.seed
-    except LinkError as exc:
-        report = {"status": "link_lost", "exit_code": 1, "message": f"no vehicle: {exc}",
-                  "scenario": scenario.name, "source": scenario.source,
-                  "vehicle": {"url": url, "flavour": opt.flavour, "speedup": effective_speedup},
-                  "targets": [], "totals": {}, "events": []}
+    except (LinkError, KeyboardInterrupt) as exc:     # before the loop ran: nothing flew
+        lost = isinstance(exc, LinkError)
+        status = "link_lost" if lost else "interrupted"
+        report = {"schema_version": SCHEMA_VERSION, "status": status, "exit_code": exit_code_for(status),
+                  "message": f"no vehicle: {exc}" if lost else "interrupted before the run started",
+                  "scenario": scenario.name, "source": portable_source(scenario.source),
+                  "vehicle": vehicle_info, "targets": [], "totals": {}, "events": []}
         _write_bare(report, out_dir)
-        return SessionOutcome(1, report, None)
+        return SessionOutcome(report["exit_code"], report, None)
     finally:
         if vehicle is not None:
             with contextlib.suppress(Exception):
                 vehicle.close()
         if mock is not None:
             mock.stop()
+    vehicle_info.update(url=url, flavour=opt.flavour)
     report = build_report(result, scenario_name=scenario.name, source=scenario.source, seed=seed,
-                          algorithm=algorithm,
-                          vehicle={"url": url, "flavour": opt.flavour, "speedup": effective_speedup,
-                                   "bundled_mock": connect is None})
+                          algorithm=algorithm, vehicle=vehicle_info,
+                          replay=replay_fields(scenario, opt, seed, algorithm))
     if out_dir is not None:
         report = write_outputs(result, report, out_dir, picture=picture)
     return SessionOutcome(exit_code_for(result.status), report, result)

@@ -38,6 +38,9 @@ class Progress:
     replans: int
     uploads: int
     message: str
+    budget_s: float = math.inf            # the scenario's time budget (world seconds)
+    mission_item: int = -1                # the uploaded mission's current item (MISSION_CURRENT seq) ...
+    mission_items: int = 0                # ... of this many; 0 when none is flown
 
 
 @dataclass

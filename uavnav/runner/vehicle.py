@@ -93,5 +93,13 @@ class VehicleIO(Protocol):
     def return_to_launch(self) -> None:
         ...
 
+    def hold(self) -> None:
+        """Stop and hold position (ArduCopter LOITER, PX4 AUTO.LOITER)."""
+        ...
+
+    def land(self) -> None:
+        """Land where it is."""
+        ...
+
     def close(self) -> None:
         ...

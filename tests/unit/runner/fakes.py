@@ -99,6 +99,16 @@ class FakeVehicle:
         self.mode = "RTL"
         self.target = np.array([0.0, 0.0, self.pos[2]])
 
+    def hold(self) -> None:
+        self._alive()
+        self.mode = "LOITER"
+        self.target = self.pos.copy()
+
+    def land(self) -> None:
+        self._alive()
+        self.mode = "LAND"
+        self.target = np.array([self.pos[0], self.pos[1], 0.0])
+
     def close(self) -> None:
         pass
 

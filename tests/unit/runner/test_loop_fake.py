@@ -394,3 +394,70 @@ def test_the_report_names_the_longest_silence_between_airborne_reports() -> None
     assert gap["max_report_gap_m"] == pytest.approx(152.0)
     assert gap["max_report_gap_at"]["time_s"] == pytest.approx(30.5)
     assert _largest_report_gap(flown[:3])["max_report_gap_s"] is None     # one airborne report
+
+
+class _InterruptedAt(FakeVehicle):
+    """Ctrl-C (KeyboardInterrupt) arrives while the runner waits for a report at ``at_s``."""
+
+    def __init__(self, *a, at_s: float, error: type[BaseException] = KeyboardInterrupt, **kw) -> None:
+        super().__init__(*a, **kw)
+        self.at_s, self.error = at_s, error
+
+    def wait_newer(self, time_boot_s: float, timeout_wall_s: float) -> Telemetry:
+        if self.t >= self.at_s:
+            raise self.error("stop")
+        return super().wait_newer(time_boot_s, timeout_wall_s)
+
+
+@pytest.mark.parametrize(("on_abort", "mode"), [("hold", "LOITER"), ("land", "LAND")])
+def test_an_interrupted_run_makes_the_vehicle_safe_and_says_so(on_abort: str, mode: str) -> None:
+    sc = small_scenario([{"id": "s", "kind": "static", "cell": [28, 28, 2]}])
+    start = sc.grid.cell_to_enu(sc.uav.start_cell)
+    lat, lon, _ = sc.grid.origin.to_geodetic(np.array([start[0], start[1], 0.0]))
+    v = _InterruptedAt(GeoOrigin(float(lat), float(lon), sc.grid.origin.alt_m), dt_s=0.25, at_s=8.0)
+    res = SearchAndCapture(sc, v, RunOptions(on_abort=on_abort)).run()
+    assert res.status == "interrupted" and v.mode == mode
+    assert "interrupted at t = " in res.message and "commanded the vehicle to" in res.message
+    rep = build_report(res, scenario_name=sc.name, source=sc.source, seed=sc.seed, algorithm="hgso",
+                       vehicle={"url": "fake"})
+    assert rep["exit_code"] == 130 and rep["status"] == "interrupted"
+    assert rep["events"][-1] == {"time_s": pytest.approx(res.sim_time_s, abs=0.01), "kind": on_abort,
+                                 "text": rep["events"][-1]["text"]}
+    assert rep["totals"]["path_length_m"] > 0          # the partial run is reported
+
+
+def test_an_internal_error_ends_the_run_as_error_after_making_the_vehicle_safe() -> None:
+    sc = small_scenario([{"id": "s", "kind": "static", "cell": [28, 28, 2]}])
+    start = sc.grid.cell_to_enu(sc.uav.start_cell)
+    lat, lon, _ = sc.grid.origin.to_geodetic(np.array([start[0], start[1], 0.0]))
+    v = _InterruptedAt(GeoOrigin(float(lat), float(lon), sc.grid.origin.alt_m), dt_s=0.25, at_s=10.0,
+                       error=ZeroDivisionError)
+    res = SearchAndCapture(sc, v, RunOptions()).run()
+    assert res.status == "error" and "internal error: ZeroDivisionError" in res.message
+    assert v.mode == "RTL" and "commanded the vehicle to return to launch" in res.message
+
+
+class _OneReportInTheBlock(FakeVehicle):
+    """One position report from inside a block (a vehicle that cut a corner into it)."""
+
+    def _report(self) -> Telemetry:
+        rep = super()._report()
+        if 15.0 <= self.t < 15.1:         # ENU (61.5, 10.5, 12) m, home is at (9, 9, 0) m
+            lat, lon, _ = self.home.to_geodetic(np.array([52.5, 1.5, 12.0]))
+            return dataclasses.replace(rep, lat_deg=float(lat), lon_deg=float(lon), relative_alt_m=12.0)
+        return rep
+
+
+def test_a_broken_margin_is_an_unsafe_run_with_its_closest_approach() -> None:
+    sc = small_scenario([{"id": "s", "kind": "static", "cell": [26, 24, 2]}],
+                        fio=[{"min_cell": [20, 3, 0], "size_cells": [2, 2, 8]}])
+    start = sc.grid.cell_to_enu(sc.uav.start_cell)
+    lat, lon, _ = sc.grid.origin.to_geodetic(np.array([start[0], start[1], 0.0]))
+    v = _OneReportInTheBlock(GeoOrigin(float(lat), float(lon), sc.grid.origin.alt_m), dt_s=0.25)
+    res = SearchAndCapture(sc, v, RunOptions()).run()
+    assert res.status == "unsafe", res.message
+    assert "all 1 targets captured" in res.message
+    assert "margin broken: closest approach 0.00 m to an obstacle at t = " in res.message
+    rep = build_report(res, scenario_name=sc.name, source=sc.source, seed=sc.seed, algorithm="hgso",
+                       vehicle={"url": "fake"})
+    assert rep["exit_code"] == 1 and rep["totals"]["min_obstacle_distance_m"] == 0.0
