@@ -112,6 +112,18 @@ def _per_plan(rows: list[dict], key: str) -> str:
     return f"{statistics.median(vals):.2f} / {max(vals):.2f}" if vals else "-"
 
 
+def _resumed(path: Path) -> list[dict]:
+    """The rows of an earlier runs.csv, typed as the table wants them."""
+    ints = {"seed", "captured", "targets", "plans", "replans"}
+    out = []
+    with path.open() as f:
+        for r in csv.DictReader(f):
+            out.append({k: (None if v == "" else int(v) if k in ints else
+                            v if k in ("scenario", "status", "capture_times_s") else float(v))
+                        for k, v in r.items()})
+    return out
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--scenarios", nargs="+", default=["search_and_capture", "map5"])
@@ -121,15 +133,21 @@ def main() -> int:
     ap.add_argument("--ray", action="store_true", help="run the seeds as Ray tasks instead")
     ap.add_argument("--algo", default=None)
     ap.add_argument("--out", type=Path, default=Path("bench_out/search_and_capture"))
+    ap.add_argument("--resume", type=Path, metavar="CSV",
+                    help="keep the rows of an earlier runs.csv (same code: lockstep runs do not change) and "
+                         "run only the rest")
     args = ap.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     misses = str(args.out / "misses")
-    jobs = [(n, s) for s in range(args.first_seed, args.first_seed + args.seeds) for n in args.scenarios]
-    rows: list[dict] = []
+    rows: list[dict] = _resumed(args.resume) if args.resume else []
+    done_keys = {(r["scenario"], int(r["seed"])) for r in rows}
+    jobs = [(n, s) for s in range(args.first_seed, args.first_seed + args.seeds) for n in args.scenarios
+            if (n, s) not in done_keys]
     t0 = time.perf_counter()
     with (args.out / "runs.csv").open("w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=COLUMNS)
         w.writeheader()
+        w.writerows(rows)
 
         def done(row: dict) -> None:
             rows.append(row)

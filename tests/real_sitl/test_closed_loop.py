@@ -55,6 +55,7 @@ def test_the_loop_captures_a_target_keeps_the_margin_and_lands(kind: str,
     rep = out.report
     assert out.exit_code == 0, (rep["message"], rep.get("events"))
     assert rep["vehicle"]["flavour"] == kind
+    assert rep["vehicle"]["clock"] == "vehicle" and rep["status"] == "completed"   # not lockstep; kept margin
     (target,) = rep["targets"]
     assert target["captured"] and target["capture_distance_m"] <= sc.uav.capture_radius_m
     tot = rep["totals"]

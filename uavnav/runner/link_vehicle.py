@@ -18,7 +18,7 @@ import logging
 import threading
 import time
 from collections import deque
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 from pymavlink.dialects.v20 import common as mav
@@ -49,12 +49,13 @@ class LinkVehicle:
     def __init__(self, vehicle: Vehicle, *, speedup: float = 1.0, speed_m_s: float | None = None,
                  heartbeat_timeout_s: float = 3.0, position_rate_hz: float = 10.0,
                  ready_timeout_s: float = 30.0, quiet_streams: bool = True, lockstep: bool = False,
-                 lockstep_step_s: float = 0.25) -> None:
+                 lockstep_step_s: float = 0.25, peer_alive: Callable[[], bool] | None = None) -> None:
         self.v = vehicle
         self._speedup = 1.0 if lockstep else float(speedup)
         self._lockstep = lockstep
         self.lockstep_step_s = lockstep_step_s
         self._sim_s = 0.0                      # lockstep: the simulated time stepped to so far
+        self._peer_alive = peer_alive          # e.g. "the bundled mock's process still runs"
         self.speed_m_s = speed_m_s
         self.heartbeat_timeout_s = heartbeat_timeout_s
         self.ready_timeout_s = ready_timeout_s
@@ -111,6 +112,8 @@ class LinkVehicle:
     def _check_alive(self) -> None:
         if self.v.conn.closed:
             raise LinkError(f"connection {self.v.conn.url} closed")
+        if self._peer_alive is not None and not self._peer_alive():
+            raise LinkError("the vehicle's process has exited")
         age = time.monotonic() - self._last_hb
         if age > self.heartbeat_timeout_s:
             raise LinkError(f"no HEARTBEAT from the vehicle for {age:.1f} s "

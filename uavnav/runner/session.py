@@ -82,9 +82,13 @@ def run_session(scenario: Scenario, *, connect: str | None = None, speedup: floa
             if on_mock is not None:
                 on_mock(mock)
         assert url is not None
+        # the bundled mock is watched by its process; its heartbeats, on a starved machine (load 20 on
+        # 2 cores), came more than 3 s apart, so they bound only an external vehicle's silence tightly
         vehicle = LinkVehicle.connect(url, speedup=effective_speedup, speed_m_s=scenario.uav.speed_m_s,
                                       timeout_s=connect_timeout_s, lockstep=lockstep,
-                                      lockstep_step_s=opt.tick_s)
+                                      lockstep_step_s=opt.tick_s,
+                                      heartbeat_timeout_s=3.0 if mock is None else 30.0,
+                                      peer_alive=None if mock is None else mock.alive)
         if connect is not None:
             opt = _with_flavour(opt, vehicle.v.flavour)
         runner = SearchAndCapture(scenario, vehicle, opt, progress=progress)

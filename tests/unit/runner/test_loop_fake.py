@@ -20,10 +20,11 @@ from ...integration.test_runner import small_scenario
 from ..runner.fakes import FakeVehicle
 
 
-def _vehicle(sc, **kw) -> FakeVehicle:
+def _vehicle(sc, cls: type[FakeVehicle] = FakeVehicle, **kw) -> FakeVehicle:
+    """A ``cls`` fake with its home on the scenario's start cell."""
     start = sc.grid.cell_to_enu(sc.uav.start_cell)
     lat, lon, _ = sc.grid.origin.to_geodetic(np.array([start[0], start[1], 0.0]))
-    return FakeVehicle(GeoOrigin(float(lat), float(lon), sc.grid.origin.alt_m), dt_s=0.25, **kw)
+    return cls(GeoOrigin(float(lat), float(lon), sc.grid.origin.alt_m), dt_s=0.25, **kw)
 
 
 def test_captures_a_static_and_a_moving_target_and_reports_them() -> None:
@@ -412,9 +413,7 @@ class _InterruptedAt(FakeVehicle):
 @pytest.mark.parametrize(("on_abort", "mode"), [("hold", "LOITER"), ("land", "LAND")])
 def test_an_interrupted_run_makes_the_vehicle_safe_and_says_so(on_abort: str, mode: str) -> None:
     sc = small_scenario([{"id": "s", "kind": "static", "cell": [28, 28, 2]}])
-    start = sc.grid.cell_to_enu(sc.uav.start_cell)
-    lat, lon, _ = sc.grid.origin.to_geodetic(np.array([start[0], start[1], 0.0]))
-    v = _InterruptedAt(GeoOrigin(float(lat), float(lon), sc.grid.origin.alt_m), dt_s=0.25, at_s=8.0)
+    v = _vehicle(sc, _InterruptedAt, at_s=8.0)
     res = SearchAndCapture(sc, v, RunOptions(on_abort=on_abort)).run()
     assert res.status == "interrupted" and v.mode == mode
     assert "interrupted at t = " in res.message and "commanded the vehicle to" in res.message
@@ -428,10 +427,7 @@ def test_an_interrupted_run_makes_the_vehicle_safe_and_says_so(on_abort: str, mo
 
 def test_an_internal_error_ends_the_run_as_error_after_making_the_vehicle_safe() -> None:
     sc = small_scenario([{"id": "s", "kind": "static", "cell": [28, 28, 2]}])
-    start = sc.grid.cell_to_enu(sc.uav.start_cell)
-    lat, lon, _ = sc.grid.origin.to_geodetic(np.array([start[0], start[1], 0.0]))
-    v = _InterruptedAt(GeoOrigin(float(lat), float(lon), sc.grid.origin.alt_m), dt_s=0.25, at_s=10.0,
-                       error=ZeroDivisionError)
+    v = _vehicle(sc, _InterruptedAt, at_s=10.0, error=ZeroDivisionError)
     res = SearchAndCapture(sc, v, RunOptions()).run()
     assert res.status == "error" and "internal error: ZeroDivisionError" in res.message
     assert v.mode == "RTL" and "commanded the vehicle to return to launch" in res.message
@@ -451,9 +447,7 @@ class _OneReportInTheBlock(FakeVehicle):
 def test_a_broken_margin_is_an_unsafe_run_with_its_closest_approach() -> None:
     sc = small_scenario([{"id": "s", "kind": "static", "cell": [26, 24, 2]}],
                         fio=[{"min_cell": [20, 3, 0], "size_cells": [2, 2, 8]}])
-    start = sc.grid.cell_to_enu(sc.uav.start_cell)
-    lat, lon, _ = sc.grid.origin.to_geodetic(np.array([start[0], start[1], 0.0]))
-    v = _OneReportInTheBlock(GeoOrigin(float(lat), float(lon), sc.grid.origin.alt_m), dt_s=0.25)
+    v = _vehicle(sc, _OneReportInTheBlock)
     res = SearchAndCapture(sc, v, RunOptions()).run()
     assert res.status == "unsafe", res.message
     assert "all 1 targets captured" in res.message
