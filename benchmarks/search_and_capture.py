@@ -41,9 +41,12 @@ def one(scenario_name: str, seed: int, algo: str | None, misses_dir: str | None)
     from uavnav.world.scenario import load_scenario, resolve_scenario_path
 
     sc = load_scenario(resolve_scenario_path(scenario_name))
-    t0 = time.perf_counter()
-    out = run_session(sc, options=RunOptions(seed=seed, algorithm=algo), picture=False, lockstep=True)
-    wall = time.perf_counter() - t0
+    for _attempt in range(3):       # a mock that did not start (a starved machine) is not a result
+        t0 = time.perf_counter()
+        out = run_session(sc, options=RunOptions(seed=seed, algorithm=algo), picture=False, lockstep=True)
+        wall = time.perf_counter() - t0
+        if out.result is not None:
+            break
     r = out.report
     tot = r.get("totals") or {}
     caps = [g["capture_time_s"] for g in r.get("targets", []) if g["captured"]]

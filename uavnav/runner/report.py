@@ -1,30 +1,36 @@
 """The run report (report.json), the 3D picture and the last mission, written into ``--out-dir``.
 
-report.json (all positions ENU metres from the scenario origin, times world seconds from the start of the
-run, i.e. the vehicle's clock):
+report.json, schema 2 (all positions ENU metres from the scenario origin, times world seconds from the
+start of the run, i.e. the vehicle's clock):
 
-    status            completed | time_budget_spent | link_lost | error
-    exit_code         0 completed, 1 otherwise (2 is bad input, refused before a run starts)
-    message           one line saying what happened
-    scenario, source, seed, algorithm, vehicle {url, flavour, speedup}
-    sim_time_s, wall_time_s
+    schema_version    2
+    status            completed | time_budget_spent | unsafe | interrupted | link_lost | error
+    exit_code         0 completed, 130 interrupted, 1 otherwise (2 is bad input, refused before a run)
+    message           what happened, and what the vehicle was commanded to do at the end
+    scenario, source  its name; its file (a shipped scenario by name, else relative to the working dir)
+    uavnav_version, scenario_sha256, options    what a replay needs (uavnav.runner.replay)
+    seed, algorithm, vehicle {url, flavour, bundled_mock, clock: lockstep | free-running | vehicle,
+                      nominal_speedup}
+    sim_time_s, wall_time_s, speedup (world seconds per wall second, measured)
+    wall              plan_s, upload_s: machine time (the only figures two lockstep runs differ in)
     targets[]         id, kind, captured, capture_time_s, true_position_enu_m and
                       estimated_position_enu_m at capture (null if not captured), capture_distance_m,
                       track_id, tracker_rmse_m (converged track vs truth)
     totals            captured, targets, path_length_m (flown, from the vehicle's reports), turns (of the
                       flown track: direction changes > 30° at cell-size spacing), planned_path_length_m,
-                      planned_turns, plans, plan_failures, replans, replan_reasons, uploads, upload_items,
-                      repositions, tracker_rmse_m, tracker_rmse_by_kind_m, ospa_mean_m, ospa_c_m, ospa_p,
-                      sensor_sigma_m, min_obstacle_distance_m (to static obstacles present at the time:
-                      FIO, fill, appeared FRO) and min_obstacle_at, min_known_obstacle_distance_m (to those
-                      the runner had known for known_react_s or more) and min_known_obstacle_at,
+                      planned_turns, plans, plan_failures, plan_world_s, replans, replan_reasons, uploads,
+                      upload_items, upload_world_s, repositions, tracker_rmse_m, tracker_rmse_by_kind_m,
+                      ospa_mean_m, ospa_c_m, ospa_p, sensor_sigma_m, min_obstacle_distance_m (to static
+                      obstacles present at the time: FIO, fill, appeared FRO; below safety_margin_m the
+                      status is unsafe) and min_obstacle_at, min_known_obstacle_distance_m (to those the
+                      runner had known for known_react_s or more) and min_known_obstacle_at,
                       min_dynamic_obstacle_distance_m, safety_margin_m,
                       reports (position reports received), max_report_gap_s and max_report_gap_m (the
                       longest silence between two airborne reports, in world time and in straight-line
                       distance flown, and the time of the report that ended it: max_report_gap_at; the
                       margin is judged on reports, so it is blind inside that gap)
     given_up          track id -> why the runner stopped chasing it
-    events[]          [time_s, kind, text] — the run's log
+    events[]          {time_s, kind, text}: the run's log
     files             report, picture, mission (names inside the out dir; null if not written)
 """
 
@@ -148,12 +154,13 @@ def write_outputs(result: RunResult, report: dict[str, Any], out_dir: Path, *, p
     if result.last_mission is not None:
         save_mission(result.last_mission, out_dir / MISSION_NAME)
         files["mission"] = MISSION_NAME
+    # the report first: drawing takes seconds, and a second Ctrl-C then must not leave none
+    (out_dir / REPORT_NAME).write_text(json.dumps({**report, "files": files}, indent=2) + "\n")
     if picture:
         save_picture(result, out_dir / PICTURE_NAME)
         files["picture"] = PICTURE_NAME
-    report = {**report, "files": files}
-    (out_dir / REPORT_NAME).write_text(json.dumps(report, indent=2) + "\n")
-    return report
+        (out_dir / REPORT_NAME).write_text(json.dumps({**report, "files": files}, indent=2) + "\n")
+    return {**report, "files": files}
 
 
 def save_picture(result: RunResult, path: Path) -> Path:

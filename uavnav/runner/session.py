@@ -75,7 +75,8 @@ def run_session(scenario: Scenario, *, connect: str | None = None, speedup: floa
             try:
                 mock = start_mock(flavor=opt.flavour, speedup=speedup, home=mock_home(scenario),
                                   record=str(record) if record else None,
-                                  extra_args=["--lockstep"] if lockstep else None)
+                                  extra_args=["--lockstep"] if lockstep else None,
+                                  ready_timeout_s=60.0)   # its start took > 15 s at load average 15
             except MockStartError as exc:
                 raise LinkError(f"could not start the bundled SITL mock: {exc}") from exc
             url = mock.gcs_url
