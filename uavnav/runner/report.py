@@ -178,5 +178,7 @@ def save_picture(result: RunResult, path: Path) -> Path:
             tracks[f"track {tid} estimate"] = arr[:, 1:]
     title = f"{result.world.scenario.name}: {len(result.referee.captures)}/{len(result.world.targets)} " \
             f"captured, t = {result.sim_time_s:.0f} s"
-    return save_world_png(result.world, path, paths=paths, tracks=tracks, title=title,
+    caps = list(result.referee.captures.values())
+    points = {"capture": np.array([c.uav_pos_enu_m for c in caps])} if caps else None
+    return save_world_png(result.world, path, paths=paths, tracks=tracks, title=title, points=points,
                           t_s=result.sim_time_s)
