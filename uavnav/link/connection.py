@@ -176,6 +176,7 @@ class MavConnection:
         self._rx_thread = threading.Thread(target=self._receive_loop, name=f"mav-rx {url}", daemon=True)
         self._hb_thread = threading.Thread(target=self._heartbeat_loop, name=f"mav-hb {url}", daemon=True)
         self.rx_error: BaseException | None = None
+        self.rx_errors = 0  # how many times the receive thread failed (a transfer watching it fails at once)
         # wakes the receive thread from its wait (a new timer deadline); a socket pair, so select sees it
         self._wake_r, self._wake_w = socket.socketpair()
         self._wake_r.setblocking(False)
@@ -347,6 +348,7 @@ class MavConnection:
                 if self._stop.is_set():
                     return
                 self.rx_error = exc
+                self.rx_errors += 1
                 log.warning("receive from %s failed: %s", self.url, exc)
                 self._stop.wait(0.2)
                 continue

@@ -280,7 +280,10 @@ def drive(conn: Any, machine: Machine, *, clock: Clock = time.monotonic) -> Any:
         with lock:
             if machine.done:
                 return
-            machine.handle(msg, clock())
+            try:
+                machine.handle(msg, clock())
+            except Exception as exc:  # ends the transfer with its real cause, never a timeout later
+                machine._fail(exc)
             if machine.done:
                 finished.set()
 
@@ -302,7 +305,10 @@ def drive(conn: Any, machine: Machine, *, clock: Clock = time.monotonic) -> Any:
             if machine.done:
                 finished.set()
         conn.wake()  # the receive thread picks up the first deadline now
+        rx_errors = getattr(conn, "rx_errors", 0)
         while not finished.wait(0.1):
             if conn.closed:
                 raise LinkError(f"connection to {conn.url} closed during the transfer")
+            if getattr(conn, "rx_errors", 0) != rx_errors:  # the receive thread hit a transport error
+                raise LinkError(f"receive from {conn.url} failed during the transfer: {conn.rx_error}")
     return machine.result()

@@ -29,6 +29,7 @@ from uavnav.link.wire import (
     mission_type_of,
     opaque_id_of,
     type_name,
+    wire_misfit,
 )
 from uavnav.mission.items import MISSION_TYPE_MISSION, MissionItem, to_message
 
@@ -55,6 +56,9 @@ class UploadMachine(Machine):
     def __init__(self, send: Any, items: Sequence[MissionItem], *, mission_type: int = MISSION_TYPE_MISSION,
                  progress: ProgressCallback | None = None, **kw: Any) -> None:
         super().__init__(send, **kw)
+        if len(items) > 0xFFFF:
+            raise MissionError(f"{len(items)} {type_name(mission_type)} items: MISSION_COUNT's count "
+                               "is a uint16, at most 65535 items")
         for i, item in enumerate(items):
             if item.seq != i:
                 raise MissionError(f"item {i} has seq {item.seq}; items must be numbered 0..n-1 in order")
@@ -71,10 +75,26 @@ class UploadMachine(Machine):
         self._implied_at: float | None = None
         self._error_acks = 0
         self._sent_at_seq: dict[int, float] = {}  # when each item was last sent
-        self._messages: list[Any] = [None] * len(self.items)
+        # every item built and checked against its wire types before the first byte goes out: a value
+        # that cannot be packed fails here, naming the item and field, not later in the receive thread
+        self._messages: list[Any] = []
+        for item in self.items:
+            msg = to_message(item, self.target_system, self.target_component)
+            why = wire_misfit(msg)
+            if why is not None:
+                raise MissionError(f"{type_name(mission_type)} item {item.seq} (command {item.command}): "
+                                   f"{why}; nothing was sent")
+            self._messages.append(msg)
         self.resends = 0
         self.invalid_sequence_seen = False
         self.not_ready_text: str | None = None
+        # the vehicle's requests that fit no item of this upload (seq beyond the count, another mission
+        # type), since its last valid one: the cause to name if the upload then stalls
+        self.odd_request: str | None = None
+        self.odd_requests = 0
+        # an ACCEPTED that came before the last item was requested: a stale copy of an earlier transfer's
+        # ACK if the vehicle goes on requesting, otherwise a vehicle that stopped short (never a success)
+        self.premature_ack_at: int | None = None
 
     @property
     def count(self) -> int:
@@ -101,17 +121,37 @@ class UploadMachine(Machine):
                 if self.state == "no_space":
                     self._maybe_fail_no_space(final=False)
             return
-        if not self._is_from_target(msg) or mission_type_of(msg) != self.mission_type:
+        if not self._is_from_target(msg):
             return
-        if mtype in ("MISSION_REQUEST_INT", "MISSION_REQUEST"):
+        request = mtype in ("MISSION_REQUEST_INT", "MISSION_REQUEST")
+        if mission_type_of(msg) != self.mission_type:
+            if request and self.state != "idle":
+                self._odd(f"requested {type_name(mission_type_of(msg))} item {msg.seq} during a "
+                          f"{type_name(self.mission_type)} upload")
+            return
+        if request:
             self._on_request(msg.seq, legacy=mtype == "MISSION_REQUEST", now=now)
         elif mtype == "MISSION_ACK":
             self._on_ack(msg, now)
 
+    def _odd(self, what: str) -> None:
+        """A request no item answers: ignored (it may be a stale copy), remembered as the cause if the
+        upload stalls, and the cause at once when the vehicle asks nothing else ``retries + 1`` times."""
+        log.debug("vehicle %s", what)
+        self.odd_request = what
+        self.odd_requests += 1
+        if self.odd_requests > self.config.retries:
+            self._fail(MissionError(f"{type_name(self.mission_type)} upload to system {self.target_system} "
+                                    f"on {self.link_name}: the vehicle {what} ({self.odd_requests} such "
+                                    "requests and no valid one); it does not follow the mission protocol"))
+
     def _on_request(self, seq: int, *, legacy: bool, now: float) -> None:
-        if seq >= self.count or self.state == "idle":
-            log.debug("ignoring request for seq %d of a %d-item upload (stale)", seq, self.count)
+        if self.state == "idle":
             return
+        if seq >= self.count:
+            self._odd(f"requested seq {seq} of a {self.count}-item upload (valid: 0..{self.count - 1})")
+            return
+        self.odd_request, self.odd_requests = None, 0
         if legacy:
             self.legacy_requests += 1
         self.invalid_sequence_seen = False  # the vehicle carried on after it: it was not terminal
@@ -129,41 +169,51 @@ class UploadMachine(Machine):
         if fresh:
             self.max_requested = seq
             self._error_acks = 0
+            self.premature_ack_at = None  # the vehicle went on: that ACCEPTED was a stale copy
             self._sent_fresh(now)
             if self.progress:
                 self.progress(seq, self.count)
             # Send the next items now, before the vehicle asks: its request for each then crosses the
             # item on the wire, and our latency per item is hidden (see TransferConfig.pipeline).
-            for ahead in range(seq + 1, min(seq + 1 + self.config.pipeline, self.count)):
+            # Never the last item: it goes out only when requested, so an ACCEPTED can only be final
+            # once the vehicle has asked for every item (a vehicle that stops short is caught).
+            for ahead in range(seq + 1, min(seq + 1 + self.config.pipeline, self.count - 1)):
                 if ahead not in self._sent_at_seq:
                     self._send_item(ahead, now)
         self._arm_after_item(now, seq)
 
     def _send_item(self, seq: int, now: float | None = None) -> None:
-        msg = self._messages[seq]
-        if msg is None:  # built once per item: a resend or an answer costs only the framing
-            msg = self._messages[seq] = to_message(self.items[seq], self.target_system,
-                                                        self.target_component)
-        self._send(msg)
+        self._send(self._messages[seq])  # built once per item: a resend or an answer costs only the framing
         self.last_sent_seq = seq
         self.max_sent = max(self.max_sent, seq)
         if now is not None:
             self._sent_at_seq[seq] = now
 
     def _all_sent(self) -> bool:
-        return self.max_sent == self.count - 1
+        return self.max_sent == self.count - 1  # (only once requested: see _on_request)
+
+    def _premature_error(self) -> MissionError:
+        k = self.premature_ack_at
+        asked = f"items 0..{k}" if k is not None and k >= 0 else "no item"
+        return MissionError(
+            f"{type_name(self.mission_type)} upload to system {self.target_system} on {self.link_name}: "
+            f"the vehicle acknowledged ACCEPTED after requesting only {asked} of {self.count}, then "
+            f"stopped; it may hold a partial {type_name(self.mission_type)}: not reported as uploaded")
 
     def _on_ack(self, msg: Any, now: float) -> None:
         result = int(msg.type)
         if result == ACCEPTED:
-            if self.count == 0 or self._all_sent():
+            if self.count == 0 or self.max_requested == self.count - 1:
                 self._answered(now)
                 if self.progress:
                     self.progress(self.count, self.count)
                 self._finish(UploadResult(self.count, self.mission_type, opaque_id_of(msg),
                                           self.legacy_requests, self.resends))
-            else:  # a duplicated / delayed ACK of an earlier transfer: never take it as success
-                log.debug("ignoring ACCEPTED before all %d items were requested", self.count)
+            else:  # a stale copy of an earlier transfer's ACK, or a vehicle that stopped short: never
+                # a success; if no further request comes within the final-ACK patience, a failure
+                log.debug("ACCEPTED before all %d items were requested", self.count)
+                self.premature_ack_at = self.max_requested
+                self._arm(now, self.config.timeout_s, patience_s=self._ack_patience_s())
             return
         if result == INVALID_SEQUENCE and self.state == "items":
             # ArduPilot: an item it did not expect; the transfer goes on. If that item was our resend of
@@ -177,7 +227,7 @@ class UploadMachine(Machine):
             nxt = self.max_sent + 1
             interval = self._timeout_s(self.config.item_timeout_s)
             in_window = nxt <= self.max_requested + self.config.upload_window - 1
-            if (0 < nxt < self.count and in_window
+            if (0 < nxt < self.count - 1 and in_window
                     and (self._implied_at is None or now - self._implied_at >= interval)):
                 self.implied_requests += 1
                 self._implied_at = now
@@ -210,7 +260,8 @@ class UploadMachine(Machine):
             err.ack_missing = True  # type: ignore[attr-defined]
             self._fail(err)
             return
-        self._fail(MissionRejected(result, seq))
+        self._fail(self._premature_error() if self.premature_ack_at is not None
+                   else MissionRejected(result, seq))
 
     def _maybe_fail_no_space(self, *, final: bool) -> None:
         text = self.not_ready_text
@@ -245,7 +296,7 @@ class UploadMachine(Machine):
         # timer (PX4 250 ms, ArduPilot 1 s) after a lost request. The vehicle's expected seq lies in
         # [highest requested, highest sent + 1], so this covers it whichever message was lost.
         lo = max(self.max_requested, 0)
-        hi = min(self.max_sent + 1, lo + self.config.upload_window - 1, self.count - 1)
+        hi = min(self.max_sent + 1, lo + self.config.upload_window - 1, max(lo, self.count - 2))
         for seq in range(lo, max(lo, hi) + 1):
             self._send_item(seq, now)
         self.implied_requests += max(0, hi - lo)
@@ -258,8 +309,7 @@ class UploadMachine(Machine):
             # resends, so a lost ACK never comes back: after ten retransmit timeouts (at most the spec's
             # 1.5 s) stop and let a read-back decide (LinkTimeout with ack_missing) instead of waiting
             # out every retry.
-            patience = min(self.config.timeout_s, max(0.25, 10 * self._timeout_s(self.config.item_timeout_s)))
-            self._arm(now, self.config.timeout_s, patience_s=patience)
+            self._arm(now, self.config.timeout_s, patience_s=self._ack_patience_s())
         else:
             # The vehicle drives an upload and re-requests on its own timer (ArduPilot 1 s), so wait at
             # least a few of those before calling the link dead; it cancels by itself much later (5-8 s).
@@ -267,14 +317,29 @@ class UploadMachine(Machine):
                       patience_s=max((self.config.retries + 1) * self.config.item_timeout_s,
                                      UPLOAD_ITEM_PATIENCE_S))
 
+    def _arm(self, now: float, cap_s: float, *, adaptive: bool = True,
+             patience_s: float | None = None) -> None:
+        if self.premature_ack_at is not None:  # after a premature ACCEPTED only a new request may go on
+            patience_s = self._ack_patience_s() if patience_s is None else min(patience_s,
+                                                                               self._ack_patience_s())
+        super()._arm(now, cap_s, adaptive=adaptive, patience_s=patience_s)
+
+    def _ack_patience_s(self) -> float:
+        return min(self.config.timeout_s, max(0.25, 10 * self._timeout_s(self.config.item_timeout_s)))
+
     def _give_up(self, now: float) -> None:
+        if self.premature_ack_at is not None:
+            self._fail(self._premature_error())
+            return
         if self.invalid_sequence_seen and not self._all_sent():
             # INVALID_SEQUENCE was the last word before the end: it was terminal after all
             err = MissionRejected(INVALID_SEQUENCE, self.max_requested)
             err.stalled = True  # type: ignore[attr-defined]
             self._fail(err)
             return
-        if self.state == "count_sent":
+        if self.odd_request is not None:
+            what = f"the vehicle {self.odd_request} and nothing else"
+        elif self.state == "count_sent":
             what = f"no MISSION_REQUEST after MISSION_COUNT({self.count})"
         elif self._all_sent():
             what = f"no MISSION_ACK after the last item (seq {self.count - 1})"

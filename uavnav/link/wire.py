@@ -84,3 +84,28 @@ def mission_current_ids(msg: Any) -> tuple[int, int, int]:
     if getattr(msg, "mission_id", None) is not None:
         return int(msg.mission_id), int(msg.fence_id), int(msg.rally_points_id)
     return _extension_u32(msg, 6), _extension_u32(msg, 10), _extension_u32(msg, 14)
+
+
+_WIRE_RANGES = {"B": "uint8 0..255", "b": "int8 -128..127", "H": "uint16 0..65535", "h": "int16",
+                "I": "uint32 0..4294967295", "i": "int32 -2147483648..2147483647", "Q": "uint64",
+                "q": "int64", "f": "a float32 (|x| <= 3.4e38, NaN allowed)", "d": "a float64"}
+
+
+def wire_misfit(msg: Any) -> str | None:
+    """Why ``msg`` (a pymavlink message without arrays) cannot be packed: ``"field x = 1e+39 does not fit
+    a float32 ..."``; None when it can. Checked before the first byte of a transfer is sent, so an
+    unpackable value fails the transfer at once with its name instead of in the receive thread."""
+    cls = type(msg)
+    values = [getattr(msg, name) for name in cls.ordered_fieldnames]
+    try:
+        cls.unpacker.pack(*values)
+        return None
+    except (struct.error, OverflowError, TypeError, ValueError):
+        pass
+    for name, code, value in zip(cls.ordered_fieldnames, cls.unpacker.format.lstrip("<"), values,
+                                 strict=True):
+        try:
+            struct.pack("<" + code, value)
+        except (struct.error, OverflowError, TypeError, ValueError):
+            return f"field {name} = {value!r} does not fit its wire type, {_WIRE_RANGES.get(code, code)}"
+    return "its fields do not pack"
