@@ -28,26 +28,59 @@ from .faults import FaultConfig, FaultLine
 
 log = logging.getLogger("sitl_mock.links")
 
-# Messages that must be signed when a signing key is set: commands and anything that writes state.
-PROTECTED_IDS = frozenset(
-    {
-        mavlink.MAVLINK_MSG_ID_COMMAND_LONG,
-        mavlink.MAVLINK_MSG_ID_COMMAND_INT,
-        mavlink.MAVLINK_MSG_ID_MISSION_COUNT,
-        mavlink.MAVLINK_MSG_ID_MISSION_ITEM,
-        mavlink.MAVLINK_MSG_ID_MISSION_ITEM_INT,
-        mavlink.MAVLINK_MSG_ID_MISSION_CLEAR_ALL,
-        mavlink.MAVLINK_MSG_ID_MISSION_WRITE_PARTIAL_LIST,
-        mavlink.MAVLINK_MSG_ID_MISSION_SET_CURRENT,
-        mavlink.MAVLINK_MSG_ID_SET_MODE,
-        mavlink.MAVLINK_MSG_ID_PARAM_SET,
-        mavlink.MAVLINK_MSG_ID_SET_POSITION_TARGET_GLOBAL_INT,
-        mavlink.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED,
-        mavlink.MAVLINK_MSG_ID_SETUP_SIGNING,
-    }
-)
+# What each firmware still accepts unsigned once signing is on, on a network link (both accept
+# everything on USB, which the mock has not): ArduPilot's GCS_Signing.cpp accept_list (RADIO_STATUS,
+# RADIO); PX4's mavlink_sign_control.cpp unsigned_messages with MAV_SIGN_CFG 1 "non-USB" (RADIO_STATUS,
+# ADSB_VEHICLE, COLLISION). Everything else unsigned (heartbeats, reads, commands) is dropped.
+UNSIGNED_ACCEPTED = {
+    "ardupilot": frozenset({mavlink.MAVLINK_MSG_ID_RADIO_STATUS, mavlink.MAVLINK_MSG_ID_RADIO}),
+    "px4": frozenset(
+        {
+            mavlink.MAVLINK_MSG_ID_RADIO_STATUS,
+            mavlink.MAVLINK_MSG_ID_ADSB_VEHICLE,
+            mavlink.MAVLINK_MSG_ID_COLLISION,
+        }
+    ),
+}
 
 _SIGNING_EPOCH = 1420070400  # 1 Jan 2015, the MAVLink signing timestamp epoch
+_NEW_STREAM_WINDOW = 6_000_000  # a new stream may start at most a minute (10 us units) behind us
+_MAX_STREAMS = 64
+
+
+def _wall_timestamp() -> int:
+    return int((time.time() - _SIGNING_EPOCH) * 100_000)
+
+
+class SigningStreams:
+    """The vehicle's receive-side signing state, shared by all its links as both firmwares share one
+    mavlink_signing_streams_t: the last accepted timestamp per (link id, system id, component id)
+    stream, as in the frame, so where a frame came from (UDP port, TCP client) does not matter and a
+    replay from a new port is as old as it was. A frame's signature is checked before its timestamp,
+    and the timestamp is stored only once both pass (the C library's mavlink_signature_check order)."""
+
+    def __init__(self, key: bytes, accept_unsigned: frozenset[int]) -> None:
+        self.key = key
+        self.accept_unsigned = accept_unsigned
+        self.streams: dict[tuple[int, int, int], int] = {}
+        self.highest = 0
+
+    def check(self, frame: bytes) -> bool:
+        if len(frame) < 25 or hashlib.sha256(self.key + frame[:-6]).digest()[:6] != frame[-6:]:
+            return False
+        stamp = int.from_bytes(frame[-12:-6], "little")
+        stream = (frame[-13], frame[5], frame[6])
+        last = self.streams.get(stream)
+        if last is None:
+            if stamp + _NEW_STREAM_WINDOW < max(_wall_timestamp(), self.highest):
+                return False
+            if len(self.streams) >= _MAX_STREAMS:
+                return False
+        elif stamp <= last:
+            return False
+        self.streams[stream] = stamp
+        self.highest = max(self.highest, stamp)
+        return True
 
 
 def signing_key_from(text: str) -> bytes:
@@ -102,7 +135,7 @@ class Link:
         sysid: int,
         compid: int,
         faults: FaultConfig,
-        signing_key: bytes | None,
+        signing: SigningStreams | None,
     ) -> None:
         self.id = next(_link_ids)
         self.name = name
@@ -115,15 +148,21 @@ class Link:
         self.rx_messages = 0
         self.tx_messages = 0
         self.last_rx_wall = 0.0
+        self.last_datagram_wall = time.monotonic()
         self.closed = False
         # per-link telemetry schedule: msg name -> [interval_sim_s, next_due_sim_s, last_wall_s]
         self.streams: dict[str, list[float]] = {}
-        if signing_key is not None:
-            self.mav.signing.secret_key = signing_key
+        self.signing = signing
+        self.signing_counts = {"good": 0, "bad": 0, "unsigned_accepted": 0, "rejected": 0}
+        # received frames are decoded without a key and checked by ``signing`` (not by pymavlink, which
+        # stores a frame's timestamp before it verifies the signature)
+        self._rx = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=compid) if signing else self.mav
+        self._rx.robust_parsing = True
+        if signing is not None:
+            self.mav.signing.secret_key = signing.key
             self.mav.signing.sign_outgoing = True
             self.mav.signing.link_id = self.id & 0xFF
-            self.mav.signing.timestamp = int((time.time() - _SIGNING_EPOCH) * 100_000)
-            self.mav.signing.allow_unsigned_callback = lambda _mav, msg_id: msg_id not in PROTECTED_IDS
+            self.mav.signing.timestamp = max(_wall_timestamp(), signing.highest)
 
     def send(self, msg: Any, now_wall: float) -> None:
         if self.closed:
@@ -155,19 +194,33 @@ class Link:
         """Bytes from the peer -> good messages (bad frames are counted and dropped)."""
         out: list[Any] = []
         try:
-            msgs = self.mav.parse_buffer(data) or []
+            msgs = self._rx.parse_buffer(data) or []
         except Exception as exc:  # pymavlink may raise on pathological input; resync and go on
             log.debug("parser error on %s: %s", self.name, exc)
             self.bad_frames += 1
-            self.mav.buf = bytearray()
-            self.mav.buf_index = 0
+            self._rx.buf = bytearray()
+            self._rx.buf_index = 0
             return out
         for m in msgs:
             if m.get_type() == "BAD_DATA":
                 self.bad_frames += 1
                 continue
+            if self.signing is not None and not self._signed_ok(m):
+                continue
             out.append(m)
         return out
+
+    def _signed_ok(self, m: Any) -> bool:
+        assert self.signing is not None
+        frame = bytes(m.get_msgbuf())
+        counts = self.signing_counts
+        if frame[0] == 0xFD and frame[2] & 0x01:
+            ok = self.signing.check(frame)
+            counts["good" if ok else "bad"] += 1
+            return ok
+        ok = m.get_msgId() in self.signing.accept_unsigned
+        counts["unsigned_accepted" if ok else "rejected"] += 1
+        return ok
 
 
 class Endpoint:
@@ -175,6 +228,9 @@ class Endpoint:
 
     spec: EndpointSpec
     links: dict[Any, Link]
+
+    def expire(self, now: float) -> None:
+        """Forget peers that went quiet (UDP); nothing for the others."""
 
     def fileobjs(self) -> list[socket.socket]:
         raise NotImplementedError
@@ -198,12 +254,17 @@ class _LinkFactory:
         signing_key: bytes | None,
         on_new: Callable[[Link], None],
         on_closed: Callable[[Link], None],
+        flavor: str = "ardupilot",
+        peer_idle_s: float = 30.0,
+        max_peers: int = 16,
     ) -> None:
-        self.sysid, self.compid, self.faults, self.key = sysid, compid, faults, signing_key
+        self.sysid, self.compid, self.faults = sysid, compid, faults
+        self.peer_idle_s, self.max_peers = peer_idle_s, max_peers
+        self.signing = SigningStreams(signing_key, UNSIGNED_ACCEPTED[flavor]) if signing_key else None
         self.on_new, self.on_closed = on_new, on_closed
 
     def make(self, name: str, write: Callable[[bytes], None]) -> Link:
-        link = Link(name, write, self.sysid, self.compid, self.faults, self.key)
+        link = Link(name, write, self.sysid, self.compid, self.faults, self.signing)
         self.on_new(link)
         return link
 
@@ -231,12 +292,39 @@ class UdpIn(Endpoint):
                 break
             link = self.links.get(addr)
             if link is None:
+                if len(self.links) >= self.factory.max_peers:
+                    self._evict_one()
                 link = self.factory.make(
                     f"udpin {addr[0]}:{addr[1]}", lambda b, a=addr: self.sock.sendto(b, a)
                 )
                 self.links[addr] = link
+            link.last_datagram_wall = now
             out.append((link, data))
         return out
+
+    # Every uavnav run, MAVSDK session or fuzzer port is a new UDP peer, and UDP says nothing when one
+    # goes: without a bound the table (and the heartbeats and streams sent to each entry) grew with
+    # everyone who ever sent a datagram. A peer silent for ``peer_idle_s`` is forgotten (a live GCS
+    # sends HEARTBEAT at 1 Hz), and the table holds at most ``max_peers``: a newcomer replaces the peer
+    # that delivered the fewest valid messages (noise, unsigned traffic on a signed vehicle, a flood's
+    # one-datagram ports; an established GCS stays), the one silent longest among equals. So per-loop
+    # work is bounded whoever came and went.
+    def expire(self, now: float) -> None:
+        idle = self.factory.peer_idle_s
+        for addr, link in list(self.links.items()):
+            if now - link.last_datagram_wall > idle:
+                self._forget(addr)
+
+    def _evict_one(self) -> None:
+        links = self.links  # fewest valid messages first (a flood's one-datagram peers), then the oldest
+        addr = min(links, key=lambda a: (links[a].rx_messages, links[a].last_datagram_wall))
+        self._forget(addr)
+
+    def _forget(self, addr: Any) -> None:
+        link = self.links.pop(addr)
+        link.closed = True
+        log.info("forgetting UDP peer %s", link.name)
+        self.factory.on_closed(link)
 
     def actual_url(self) -> str:
         host, port = self.sock.getsockname()
@@ -324,6 +412,10 @@ class TcpIn(Endpoint):
             try:
                 conn, addr = self.server.accept()
             except (BlockingIOError, InterruptedError, OSError):
+                return []
+            if len(self.links) >= self.factory.max_peers:  # bounded like the UDP table: refuse the newcomer
+                with contextlib.suppress(OSError):
+                    conn.close()
                 return []
             conn.setblocking(False)
             conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)

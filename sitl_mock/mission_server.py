@@ -1121,8 +1121,22 @@ class MissionServer:
             if now - t.last_req_wall > self.upload_retry_s:
                 self._request(t, now)
 
+    def abort(self, link: Any, msg: Any) -> None:
+        """A handler failed on ``msg``: end the sender's transfers and tell it MISSION_ACK(ERROR)."""
+        owner = self._owner(link, msg)
+        for slot, t in list(self.transfers.items()):
+            if t.owner == owner:
+                self.transfers.pop(slot, None)
+                self.stats["uploads_failed"] += 1
+        if self._px4_sendlist is not None and self._px4_sendlist[0] == owner:
+            self._px4_sendlist = None
+        mtype = getattr(msg, "mission_type", 0)
+        self._ack(link, owner[1], owner[2], mavlink.MAV_MISSION_ERROR, mtype if mtype in PLAN_TYPES else 0)
+
     def drop_link(self, link_id: int) -> None:
-        """A TCP client went away: its upload ends (the stored plan stays)."""
+        """A TCP client went away or a UDP peer was forgotten: its transfers end (the stored plan stays)."""
         for slot, t in list(self.transfers.items()):
             if t.owner[0] == link_id:
                 self.transfers.pop(slot, None)
+        if self._px4_sendlist is not None and self._px4_sendlist[0][0] == link_id:
+            self._px4_sendlist = None

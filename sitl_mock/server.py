@@ -114,6 +114,8 @@ class MockConfig:
     parent_pid: int | None = None  # exit when this process is gone (no orphaned mocks after a killed test)
     max_stream_wall_hz: float = 25.0  # no stream faster than this in wall time, whatever the speedup
     heartbeat_wall_hz: float = 1.0
+    peer_idle_s: float = 30.0  # a UDP peer silent this long (wall s) is forgotten
+    max_peers: int = 16  # links per endpoint (UDP peers, TCP clients); the real firmwares serve one per port
 
 
 class Recorder:
@@ -219,6 +221,9 @@ class MockServer:
             self.cfg.signing_key,
             on_new=self._on_new_link,
             on_closed=self._on_closed_link,
+            flavor="px4" if self.flavor.is_px4 else "ardupilot",
+            peer_idle_s=self.cfg.peer_idle_s,
+            max_peers=self.cfg.max_peers,
         )
         urls = self.cfg.endpoints or list(self.flavor.default_endpoints)
         for url in urls:
@@ -271,12 +276,7 @@ class MockServer:
                     "bad_frames": lk.bad_frames,
                     "faults_in": lk.in_faults.stats.as_dict(),
                     "faults_out": lk.out_faults.stats.as_dict(),
-                    "signing": {
-                        "good": lk.mav.signing.goodsig_count,
-                        "bad": lk.mav.signing.badsig_count,
-                        "unsigned_accepted": lk.mav.signing.unsigned_count,
-                        "rejected": lk.mav.signing.reject_count,
-                    },
+                    "signing": dict(lk.signing_counts),
                 }
                 for lk in self.links
             ],
@@ -302,6 +302,8 @@ class MockServer:
                         self.recorder.tick(self.vehicle)
                 if now >= next_parent_check:
                     next_parent_check = now + 1.0
+                    for ep in self.endpoints:
+                        ep.expire(now)
                     if self.cfg.parent_pid is not None and os.getppid() != self.cfg.parent_pid:
                         log.warning("parent %d is gone: stopping", self.cfg.parent_pid)
                         break
@@ -389,6 +391,7 @@ class MockServer:
             self.links.remove(link)
         self._data_stream_hz.pop(link.id, None)
         self._heartbeat_off.discard(link.id)
+        self._last_heartbeat_wall.pop(link.id, None)
         self.missions.drop_link(link.id)
 
     def _set_stream(self, link: Link, name: str, hz: float) -> None:
@@ -1047,7 +1050,19 @@ class MockServer:
             v.landed = False
 
     def _mission(self, fn: Callable[[Link, Any, float], None]) -> Callable[[Link, Any, float], None]:
-        return fn
+        """A mission handler that cannot leave a transfer half-answered: if it raises, the sender's
+        transfer (upload or PX4 download) ends and the sender gets MISSION_ACK(ERROR), as a firmware
+        that refuses an item does, instead of silence until its retries run out."""
+
+        def handle(link: Link, m: Any, now: float) -> None:
+            try:
+                fn(link, m, now)
+            except Exception:
+                self.errors += 1
+                log.exception("error handling %s from %s", m.get_type(), link.name)
+                self.missions.abort(link, m)
+
+        return handle
 
 
 def now_wall() -> float:

@@ -32,6 +32,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from uavnav.errors import ConfigError, LinkError, LinkTimeout
 from uavnav.link.framing import FrameReader, encode, fast_encodable
+from uavnav.link.signing import SignatureVerifier, wall_timestamp
 from uavnav.mission.mission import Flavour
 
 log = logging.getLogger(__name__)
@@ -51,6 +52,9 @@ _ID_BY_NAME = {cls.msgname: msg_id for msg_id, cls in mavlink2.mavlink_map.items
 MessageHandler = Callable[[Any], None]
 TimerHandler = Callable[[], float | None]
 """Called on the receive thread; returns when (``time.monotonic()``) it wants to be called again, or None."""
+
+ACCEPT_UNSIGNED = frozenset({mavlink2.MAVLINK_MSG_ID_RADIO_STATUS, mavlink2.MAVLINK_MSG_ID_RADIO})
+"""What a signing GCS still takes unsigned: what a radio modem injects itself (ArduPilot's accept list)."""
 
 IDLE_WAIT_S = 0.05  # the longest the receive thread sleeps without a timer asking for less
 
@@ -218,13 +222,18 @@ class MavConnection:
 
     def enable_signing(self, key: bytes, *, link_id: int = 1) -> None:
         """Sign everything we send; accept only correctly signed messages from now on."""
+        signing = self.mav.signing
         with self._send_lock:
-            epoch_offset = 1420070400  # MAVLink signing timestamps count 10 µs since 2015-01-01
-            self.mav.signing.secret_key = key
-            self.mav.signing.sign_outgoing = True
-            self.mav.signing.allow_unsigned_callback = None
-            self.mav.signing.link_id = link_id
-            self.mav.signing.timestamp = int((max(time.time(), epoch_offset) - epoch_offset) * 1e5)
+            signing.secret_key = key
+            signing.sign_outgoing = True
+            signing.allow_unsigned_callback = None
+            signing.link_id = link_id
+            signing.timestamp = max(signing.timestamp, wall_timestamp())
+        # Received frames are checked by our verifier, not pymavlink's (signing.py says why). Our own
+        # outgoing timestamp is the newest of the two clocks, as the spec asks.
+        self._reader.verifier = SignatureVerifier(
+            key, accept_unsigned=ACCEPT_UNSIGNED,
+            local_timestamp=lambda: max(signing.timestamp, wall_timestamp()))
 
     def start(self) -> None:
         self._rx_thread.start()
@@ -334,9 +343,8 @@ class MavConnection:
         next_timer = 0.0
         while not self._stop.is_set():
             try:
-                if sockets:
-                    reader.fast = self.mav.signing.secret_key is None
-                    data = transport.recv(65536)
+                if sockets or reader.verifier is not None:  # (serial too once signing is on)
+                    data = transport.recv(65536) if sockets else transport.recv()
                     msgs = reader.feed(data, datagram=datagrams) if data else None
                 else:
                     msg = transport.recv_msg()

@@ -59,10 +59,14 @@ def crc_ok(frame: bytes | bytearray) -> bool:
 
 
 def fast_decode(frame: bytes) -> Any | None:
-    """The pymavlink message for one complete, unsigned MAVLink 2 frame of a FAST_MESSAGES type with a
-    valid CRC; None for anything else (the caller then uses pymavlink)."""
+    """The pymavlink message for one complete MAVLink 2 frame of a FAST_MESSAGES type with a valid CRC;
+    None for anything else (the caller then uses pymavlink). A signed frame's signature is not looked at
+    here: the caller checks it first (signing.SignatureVerifier)."""
     n = len(frame)
-    if n < 12 or frame[0] != _V2 or frame[2] != 0 or n != 12 + frame[1]:
+    if n < 12 or frame[0] != _V2 or frame[2] & ~_SIGNED:
+        return None
+    signed = frame[2] & _SIGNED
+    if n != 12 + frame[1] + (SIGNATURE_LEN if signed else 0):
         return None
     msg_id = frame[7] | frame[8] << 8 | frame[9] << 16
     spec = _DECODE.get(msg_id)
@@ -75,12 +79,13 @@ def fast_decode(frame: bytes) -> Any | None:
         return None
     payload = frame[10:10 + plen]
     header = _new_header()
-    header.__dict__.update(msgId=msg_id, incompat_flags=0, compat_flags=frame[3], mlen=plen, seq=frame[4],
-                           srcSystem=frame[5], srcComponent=frame[6])
+    header.__dict__.update(msgId=msg_id, incompat_flags=signed, compat_flags=frame[3], mlen=plen,
+                           seq=frame[4], srcSystem=frame[5], srcComponent=frame[6])
     # what the message class's __init__ would set, without its chain of calls (the hot path's largest cost)
     msg = cls.__new__(cls)
     msg.__dict__.update(_header=header, _payload=payload, _msgbuf=bytearray(frame), _crc=crc,
-                        _fieldnames=cls.fieldnames, _type=cls.msgname, _signed=False, _link_id=None,
+                        _fieldnames=cls.fieldnames, _type=cls.msgname, _signed=bool(signed),
+                        _link_id=frame[-13] if signed else None,
                         _instances=None, _instance_field=cls.instance_field,
                         _instance_offset=cls.instance_offset)
     msg.__dict__.update(zip(names, unpacker.unpack(payload.ljust(size, b"\0")[:size]), strict=True))
@@ -119,15 +124,23 @@ def encode(msg: Any, seq: int, src_system: int, src_component: int) -> bytes:
 
 class FrameReader:
     """Cuts MAVLink frames out of received bytes (TCP: a stream; UDP: datagrams) and decodes them: the
-    FAST_MESSAGES here, everything else with ``mav`` (pymavlink: signing checks, the whole dialect).
+    FAST_MESSAGES here, everything else with ``mav`` (pymavlink: the whole dialect).
+
+    With a ``verifier`` (signing on), a signed frame is decoded only once its signature and timestamp
+    pass (signing.SignatureVerifier, not pymavlink's check), an unsigned one only if the verifier lets
+    its id through; everything is then decoded by a key-less pymavlink parser, so pymavlink's own
+    signature check (which stores a timestamp before verifying it) never runs.
 
     Bytes before a magic byte, and a candidate frame whose CRC is wrong or whose message id the dialect
     does not know, are skipped one byte at a time (re-synchronising as pymavlink's robust parser does).
     """
 
-    def __init__(self, mav: Any, *, fast: bool = True) -> None:
+    def __init__(self, mav: Any, *, fast: bool = True, verifier: Any = None) -> None:
         self.mav = mav
-        self.fast = fast  # off when signing: unsigned frames must then go through pymavlink's checks
+        self.fast = fast
+        self.verifier = verifier
+        self._plain = mavlink2.MAVLink(None)  # decodes verified frames without a key (no second check)
+        self._plain.robust_parsing = True
         self._buf = bytearray()
         self.skipped_bytes = 0
         self.refused_frames = 0  # well-formed frames pymavlink refused (signature)
@@ -160,17 +173,34 @@ class FrameReader:
                 i += 1
                 continue
             frame = bytes(buf[i:i + length])
+            v2 = frame[0] == _V2
+            msg_id = frame[7] | frame[8] << 8 | frame[9] << 16 if v2 else frame[5]
             wanted = self.wanted
-            if wanted is not None and self.fast and not (frame[0] == _V2 and frame[2] & _SIGNED):
-                msg_id = frame[7] | frame[8] << 8 | frame[9] << 16 if frame[0] == _V2 else frame[5]
-                if msg_id not in wanted:
-                    if crc_ok(frame):
-                        self.unwanted_frames += 1
-                        i += length
-                    else:
-                        self.skipped_bytes += 1
-                        i += 1
+            verifier = self.verifier
+            if (wanted is not None and msg_id not in wanted) or verifier is not None:
+                # unwanted, or signing on: the CRC first (it says whether this is a frame at all)
+                if not crc_ok(frame):
+                    self.skipped_bytes += 1
+                    i += 1
                     continue
+                i += length
+                if wanted is not None and msg_id not in wanted:
+                    self.unwanted_frames += 1
+                    continue
+                signed = v2 and frame[2] & _SIGNED
+                if not (verifier.check(frame) if signed else verifier.allow_unsigned(msg_id)):
+                    self.refused_frames += 1
+                    continue
+                msg = fast_decode(frame) if self.fast else None
+                if msg is None:
+                    for m in self._plain.parse_buffer(frame) or []:
+                        if m.get_type() != "BAD_DATA":
+                            if signed:  # verified above; the key-less pymavlink parser says not
+                                m._signed, m._link_id = True, frame[-13]
+                            out.append(m)
+                else:
+                    out.append(msg)
+                continue
             msg = fast_decode(frame) if self.fast else None
             if msg is not None:
                 out.append(msg)

@@ -71,7 +71,10 @@ def test_fast_decode_leaves_everything_else_to_pymavlink() -> None:
     signer = mav.MAVLink(_Sink(), srcSystem=1, srcComponent=1)
     signer.signing.secret_key, signer.signing.sign_outgoing = b"k" * 32, True
     signed = bytes(mav.MAVLink_mission_request_int_message(255, 190, 3, 0).pack(signer))
-    assert [fast_decode(bytes(f)) for f in (bad, two, other, signed, b"", b"\xfd")] == [None] * 6
+    assert [fast_decode(bytes(f)) for f in (bad, two, other, b"", b"\xfd")] == [None] * 5
+    # a signed frame decodes (its signature is the caller's to check first: signing.SignatureVerifier)
+    got = fast_decode(signed)
+    assert got is not None and got.seq == 3 and got.get_signed() and got.get_header().incompat_flags == 1
     assert not fast_encodable(mav.MAVLink_statustext_message(6, b"x"))
 
 
