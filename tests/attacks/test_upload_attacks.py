@@ -76,7 +76,7 @@ def test_an_accepted_ack_before_the_last_item_was_requested_is_a_failure(short: 
     sim.vehicle.short = short
     with pytest.raises(MissionError, match=r"ACCEPTED after requesting only items 0\.\.\d of 5.*partial"):
         _upload(sim, waypoints(5), pipeline=pipeline)
-    assert sim.now < 2.0  # at once, not after every retry
+    assert sim.now < 4.0  # after the item patience, not after every retry and restart
 
 
 def test_the_last_item_is_never_sent_before_the_vehicle_asks_for_it() -> None:

@@ -14,7 +14,7 @@ from typing import Any
 
 from uavnav.errors import LinkTimeout, MissionRejected
 from uavnav.link.connection import MAV
-from uavnav.link.machine import Machine
+from uavnav.link.machine import ITEM_PATIENCE_S, Machine
 from uavnav.link.wire import (
     ACCEPTED,
     INVALID_SEQUENCE,
@@ -143,7 +143,10 @@ class DownloadMachine(Machine):
             seq = msg.seq
             if self.state != "items" or not len(self.items) <= seq < len(self.items) + self._window:
                 if self.state == "items" and seq < len(self.items):
-                    self._duplicate_answer(seq)  # a second copy: was our resend of its request needless?
+                    if seq in self._reasked:
+                        self._duplicate_answer(seq)  # a second copy: was our resend of its request needless?
+                    else:
+                        self.rtt.link_duplicates += 1  # asked once, answered twice: the link duplicates
                 return  # duplicate or stale: we ask for each seq until we have it
             if mtype == "MISSION_ITEM" and msg.frame in GLOBAL_FRAMES:
                 log.warning("vehicle answered MISSION_REQUEST_INT with float MISSION_ITEM (seq %d): "
@@ -208,13 +211,21 @@ class DownloadMachine(Machine):
         # the timer and the round-trip sample are for the first missing item
         self._sent_fresh(self._asked_at.get(first, now))
         self._retransmitted = first in self._reasked
-        self._arm(now, self.config.item_timeout_s)
+        self._arm_item(now)
+
+    def _arm_item(self, now: float) -> None:
+        self._arm(now, self.config.item_timeout_s,
+                  patience_s=max((self.config.retries + 1) * self.config.item_timeout_s, ITEM_PATIENCE_S))
 
     def _ask_first_missing(self, now: float) -> None:
-        seq = len(self.items)
-        self._send(self._request_message(seq))
-        self._reasked.add(seq)
-        self._arm(now, self.config.item_timeout_s)
+        """Ask again for every missing seq of the window (one, unless windowed): selective repeat, so a
+        loss costs one round trip for all that the window lost, and the window stays open."""
+        first = len(self.items)
+        for seq in range(first, max(first + 1, min(self.count, first + self._window, self._asked + 1))):
+            if seq not in self._ahead:
+                self._send(self._request_message(seq))
+                self._reasked.add(seq)
+        self._arm_item(now)
 
     # A vehicle refuses a download with DENIED while it is receiving an upload of that type (ArduPilot;
     # PX4 ignores the request instead). That upload may be a phantom of ours: on a link that duplicates
@@ -306,7 +317,6 @@ class DownloadMachine(Machine):
             self._send(self._list_message())
             self._arm(now, self.config.timeout_s)
         else:
-            self._window = 1  # a loss: from here on one request at a time
             self._ask_first_missing(now)
 
     def _aborted(self) -> None:

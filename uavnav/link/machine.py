@@ -28,6 +28,12 @@ log = logging.getLogger(__name__)
 Sender = Callable[[Any], None]
 Clock = Callable[[], float]
 
+ITEM_PATIENCE_S = 3.0
+"""The least a transfer waits for the next item (or request) before calling the link dead. The spec's
+6 x 250 ms is too little on a bad link: at 30 % loss each way half the round trips fail, and 1.5 s of
+quick adaptive resends missed often enough that one download in two hit it somewhere in 120 items
+(each costing a whole restart); both firmwares themselves wait far longer (ArduPilot 8 s, PX4 5 s)."""
+
 
 @dataclass(frozen=True)
 class TransferConfig:
@@ -84,6 +90,10 @@ class RttEstimator:
         # the adaptive timeout (never above the spec's cap, which ``Machine._timeout_s`` applies)
         self.floor_s = 0.0
         self.spurious_resends = 0
+        # answers that came twice to a question asked once: the link itself duplicates, so "every copy
+        # was answered" no longer proves a resend needless (seen: 10 % duplicates raised the floor to
+        # 4x the round trip, and each loss then cost that)
+        self.link_duplicates = 0
 
     def sample(self, rtt_s: float) -> None:
         if rtt_s < 0:
@@ -114,7 +124,7 @@ class RttEstimator:
         original's round trip is a valid sample once we know it was the original that was answered;
         take it, and raise the floor above it so the same delay does not fire the timer again.
         """
-        if rtt_s <= 0:
+        if rtt_s <= 0 or self.link_duplicates:
             return
         self.spurious_resends += 1
         self.sample(rtt_s)

@@ -20,7 +20,7 @@ from typing import Any
 
 from uavnav.errors import LinkTimeout, MissionError, MissionRejected, VehicleNotReady, mission_result_name
 from uavnav.link.connection import MAV
-from uavnav.link.machine import Machine
+from uavnav.link.machine import ITEM_PATIENCE_S, Machine
 from uavnav.link.wire import (
     ACCEPTED,
     INVALID_SEQUENCE,
@@ -35,7 +35,7 @@ from uavnav.mission.items import MISSION_TYPE_MISSION, MissionItem, to_message
 
 log = logging.getLogger(__name__)
 
-UPLOAD_ITEM_PATIENCE_S = 3.0
+UPLOAD_ITEM_PATIENCE_S = ITEM_PATIENCE_S
 
 
 @dataclass(frozen=True)
@@ -95,6 +95,11 @@ class UploadMachine(Machine):
         # an ACCEPTED that came before the last item was requested: a stale copy of an earlier transfer's
         # ACK if the vehicle goes on requesting, otherwise a vehicle that stopped short (never a success)
         self.premature_ack_at: int | None = None
+        # seqs whose request we did not answer because the item sent ahead was crossing it; once one of
+        # those is found lost (the timer fires on it, or ArduPilot says INVALID_SEQUENCE: it dropped an
+        # item that came out of order) the link reorders or drops, and every request is answered
+        self._suppressed: set[int] = set()
+        self.answer_all = False
 
     @property
     def count(self) -> int:
@@ -161,10 +166,12 @@ class UploadMachine(Machine):
         else:
             self._retransmitted = True  # Karn: the next round trip is ambiguous
         sent_at = self._sent_at_seq.get(seq)
-        crossing = (fresh and sent_at is not None
+        crossing = (fresh and sent_at is not None and not self.answer_all
                     and now - sent_at < self._timeout_s(self.config.item_timeout_s))
         if not crossing:  # (a pipelined item already on its way crossed this request: do not repeat it)
             self._send_item(seq, now)
+        else:
+            self._suppressed.add(seq)
         self.state = "items"
         if fresh:
             self.max_requested = seq
@@ -213,7 +220,6 @@ class UploadMachine(Machine):
                 # a success; if no further request comes within the final-ACK patience, a failure
                 log.debug("ACCEPTED before all %d items were requested", self.count)
                 self.premature_ack_at = self.max_requested
-                self._arm(now, self.config.timeout_s, patience_s=self._ack_patience_s())
             return
         if result == INVALID_SEQUENCE and self.state == "items":
             # ArduPilot: an item it did not expect; the transfer goes on. If that item was our resend of
@@ -224,6 +230,7 @@ class UploadMachine(Machine):
             # ack), so the retransmit timer keeps resending the item actually requested, and the hint is
             # sent at most once per retransmit interval.
             self.invalid_sequence_seen = True
+            self.answer_all = True
             nxt = self.max_sent + 1
             interval = self._timeout_s(self.config.item_timeout_s)
             in_window = nxt <= self.max_requested + self.config.upload_window - 1
@@ -296,6 +303,8 @@ class UploadMachine(Machine):
         # timer (PX4 250 ms, ArduPilot 1 s) after a lost request. The vehicle's expected seq lies in
         # [highest requested, highest sent + 1], so this covers it whichever message was lost.
         lo = max(self.max_requested, 0)
+        if lo in self._suppressed:
+            self.answer_all = True
         hi = min(self.max_sent + 1, lo + self.config.upload_window - 1, max(lo, self.count - 2))
         for seq in range(lo, max(lo, hi) + 1):
             self._send_item(seq, now)
@@ -316,13 +325,6 @@ class UploadMachine(Machine):
             self._arm(now, self.config.item_timeout_s,
                       patience_s=max((self.config.retries + 1) * self.config.item_timeout_s,
                                      UPLOAD_ITEM_PATIENCE_S))
-
-    def _arm(self, now: float, cap_s: float, *, adaptive: bool = True,
-             patience_s: float | None = None) -> None:
-        if self.premature_ack_at is not None:  # after a premature ACCEPTED only a new request may go on
-            patience_s = self._ack_patience_s() if patience_s is None else min(patience_s,
-                                                                               self._ack_patience_s())
-        super()._arm(now, cap_s, adaptive=adaptive, patience_s=patience_s)
 
     def _ack_patience_s(self) -> float:
         return min(self.config.timeout_s, max(0.25, 10 * self._timeout_s(self.config.item_timeout_s)))

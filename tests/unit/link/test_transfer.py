@@ -412,7 +412,7 @@ def test_download_pays_the_round_trip_once_per_window(window: int) -> None:
     assert round_trips == pytest.approx(1 + 80 / window, abs=1.5)  # REQUEST_LIST + one per window
 
 
-def test_a_windowed_download_keeps_answers_that_overtook_a_lost_one_and_then_asks_one_at_a_time() -> None:
+def test_a_windowed_download_keeps_answers_that_overtook_a_lost_one_and_asks_only_for_it_again() -> None:
     sim = Sim()
     items = waypoints(30)
     sim.vehicle.stored[0] = list(items)
@@ -420,7 +420,7 @@ def test_a_windowed_download_keeps_answers_that_overtook_a_lost_one_and_then_ask
     machine = DownloadMachine(sim.gcs_send, **sim.kw(download_window=8))
     assert list(sim.run(machine).items) == items
     assert sim.gcs_tx.sent["MISSION_REQUEST_INT"] == 31  # only seq 3 asked again
-    assert machine._window == 1  # after the loss, the spec's pace
+    assert machine._window == 8  # the window stays open after a loss (selective repeat)
 
 
 def test_download_count_only_cancels_after_the_count() -> None:
