@@ -123,6 +123,7 @@ class EndpointSpec:
 
 
 _link_ids = itertools.count(1)
+ESTABLISHED_MESSAGES = 3  # valid messages from a UDP peer before it counts as a GCS that stays
 
 
 class Link:
@@ -148,7 +149,7 @@ class Link:
         self.rx_messages = 0
         self.tx_messages = 0
         self.last_rx_wall = 0.0
-        self.last_datagram_wall = time.monotonic()
+        self.last_datagram_wall = self.created_wall = time.monotonic()
         self.closed = False
         # per-link telemetry schedule: msg name -> [interval_sim_s, next_due_sim_s, last_wall_s]
         self.streams: dict[str, list[float]] = {}
@@ -305,10 +306,11 @@ class UdpIn(Endpoint):
     # Every uavnav run, MAVSDK session or fuzzer port is a new UDP peer, and UDP says nothing when one
     # goes: without a bound the table (and the heartbeats and streams sent to each entry) grew with
     # everyone who ever sent a datagram. A peer silent for ``peer_idle_s`` is forgotten (a live GCS
-    # sends HEARTBEAT at 1 Hz), and the table holds at most ``max_peers``: a newcomer replaces the peer
-    # that delivered the fewest valid messages (noise, unsigned traffic on a signed vehicle, a flood's
-    # one-datagram ports; an established GCS stays), the one silent longest among equals. So per-loop
-    # work is bounded whoever came and went.
+    # sends HEARTBEAT at 1 Hz), and the table holds at most ``max_peers``: a newcomer replaces a peer
+    # that has not delivered ESTABLISHED_MESSAGES valid messages (noise, unsigned traffic on a signed
+    # vehicle, a one-datagram port), else the youngest one, so a GCS that was there before a flood of
+    # new ports stays (evicting by fewest messages or by silence let a chatty flood push out a GCS that
+    # only heartbeats: the fuzz soak saw 6 s gaps). So per-loop work is bounded whoever came and went.
     def expire(self, now: float) -> None:
         idle = self.factory.peer_idle_s
         for addr, link in list(self.links.items()):
@@ -316,8 +318,10 @@ class UdpIn(Endpoint):
                 self._forget(addr)
 
     def _evict_one(self) -> None:
-        links = self.links  # fewest valid messages first (a flood's one-datagram peers), then the oldest
-        addr = min(links, key=lambda a: (links[a].rx_messages, links[a].last_datagram_wall))
+        links = self.links  # not yet established first, then the youngest: whoever talked longest stays
+        addr = min(
+            links, key=lambda a: (links[a].rx_messages >= ESTABLISHED_MESSAGES, -links[a].created_wall)
+        )
         self._forget(addr)
 
     def _forget(self, addr: Any) -> None:
