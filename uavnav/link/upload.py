@@ -6,11 +6,11 @@ send a few items ahead of its requests (never the last one: it goes out only whe
 when it goes quiet, and accept ACCEPTED only once the vehicle has asked for every item. An earlier
 ACCEPTED is a stale copy if the vehicle goes on requesting, and otherwise a failure (it may hold a
 partial plan), never a success, whatever we had sent. Every item is checked against its wire types
-before the first byte goes out, and a request for an item that does not exist is named as the cause. Timeouts and
-retries are the spec's (https://mavlink.io/en/services/mission.html), adaptive to the measured round trip
-(machine.py). Any non-zero MISSION_ACK ends the upload with :class:`MissionRejected`, except
-INVALID_SEQUENCE, which ArduPilot sends mid-stream when it sees an item it did not ask for and then
-carries on; it only becomes the error if the transfer then stalls.
+before the first byte goes out, and a request for an item that does not exist is named as the cause.
+Timeouts and retries are the spec's (https://mavlink.io/en/services/mission.html), adaptive to the
+measured round trip (machine.py). Any non-zero MISSION_ACK ends the upload with
+:class:`MissionRejected`, except INVALID_SEQUENCE, which ArduPilot sends mid-stream when it sees an item
+it did not ask for and then carries on; it only becomes the error if the transfer then stalls.
 """
 
 from __future__ import annotations
