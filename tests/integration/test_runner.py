@@ -95,7 +95,7 @@ def test_all_targets_captured_and_report_agrees_with_the_mock_record(tmp_path: P
 
 def test_a_target_that_never_appears_ends_at_the_time_budget_with_exit_1(tmp_path: Path) -> None:
     sc = small_scenario([{"id": "ghost", "kind": "time_varying", "cell": [20, 20, 2],
-                          "windows_s": [[10_000.0, 20_000.0]]}], budget_s=60.0)
+                          "windows_s": [[3_000.0, 6_000.0]]}], budget_s=60.0)
     out = run_session(sc, speedup=SPEEDUP, out_dir=tmp_path, picture=False)
     rep = out.report
     assert out.exit_code == 1
