@@ -83,7 +83,7 @@ def run_task(task: Task) -> dict[str, Any]:
     """Build the task's world, plan, and report the paper's columns plus ours (a flat dict)."""
     scenario, occ, start, goal = load_task_world(task)
     params = {**scenario_params(scenario), **dict(task.params)}
-    if task.algorithm == "astar":
+    if task.algorithm in ("astar", "theta"):    # the exact searches take the cost weights only
         params = {k: v for k, v in params.items() if k in ("k1", "k2", "k3")}
     t0 = time.perf_counter()
     res = plan(occ, start, goal, algorithm=task.algorithm, seed=task.seed, **params)
@@ -100,7 +100,7 @@ def run_task(task: Task) -> dict[str, Any]:
 
 def repair_task(task: Task) -> dict[str, Any]:
     """Plan, drop a 3×3×3 block on the middle of the longest leg, and time the repair (``replan``)."""
-    from uavnav.planning.repair import replan
+    from uavnav.planning import replan
 
     scenario, occ, start, goal = load_task_world(task)
     params = {**scenario_params(scenario), **dict(task.params)}
