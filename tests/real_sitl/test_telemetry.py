@@ -4,6 +4,7 @@ unasked (tests/conformance/test_vehicle_behaviour.py shows it), ``Vehicle.connec
 
 from __future__ import annotations
 
+import time
 from typing import Any
 
 import pytest
@@ -46,18 +47,24 @@ def _reboot(url: str) -> dict[str, Any]:
         assert v.requests is not None
         rounds = v.requests.rounds
         got: dict[str, Any] = {"reboot": v.command_result(MAV.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN, 1)}
-        # it comes back with a fresh clock and none of the streams asked for: uavnav sees the restart
-        # (a heartbeat gap, the clock going back), asks again, and the vehicle gets ready again
-        v.telemetry.wait_for(lambda t: t.reboots >= 1 or t.link_drops >= 1, 60.0, "the restart")
-        v.wait_ready(60.0)
+        sent_s = time.monotonic()
+        # ArduCopter SITL answers ACCEPTED and its streams stop (measured: 4.5 s without a position
+        # report while heartbeats went on; whether its clock starts again depends on the build). uavnav
+        # sees the silence or the restart, asks again, and the reports come back
+        deadline = sent_s + 60.0
+        while time.monotonic() < deadline:
+            pos = v.telemetry.position
+            if v.requests.rounds > rounds and pos is not None and pos.received_s > sent_s + 1.0:
+                break
+            time.sleep(0.2)
         got["rounds"] = v.requests.rounds - rounds
-        v.telemetry.wait_for(lambda t: t.reboots >= 1, 10.0, "the fresh clock")
-        got["reboots"] = v.telemetry.reboots
+        pos = v.telemetry.position
+        got["reports_back"] = pos is not None and pos.received_s > sent_s + 1.0
+        v.wait_ready(60.0)
         return got
 
 
 def test_telemetry_is_asked_for_again_after_arducopter_reboots(real_ardupilot: Any) -> None:
     got = real_ardupilot.call(_reboot, real_ardupilot.url)
     assert got["reboot"] == MAV.MAV_RESULT_ACCEPTED
-    assert got["rounds"] >= 1
-    assert got["reboots"] >= 1     # the reports that came back carry the rebooted vehicle's clock
+    assert got["rounds"] >= 1 and got["reports_back"], got
