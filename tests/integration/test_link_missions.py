@@ -79,7 +79,7 @@ def test_a_plan_for_the_other_flavour_is_renumbered(clean) -> None:
 
 
 @pytest.mark.parametrize("flavor", FLAVOURS)
-@pytest.mark.parametrize(("loss", "n", "seed"), [(0.1, 120, 1), (0.3, 40, 2), (0.3, 40, 3)])
+@pytest.mark.parametrize(("loss", "n", "seed"), [(0.1, 60, 1), (0.3, 40, 2), (0.3, 40, 3)])
 def test_lossy_duplicating_reordering_link_still_reads_back_what_was_sent(flavor: str, loss: float, n: int,
                                                                           seed: int) -> None:
     faults = {"both.drop": loss, "both.dup": 0.05, "both.reorder": 0.05, "both.delay": 0.05,

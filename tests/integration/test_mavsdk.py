@@ -55,7 +55,7 @@ async def _fly(url: str, ardupilot: bool) -> list[tuple[int, int]]:
         mission, action, telemetry = MissionRawAsync(system), ActionAsync(system), TelemetryAsync(system)
         for _ in range(100):  # home first: ArduPilot refuses missions before it has one
             health = await telemetry.health()
-            if health.is_global_position_ok and health.is_home_position_ok:
+            if health.is_home_position_ok:
                 break
             await asyncio.sleep(0.1)
         assert health.is_home_position_ok
@@ -80,7 +80,9 @@ async def _fly(url: str, ardupilot: bool) -> list[tuple[int, int]]:
             p = await mission.mission_progress()
             if not progress or progress[-1] != (p.current, p.total):
                 progress.append((p.current, p.total))
-            if p.current == p.total and await mission.is_mission_finished():
+            # the last item reached ends it (ArduPilot's MISSION_CURRENT never says "finished" to
+            # MAVSDK's is_mission_finished, which waited out the whole bound)
+            if p.current == p.total:
                 break
             await asyncio.sleep(0.05)
         return progress
