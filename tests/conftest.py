@@ -67,7 +67,7 @@ def _real(kind: str) -> Iterator[Any]:
 
     path, env = _firmware(kind)
     if path is None:  # reached only through getfixturevalue in a test _needs did not see: skip too
-        pytest.skip(autopilots.skip_reason(env))
+        raise pytest.skip.Exception(autopilots.skip_reason(env), _use_item_location=True)
     if not path.exists():
         pytest.fail(f"{env}={path}: no such file")
     ap = autopilots.ardupilot(path) if kind == "ardupilot" else autopilots.px4(path)
