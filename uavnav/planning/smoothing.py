@@ -27,6 +27,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from uavnav.planning.traversal import Padded, padded, path_blocked, path_is_free, segments_blocked
 
@@ -133,12 +134,34 @@ def smooth_curve(occ: np.ndarray | Padded, control: np.ndarray, step: float = 0.
     return curve, ctrl, path_is_free(occ, curve)
 
 
+@njit(cache=True)
+def _fitting_prefix(curve: np.ndarray, i: int, hi: int, tolerance: float) -> int:
+    """The last j in (i, hi] such that for every j' in i+1..j the samples i..j' stay within
+    ``tolerance`` of the chord i->j' (0 when already i+1 does not): only a prefix counts, so a far
+    chord that happens to fit is not used past a bend."""
+    ax, ay, az = curve[i, 0], curve[i, 1], curve[i, 2]
+    tol2 = tolerance * tolerance
+    for j in range(i + 1, hi + 1):
+        bx, by, bz = curve[j, 0] - ax, curve[j, 1] - ay, curve[j, 2] - az
+        den = max(bx * bx + by * by + bz * bz, 1e-12)
+        for k in range(i + 1, j):
+            rx, ry, rz = curve[k, 0] - ax, curve[k, 1] - ay, curve[k, 2] - az
+            t = min(max((rx * bx + ry * by + rz * bz) / den, 0.0), 1.0)
+            dx, dy, dz = rx - t * bx, ry - t * by, rz - t * bz
+            if dx * dx + dy * dy + dz * dz > tol2:
+                return j - 1
+    return hi
+
+
 def thin(occ: np.ndarray | Padded, curve: np.ndarray, tolerance: float,
          max_lookahead: int = 400) -> np.ndarray:
     """Greedy thinning of dense samples: keep a point only where a straight leg would deviate more than
-    ``tolerance`` (cells) from the samples it skips, or would not be strictly free."""
+    ``tolerance`` (cells) from the samples it skips, or would not be strictly free.
+
+    The deviation test is compiled: vectorised over every candidate at once it built (400, 401, 3)
+    arrays per kept point and took most of a replan's time (docs/planning.md)."""
     occ = padded(occ)
-    curve = np.asarray(curve, dtype=float)
+    curve = np.ascontiguousarray(curve, dtype=float)
     n = len(curve)
     if n <= 2:
         return curve.copy()
@@ -146,25 +169,11 @@ def thin(occ: np.ndarray | Padded, curve: np.ndarray, tolerance: float,
     i = 0
     while i < n - 1:
         hi = min(n - 1, i + max_lookahead)
-        cand = np.arange(i + 1, hi + 1)
-        # Deviation of samples i..j from chord i->j, for every candidate j at once.
-        seg = curve[i:hi + 1]
-        a = curve[i]
         best = i + 1
-        b = curve[cand]
-        ab = b - a
-        den = np.maximum((ab * ab).sum(axis=1), 1e-12)
-        rel = seg[None, :, :] - a  # (C, L, 3)
-        tt = np.clip((rel * ab[:, None, :]).sum(axis=2) / den[:, None], 0.0, 1.0)
-        dev = np.linalg.norm(rel - tt[..., None] * ab[:, None, :], axis=2)
-        mask = np.arange(len(seg))[None, :] <= (cand - i)[:, None]
-        max_dev = np.where(mask, dev, 0.0).max(axis=1)
-        ok = max_dev <= tolerance
-        # Only a prefix of candidates counts (a far chord that happens to fit is not used past a bend).
-        first_bad = int(np.argmin(ok)) if not ok.all() else len(ok)
-        if first_bad > 0:
-            js = cand[:first_bad]
-            free = ~segments_blocked(occ, np.repeat(a[None], len(js), 0), curve[js])
+        last = _fitting_prefix(curve, i, hi, float(tolerance))
+        if last > i:
+            js = np.arange(i + 1, last + 1)
+            free = ~segments_blocked(occ, np.repeat(curve[i][None], len(js), 0), curve[js])
             if free.any():
                 best = int(js[np.flatnonzero(free).max()])
         keep.append(best)
