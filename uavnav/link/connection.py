@@ -32,6 +32,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from uavnav.errors import ConfigError, LinkError, LinkTimeout
 from uavnav.link.framing import FrameReader, encode, fast_encodable
+from uavnav.link.pump import PumpedUdp
 from uavnav.link.signing import SignatureVerifier, wall_timestamp
 from uavnav.link.urls import no_answer_hint, pymavlink_url
 from uavnav.mission.mission import Flavour
@@ -158,7 +159,8 @@ class MavConnection:
     """One MAVLink 2 link to one vehicle. Open with :meth:`open`; thread-safe ``send`` and ``subscribe``."""
 
     def __init__(self, transport: Any, url: str, *, source_system: int = GCS_SYSTEM_ID,
-                 source_component: int = GCS_COMPONENT_ID, heartbeat_hz: float = 1.0) -> None:
+                 source_component: int = GCS_COMPONENT_ID, heartbeat_hz: float = 1.0,
+                 pump: bool = False) -> None:
         self.url = url
         self._transport = transport
         # Our own MAVLink 2 encoder/parser: pymavlink would pick v1 unless MAVLINK20 is in the environment.
@@ -190,14 +192,20 @@ class MavConnection:
         self.messages_received = 0
         self._reader = FrameReader(self.mav)
         self._update_wanted()
+        if pump and isinstance(transport, mavutil.mavudp):
+            self._transport = PumpedUdp(transport)   # configured above; from now on only its sender
 
     # ------------------------------------------------------------------ life cycle
     @classmethod
     def open(cls, url: str, *, baud: int = 57600, source_system: int = GCS_SYSTEM_ID,
              source_component: int = GCS_COMPONENT_ID, signing_key: str | bytes | None = None,
              heartbeat_hz: float = 1.0, wait_heartbeat: bool = True, timeout_s: float = 10.0,
-             target_system: int | None = None) -> MavConnection:
+             target_system: int | None = None, pump: bool = False) -> MavConnection:
         """Open ``url``, start the heartbeat and receive threads, and (by default) wait for the vehicle.
+
+        ``pump``: a UDP link's datagrams are received by a child process (:mod:`uavnav.link.pump`), for
+        long sessions whose caller computes while a fast vehicle streams; it adds a hop to each round
+        trip, so one-shot transfers go without.
 
         Raises ``ConfigError`` for a malformed URL, ``LinkError`` when the transport cannot be opened and
         ``LinkTimeout`` (naming the URL) when no vehicle heartbeat arrives within ``timeout_s``.
@@ -210,7 +218,7 @@ class MavConnection:
         except Exception as exc:  # pymavlink raises bare OSError / SerialException / socket.error
             raise LinkError(f"cannot open {url}: {exc}; {no_answer_hint(url)}") from exc
         conn = cls(transport, url, source_system=source_system, source_component=source_component,
-                   heartbeat_hz=heartbeat_hz)
+                   heartbeat_hz=heartbeat_hz, pump=pump)
         if key is not None:
             conn.enable_signing(key)
         conn.start()
@@ -339,13 +347,16 @@ class MavConnection:
         # UDP and TCP: read what the socket has and cut the frames ourselves (framing.py): the
         # transfer's messages skip pymavlink's generic parser, and a TCP read takes every frame that has
         # arrived instead of pymavlink's one read per frame. Serial keeps recv_msg's stream handling.
-        sockets = isinstance(transport, (mavutil.mavudp, mavutil.mavtcp, mavutil.mavtcpin))
+        pumped = isinstance(transport, PumpedUdp)
+        sockets = pumped or isinstance(transport, (mavutil.mavudp, mavutil.mavtcp, mavutil.mavtcpin))
         datagrams = isinstance(transport, mavutil.mavudp)
         reader = self._reader
         next_timer = 0.0
         while not self._stop.is_set():
             try:
-                if sockets or reader.verifier is not None:  # (serial too once signing is on)
+                if pumped:
+                    msgs = [m for d in transport.recv_batch() for m in reader.feed(d, datagram=True) or ()]
+                elif sockets or reader.verifier is not None:  # (serial too once signing is on)
                     data = transport.recv(65536) if sockets else transport.recv()
                     msgs = reader.feed(data, datagram=datagrams) if data else None
                 else:

@@ -571,18 +571,19 @@ class Vehicle:
                 source_system: int = 255, source_component: int = 190,
                 request_capabilities: bool = True,
                 telemetry: Sequence[StreamRequest] | None = TELEMETRY_STREAMS,
-                first_request_wait_s: float = 0.0) -> Vehicle:
+                first_request_wait_s: float = 0.0, pump: bool = False) -> Vehicle:
         """Open ``url`` (pymavlink syntax), wait for the vehicle's HEARTBEAT, ask for its capabilities
         and for ``telemetry`` (None: ask for nothing; see :class:`TelemetryRequests`).
 
         The telemetry requests run on their own thread; connect waits at most ``first_request_wait_s``
         for their first round (by default not at all: an interval set meanwhile through
-        :meth:`command_result` wins over the round's either way). Raises ConfigError (bad URL),
+        :meth:`command_result` wins over the round's either way). ``pump``: see
+        :meth:`MavConnection.open`. Raises ConfigError (bad URL),
         LinkError (cannot open) or LinkTimeout (no vehicle in time).
         """
         conn = MavConnection.open(url, baud=baud, signing_key=signing_key, timeout_s=timeout_s,
                                   target_system=target_system, source_system=source_system,
-                                  source_component=source_component)
+                                  source_component=source_component, pump=pump)
         try:
             vehicle = cls(conn, config=config)
             if request_capabilities:

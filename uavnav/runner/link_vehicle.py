@@ -84,7 +84,9 @@ class LinkVehicle:
     @classmethod
     def connect(cls, url: str, *, speedup: float = 1.0, speed_m_s: float | None = None,
                 timeout_s: float = 10.0, **kw: Any) -> LinkVehicle:
-        return cls(Vehicle.connect(url, timeout_s=timeout_s), speedup=speedup, speed_m_s=speed_m_s, **kw)
+        # the loop computes while the vehicle streams: its receive thread must not wait on it (pump.py)
+        return cls(Vehicle.connect(url, timeout_s=timeout_s, pump=True), speedup=speedup,
+                   speed_m_s=speed_m_s, **kw)
 
     # -- receive thread ------------------------------------------------------------------------------
     def _on(self, msg: Any, sysid: int) -> None:

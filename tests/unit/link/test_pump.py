@@ -1,0 +1,125 @@
+"""The receive pump (uavnav.link.pump): same messages and answers as a plain UDP link, a receive thread
+that keeps up while the caller computes, and no process left behind."""
+
+from __future__ import annotations
+
+import os
+import socket
+import subprocess
+import sys
+import textwrap
+import threading
+import time
+
+import pytest
+from pymavlink import mavutil
+from pymavlink.dialects.v20 import ardupilotmega as mav
+
+from tests.unit.link.test_connection import Peer
+from uavnav.link.connection import MavConnection
+
+
+@pytest.fixture
+def peer():
+    p = Peer()
+    yield p
+    p.close()
+
+
+def _free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    # a zombie is gone for our purposes (reaped by Popen.wait in close)
+    with open(f"/proc/{pid}/stat") as f:
+        return f.read().rsplit(")", 1)[1].split()[0] != "Z"
+
+
+def test_a_pumped_udpout_link_works_as_a_plain_one(peer: Peer) -> None:
+    with MavConnection.open(peer.url, pump=True, timeout_s=5.0) as conn:
+        assert conn.identity is not None and conn.identity.system_id == 1
+        pid = conn._transport.pid
+        assert _alive(pid)
+    assert not _alive(pid)
+
+
+def test_a_pumped_udpin_link_answers_the_peer_it_heard() -> None:
+    port = _free_udp_port()
+    conn = MavConnection.open(f"udpin:127.0.0.1:{port}", wait_heartbeat=False, pump=True)
+    vehicle = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=1, source_component=1)
+    vehicle.mav = mav.MAVLink(vehicle, srcSystem=1, srcComponent=1)
+    vehicle.first_byte = False
+    pid = conn._transport.pid
+    try:
+        stop = threading.Event()
+
+        def beat() -> None:
+            while not stop.wait(0.05):
+                vehicle.mav.heartbeat_send(mav.MAV_TYPE_QUADROTOR, mav.MAV_AUTOPILOT_PX4, 0, 0, 3)
+
+        beater = threading.Thread(target=beat, daemon=True)
+        beater.start()
+        try:
+            assert conn.wait_vehicle(5.0).system_id == 1
+        finally:
+            stop.set()
+            beater.join(2)
+        # udpin learns its peer from what it receives: through the pump, our heartbeats still go back
+        hb = vehicle.recv_match(type="HEARTBEAT", blocking=True, timeout=3.0)
+        assert hb is not None and hb.get_srcSystem() == 255
+    finally:
+        conn.close()
+        vehicle.close()
+    assert not _alive(pid)
+
+
+_BLASTER = textwrap.dedent("""
+    import socket, sys, time
+    from pymavlink.dialects.v20 import ardupilotmega as mav
+    port, n, rate = int(sys.argv[1]), int(sys.argv[2]), float(sys.argv[3])
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    m = mav.MAVLink(None, srcSystem=1, srcComponent=1)
+    frames = [m.system_time_encode(i, 0).pack(m) for i in range(n)]
+    print("go", flush=True)
+    t0 = time.monotonic()
+    for i, frame in enumerate(frames):
+        s.sendto(frame, ("127.0.0.1", port))
+        delay = t0 + (i + 1) / rate - time.monotonic()
+        if delay > 0:
+            time.sleep(delay)
+""")
+
+
+@pytest.mark.parametrize("pump", [True, False] if os.environ.get("UAVNAV_PUMP_AB") else [True])
+def test_the_receive_thread_keeps_up_while_the_caller_computes(pump: bool) -> None:
+    """2,000 datagrams/s for 1.5 s at a link whose caller spins in pure Python meanwhile: the pump's
+    receive thread has handled >= 90 % of them when the spin ends (3,000 and 2,993 of 3,000 at load 5.5;
+    a plain UDP link 2,286 and 2,155, ``UAVNAV_PUMP_AB=1`` runs it too, and it fails this test: each
+    recvfrom hands the GIL back to the caller and waits for it again)."""
+    port = _free_udp_port()
+    conn = MavConnection.open(f"udpin:127.0.0.1:{port}", wait_heartbeat=False, pump=pump)
+    got: list = []
+    conn.subscribe(got.append, ["SYSTEM_TIME"])
+    n, rate = 3000, 2000.0
+    blaster = subprocess.Popen([sys.executable, "-c", _BLASTER, str(port), str(n), str(rate)],
+                               stdout=subprocess.PIPE, text=True)
+    try:
+        assert blaster.stdout.readline().strip() == "go"
+        t0 = time.monotonic()
+        x = 0
+        while time.monotonic() - t0 < n / rate:
+            for i in range(20000):
+                x += i
+        sent_by_now = min(n, (time.monotonic() - t0) * rate)
+        handled = len(got)
+    finally:
+        blaster.wait(10)
+        conn.close()
+    assert handled >= 0.9 * sent_by_now, f"{handled} of ~{sent_by_now:.0f} handled during the spin"
