@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
+from numba import njit
 
 from uavnav.errors import ConfigError
 from uavnav.world.grid import GridSpec
@@ -64,6 +65,25 @@ def _ball_offsets(reach_cells: int) -> np.ndarray:
     return out
 
 
+@njit(cache=True)
+def _cells_within(centre: np.ndarray, offsets: np.ndarray, size: np.ndarray, cell_m: float,
+                  pos: np.ndarray, r2: float) -> np.ndarray:
+    """The cells ``centre + offsets`` inside the grid whose centre is within sqrt(r2) of ``pos``, in
+    the offsets' order. Compiled: the loop senses once per track point, and the vectorised version
+    (bounds, centres, distances of ~30,000 offsets) was the largest part of a step."""
+    out = np.empty_like(offsets)
+    n = 0
+    for k in range(offsets.shape[0]):
+        x, y, z = centre[0] + offsets[k, 0], centre[1] + offsets[k, 1], centre[2] + offsets[k, 2]
+        if x < 0 or y < 0 or z < 0 or x >= size[0] or y >= size[1] or z >= size[2]:
+            continue
+        dx, dy, dz = x * cell_m - pos[0], y * cell_m - pos[1], z * cell_m - pos[2]
+        if dx * dx + dy * dy + dz * dz <= r2:
+            out[n, 0], out[n, 1], out[n, 2] = x, y, z
+            n += 1
+    return out[:n]
+
+
 @dataclass(frozen=True)
 class SensorModel:
     """Range sensor: ``radius_m``, target position noise ``noise_sigma_m``, detection probability."""
@@ -88,10 +108,8 @@ class SensorModel:
         """(N, 3) grid cells whose centre is within ``radius_m`` of ``pos_enu_m``."""
         pos = np.asarray(pos_enu_m, dtype=float)
         reach = int(np.ceil(self.radius_m / grid.cell_size_m)) + 1
-        cells = grid.enu_to_cell(pos) + _ball_offsets(reach)
-        cells = cells[grid.in_bounds(cells)]
-        d2 = ((grid.cell_to_enu(cells) - pos) ** 2).sum(axis=1)
-        return cells[d2 <= self.radius_m**2]
+        return _cells_within(grid.enu_to_cell(pos), _ball_offsets(reach), np.array(grid.size_cells),
+                             float(grid.cell_size_m), pos, float(self.radius_m) ** 2)
 
     def sense(self, world: World, pos_enu_m: np.ndarray, rng: np.random.Generator) -> Observation:
         """Observe ``world`` now from ``pos_enu_m``."""
