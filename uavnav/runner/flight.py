@@ -11,6 +11,7 @@ then (:meth:`Flight.start_point`); :meth:`Flight.lead_in` joins the new path to 
 from __future__ import annotations
 
 import dataclasses
+import threading
 
 import numpy as np
 
@@ -41,6 +42,9 @@ class Flight:
 
     def __init__(self, ctx: RunContext, state: RunState) -> None:
         self.ctx, self.s = ctx, state
+        # held while the loop commands the vehicle, so the watchdog's brake (runner.watchdog) never
+        # lands between an upload and its start, or between two parts of a reposition
+        self.command_lock = threading.RLock()
 
     # -- the frame ---------------------------------------------------------------------------------
     def anchor(self, tel: Telemetry) -> None:
@@ -92,10 +96,11 @@ class Flight:
     # -- GUIDED and braking --------------------------------------------------------------------------
     def goto(self, enu: np.ndarray) -> None:
         assert self.s.origin is not None
-        self.s.flight.guided_enu_m = np.asarray(enu, dtype=float).copy()
-        lat, lon, _ = self.s.origin.to_geodetic(np.asarray(enu, dtype=float))
-        self.ctx.vehicle.goto(float(lat), float(lon), float(enu[2]))
-        self.s.stats.repositions += 1
+        with self.command_lock:
+            self.s.flight.guided_enu_m = np.asarray(enu, dtype=float).copy()
+            lat, lon, _ = self.s.origin.to_geodetic(np.asarray(enu, dtype=float))
+            self.ctx.vehicle.goto(float(lat), float(lon), float(enu[2]))
+            self.s.stats.repositions += 1
 
     def stop_point(self, lag_s: float | None = None, *, physical: bool = False,
                    state: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
@@ -243,6 +248,10 @@ class Flight:
 
     def fly_mission(self, path_enu_m: np.ndarray) -> FlightMode:
         """Upload and start a mission along the path (climbs split, holds at tight corners)."""
+        with self.command_lock:
+            return self._fly_mission(path_enu_m)
+
+    def _fly_mission(self, path_enu_m: np.ndarray) -> FlightMode:
         ctx, s = self.ctx, self.s
         assert s.origin is not None
         flown = densify_climbs(path_enu_m, ctx.opt.carrot_v_m)

@@ -41,6 +41,7 @@ from uavnav.runner.search_phase import SearchPhase
 from uavnav.runner.sensing import Senses
 from uavnav.runner.state import Progress, RunResult, RunState
 from uavnav.runner.vehicle import VehicleIO
+from uavnav.runner.watchdog import Watchdog
 from uavnav.world import Scenario
 
 log = logging.getLogger(__name__)
@@ -62,6 +63,7 @@ class SearchAndCapture:
         self.senses = Senses(self.ctx, self.state, self.flight)
         self.search = SearchPhase(self.ctx, self.state, self.flight)
         self.pursuit = PursuitPhase(self.ctx, self.state, self.flight, self.search)
+        self.watchdog = Watchdog(self.ctx, self.state, self.flight)
         self.progress = progress
         self._wall0 = time.perf_counter()
 
@@ -84,7 +86,10 @@ class SearchAndCapture:
         commands ``on_abort`` (hold, RTL, land) and says what was done."""
         s = self.state
         try:
-            status, message = self._run()
+            try:
+                status, message = self._run()
+            finally:
+                self.watchdog.stop()
         except KeyboardInterrupt:
             status, message = RunStatus.INTERRUPTED, f"interrupted at t = {s.t:.1f} s"
             s.event("interrupted", message)
@@ -146,6 +151,8 @@ class SearchAndCapture:
         self._wait_altitude(ctx.uav.takeoff_alt_m * 0.9)
         s.search.points = self.search.lawnmower()
         self.search.start()
+        self.watchdog.stepped()
+        self.watchdog.start()
         budget = ctx.scenario.time_budget_s
         targets = {g.id for g in ctx.world.targets}
         last_step = -math.inf
@@ -175,11 +182,14 @@ class SearchAndCapture:
     def _step(self) -> None:
         """sense → track → one step of the phase."""
         s = self.state
+        braked = self.watchdog.stepped()
         obs, _ = self.senses.sense()
         new = self.senses.take_new_cells()
         conf = self.senses.track(obs)
         if np.linalg.norm(s.pos - s.moved_from) > self.opt.stall_move_m or s.phase != Phase.SEARCH:
             s.moved_from, s.moved_t = s.pos.copy(), s.t
+        if braked is not None:
+            self._after_watchdog(braked)
         if s.phase == Phase.SEARCH:
             self.search.pass_lanes()
             target = self.pursuit.choose_target(conf)
@@ -190,6 +200,17 @@ class SearchAndCapture:
         elif s.phase == Phase.PURSUE and s.pursuit is not None:
             self.pursuit.step(new)
         self._report_progress()
+
+    def _after_watchdog(self, braked: tuple[float, float]) -> None:
+        """The watchdog braked the vehicle off its mission: plan again from where it stops."""
+        s = self.state
+        s.stats.watchdog_brakes += 1
+        s.event("watchdog", f"no loop step for {braked[1]:.1f} s of flight: braked at t = {braked[0]:.1f} s; "
+                "planning again")
+        if s.phase == Phase.SEARCH and s.search.active:
+            self.search.start()
+        elif s.phase == Phase.PURSUE and s.pursuit is not None:
+            self.pursuit.resume()
 
     def _wait_altitude(self, alt_m: float) -> None:
         s = self.state

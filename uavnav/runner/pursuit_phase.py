@@ -141,6 +141,13 @@ class PursuitPhase:
             return "path flown, target not reached"
         return None
 
+    def resume(self) -> None:
+        """After a brake the loop did not command (runner.watchdog): the path is gone; the next step
+        plans anew (after the replan interval) or closes in again."""
+        pu = self.s.pursuit
+        assert pu is not None
+        pu.path, pu.mode, pu.last_goto_enu_m = None, FlightMode.NONE, None
+
     def line_of_sight(self, aim: np.ndarray) -> bool:
         """Straight flight to the aim point is safe (margins.Margins.straight_flight_is_clear), judged
         with the line the UAV would brake along from the next step on.

@@ -92,6 +92,7 @@ class Stats:
     upload_wall_s: float = 0.0
     upload_world_s: float = 0.0       # world time the uploads took (measured, or modelled in lockstep)
     repositions: int = 0
+    watchdog_brakes: int = 0          # brakes by the watchdog: the loop fell silent during a mission
     planned_length_m: float = 0.0
     fro_appeared: int = 0
     planned_turns: int = 0

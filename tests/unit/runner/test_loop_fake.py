@@ -459,3 +459,51 @@ def test_a_broken_margin_is_an_unsafe_run_with_its_closest_approach() -> None:
     rep = build_report(res, scenario_name=sc.name, source=sc.source, seed=sc.seed, algorithm="hgso",
                        vehicle={"url": "fake"})
     assert rep["exit_code"] == 1 and rep["totals"]["min_obstacle_distance_m"] == 0.0
+
+
+class _FreeRunning(FakeVehicle):
+    """The fake on its own clock, as a real vehicle: the world does not wait for the loop."""
+
+    @property
+    def lockstep(self) -> bool:
+        return False
+
+
+def _run_with_a_hung_step(options: RunOptions):
+    """The small scenario on the free-running fake, with one step that takes 12 s of flight (a starved
+    machine) while a sweep mission is flown; -> (result, metres flown during that step)."""
+    import time
+
+    sc = small_scenario([{"id": "s", "kind": "static", "cell": [26, 24, 2]}])
+    v = _vehicle(sc, _FreeRunning)
+    run = SearchAndCapture(sc, v, options)
+    sense, hung = run.senses.sense, {}
+
+    def slow_sense():
+        if not hung and run.state.t > 6.0 and v.mode == "AUTO":
+            hung["from"] = v.pos.copy()
+            for _ in range(48):           # 12 s of world time over >= 0.24 s of wall time
+                v.spend(v.dt)
+                time.sleep(0.005)
+            hung["to"] = v.pos.copy()
+        return sense()
+
+    run.senses.sense = slow_sense
+    res = run.run()
+    assert hung, "the sweep never flew a mission"
+    return res, float(np.linalg.norm(hung["to"][:2] - hung["from"][:2]))
+
+
+def test_the_watchdog_brakes_a_mission_the_loop_stopped_watching() -> None:
+    # braked ~2 s into the silence, not flown on 96 m; the next step plans the sweep again from there
+    res, flown = _run_with_a_hung_step(RunOptions())
+    assert flown < 8.0 * (RunOptions().watchdog_s + 1.5), flown
+    assert res.stats["watchdog_brakes"] == 1
+    assert [e for e in res.events if e[1] == "watchdog"]
+    assert res.status == "completed", res.message
+
+
+def test_without_the_watchdog_the_vehicle_flies_on_through_the_silence() -> None:
+    # the same run with the watchdog off: the test above measures the watchdog, not the fake
+    _, flown = _run_with_a_hung_step(RunOptions(watchdog_s=0.0))
+    assert flown > 8.0 * (RunOptions().watchdog_s + 1.5), flown
