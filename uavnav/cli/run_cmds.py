@@ -147,7 +147,7 @@ def _terminate(signum: int, frame: object) -> None:
 
 def _fmt(x: Any, nd: int = 1, unit: str = "") -> str:
     if x is None:
-        return "-"
+        return "n/a" if unit else "-"     # no value, and no unit after it
     return f"{x:.{nd}f}{unit}"
 
 
@@ -165,14 +165,16 @@ def summary_lines(rep: dict[str, Any], out_dir: Path) -> tuple[list[list[str]], 
     tot = rep.get("totals") or {}
     if tot:
         margin = tot["safety_margin_m"]
-        lines.append(f"flown {_fmt(tot['path_length_m'], 0)} m, {tot['plans']} plans, "
-                     f"{tot['replans']} replans, {tot['uploads']} uploads")
-        lines.append(f"closest approach {_fmt(tot['min_obstacle_distance_m'], 2)} m to a static obstacle, "
-                     f"{_fmt(tot['min_known_obstacle_distance_m'], 2)} m to one known >= "
-                     f"{tot['known_react_s']:g} s, {_fmt(tot['min_dynamic_obstacle_distance_m'], 2)} m to a "
-                     f"moving one (safety margin {margin:g} m)")
-        lines.append(f"tracker RMSE {_fmt(tot['tracker_rmse_m'], 2)} m, OSPA {_fmt(tot['ospa_mean_m'], 2)} m "
-                     f"(sensor sigma {tot['sensor_sigma_m']:g} m)")
+        brakes = tot.get("watchdog_brakes") or 0
+        lines.append(f"flown {_fmt(tot['path_length_m'], 0, ' m')}, {tot['plans']} plans, "
+                     f"{tot['replans']} replans, {tot['uploads']} uploads"
+                     + (f", {brakes} watchdog brakes" if brakes else ""))
+        near = {k: _fmt(tot[f"min_{k}obstacle_distance_m"], 2, " m") for k in ("", "known_", "dynamic_")}
+        lines.append(f"closest approach {near['']} to a static obstacle, {near['known_']} to one known >= "
+                     f"{tot['known_react_s']:g} s, {near['dynamic_']} to a moving one "
+                     f"(safety margin {margin:g} m)")
+        lines.append(f"tracker RMSE {_fmt(tot['tracker_rmse_m'], 2, ' m')}, "
+                     f"OSPA {_fmt(tot['ospa_mean_m'], 2, ' m')} (sensor sigma {tot['sensor_sigma_m']:g} m)")
     if rep.get("sim_time_s") is not None and rep.get("wall_time_s"):
         lines.append(f"world time {_fmt(rep['sim_time_s'])} s in {_fmt(rep['wall_time_s'])} s of wall time "
                      f"({_fmt(rep.get('speedup'))}x)")

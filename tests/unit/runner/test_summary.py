@@ -47,3 +47,11 @@ def test_piped_the_summary_is_one_unwrapped_line_per_item(capsys) -> None:
     header = next(line for line in out if line.startswith("target"))
     t1 = next(line for line in out if line.startswith("T1"))
     assert header.index("time [s]") == t1.index("297.9")   # aligned columns
+
+
+def test_a_run_without_a_scored_track_says_n_a_not_a_dash_with_a_unit() -> None:
+    rep = {**REPORT, "totals": {**REPORT["totals"], "tracker_rmse_m": None, "ospa_mean_m": None,
+                                "watchdog_brakes": 2}}
+    _, lines = summary_lines(rep, Path("out"))
+    assert "tracker RMSE n/a, OSPA n/a (sensor sigma 0.5 m)" in lines
+    assert lines[2].endswith("28 uploads, 2 watchdog brakes")
