@@ -48,7 +48,7 @@ class LinkVehicle:
 
     def __init__(self, vehicle: Vehicle, *, speedup: float = 1.0, speed_m_s: float | None = None,
                  heartbeat_timeout_s: float = 3.0, position_rate_hz: float = 10.0,
-                 ready_timeout_s: float = 30.0, quiet_streams: bool = True, lockstep: bool = False,
+                 ready_timeout_s: float = 120.0, quiet_streams: bool = True, lockstep: bool = False,
                  lockstep_step_s: float = 0.25, peer_alive: Callable[[], bool] | None = None) -> None:
         self.v = vehicle
         self._speedup = 1.0 if lockstep else float(speedup)
@@ -58,6 +58,8 @@ class LinkVehicle:
         self._peer_alive = peer_alive          # e.g. "the bundled mock's process still runs"
         self.speed_m_s = speed_m_s
         self.heartbeat_timeout_s = heartbeat_timeout_s
+        # wall seconds for a GPS fix, a home and the pre-arm checks: a receiver's cold start takes
+        # 30-60 s outdoors, and the real PX4 SITL at speed-up 10 on a loaded machine missed 30 s
         self.ready_timeout_s = ready_timeout_s
         self.takeoff_retry_s = 0.5
         self._cond = threading.Condition()
