@@ -18,6 +18,7 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import logging
+import os
 import re
 import select
 import socket
@@ -192,7 +193,7 @@ class MavConnection:
         self.messages_received = 0
         self._reader = FrameReader(self.mav)
         self._update_wanted()
-        if pump and isinstance(transport, mavutil.mavudp):
+        if pump and isinstance(transport, mavutil.mavudp) and os.name == "posix":   # (pass_fds)
             self._transport = PumpedUdp(transport)   # configured above; from now on only its sender
 
     # ------------------------------------------------------------------ life cycle
