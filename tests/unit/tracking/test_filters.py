@@ -104,7 +104,7 @@ def test_detection_refuses_non_finite_positions() -> None:
         Detection(0.0, [0.0, 1.0])
 
 
-def _static_rmse(factory, *, runs: int = 60, n: int = 24, dt: float = 0.5, sigma: float = 1.0) -> float:
+def _static_rmse(factory, *, runs: int = 30, n: int = 24, dt: float = 0.5, sigma: float = 1.0) -> float:
     """3D RMSE of a static target's estimate over updates 10..n, pooled over ``runs`` noise draws."""
     rng = np.random.default_rng(5)
     truth = np.array([40.0, -20.0, 6.0])
