@@ -32,7 +32,8 @@ from uavnav.world.targets import Target, make_target
 if TYPE_CHECKING:
     from uavnav.world.scenario import Scenario
 
-KEEP_OUT_CELLS = 2          # generated obstacles stay this many cells (Chebyshev) away from start/targets
+KEEP_OUT_CELLS = 2          # generated obstacles stay this many cells (Chebyshev) away from the take-off
+                            # column and the targets
 _BUILD_ATTEMPTS = 12        # re-draws when a random map cuts the start off from a target
 
 
@@ -56,10 +57,15 @@ class WorldChange:
 
 
 def keep_out_mask(scenario: Scenario, radius_cells: int = KEEP_OUT_CELLS) -> np.ndarray:
-    """Cells generated obstacles must not cover: around the UAV start, every target place and track."""
+    """Cells generated obstacles must not cover: around the UAV's take-off column (from the ground under
+    the start cell up to the start cell and the take-off altitude: the vehicle climbs straight up there
+    before the runner can steer, so an obstacle beside it is flown past at take-off whatever the
+    planner does), every target place and track."""
     grid = scenario.grid
     mask = grid.empty()
-    pts = [np.array(scenario.uav.start_cell)]
+    sx, sy, sz = scenario.uav.start_cell
+    top = max(int(sz), int(np.floor(scenario.uav.takeoff_alt_m / grid.cell_size_m + 0.5)))
+    pts = [np.array([sx, sy, z]) for z in range(0, top + 1)]
     for t in scenario.targets:
         places = t.places_cells()
         pts.extend(places)

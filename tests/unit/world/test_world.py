@@ -199,3 +199,23 @@ def test_truth_and_pyramid_stay_exact_over_random_steps(seed, dts) -> None:
         assert all(w.static_occupancy[c.cube.slices()].all() for c in present)
         for k, lvl in enumerate(build_pyramid(w.occupancy)):
             np.testing.assert_array_equal(w.pyramid[k], lvl)
+
+
+def test_generated_obstacles_keep_clear_of_the_take_off_column() -> None:
+    # The vehicle climbs straight up from the ground under its start cell before the runner steers:
+    # a cube beside that column (map5 seed 24 once had one in it) breaks the margin at take-off.
+    from uavnav.geo import GeoOrigin
+    from uavnav.world.grid import GridSpec
+    from uavnav.world.scenario import UavSpec
+    from uavnav.world.state import KEEP_OUT_CELLS
+
+    s = small_scenario(grid=GridSpec((12, 12, 10), 2.0, GeoOrigin(0.0, 0.0, 0.0)),
+                       uav=UavSpec(start_cell=(2, 2, 3), speed_m_s=8.0, takeoff_alt_m=12.0),
+                       obstacles=ObstacleSpec(density=DensitySpec(0.3, block_size_cells=(1, 3)),
+                                              fro=FroSpec(fraction=0.06)))
+    k = KEEP_OUT_CELLS
+    for seed in range(4):
+        w = s.build_world(seed)
+        # x, y within k cells of the column, from the ground to k cells above the take-off cell (6)
+        assert not w.static_all[:2 + k + 1, :2 + k + 1, :6 + k + 1].any(), seed
+        assert w.static_all.mean() > 0.25
