@@ -26,9 +26,8 @@ from uavnav.runner.kinematics import (
     corner_holds,
     cumulative_length_m,
     densify_climbs,
-    handover_lead_in,
+    rest_at_target,
     stop_lead_in,
-    stops_at_target,
 )
 from uavnav.runner.options import FlightMode
 from uavnav.runner.pathing import PlannedPath, path_ahead
@@ -100,8 +99,8 @@ class Flight:
     def stop_point(self, lag_s: float | None = None, *, physical: bool = False,
                    state: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
         """Where the vehicle comes to rest if it brakes ``lag_s`` after the last report (default: one
-        report interval, the age of a report plus the command's way back), along its velocity; or the
-        GUIDED target it is flying straight at, if it can stop there (kinematics.stops_at_target).
+        report interval, the age of a report plus the command's way back), along its velocity; or, flying
+        straight at its GUIDED target, on that target or just past it (kinematics.rest_at_target).
 
         With ``physical`` it is that point even behind a known obstacle (for checks of the line); else
         a plan starts where the vehicle is then (it will fly that far anyway).
@@ -112,8 +111,9 @@ class Flight:
         if float(np.linalg.norm(v)) < opt.rest_speed_m_s:
             return pos.copy()
         g = self.s.flight.guided_enu_m
-        if g is not None and stops_at_target(pos, v, g, opt.brake_accel_m_s2, opt.guided_straight_deg):
-            return g.copy()
+        rest = None if g is None else rest_at_target(pos, v, g, opt.brake_accel_m_s2, opt.guided_straight_deg)
+        if rest is not None:
+            return rest
         stop = braking_stop(pos, v, lag, opt.brake_accel_m_s2, self.ctx.grid, opt.min_goal_alt_m)
         if not physical and not segment_is_free(self.ctx.known.occupancy, self.ctx.grid, pos, stop):
             return pos.copy()
@@ -132,7 +132,7 @@ class Flight:
         """
         stop = self.stop_point(state=self.newest())
         self.goto(stop)
-        self.s.flight.handover = None
+        self.s.flight.handover = False
         return stop
 
     def expected_plan_latency_s(self, items: int) -> float:
@@ -190,32 +190,34 @@ class Flight:
             if not self.ctx.margins.legs_keep_margin(np.vstack([here, start])):
                 return self.brake()
         self.goto(start)
-        self.s.flight.handover = (ahead, cum, d)
+        self.s.flight.handover = True
         return start
 
     def lead_in(self, occ: np.ndarray, stop: np.ndarray, path: PlannedPath,
                 here: np.ndarray | None = None) -> PlannedPath:
-        """The new path flown from ``here`` (default: the newest report): along the old path after a
-        hand-over (kinematics.handover_lead_in), else through the stop point (kinematics.stop_lead_in)."""
+        """The new path flown from ``here`` (default: the newest report) through the stop point, or after
+        a hand-over through the start it flies to (kinematics.stop_lead_in)."""
         if not path.reached:
             return path
         if here is None:
             here = self.newest()[0]
-        handover, self.s.flight.handover = self.s.flight.handover, None
-        if handover is None:
-            return stop_lead_in(occ, self.ctx.grid, here, stop, path, self.ctx.opt.lead_in_straight_deg)
-        ahead, cum, d = handover
-        led = handover_lead_in(here, ahead, cum, d, path)
-        # The hand-over trusts that the vehicle is on the old path, whose legs were checked. Where it
-        # is not (it flew something else while the plan took long: the real PX4 was 70 m off it once,
-        # and the lead-in cut the corner of a known building), the legs from here to the new path are
-        # checked now, and if they do not keep the margin it brakes and the caller plans again.
+        handover, self.s.flight.handover = self.s.flight.handover, False
+        led = stop_lead_in(occ, self.ctx.grid, here, stop, path, self.ctx.opt.lead_in_straight_deg)
+        if not handover:
+            return led
+        # After a hand-over the vehicle flies GUIDED straight to the start (start_point checked that
+        # line), so the mission goes on from there: led back along the old path's corners instead, it
+        # turned sharply at speed for a vertex within its braking distance and overshot it into the
+        # margin (map5 seed 4: 0.45 m). Where it is off that line (it flew something else while the
+        # plan took long: the real PX4 was 70 m off once, and a lead-in cut the corner of a known
+        # building), the legs from here to the new path are checked, and if they do not keep the
+        # margin it brakes and the caller plans again.
         n_lead = len(led.path_enu_m) - len(path.path_enu_m) + 1
         if n_lead >= 2 and not self.ctx.margins.legs_keep_margin(led.path_enu_m[:n_lead + 1]):
             self.brake()
             return dataclasses.replace(path, reached=False,
-                                       message="the vehicle is off the old path and the way back to "
-                                               "the new one is not clear; braking")
+                                       message="the vehicle is off the line to the start and the way to "
+                                               "the new path is not clear; braking")
         return led
 
     def count_plan(self, path: PlannedPath) -> None:

@@ -38,19 +38,27 @@ def clip_to_grid(p_enu_m: np.ndarray, grid: GridSpec, min_alt_m: float = 1.0) ->
     return g
 
 
-def stops_at_target(pos_enu_m: np.ndarray, vel_enu_m_s: np.ndarray, target_enu_m: np.ndarray,
-                    accel_m_s2: float, straight_deg: float = 5.0) -> bool:
-    """Does a vehicle flying GUIDED at ``target`` come to rest there? Yes when it is there, or flying
-    straight at it (within ``straight_deg``) from at least 0.9 × its braking distance (that command is
-    under way: no lag). Not when the target is off its heading: the autopilot then spends part of its
-    acceleration limit on turning (the mock, like a position controller, serves the cross-track part
-    first)."""
+def rest_at_target(pos_enu_m: np.ndarray, vel_enu_m_s: np.ndarray, target_enu_m: np.ndarray,
+                   accel_m_s2: float, straight_deg: float = 5.0) -> np.ndarray | None:
+    """Where a vehicle flying GUIDED at ``target`` comes to rest, or None when the target is off its
+    heading (more than ``straight_deg``: the autopilot then spends part of its acceleration limit on
+    turning, the mock, like a position controller, serving the cross-track part first).
+
+    Flying straight at it, it is braking to it already (the command is under way: no lag): it stops
+    on the target from at least its braking distance v² / 2a, and nearer it overshoots to that
+    distance along the line. A new stop point with the lag of a new command is farther on still: after
+    a capture beside a cube that lag put the stop point 0.6 m from the cube (map5 seed 5).
+    """
     v = np.asarray(vel_enu_m_s, dtype=float)
+    target = np.asarray(target_enu_m, dtype=float)
     speed = float(np.linalg.norm(v))
-    d = np.asarray(target_enu_m, dtype=float) - pos_enu_m
+    d = target - pos_enu_m
     dist = float(np.linalg.norm(d))
-    return dist < 0.05 or (float(d @ v) >= math.cos(math.radians(straight_deg)) * dist * speed and
-                           dist >= 0.9 * braking_distance_m(speed, 0.0, accel_m_s2))
+    if dist < 0.05:
+        return target.copy()
+    if float(d @ v) < math.cos(math.radians(straight_deg)) * dist * speed:
+        return None
+    return pos_enu_m + d / dist * max(dist, braking_distance_m(speed, 0.0, accel_m_s2))
 
 
 def braking_stop(pos_enu_m: np.ndarray, vel_enu_m_s: np.ndarray, lag_s: float, accel_m_s2: float,
@@ -98,20 +106,6 @@ def cumulative_length_m(poly: np.ndarray) -> np.ndarray:
 def _with_points(path: PlannedPath, pts: np.ndarray) -> PlannedPath:
     length = float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
     return dataclasses.replace(path, path_enu_m=pts, length_m=length)
-
-
-def handover_lead_in(here_enu_m: np.ndarray, ahead: np.ndarray, cum: np.ndarray, start_s_m: float,
-                     path: PlannedPath) -> PlannedPath:
-    """A path planned from a point ``start_s_m`` along the old path ``ahead``, flown from where the
-    vehicle is now: along the old path to that start, forward or (if it got further than expected)
-    back, then the new path. Every leg of the old path was checked when it was planned."""
-    here = np.asarray(here_enu_m, dtype=float)
-    seg = ahead[1:] - ahead[:-1]
-    u = np.clip(((here - ahead[:-1]) * seg).sum(1) / np.maximum((seg**2).sum(1), 1e-12), 0, 1)
-    k = int(np.argmin(np.linalg.norm(ahead[:-1] + u[:, None] * seg - here, axis=1)))
-    s_here = cum[k] + u[k] * (cum[k + 1] - cum[k])
-    pts = dedupe_points(np.vstack([here, arc_points(ahead, cum, s_here, start_s_m), path.path_enu_m]))
-    return _with_points(path, pts)
 
 
 def stop_lead_in(occ: np.ndarray, grid: GridSpec, here_enu_m: np.ndarray, stop_enu_m: np.ndarray,

@@ -121,7 +121,7 @@ class FlightState:
     """What was last commanded and how long commands take (measured as they go)."""
 
     guided_enu_m: np.ndarray | None = None                 # the last GUIDED target, while it is flown
-    handover: tuple[np.ndarray, np.ndarray, float] | None = None   # see flight.Flight.start_point
+    handover: bool = False          # flying on to a hand-over start (flight.Flight.start_point)
     mission_end_enu_m: np.ndarray | None = None
     plan_s_ema: float = 0.5                    # world seconds a plan takes (runner.latency)
     upload_s_per_item: float = 0.02            # world seconds per uploaded item; refined by every upload

@@ -19,9 +19,8 @@ from uavnav.runner.kinematics import (
     corner_holds,
     cumulative_length_m,
     densify_climbs,
-    handover_lead_in,
+    rest_at_target,
     stop_lead_in,
-    stops_at_target,
 )
 from uavnav.runner.pathing import PlannedPath
 from uavnav.world.grid import GridSpec
@@ -44,12 +43,16 @@ def test_braking_distance_is_lag_flight_plus_v2_over_2a() -> None:
     assert low[0] < GRID.extent_m[0] - 1.5 and low[2] == pytest.approx(1.0)
 
 
-def test_a_guided_target_is_the_stop_point_only_straight_ahead_and_beyond_the_braking_distance() -> None:
+def test_flying_straight_at_a_guided_target_it_comes_to_rest_on_it_or_just_past_it() -> None:
     pos, v = np.array([10.0, 10.0, 12.0]), np.array([5.0, 0.0, 0.0])        # brakes in 5 m
-    assert stops_at_target(pos, v, pos + np.array([20.0, 0.0, 0.0]), 2.5)
-    assert not stops_at_target(pos, v, pos + np.array([4.0, 0.0, 0.0]), 2.5)   # nearer than it can stop
-    assert not stops_at_target(pos, v, pos + np.array([11.0, 2.0, 0.0]), 2.5)   # 10° off its heading
-    assert stops_at_target(pos, v, pos + np.array([0.01, 0.0, 0.0]), 2.5)   # already there
+    far = pos + np.array([20.0, 0.0, 0.0])
+    assert rest_at_target(pos, v, far, 2.5) == pytest.approx(far)
+    # nearer than it can stop: 5 m on (already braking to it, so no lag), not 5 m + v·lag
+    near = rest_at_target(pos, v, pos + np.array([4.0, 0.0, 0.0]), 2.5)
+    assert near == pytest.approx(pos + np.array([5.0, 0.0, 0.0]))
+    assert rest_at_target(pos, v, pos + np.array([11.0, 2.0, 0.0]), 2.5) is None   # 10° off its heading
+    there = pos + np.array([0.01, 0.0, 0.0])
+    assert rest_at_target(pos, v, there, 2.5) == pytest.approx(there)
 
 
 @settings(max_examples=50, deadline=None)
@@ -79,17 +82,11 @@ def test_the_stop_lead_in_drops_a_stop_vertex_that_is_straight_on() -> None:
     assert len(blocked.path_enu_m) == 3
 
 
-def test_the_handover_lead_in_follows_the_old_path_forward_or_back() -> None:
+def test_arc_points_walk_a_polyline_forward_or_back() -> None:
     old = np.array([[20.0, 20.0, 12.0], [60.0, 20.0, 12.0], [60.0, 90.0, 12.0]])
     cum = cumulative_length_m(old)
     assert cum.tolist() == [0.0, 40.0, 110.0]
-    start = arc_points(old, cum, 42.8, 42.8)[-1]
-    assert start == pytest.approx([60.0, 22.8, 12.0])
-    new = _path([start, start + np.array([-20.0, 10.0, 0.0])])
-    fwd = handover_lead_in(np.array([45.0, 20.0, 12.0]), old, cum, 42.8, new).path_enu_m
-    assert fwd[:3] == pytest.approx(np.array([[45.0, 20.0, 12.0], [60.0, 20.0, 12.0], start]))
-    back = handover_lead_in(np.array([60.0, 30.0, 12.0]), old, cum, 42.8, new).path_enu_m
-    assert back[:2] == pytest.approx(np.array([[60.0, 30.0, 12.0], start]))
+    assert arc_points(old, cum, 42.8, 42.8)[-1] == pytest.approx([60.0, 22.8, 12.0])
     # arc points backwards pass the vertices in reverse
     assert arc_points(old, cum, 50.0, 30.0) == pytest.approx(
         np.array([[60.0, 30.0, 12.0], [60.0, 20.0, 12.0], [50.0, 20.0, 12.0]]))

@@ -136,9 +136,11 @@ def test_before_planning_it_brakes_and_the_new_path_starts_where_the_vehicle_has
     # braking again it keeps to the point it is braking to while it can stop there (not 6.25 m on)
     run.state.pos, run.state.vel = here, np.array([5.0, 0.0, 0.0])
     assert run.flight.brake() == pytest.approx(stop, abs=1e-3)
-    # a GUIDED target nearer than it can stop at, or off its heading, is not where it stops
-    run.state.flight.guided_enu_m = here + np.array([4.0, 0.0, 0.0])      # 5 m braking at 5 m/s
-    assert run.flight.stop_point() == pytest.approx(here + np.array([6.25, 0.0, 0.0]))
+    # a GUIDED target nearer than it can stop at: it is braking to it already, so it rests 5 m on (the
+    # braking distance at 5 m/s), not 6.25 m (a new command's lag: after a capture by a cube that put
+    # the stop point 0.6 m from it); off its heading the target is not where it stops
+    run.state.flight.guided_enu_m = here + np.array([4.0, 0.0, 0.0])
+    assert run.flight.stop_point() == pytest.approx(here + np.array([5.0, 0.0, 0.0]))
     run.state.flight.guided_enu_m = here + np.array([11.0, 2.0, 0.0])
     assert run.flight.stop_point() == pytest.approx(here + np.array([6.25, 0.0, 0.0]))
     # at rest it stops where it is
@@ -194,10 +196,10 @@ def test_a_target_beside_an_obstacle_is_approached_along_a_planned_path_not_dire
     assert run.pursuit.line_of_sight(np.array([10.0, 40.0, 12.0]))
 
 
-def test_a_replan_far_from_the_block_hands_over_along_the_old_path() -> None:
+def test_a_replan_far_from_the_block_hands_over_to_a_start_along_the_old_path() -> None:
     # flying east at 8 m/s along a path that turns north at x = 60 m; the planner and the upload are
     # expected to take 3.5 s of flight: the new path starts 28 + 12.8 + 2 m along the old one, round
-    # the corner, and is reached from wherever the vehicle then is along the old path, never across
+    # the corner; the vehicle flies straight there (that line keeps the margin) and on into the new path
     run, v = _recorded_runner_at([20.0, 20.0, 12.0], [8.0, 0.0, 0.0])
     run.state.flight.plan_s_ema = 3.5
     run.state.flight.upload_s_per_item = 0.0
@@ -210,10 +212,12 @@ def test_a_replan_far_from_the_block_hands_over_along_the_old_path() -> None:
     assert len(v.sent) == 1 and run.state.flight.guided_enu_m == pytest.approx(start)
     occ = run.ctx.margins.planning_occ()
     new = _path([start, start + np.array([-20.0, 10.0, 0.0])])
-    here = np.array([45.0, 20.0, 12.0])                        # not yet at the corner
+    here = np.array([45.0, 21.0, 12.0])                        # on the line to the start
     lead = run.flight.lead_in(occ, start, new, here=here).path_enu_m
-    assert lead[:3] == pytest.approx(np.array([here, [60.0, 20.0, 12.0], start]))
-    # further than expected: back along the old path to the start, not across the corner
+    # on along that line, not back to the old corner at (60, 20): a vertex within the braking distance
+    # with a sharp turn after it is overshot
+    assert lead[:2] == pytest.approx(np.array([here, start]))
+    # further than expected: back to the start
     run.flight.start_point(old, far)
     here = np.array([60.0, 30.0, 12.0])
     lead = run.flight.lead_in(occ, start, new, here=here).path_enu_m
@@ -222,7 +226,7 @@ def test_a_replan_far_from_the_block_hands_over_along_the_old_path() -> None:
     near = run.ctx.grid.enu_to_cell(np.array([[60.0, 40.0, 12.0]]))
     sent = len(v.sent)
     stop = run.flight.start_point(old, near)
-    assert len(v.sent) == sent + 1 and run.state.flight.handover is None
+    assert len(v.sent) == sent + 1 and not run.state.flight.handover
     assert stop == pytest.approx(start)      # the GUIDED target it is already stopping at
 
 
