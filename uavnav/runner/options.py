@@ -70,12 +70,16 @@ class RunOptions:
     stall_s: float = 20.0                   # a sweep that gets the UAV nowhere for this long is flown anew
     stall_move_m: float = 3.0               # ... "nowhere": not this far from where it last was
     # -- pursuit -----------------------------------------------------------------------------------
-    replan_min_interval_s: float = 2.0
+    replan_min_interval_s: float = 2.0      # world seconds between replans for a moved intercept (a blocked
+                                            # path or a lost line of sight replans at once): a track's
+                                            # noise moves the intercept every scan
     intercept_shift_fraction: float = 0.2   # replan when the intercept moves > this × distance to go ...
     intercept_shift_min_m: float = 8.0      # ... and more than this
     direct_range_m: float = 45.0            # GUIDED straight at the intercept when in line of sight
-    max_plan_failures: int = 3              # per target, then it is given up as unreachable
-    intercept_horizon_s: float = 300.0
+    max_plan_failures: int = 3              # failed plans per target, then it is given up as unreachable
+                                            # (one failure can be a cube seen mid-plan)
+    intercept_horizon_s: float = 300.0      # world seconds ahead an intercept is searched for (beyond it the
+                                            # forecast of a manoeuvring target means nothing)
     max_pursuit_s: float = 180.0            # world seconds on one track before it is dropped
     reached_fraction: float = 0.75          # at a track nearer than this × capture radius and no capture:
                                             # a captured target seen again, or a false track
