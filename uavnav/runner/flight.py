@@ -248,7 +248,13 @@ class Flight:
         ctx, s = self.ctx, self.s
         assert s.origin is not None
         flown = densify_climbs(path_enu_m, ctx.opt.carrot_v_m)
+        # The mission's takeoff item (the vehicle is already flying) is at the lower end of the first
+        # leg, where the vehicle is when the mission starts: ArduCopter never descends for a takeoff but
+        # climbs to it where it is, and at the first point's altitude it climbed a descending vehicle
+        # back up by 1 m under a cube it had braked beside (map5 seed 5: 0.56 m).
+        takeoff_alt_m = float(min(flown[0][2], flown[min(1, len(flown) - 1)][2]))
         mission = mission_from_path(flown, s.origin, flavour=ctx.opt.flavour, home=s.home,
+                                    takeoff_alt_m=takeoff_alt_m,
                                     speed_m_s=ctx.uav.speed_m_s, acceptance_radius_m=ctx.opt.mission_accept_m,
                                     hold_time_s=self.corner_holds(flown), end=MissionEnd.LOITER)
         st = ctx.vehicle.upload_mission(mission)

@@ -463,3 +463,14 @@ def test_a_broken_margin_is_an_unsafe_run_with_its_closest_approach() -> None:
     rep = build_report(res, scenario_name=sc.name, source=sc.source, seed=sc.seed, algorithm="hgso",
                        vehicle={"url": "fake"})
     assert rep["exit_code"] == 1 and rep["totals"]["min_obstacle_distance_m"] == 0.0
+
+
+def test_a_mission_flown_from_the_air_never_climbs_back_for_its_takeoff_item() -> None:
+    # ArduCopter climbs to a takeoff item's altitude where it is (it never descends for one): at the first
+    # point's altitude, a vehicle descending along the first leg was climbed back up under a cube
+    from pymavlink.dialects.v20 import common as mav
+
+    run, v = _recorded_runner_at([20.0, 20.0, 16.7], [-3.0, 0.0, -1.5])
+    run.flight.fly_mission(np.array([[20.0, 20.0, 16.7], [17.5, 20.0, 15.5], [10.0, 20.0, 14.0]]))
+    takeoff = next(it for it in v.items if it.command == mav.MAV_CMD_NAV_TAKEOFF)
+    assert takeoff.z == pytest.approx(15.5, abs=0.01)
