@@ -107,12 +107,21 @@ class ReflectingMotion(Motion):
         norm = math.sqrt(sum(x * x for x in h)) or 1.0
         self._v = [self.speed_m_s * x / norm for x in h]
 
+    def _step_free(self, p: Sequence[float], nxt: Sequence[float]) -> bool:
+        """The step's end and every corner of its box are free: a diagonal step between two free cells
+        cuts no blocked cell's corner (positions between samples are interpolated along the step)."""
+        for mask in range(1, 8):
+            q = [nxt[a] if mask >> a & 1 else p[a] for a in range(3)]
+            if not self._free(q):
+                return False
+        return True
+
     def _advance(self) -> tuple[float, float, float]:
         self._turn()
         p = self._pts[-1]
         dt = self.dt_s
         nxt = tuple(p[a] + self._v[a] * dt for a in range(3))
-        if self._free(nxt):
+        if self._step_free(p, nxt):
             return nxt
         # Flip each component whose motion alone would enter a blocked cell or leave the grid.
         for a in range(3):
@@ -121,7 +130,7 @@ class ReflectingMotion(Motion):
             if not self._free(probe):
                 self._v[a] = -self._v[a]
         nxt = tuple(p[a] + self._v[a] * dt for a in range(3))
-        if self._free(nxt):
+        if self._step_free(p, nxt):
             return nxt
         self._v = [-x for x in self._v]
         return p
