@@ -42,6 +42,7 @@ class MissionClient:
         self.clock = clock
         self.sleep = sleep
         self._send: Callable[[Any], None] | None = conn.send if conn is not None else None
+        self._send_many: Callable[[list[Any]], None] | None = getattr(conn, "send_many", None)
         self._runner: Callable[[Machine], Any] | None = (
             (lambda m: drive(conn, m, clock=clock)) if conn is not None else None)
         self._ids: dict[str, Any] = {}
@@ -49,15 +50,23 @@ class MissionClient:
         # see DownloadMachine._request_window)
         identity = getattr(conn, "identity", None)
         self.windowed_downloads = identity is not None and identity.flavour is Flavour.ARDUPILOT
+        # how many requests a download keeps out ahead (see DownloadMachine._request_window): the
+        # config's on a network link; on a serial radio at most 8, so a burst of answers does not
+        # overrun the vehicle's transmit buffer (ArduPilot drops a message it has no room for)
+        url = str(getattr(conn, "url", "") or "")
+        network = url.startswith(("udp", "tcp"))
+        self.download_window = (self.config.download_window if network or conn is None
+                                else min(8, self.config.download_window))
 
     @classmethod
     def on(cls, send: Callable[[Any], None], run: Callable[[Machine], Any], *, target_system: int,
            target_component: int, own_system: int = 255, own_component: int = 190,
            config: TransferConfig | None = None, clock: Callable[[], float] = time.monotonic,
            sleep: Callable[[float], None] = time.sleep, link_name: str = "the link",
-           windowed_downloads: bool = False) -> MissionClient:
+           windowed_downloads: bool = False,
+           send_many: Callable[[list[Any]], None] | None = None) -> MissionClient:
         client = cls(None, config, clock=clock, sleep=sleep)
-        client._send, client._runner = send, run
+        client._send, client._runner, client._send_many = send, run, send_many
         client.windowed_downloads = windowed_downloads
         client._ids = {"target_system": target_system, "target_component": target_component,
                        "own_system": own_system, "own_component": own_component, "link_name": link_name}
@@ -68,7 +77,7 @@ class MissionClient:
         ids = self._ids or {"target_system": conn.target_system, "target_component": conn.target_component,
                             "own_system": conn.source_system, "own_component": conn.source_component,
                             "link_name": conn.url}
-        return {**ids, "config": self.config, "rtt": self.rtt}
+        return {**ids, "config": self.config, "rtt": self.rtt, "send_many": self._send_many}
 
     @property
     def target_system(self) -> int:
@@ -144,13 +153,17 @@ class MissionClient:
         assert self._send is not None
         resume: DownloadResult | None = None
         best, idle_rounds, rounds, pace_s = -1, 0, 0, 0.0
+        window = self.download_window
         while True:
             rounds += 1
+            machine = DownloadMachine(self._send, mission_type=mission_type, progress=progress,
+                                      windowed=self.windowed_downloads, pace_s=pace_s, resume=resume,
+                                      window=window, **self._kw())
             try:
-                return self._run(DownloadMachine(self._send, mission_type=mission_type, progress=progress,
-                                                 windowed=self.windowed_downloads, pace_s=pace_s,
-                                                 resume=resume, **self._kw()))
+                return self._run(machine)
             except LinkTimeout as exc:
+                if machine.strict:
+                    window = 1  # a loss inside a PX4 window: one item at a time from now on
                 partial = getattr(exc, "partial", None)
                 reached = len(partial.items) if partial is not None else -1
                 # a round the vehicle aborted after answering is the link's doing (a late duplicate),

@@ -52,7 +52,7 @@ class DownloadMachine(Machine):
     def __init__(self, send: Any, *, mission_type: int = MISSION_TYPE_MISSION,
                  progress: ProgressCallback | None = None, count_only: bool = False,
                  resume: DownloadResult | None = None, windowed: bool = True, pace_s: float = 0.0,
-                 **kw: Any) -> None:
+                 window: int | None = None, **kw: Any) -> None:
         super().__init__(send, **kw)
         self.mission_type = mission_type
         self.progress = progress
@@ -69,6 +69,14 @@ class DownloadMachine(Machine):
         self.invalid_sequence_seen = False
         # ``windowed``: the vehicle answers each request on its own (see _request_window)
         self._window = self.config.download_window if windowed else 1
+        if window is not None:
+            self._window = max(1, min(window, self.config.download_window))
+        # requests go out in batches of at least this many (one datagram: see _request_window)
+        self._refill = max(1, self._window // 2)
+        # ``strict``: the vehicle takes only the next seq or the last one again (PX4); a window is then
+        # kept only while nothing is lost (see _ask_first_missing)
+        self.strict = not windowed
+        self.window_closed = False
         # a gap between an answer and the next request (0: none), after the vehicle aborted downloads on
         # requests that arrived out of order: a late copy of a request then lands before the next one
         self.pace_s = pace_s
@@ -195,19 +203,27 @@ class DownloadMachine(Machine):
             else:
                 self._send(self._request_message(len(self.items)))
 
-    # With ``windowed``, requests are sent ``download_window`` ahead, in order, so the vehicle's round trip
-    # is paid once per window instead of once per item. Only for a vehicle that answers each
-    # MISSION_REQUEST_INT on its own: ArduPilot does (MissionItemProtocol serves any stored seq while it is
-    # not receiving). MAVSDK's mission server and sitl_mock's PX4 flavour were seen to stop answering
-    # after a burst of requests (docs/link.md), so everything else is asked one item at a time, as the
-    # spec's sequence diagram does; so is the rest of a windowed download after a loss (a timeout).
+    # Requests go out up to ``window`` ahead of the first missing item, in order, in batches: once half
+    # the window has been answered, the next half is asked in one write (one datagram). On loopback a
+    # datagram's cost is the vehicle's wake-up, not its bytes, so the vehicle then answers a whole batch
+    # per wake-up, and our receive thread reads a run of answers per wake-up too (700 items from MAVSDK's
+    # mission server: 0.12 s with 32 ahead, 0.19 s one at a time; docs/link.md). ArduPilot answers any
+    # stored seq (MissionItemProtocol::handle_mission_request_int) and keeps the window through losses
+    # (selective repeat). PX4 takes only the next seq or the last one again and aborts on anything else
+    # (handle_mission_request_both): requests sent in order, in one datagram, arrive in order, but after
+    # a loss re-asking an earlier seq would abort the download, so there the window closes at the first
+    # timeout (see _ask_first_missing) and the client asks one item at a time if it must start again.
     def _request_window(self, now: float) -> None:
         first = len(self.items)
-        for seq in range(max(first, self._asked + 1), min(self.count, first + self._window)):
-            if seq not in self._ahead:
-                self._send(self._request_message(seq))
-                self._asked_at[seq] = now
-            self._asked = seq
+        if self._asked - first + 1 <= self._window - self._refill:  # (else: enough are out, wait)
+            batch = []
+            for seq in range(max(first, self._asked + 1), min(self.count, first + self._window)):
+                if seq not in self._ahead:
+                    batch.append(self._request_message(seq))
+                    self._asked_at[seq] = now
+                self._asked = seq
+            if batch:
+                self._send_many(batch)
         # the timer and the round-trip sample are for the first missing item
         self._sent_fresh(self._asked_at.get(first, now))
         self._retransmitted = first in self._reasked
@@ -221,10 +237,19 @@ class DownloadMachine(Machine):
         """Ask again for every missing seq of the window (one, unless windowed): selective repeat, so a
         loss costs one round trip for all that the window lost, and the window stays open."""
         first = len(self.items)
+        if self.strict and self._window > 1 and first < self._asked:
+            # PX4 may have served past ``first`` (its answer lost or late): re-asking it would then abort
+            # the download, and asking further on is refused too. Ask ``first`` alone, one at a time from
+            # here: the vehicle serves it if our requests were what got lost, and otherwise aborts, and
+            # the client starts again one item at a time (window_closed)
+            self._window, self._refill, self.window_closed = 1, 1, True
+        batch = []
         for seq in range(first, max(first + 1, min(self.count, first + self._window, self._asked + 1))):
             if seq not in self._ahead:
-                self._send(self._request_message(seq))
+                batch.append(self._request_message(seq))
                 self._reasked.add(seq)
+        if batch:
+            self._send_many(batch)  # in one datagram: they cannot arrive out of order
         self._arm_item(now)
 
     # A vehicle refuses a download with DENIED while it is receiving an upload of that type (ArduPilot;

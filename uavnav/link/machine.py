@@ -51,9 +51,10 @@ class TransferConfig:
     #                                 or not (see UploadMachine._on_request)
     upload_window: int = 4          # on an upload timeout, resend up to this many items (1: only the
     #                                 requested one, as the spec; see UploadMachine._on_timeout)
-    download_window: int = 8        # download from a vehicle that answers each request on its own
-    #                                 (ArduPilot): keep this many requests out ahead (1: one at a time,
-    #                                 as the spec's sequence diagram; see DownloadMachine._request_window)
+    download_window: int = 32       # download: keep up to this many requests out ahead, asked in
+    #                                 batches of half of it (1: one at a time, as the spec's sequence
+    #                                 diagram); PX4 only while nothing is lost, a serial radio at most 8
+    #                                 (see DownloadMachine._request_window, MissionClient)
 
     def __post_init__(self) -> None:
         from uavnav.errors import ConfigError
@@ -145,8 +146,11 @@ class Machine:
 
     def __init__(self, send: Sender, *, target_system: int, target_component: int,
                  config: TransferConfig | None = None, rtt: RttEstimator | None = None,
-                 own_system: int = 255, own_component: int = 190, link_name: str = "the link") -> None:
+                 own_system: int = 255, own_component: int = 190, link_name: str = "the link",
+                 send_many: Callable[[list[Any]], None] | None = None) -> None:
         self._send = send
+        # several messages in one write (one datagram), where the link offers it (MavConnection)
+        self._send_many = send_many or (lambda msgs: [send(m) for m in msgs])
         self.target_system = target_system
         self.target_component = target_component
         self.config = config or TransferConfig()

@@ -73,8 +73,14 @@ class FakeVehicle:
     def __init__(self, sim: Sim, *, flavour: str = "px4", capacity: int = 1000, ready: bool = True,
                  legacy_requests: bool | None = None, reject_with: int | None = None,
                  reject_at_seq: int | None = None, supports_set_current_cmd: bool = True,
-                 reack_after_done: bool = True, item_timeout_s: float = 0.25, retries: int = 5) -> None:
+                 reack_after_done: bool = True, item_timeout_s: float = 0.25, retries: int = 5,
+                 strict_downloads: bool = False) -> None:
         self.sim = sim
+        # PX4's download rule (handle_mission_request_both): only the next seq or the last one again,
+        # anything else aborts the download (MISSION_ACK ERROR and a STATUSTEXT)
+        self.strict_downloads = strict_downloads
+        self.download_next: int | None = None
+        self.aborted_downloads = 0
         self.flavour = flavour
         self.capacity = capacity
         self.ready = ready
@@ -127,10 +133,23 @@ class FakeVehicle:
                 self._ack(mav.MAV_MISSION_DENIED, mt)
                 return
             n = len(self.stored[mt])
+            self.download_next = 0
             out = mav.MAVLink_mission_count_message(GCS_SYS, GCS_COMP, n, mt)
             self.send(out, (5, self.opaque[mt]) if self.opaque[mt] else None)
         elif mtype == "MISSION_REQUEST_INT":
             items = self.stored[mt]
+            if self.strict_downloads:
+                if self.download_next is None:
+                    return  # no download in progress: PX4 ignores it
+                if msg.seq == self.download_next:
+                    self.download_next += 1
+                elif msg.seq != self.download_next - 1:
+                    self.download_next = None
+                    self.aborted_downloads += 1
+                    self._ack(mav.MAV_MISSION_ERROR, mt)
+                    self.send(mav.MAVLink_statustext_message(
+                        mav.MAV_SEVERITY_CRITICAL, b"WPM: REJ. CMD: Req. WP was unexpected", 0, 0))
+                    return
             if msg.seq < len(items):
                 self.send(to_message(items[msg.seq], GCS_SYS, GCS_COMP))
             else:
@@ -250,6 +269,7 @@ class Sim:
         self.stalls = {"vehicle": 0, "gcs": 0}
         self.drop_up: set[tuple[str, int]] = set()  # (message type, occurrence) to drop deterministically
         self.drop_down: set[tuple[str, int]] = set()
+        self.datagrams_up = 0  # what the GCS sent, counted in datagrams (send_many: one per batch)
         self.inject_to_gcs: list[tuple[float, Any]] = []
         self.machine: Machine | None = None
 
@@ -257,9 +277,23 @@ class Sim:
     def gcs_send(self, msg: Any) -> None:
         mtype = msg.get_type()
         self.gcs_tx.count(mtype)
+        self.datagrams_up += 1
         if (mtype, self.gcs_tx.sent[mtype]) in self.drop_up:
             return
         self._schedule("vehicle", bytes(msg.pack(self._gcs_enc)), self.up)
+
+    def gcs_send_many(self, msgs: list[Any]) -> None:
+        """Several messages in one datagram (MavConnection.send_many): lost, delayed and duplicated
+        together, and the vehicle reads them in order."""
+        frames = b""
+        for msg in msgs:
+            mtype = msg.get_type()
+            self.gcs_tx.count(mtype)
+            if (mtype, self.gcs_tx.sent[mtype]) not in self.drop_up:
+                frames += bytes(msg.pack(self._gcs_enc))
+        self.datagrams_up += 1
+        if frames:
+            self._schedule("vehicle", frames, self.up)
 
     def to_gcs(self, msg: Any, raw_extension: tuple[int, int] | None = None) -> None:
         mtype = msg.get_type()
@@ -312,7 +346,8 @@ class Sim:
             if self._events and self._events[0][0] <= self.now:
                 _, _, dest, frame = heapq.heappop(self._events)
                 if dest == "vehicle":
-                    self.vehicle.handle(self._decode(self._veh_dec, frame), self.now)
+                    for msg in self._veh_dec.parse_buffer(frame) or []:  # (a datagram may hold several)
+                        self.vehicle.handle(msg, self.now)
                 else:
                     machine.handle(self._decode(self._gcs_dec, frame), self.now)
                 continue

@@ -274,7 +274,7 @@ def test_resends_that_prove_needless_raise_the_timeout_floor_so_a_busy_vehicle_i
         sim = Sim(seed=seed, down=LinkFaults(stall=0.1, stall_s=0.04))
         sim.vehicle.stored[0] = waypoints(300)
         rtt = RttEstimator()
-        result = sim.run(DownloadMachine(sim.gcs_send, rtt=rtt, **sim.kw()))
+        result = sim.run(DownloadMachine(sim.gcs_send, rtt=rtt, **sim.kw(download_window=8)))
         assert list(result.items) == sim.vehicle.stored[0]
         assert rtt.floor_s <= 0.25  # never beyond the spec's item timeout
         resends, stalls, spurious = resends + result.resends, stalls + sim.stalls["gcs"], \
@@ -611,3 +611,32 @@ def test_items_cross_the_wire_unchanged_including_nan_params() -> None:
     got = download(sim).items[0]
     assert math.isnan(got.param4) and (got.x, got.y, got.z) == (-337000000, 1512000000, -5.25)
     assert got.seq == 0 and VEH_SYS == 1
+
+
+def _strict_px4_sim(**faults) -> Sim:
+    sim = Sim(**faults)
+    sim.vehicle.strict_downloads = True  # PX4: the next seq or the last one again, else abort
+    return sim
+
+
+def test_a_px4_download_asks_a_window_ahead_in_batches_of_one_datagram() -> None:
+    sim = _strict_px4_sim(up=LinkFaults(latency_s=0.01), down=LinkFaults(latency_s=0.01))
+    items = waypoints(120)
+    sim.vehicle.stored[0] = list(items)
+    got = MissionClient.on(sim.gcs_send, sim.run, send_many=sim.gcs_send_many, **sim.kw()).download_items()
+    assert list(got.items) == items
+    assert sim.gcs_tx.sent["MISSION_REQUEST_INT"] == 120 and sim.vehicle.aborted_downloads == 0
+    assert sim.datagrams_up <= 2 + 120 / 16  # REQUEST_LIST, batches of half the 32-request window, ACK
+    assert sim.now < 0.02 * (1 + 120 / 16)   # a round trip per half window, not per item
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_a_loss_inside_a_px4_download_window_ends_in_one_item_at_a_time_and_a_complete_download(
+        seed: int) -> None:
+    sim = _strict_px4_sim(seed=seed, up=LinkFaults(drop=0.1), down=LinkFaults(drop=0.1))
+    items = waypoints(60)
+    sim.vehicle.stored[0] = list(items)
+    got = MissionClient.on(sim.gcs_send, sim.run, send_many=sim.gcs_send_many, sleep=lambda s: None,
+                           **sim.kw()).download_items()
+    assert list(got.items) == items
+    assert sim.vehicle.aborted_downloads <= 1  # the window closes at the first loss
