@@ -50,6 +50,9 @@ class MissionClient:
         # see DownloadMachine._request_window)
         identity = getattr(conn, "identity", None)
         self.windowed_downloads = identity is not None and identity.flavour is Flavour.ARDUPILOT
+        # on a troubled link, uploads answer each request with a burst (UploadMachine._send_burst): only
+        # where the source says an unexpected item is dropped and an expected one taken unrequested
+        self.upload_bursts = self.windowed_downloads
         # how many requests a download keeps out ahead (see DownloadMachine._request_window): the
         # config's on a network link; on a serial radio at most 8, so a burst of answers does not
         # overrun the vehicle's transmit buffer (ArduPilot drops a message it has no room for)
@@ -67,7 +70,7 @@ class MissionClient:
            send_many: Callable[[list[Any]], None] | None = None) -> MissionClient:
         client = cls(None, config, clock=clock, sleep=sleep)
         client._send, client._runner, client._send_many = send, run, send_many
-        client.windowed_downloads = windowed_downloads
+        client.windowed_downloads = client.upload_bursts = windowed_downloads
         client._ids = {"target_system": target_system, "target_component": target_component,
                        "own_system": own_system, "own_component": own_component, "link_name": link_name}
         return client
@@ -113,7 +116,7 @@ class MissionClient:
         best, idle_rounds = -2, 0
         while True:
             machine = UploadMachine(self._send, items, mission_type=mission_type, progress=progress,
-                                    **self._kw())
+                                    bursts=self.upload_bursts, **self._kw())
             try:
                 return self._run(machine)
             except VehicleNotReady:
@@ -162,14 +165,15 @@ class MissionClient:
             try:
                 return self._run(machine)
             except LinkTimeout as exc:
-                if machine.strict:
-                    window = 1  # a loss inside a PX4 window: one item at a time from now on
                 partial = getattr(exc, "partial", None)
                 reached = len(partial.items) if partial is not None else -1
                 # a round the vehicle aborted after answering is the link's doing (a late duplicate),
                 # not a dead link; it does not count as idle, but the rounds stay bounded
                 answered = getattr(exc, "aborted", False) and reached > 0
-                if getattr(exc, "aborted", False):  # slow down: let late copies arrive before the next
+                if machine.strict:
+                    window = 1  # e.g. a loss inside a PX4 window: one item at a time from now on
+                if getattr(exc, "aborted", False) and not machine.window_closed:
+                    # slow down: let late copies arrive before the next
                     pace_s = min(self.config.item_timeout_s, max(2 * pace_s, 0.02))
                 idle_rounds = 0 if reached > best or answered else idle_rounds + 1
                 best = max(best, reached)

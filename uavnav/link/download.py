@@ -238,11 +238,13 @@ class DownloadMachine(Machine):
         loss costs one round trip for all that the window lost, and the window stays open."""
         first = len(self.items)
         if self.strict and self._window > 1 and first < self._asked:
-            # PX4 may have served past ``first`` (its answer lost or late): re-asking it would then abort
-            # the download, and asking further on is refused too. Ask ``first`` alone, one at a time from
-            # here: the vehicle serves it if our requests were what got lost, and otherwise aborts, and
-            # the client starts again one item at a time (window_closed)
-            self._window, self._refill, self.window_closed = 1, 1, True
+            # PX4 may have served past ``first`` (its answer lost or late): re-asking it would abort the
+            # download, and a vehicle that does not abort (MAVSDK's server) may never answer it (seen:
+            # the whole 3 s patience waited out). Start again at once, one item at a time.
+            self.window_closed = True
+            self._aborted(why=f"an answer inside a window of {self._window} requests was lost; "
+                              "this vehicle serves only the next seq or the same one again")
+            return
         batch = []
         for seq in range(first, max(first + 1, min(self.count, first + self._window, self._asked + 1))):
             if seq not in self._ahead:
@@ -344,11 +346,12 @@ class DownloadMachine(Machine):
         else:
             self._ask_first_missing(now)
 
-    def _aborted(self) -> None:
+    def _aborted(self, why: str = "") -> None:
+        what = (f"stopped at seq {len(self.items)} of {self.count}: {why}" if why else
+                f"the vehicle aborted it at seq {len(self.items)} of {self.count} "
+                "(a request it did not expect, e.g. a late duplicate)")
         err = LinkTimeout(f"{type_name(self.mission_type)} download from system {self.target_system} on "
-                          f"{self.link_name}: the vehicle aborted it at seq {len(self.items)} "
-                          f"of {self.count} "
-                          "(a request it did not expect, e.g. a late duplicate)")
+                          f"{self.link_name}: {what}")
         err.partial = self._result_value()  # type: ignore[attr-defined]
         err.aborted = True  # type: ignore[attr-defined]
         self._fail(err)

@@ -57,8 +57,12 @@ class UploadMachine(Machine):
     MESSAGE_TYPES = frozenset({"MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK", "STATUSTEXT"})
 
     def __init__(self, send: Any, items: Sequence[MissionItem], *, mission_type: int = MISSION_TYPE_MISSION,
-                 progress: ProgressCallback | None = None, **kw: Any) -> None:
+                 progress: ProgressCallback | None = None, bursts: bool = False, **kw: Any) -> None:
         super().__init__(send, **kw)
+        # ``bursts``: the vehicle takes any item whose seq is the one it expects, requested or not, and
+        # drops the others (ArduPilot, MissionItemProtocol::handle_mission_item; see _send_burst)
+        self.bursts = bursts
+        self.bursts_sent = 0
         if len(items) > 0xFFFF:
             raise MissionError(f"{len(items)} {type_name(mission_type)} items: MISSION_COUNT's count "
                                "is a uint16, at most 65535 items")
@@ -168,6 +172,9 @@ class UploadMachine(Machine):
             self._answered(now)  # the request for a new seq is the answer to our previous item/count
         else:
             self._retransmitted = True  # Karn: the next round trip is ambiguous
+        if self.bursts and self.answer_all:
+            self._on_request_bursting(seq, fresh, now)
+            return
         sent_at = self._sent_at_seq.get(seq)
         crossing = (fresh and sent_at is not None and not self.answer_all
                     and now - sent_at < self._timeout_s(self.config.item_timeout_s))
@@ -191,6 +198,46 @@ class UploadMachine(Machine):
                 if ahead not in self._sent_at_seq:
                     self._send_item(ahead, now)
         self._arm_after_item(now, seq)
+
+    # On a link that has lost or reordered something (``answer_all``), to a vehicle that takes any item
+    # whose seq it expects and drops the others (ArduPilot acks each dropped one INVALID_SEQUENCE), every
+    # request is answered with one datagram holding the requested item and the ``upload_window - 1``
+    # after it. Items in one datagram cannot overtake each other, and whichever datagram arrives, the
+    # vehicle takes everything in it from the seq it expects on: a lost or late datagram is covered by
+    # the next one, which the requests its items draw keep coming (measured: 120 items at 30 % loss
+    # each way, 10 % duplicates, 0-30 ms jitter, mock ArduPilot: median 11.5 s before, when each item
+    # went alone and each one that arrived out of order was dropped and cost a retransmit timeout).
+    # The cost is bandwidth (each item goes up to ``upload_window`` times) and the vehicle's
+    # INVALID_SEQUENCE for the copies it already has, so a clean link keeps the plain pipeline.
+    def _on_request_bursting(self, seq: int, fresh: bool, now: float) -> None:
+        self.state = "items"
+        if fresh:
+            self.max_requested = seq
+            self._error_acks = 0
+            self.premature_ack_at = None
+            self._sent_fresh(now)
+            if self.progress:
+                self.progress(seq, self.count)
+            self._send_burst(seq, now)
+        elif seq == self.max_requested:
+            # the vehicle asking again (its own timer) or a duplicate: a copy of the item sent within
+            # the retransmit timeout is still on its way
+            sent_at = self._sent_at_seq.get(seq)
+            if sent_at is None or now - sent_at >= self._timeout_s(self.config.item_timeout_s):
+                self._send_burst(seq, now)
+        # (an older seq: a late or duplicated request; the vehicle has moved on)
+        self._arm_after_item(now, seq)
+
+    def _send_burst(self, lo: int, now: float) -> None:
+        """Items ``lo`` .. ``lo + upload_window - 1`` in one datagram; the last item only if requested."""
+        last = self.count - 1 if self.max_requested == self.count - 1 else self.count - 2
+        hi = max(lo, min(lo + self.config.upload_window - 1, last))
+        self._send_many([self._messages[s] for s in range(lo, hi + 1)])
+        self.bursts_sent += 1
+        for s in range(lo, hi + 1):
+            self._sent_at_seq[s] = now
+        self.last_sent_seq = hi
+        self.max_sent = max(self.max_sent, hi)
 
     def _send_item(self, seq: int, now: float | None = None) -> None:
         self._send(self._messages[seq])  # built once per item: a resend or an answer costs only the framing
@@ -234,6 +281,8 @@ class UploadMachine(Machine):
             # sent at most once per retransmit interval.
             self.invalid_sequence_seen = True
             self.answer_all = True
+            if self.bursts:
+                return  # the copies in our bursts it already had: expected, and the bursts cover it
             nxt = self.max_sent + 1
             interval = self._timeout_s(self.config.item_timeout_s)
             in_window = nxt <= self.max_requested + self.config.upload_window - 1
@@ -309,8 +358,13 @@ class UploadMachine(Machine):
         if lo in self._suppressed:
             self.answer_all = True
         hi = min(self.max_sent + 1, lo + self.config.upload_window - 1, max(lo, self.count - 2))
+        # in one datagram, in order: sent one by one on a reordering link they overtook each other and
+        # the vehicle dropped all but the one it expected
+        self._send_many([self._messages[s] for s in range(lo, max(lo, hi) + 1)])
         for seq in range(lo, max(lo, hi) + 1):
-            self._send_item(seq, now)
+            self._sent_at_seq[seq] = now
+        self.last_sent_seq = max(lo, hi)
+        self.max_sent = max(self.max_sent, hi)
         self.implied_requests += max(0, hi - lo)
         seq = lo
         self._arm_after_item(now, seq)

@@ -640,3 +640,28 @@ def test_a_loss_inside_a_px4_download_window_ends_in_one_item_at_a_time_and_a_co
                            **sim.kw()).download_items()
     assert list(got.items) == items
     assert sim.vehicle.aborted_downloads <= 1  # the window closes at the first loss
+
+
+def test_on_a_lossy_reordering_link_ardupilot_uploads_go_in_bursts_of_one_datagram_and_lose_less_time(
+        ) -> None:
+    # ArduPilot takes any item whose seq it expects and drops (INVALID_SEQUENCE) the others: items sent
+    # one per datagram overtake each other on a jittery link and are dropped; a burst cannot reorder
+    items = waypoints(60)
+    faults = LinkFaults(drop=0.3, duplicate=0.1, delay=1.0, delay_s=0.03, latency_s=0.005)
+    times = {False: 0.0, True: 0.0}
+    for seed, bursts in itertools.product(range(3), (False, True)):
+        sim = Sim(seed=seed, up=faults, down=faults)
+        sim.vehicle.flavour, sim.vehicle.legacy_requests = "ardupilot", True
+        sim.vehicle.item_timeout_s = 1.0  # ArduPilot asks again after 1 s without an item
+        sent: list[list[int]] = []
+        def send_many(msgs: list, sent: list = sent, sim: Sim = sim) -> None:
+            sent.append([m.seq for m in msgs])
+            sim.gcs_send_many(msgs)
+
+        machine = UploadMachine(sim.gcs_send, items, bursts=bursts, send_many=send_many, **sim.kw())
+        sim.run(machine)
+        assert sim.vehicle.stored[0] == items
+        assert (machine.bursts_sent > 0) == bursts
+        assert all(seqs == list(range(seqs[0], seqs[0] + len(seqs))) for seqs in sent)  # in order
+        times[bursts] += sim.now
+    assert times[True] < 0.85 * times[False], times  # (seeded: 8.0 s against 10.1 s)
