@@ -286,6 +286,7 @@ class Flight:
         s.moved_from, s.moved_t = self.enu(now), now.time_boot_s - s.t_boot0
         s.flight.guided_enu_m = None
         s.flight.mission_end_enu_m = np.asarray(path_enu_m[-1], dtype=float)
+        s.flight.mission_started_s = s.moved_t     # checked against the known map just now (watchdog)
         return FlightMode.AUTO
 
     def mission_finished(self) -> bool:

@@ -124,6 +124,7 @@ class FlightState:
     guided_enu_m: np.ndarray | None = None                 # the last GUIDED target, while it is flown
     handover: bool = False          # flying on to a hand-over start (flight.Flight.start_point)
     mission_end_enu_m: np.ndarray | None = None
+    mission_started_s: float = -np.inf                     # world time the last mission was started
     plan_s_ema: float = 0.5                    # world seconds a plan takes (runner.latency)
     upload_s_per_item: float = 0.02            # world seconds per uploaded item; refined by every upload
 

@@ -56,20 +56,29 @@ class Watchdog:
 
     def _run(self) -> None:
         while not self._stop.wait(self.poll_wall_s):
-            last = self._last_step_s
-            if last is None or self.fired is not None or self.s.flight.guided_enu_m is not None:
-                continue                  # not started, already braked, or on a GUIDED target
-            now = self.ctx.vehicle.latest().time_boot_s - self.s.t_boot0
-            if now - last < self.limit_s:
-                continue
-            if not self.flight.command_lock.acquire(blocking=False):
-                continue                  # the loop is commanding the vehicle itself right now
-            try:
-                if self.s.flight.guided_enu_m is None and self._last_step_s == last:
-                    self.flight.brake()
-                    self.fired = (now, now - last)
-                    log.warning("no loop step for %.1f s of world time: braked the vehicle", now - last)
-            except UavnavError as exc:    # the loop finds a dead link itself
-                log.warning("watchdog brake failed: %s", exc)
-            finally:
-                self.flight.command_lock.release()
+            self.poll()
+
+    def poll(self) -> bool:
+        """One look (the thread's, every ``poll_wall_s``): brake if due; -> whether it braked."""
+        s = self.s
+        if self._last_step_s is None or self.fired is not None or s.flight.guided_enu_m is not None:
+            return False                  # not started, already braked, or on a GUIDED target
+        # watched since the last step began, or since the mission started (checked then; a step that
+        # planned and uploaded it held the vehicle at its stop point meanwhile)
+        last = max(self._last_step_s, s.flight.mission_started_s)
+        now = self.ctx.vehicle.latest().time_boot_s - s.t_boot0
+        if now - last < self.limit_s or not self.flight.command_lock.acquire(blocking=False):
+            return False                  # not yet, or the loop is commanding the vehicle right now
+        try:
+            moved_on = max(self._last_step_s, s.flight.mission_started_s) != last
+            if s.flight.guided_enu_m is not None or moved_on:
+                return False              # the loop commanded or stepped meanwhile
+            self.flight.brake()
+            self.fired = (now, now - last)
+            log.warning("no loop step for %.1f s of world time: braked the vehicle", now - last)
+            return True
+        except UavnavError as exc:        # the loop finds a dead link itself
+            log.warning("watchdog brake failed: %s", exc)
+            return False
+        finally:
+            self.flight.command_lock.release()

@@ -522,3 +522,19 @@ def test_a_mission_flown_from_the_air_never_climbs_back_for_its_takeoff_item() -
     run.flight.fly_mission(np.array([[20.0, 20.0, 16.7], [17.5, 20.0, 15.5], [10.0, 20.0, 14.0]]))
     takeoff = next(it for it in v.items if it.command == mav.MAV_CMD_NAV_TAKEOFF)
     assert takeoff.z == pytest.approx(15.5, abs=0.01)
+
+
+def test_the_watchdog_counts_from_the_later_of_the_last_step_and_the_mission_start() -> None:
+    # a step that planned for 8 s of flight (braked meanwhile) and then started the mission: that
+    # mission was checked at its start, so the silence counts from there
+    run, v = _recorded_runner_at([40.0, 40.0, 12.0], [0.0, 0.0, 0.0])
+    wd = run.watchdog
+    run.state.flight.guided_enu_m = None               # flying a mission
+    wd._last_step_s = 10.0
+    v.latest = lambda: _report_of(run, [40.0, 40.0, 12.0], [0.0, 0.0, 0.0], t_s=19.0)
+    run.state.flight.mission_started_s = 18.0
+    assert not wd.poll() and wd.fired is None          # 1 s since the start: not due
+    run.state.flight.mission_started_s = 8.0           # started before the step: 9 s unwatched
+    assert wd.poll() and wd.fired == (19.0, 9.0)
+    assert run.state.flight.guided_enu_m is not None   # braked: GUIDED to its stop point
+    assert not wd.poll()                               # once, until the loop has seen it
