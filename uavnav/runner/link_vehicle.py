@@ -62,6 +62,7 @@ class LinkVehicle:
         # 30-60 s outdoors, and the real PX4 SITL at speed-up 10 on a loaded machine missed 30 s
         self.ready_timeout_s = ready_timeout_s
         self.takeoff_retry_s = 0.5
+        self.start_retry_wall_s = 3.0
         self._cond = threading.Condition()
         self._buf: deque[Telemetry] = deque(maxlen=100_000)
         self._last: Telemetry | None = None
@@ -260,8 +261,23 @@ class LinkVehicle:
         return UploadStats(sum(rep.counts.values()), time.monotonic() - t0)
 
     def start_mission(self) -> None:
+        """Start the mission just uploaded. PX4's commander takes MISSION_START only once its navigator
+        has checked the new mission (``auto_mission_available``): straight after an upload it can still
+        answer DENIED, "Mission start denied! No valid mission" (seen on the real PX4 at speed-up 10),
+        so a denial is asked again for up to ``start_retry_wall_s``."""
         self._check_alive()
-        self.v.start_mission()
+        deadline = time.monotonic() + self.start_retry_wall_s
+        while True:
+            try:
+                self.v.start_mission()
+                return
+            except CommandRejected as exc:
+                if exc.result not in (mav.MAV_RESULT_DENIED, mav.MAV_RESULT_TEMPORARILY_REJECTED) or \
+                        time.monotonic() + 0.2 > deadline:
+                    raise
+                log.info("mission start refused (%s); asking again", exc)
+                self._pause(0.2)
+                self._check_alive()
 
     def goto(self, lat_deg: float, lon_deg: float, rel_alt_m: float) -> None:
         self._check_alive()

@@ -1,5 +1,6 @@
 """LinkVehicle.upload_mission tries a transfer again when the vehicle answered it with the generic
-MAV_MISSION_ERROR (it then still holds its old mission), and never for any other refusal."""
+MAV_MISSION_ERROR (it then still holds its old mission), and never for any other refusal; its
+start_mission asks again after a DENIED (PX4 before its navigator has checked the new mission)."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ from typing import Any
 import pytest
 from pymavlink.dialects.v20 import common as mav
 
-from uavnav.errors import MissionRejected
+from uavnav.errors import CommandRejected, MissionRejected
 from uavnav.mission import Flavour, Mission
 from uavnav.runner.link_vehicle import LinkVehicle
 
@@ -53,3 +54,40 @@ def test_a_specific_refusal_is_not_tried_again() -> None:
     with pytest.raises(MissionRejected):
         LinkVehicle(v).upload_mission(Mission(items=[], flavour=Flavour.PX4))   # type: ignore[arg-type]
     assert v.uploads == 1
+
+
+class _Starter(_Vehicle):
+    """A vehicle whose MISSION_START is refused with ``refusals`` first (PX4 before its navigator has
+    checked a new mission: DENIED, "No valid mission")."""
+
+    def __init__(self, refusals: list[int]) -> None:
+        super().__init__([])
+        self.refusals = list(refusals)
+        self.starts = 0
+
+    def start_mission(self) -> None:
+        self.starts += 1
+        if self.refusals:
+            raise CommandRejected(mav.MAV_CMD_MISSION_START, self.refusals.pop(0), "No valid mission")
+
+
+def test_a_denied_mission_start_is_asked_again_until_it_takes() -> None:
+    v = _Starter([mav.MAV_RESULT_DENIED, mav.MAV_RESULT_DENIED])
+    LinkVehicle(v).start_mission()   # type: ignore[arg-type]
+    assert v.starts == 3
+
+
+def test_a_mission_start_denied_for_good_fails_within_the_bound() -> None:
+    v = _Starter([mav.MAV_RESULT_DENIED] * 1000)
+    lv = LinkVehicle(v)   # type: ignore[arg-type]
+    lv.start_retry_wall_s = 0.5
+    with pytest.raises(CommandRejected):
+        lv.start_mission()
+    assert 2 <= v.starts <= 4
+
+
+def test_an_unsupported_mission_start_is_not_asked_again() -> None:
+    v = _Starter([mav.MAV_RESULT_UNSUPPORTED])
+    with pytest.raises(CommandRejected):
+        LinkVehicle(v).start_mission()   # type: ignore[arg-type]
+    assert v.starts == 1
