@@ -61,10 +61,11 @@ class RunOptions:
     tick_s: float = 0.25                    # least world time between two sense/track/decide steps
     link_timeout_wall_s: float = 5.0        # a wait for a report longer than this ends the run
     takeoff_timeout_s: float = 60.0         # world seconds from take-off to 90 % of its altitude
-    watchdog_s: float = 2.0                 # world seconds without a step, flying a mission, before the
-                                            # watchdog brakes the vehicle (runner.watchdog; 0: never).
-                                            # A run-time cube appears >= 20 m from the UAV: at 8 m/s and
-                                            # 2.5 m/s² that leaves ~1.2 s to react, the rest is slack
+    watchdog_s: float = 5.0                 # world seconds without a step, flying a mission, before the
+                                            # watchdog brakes the vehicle (runner.watchdog; 0: never). Not
+                                            # less: on the real PX4 at speed-up 10, 5 % of a quiet run's
+                                            # steps come >= 3.3 s apart (a step that plans), and at 2 s its
+                                            # straight brakes broke the margin at a path's corner
     track_sense_spacing_m: float = 10.0     # between two steps the world is advanced and sensed along
                                             # the reported track at points this far apart (well inside
                                             # the sensor's range, so its view sweeps the corridor)

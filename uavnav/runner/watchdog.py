@@ -7,7 +7,8 @@ report for 17-125 s of world time at a stretch, and the vehicle flew on along a 
 loop had already seen (docs/autopilots.md). A GUIDED target bounds where the vehicle goes by itself
 (it stops there); a mission does not. So a thread watches the newest report's time: when the vehicle
 is flying a mission and the loop has not stepped for ``RunOptions.watchdog_s`` of world time, it
-brakes the vehicle to its stop point (:meth:`Flight.brake`), and the next step plans again from there
+brakes the vehicle to its stop point (:meth:`Flight.brake`) when the straight line there keeps the
+margin (else the checked mission is the safer way on), and the next step plans again from there
 (:meth:`SearchAndCapture._step`). In lockstep the world waits for the loop, so it never fires.
 """
 
@@ -15,6 +16,8 @@ from __future__ import annotations
 
 import logging
 import threading
+
+import numpy as np
 
 from uavnav.errors import UavnavError
 from uavnav.runner.context import RunContext
@@ -73,6 +76,12 @@ class Watchdog:
             moved_on = max(self._last_step_s, s.flight.mission_started_s) != last
             if s.flight.guided_enu_m is not None or moved_on:
                 return False              # the loop commanded or stepped meanwhile
+            # the brake flies the straight line to the stop point, which nothing checked; near a corner
+            # of the mission that line can cut into the margin, and the checked mission is the safer
+            here, vel = self.flight.newest()
+            stop = self.flight.stop_point(state=(here, vel), physical=True)
+            if not self.ctx.margins.legs_keep_margin(np.vstack([here, stop])):
+                return False
             self.flight.brake()
             self.fired = (now, now - last)
             log.warning("no loop step for %.1f s of world time: braked the vehicle", now - last)

@@ -538,3 +538,15 @@ def test_the_watchdog_counts_from_the_later_of_the_last_step_and_the_mission_sta
     assert wd.poll() and wd.fired == (19.0, 9.0)
     assert run.state.flight.guided_enu_m is not None   # braked: GUIDED to its stop point
     assert not wd.poll()                               # once, until the loop has seen it
+
+
+def test_the_watchdog_does_not_brake_along_a_line_that_cuts_the_margin() -> None:
+    # flying at 8 m/s towards a building 12 m ahead (a mission corner just before it): the straight
+    # brake would end in it; the mission, checked, turns away first
+    run, v = _recorded_runner_at([40.0, 40.0, 12.0], [8.0, 0.0, 0.0],
+                                 fio=[{"min_cell": [18, 10, 0], "size_cells": [4, 8, 10]}])
+    wd = run.watchdog
+    run.state.flight.guided_enu_m = None
+    wd._last_step_s = 10.0
+    v.latest = lambda: _report_of(run, [40.0, 40.0, 12.0], [8.0, 0.0, 0.0], t_s=19.0)
+    assert not wd.poll() and wd.fired is None and run.state.flight.guided_enu_m is None
