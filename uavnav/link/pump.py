@@ -2,10 +2,10 @@
 in batches, so a busy caller does not starve the receive thread.
 
 Why: Python's receive thread needs the GIL back after every ``recvfrom``; while the caller's thread
-computes, each hand-back waits up to the interpreter's switch interval (5 ms). The real PX4 at
-speed-up 10 sends ~3,000 datagrams/s; with the caller busy the receive thread took 156/s, the socket
-queue filled to its 8 MB and the kernel dropped the rest, so the newest position the caller saw was
-seconds old (docs/link.md, "The receive pump"). The child has no other thread: it reads every
+computes, each hand-back waits for it. Against the real PX4 at speed-up 10, with the caller busy, the
+receive thread handled 156 of ~3,000 messages/s (PX4's default streams) and 125-204 of ~255 (the
+loop's stream settings); the socket's queue grew, and the newest position the caller saw was seconds
+old (docs/autopilots.md, "What held the loop on PX4"). The child has no other thread: it reads every
 datagram as it comes and writes them, framed, to a stream socket, where one ``recv`` of the receive
 thread takes everything that arrived meanwhile.
 

@@ -159,7 +159,7 @@ def thin(occ: np.ndarray | Padded, curve: np.ndarray, tolerance: float,
     ``tolerance`` (cells) from the samples it skips, or would not be strictly free.
 
     The deviation test is compiled: vectorised over every candidate at once it built (400, 401, 3)
-    arrays per kept point and took most of a replan's time (docs/planning.md)."""
+    arrays per kept point and took most of a replan's time (docs/autopilots.md)."""
     occ = padded(occ)
     curve = np.ascontiguousarray(curve, dtype=float)
     n = len(curve)
