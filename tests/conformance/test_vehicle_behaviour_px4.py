@@ -109,6 +109,7 @@ def _flight(url: str) -> dict[str, Any]:
     out: dict[str, Any] = {}
     with Vehicle.connect(url) as v:
         landed = follow_landed_states(v)
+        v.wait_ready(60.0)       # a fresh PX4 refuses arming for a while (this test may run first)
         home = v.home()
         v.takeoff(10.0, timeout_s=60.0)
         out["in_air"] = list(landed)
@@ -122,7 +123,14 @@ def _flight(url: str) -> dict[str, Any]:
         items = [MissionItem(seq=0, frame=rel, command=wp, x=lat + north, y=lon, z=10.0),
                  MissionItem(seq=1, frame=rel, command=wp, x=lat, y=lon, z=10.0)]
         v.upload_mission(Mission(items=items, flavour=Flavour.PX4))
-        out["mission_start"] = v.command_result(M.MAV_CMD_MISSION_START, 0, 0)
+        # PX4's commander denies MISSION_START ("No valid mission") until its navigator has checked the
+        # new mission, which at speed-up 10 can come after the upload's ACK: asked again for 3 s
+        deadline = time.monotonic() + 3.0
+        while True:
+            out["mission_start"] = v.command_result(M.MAV_CMD_MISSION_START, 0, 0)
+            if out["mission_start"] != M.MAV_RESULT_DENIED or time.monotonic() > deadline:
+                break
+            time.sleep(0.2)
         mission_mode, _ = mode_number(Flavour.PX4, "AUTO.MISSION")
         v.telemetry.wait_for(lambda t: t.custom_mode == mission_mode, 3.0, "AUTO.MISSION")
         v.wait_item_reached(0, timeout_s=60.0)
