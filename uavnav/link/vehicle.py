@@ -42,6 +42,8 @@ from uavnav.mission.mission import Flavour
 
 log = logging.getLogger(__name__)
 
+START_RETRY_S = 0.2  # between two MISSION_STARTs refused for now
+
 # ArduCopter custom modes (ArduCopter/mode.h)
 ARDUPILOT_COPTER_MODES = {"STABILIZE": 0, "ACRO": 1, "ALT_HOLD": 2, "AUTO": 3, "GUIDED": 4, "LOITER": 5,
                           "RTL": 6, "CIRCLE": 7, "LAND": 9, "BRAKE": 17}
@@ -773,7 +775,8 @@ class Vehicle:
                 lambda t: t.position is not None and t.position.rel_alt_m >= alt_m - tolerance_m,
                 timeout_s, f"the climb to {alt_m:g} m")
 
-    def start_mission(self, *, first_seq: int = 0) -> None:
+    def start_mission(self, *, first_seq: int = 0, retry_s: float = 3.0,
+                      pause: Callable[[float], None] = time.sleep) -> None:
         """Fly the uploaded mission from ``first_seq`` (0: its first item). PX4: MISSION_START from that
         item (it arms and switches to AUTO.MISSION). ArduPilot: arm in GUIDED if needed, make the item
         current, then MISSION_START, which selects AUTO.
@@ -781,6 +784,11 @@ class Vehicle:
         ArduCopter denies MISSION_START's first/last item and resumes where its mission index stands, and
         a new upload keeps that index: a mission replaced after the old one had reached item 6 would be
         flown from the vehicle straight to the new item 6. So the item is set first, explicitly.
+
+        PX4's commander takes MISSION_START only once its navigator has checked the new mission
+        (``auto_mission_available``); straight after an upload it can still answer DENIED, "Mission start
+        denied! No valid mission" (seen on the real PX4 at speed-up 10). So on PX4 a DENIED, and on any
+        vehicle a TEMPORARILY_REJECTED, is asked again every 0.2 s (``pause``) for up to ``retry_s``.
         """
         if self.flavour is Flavour.ARDUPILOT:
             if not self.armed:
@@ -788,7 +796,19 @@ class Vehicle:
                 self.arm()
             self.set_current(max(first_seq, 1))
             first_seq = 0
-        self.command(MAV.MAV_CMD_MISSION_START, first_seq, 0, what="mission start")
+        again = {MAV.MAV_RESULT_TEMPORARILY_REJECTED}
+        if self.flavour is Flavour.PX4:
+            again.add(MAV.MAV_RESULT_DENIED)
+        deadline = time.monotonic() + retry_s
+        while True:
+            try:
+                self.command(MAV.MAV_CMD_MISSION_START, first_seq, 0, what="mission start")
+                break
+            except CommandRejected as exc:
+                if exc.result not in again or time.monotonic() + START_RETRY_S > deadline:
+                    raise
+                log.info("mission start refused (%s); asking again", exc)
+                pause(START_RETRY_S)
         expected, _ = mode_number(self.flavour, "AUTO")
         self.telemetry.wait_for(lambda t: t.custom_mode == expected, 5.0, "the mission mode")
 

@@ -261,23 +261,10 @@ class LinkVehicle:
         return UploadStats(sum(rep.counts.values()), time.monotonic() - t0)
 
     def start_mission(self) -> None:
-        """Start the mission just uploaded. PX4's commander takes MISSION_START only once its navigator
-        has checked the new mission (``auto_mission_available``): straight after an upload it can still
-        answer DENIED, "Mission start denied! No valid mission" (seen on the real PX4 at speed-up 10),
-        so a denial is asked again for up to ``start_retry_wall_s``."""
+        """Start the mission just uploaded; a start refused for now (PX4 before its navigator has checked
+        the new mission) is asked again for up to ``start_retry_wall_s``."""
         self._check_alive()
-        deadline = time.monotonic() + self.start_retry_wall_s
-        while True:
-            try:
-                self.v.start_mission()
-                return
-            except CommandRejected as exc:
-                if exc.result not in (mav.MAV_RESULT_DENIED, mav.MAV_RESULT_TEMPORARILY_REJECTED) or \
-                        time.monotonic() + 0.2 > deadline:
-                    raise
-                log.info("mission start refused (%s); asking again", exc)
-                self._pause(0.2)
-                self._check_alive()
+        self.v.start_mission(retry_s=self.start_retry_wall_s, pause=self._pause)
 
     def goto(self, lat_deg: float, lon_deg: float, rel_alt_m: float) -> None:
         self._check_alive()

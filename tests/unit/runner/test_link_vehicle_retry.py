@@ -1,6 +1,6 @@
 """LinkVehicle.upload_mission tries a transfer again when the vehicle answered it with the generic
 MAV_MISSION_ERROR (it then still holds its old mission), and never for any other refusal; its
-start_mission asks again after a DENIED (PX4 before its navigator has checked the new mission)."""
+start_mission leaves asking again after a DENIED to Vehicle.start_mission, with the runner's bound."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from typing import Any
 import pytest
 from pymavlink.dialects.v20 import common as mav
 
-from uavnav.errors import CommandRejected, MissionRejected
+from uavnav.errors import MissionRejected
 from uavnav.mission import Flavour, Mission
 from uavnav.runner.link_vehicle import LinkVehicle
 
@@ -57,37 +57,20 @@ def test_a_specific_refusal_is_not_tried_again() -> None:
 
 
 class _Starter(_Vehicle):
-    """A vehicle whose MISSION_START is refused with ``refusals`` first (PX4 before its navigator has
-    checked a new mission: DENIED, "No valid mission")."""
+    """Records how LinkVehicle asks the vehicle to start (the asking again is Vehicle.start_mission's)."""
 
-    def __init__(self, refusals: list[int]) -> None:
+    def __init__(self) -> None:
         super().__init__([])
-        self.refusals = list(refusals)
-        self.starts = 0
+        self.calls: list[dict[str, Any]] = []
 
-    def start_mission(self) -> None:
-        self.starts += 1
-        if self.refusals:
-            raise CommandRejected(mav.MAV_CMD_MISSION_START, self.refusals.pop(0), "No valid mission")
+    def start_mission(self, **kw: Any) -> None:
+        self.calls.append(kw)
 
 
-def test_a_denied_mission_start_is_asked_again_until_it_takes() -> None:
-    v = _Starter([mav.MAV_RESULT_DENIED, mav.MAV_RESULT_DENIED])
-    LinkVehicle(v).start_mission()   # type: ignore[arg-type]
-    assert v.starts == 3
-
-
-def test_a_mission_start_denied_for_good_fails_within_the_bound() -> None:
-    v = _Starter([mav.MAV_RESULT_DENIED] * 1000)
+def test_mission_start_is_asked_again_for_the_runners_bound_in_its_time() -> None:
+    v = _Starter()
     lv = LinkVehicle(v)   # type: ignore[arg-type]
     lv.start_retry_wall_s = 0.5
-    with pytest.raises(CommandRejected):
-        lv.start_mission()
-    assert 2 <= v.starts <= 4
-
-
-def test_an_unsupported_mission_start_is_not_asked_again() -> None:
-    v = _Starter([mav.MAV_RESULT_UNSUPPORTED])
-    with pytest.raises(CommandRejected):
-        LinkVehicle(v).start_mission()   # type: ignore[arg-type]
-    assert v.starts == 1
+    lv.start_mission()
+    [kw] = v.calls
+    assert kw["retry_s"] == 0.5 and kw["pause"] == lv._pause
