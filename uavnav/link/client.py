@@ -116,7 +116,7 @@ class MissionClient:
         best, idle_rounds = -2, 0
         while True:
             machine = UploadMachine(self._send, items, mission_type=mission_type, progress=progress,
-                                    bursts=self.upload_bursts, **self._kw())
+                                    bursts=self.upload_bursts, checked=check, **self._kw())
             try:
                 return self._run(machine)
             except VehicleNotReady:

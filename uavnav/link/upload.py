@@ -57,7 +57,8 @@ class UploadMachine(Machine):
     MESSAGE_TYPES = frozenset({"MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK", "STATUSTEXT"})
 
     def __init__(self, send: Any, items: Sequence[MissionItem], *, mission_type: int = MISSION_TYPE_MISSION,
-                 progress: ProgressCallback | None = None, bursts: bool = False, **kw: Any) -> None:
+                 progress: ProgressCallback | None = None, bursts: bool = False, checked: bool = False,
+                 **kw: Any) -> None:
         super().__init__(send, **kw)
         # ``bursts``: the vehicle takes any item whose seq is the one it expects, requested or not, and
         # drops the others (ArduPilot, MissionItemProtocol::handle_mission_item; see _send_burst)
@@ -66,6 +67,8 @@ class UploadMachine(Machine):
         if len(items) > 0xFFFF:
             raise MissionError(f"{len(items)} {type_name(mission_type)} items: MISSION_COUNT's count "
                                "is a uint16, at most 65535 items")
+        if mission_type not in (MISSION_TYPE_MISSION, MAV.MAV_MISSION_TYPE_FENCE, MAV.MAV_MISSION_TYPE_RALLY):
+            raise MissionError(f"mission_type {mission_type}: expected 0 mission, 1 fence or 2 rally")
         for i, item in enumerate(items):
             if item.seq != i:
                 raise MissionError(f"item {i} has seq {item.seq}; items must be numbered 0..n-1 in order")
@@ -82,16 +85,19 @@ class UploadMachine(Machine):
         self._implied_at: float | None = None
         self._error_acks = 0
         self._sent_at_seq: dict[int, float] = {}  # when each item was last sent
-        # every item built and checked against its wire types before the first byte goes out: a value
-        # that cannot be packed fails here, naming the item and field, not later in the receive thread
-        self._messages: list[Any] = []
-        for item in self.items:
-            msg = to_message(item, self.target_system, self.target_component)
-            why = wire_misfit(msg)
-            if why is not None:
-                raise MissionError(f"{type_name(mission_type)} item {item.seq} (command {item.command}): "
-                                   f"{why}; nothing was sent")
-            self._messages.append(msg)
+        # Every item checked against its wire types before the first byte goes out: a value that cannot
+        # be packed fails here, naming the item and field, not later in the receive thread. ``checked``:
+        # the caller has run uavnav.mission.validate.check_wire_types on them, so each message is built
+        # when first sent, on the receive thread while the vehicle works (700 items: ~10 ms saved
+        # before MISSION_COUNT), not all of them up front.
+        self._messages: list[Any] = [None] * len(self.items)
+        if not checked:
+            for seq in range(len(self.items)):
+                why = wire_misfit(self._message(seq))
+                if why is not None:
+                    item = self.items[seq]
+                    raise MissionError(f"{type_name(mission_type)} item {item.seq} (command {item.command}): "
+                                       f"{why}; nothing was sent")
         self.resends = 0
         self.invalid_sequence_seen = False
         self.not_ready_text: str | None = None
@@ -107,6 +113,13 @@ class UploadMachine(Machine):
         # item that came out of order) the link reorders or drops, and every request is answered
         self._suppressed: set[int] = set()
         self.answer_all = False
+
+    def _message(self, seq: int) -> Any:
+        """Item ``seq``'s MISSION_ITEM_INT, built once: a resend or an answer costs only the framing."""
+        msg = self._messages[seq]
+        if msg is None:
+            msg = self._messages[seq] = to_message(self.items[seq], self.target_system, self.target_component)
+        return msg
 
     @property
     def count(self) -> int:
@@ -232,7 +245,7 @@ class UploadMachine(Machine):
         """Items ``lo`` .. ``lo + upload_window - 1`` in one datagram; the last item only if requested."""
         last = self.count - 1 if self.max_requested == self.count - 1 else self.count - 2
         hi = max(lo, min(lo + self.config.upload_window - 1, last))
-        self._send_many([self._messages[s] for s in range(lo, hi + 1)])
+        self._send_many([self._message(s) for s in range(lo, hi + 1)])
         self.bursts_sent += 1
         for s in range(lo, hi + 1):
             self._sent_at_seq[s] = now
@@ -240,7 +253,7 @@ class UploadMachine(Machine):
         self.max_sent = max(self.max_sent, hi)
 
     def _send_item(self, seq: int, now: float | None = None) -> None:
-        self._send(self._messages[seq])  # built once per item: a resend or an answer costs only the framing
+        self._send(self._message(seq))
         self.last_sent_seq = seq
         self.max_sent = max(self.max_sent, seq)
         if now is not None:
@@ -360,7 +373,7 @@ class UploadMachine(Machine):
         hi = min(self.max_sent + 1, lo + self.config.upload_window - 1, max(lo, self.count - 2))
         # in one datagram, in order: sent one by one on a reordering link they overtook each other and
         # the vehicle dropped all but the one it expected
-        self._send_many([self._messages[s] for s in range(lo, max(lo, hi) + 1)])
+        self._send_many([self._message(s) for s in range(lo, max(lo, hi) + 1)])
         for seq in range(lo, max(lo, hi) + 1):
             self._sent_at_seq[seq] = now
         self.last_sent_seq = max(lo, hi)

@@ -26,6 +26,7 @@ from __future__ import annotations
 import math
 import numbers
 import re
+import struct
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, fields
 from functools import cache
@@ -156,6 +157,26 @@ _WIRE_TYPE = {"seq": "uint16", "command": "uint16", "frame": "uint8", "current":
               "autocontinue": "uint8", "mission_type": "uint8", "x": "int32", "y": "int32"}
 
 
+# MissionItem's fields in declaration order, packed as their MISSION_ITEM_INT wire types
+_ITEM_WIRE = struct.Struct("<HBHBBffffiifB")
+_PLAIN_TYPES = frozenset({int, float})
+_INF = math.inf
+
+
+def _fits_plainly(it: MissionItem) -> bool:
+    """The common case in one ``struct`` call: plain ints and floats (no bool, no numpy scalar) that
+    pack, no infinity. False sends the item through the field-by-field check, which names the field."""
+    values = tuple(it.__dict__.values())
+    if not _PLAIN_TYPES.issuperset(map(type, values)):
+        return False
+    try:
+        _ITEM_WIRE.pack(*values)
+    except (struct.error, OverflowError):
+        return False
+    floats = values[5:9] + values[11:12]
+    return _INF not in floats and -_INF not in floats
+
+
 def check_wire_types(items: Sequence[MissionItem], *, source: str = "<mission>",
                      locate: Locator | None = None) -> None:
     """Every field of every item fits its MISSION_ITEM_INT wire type, and the list fits MISSION_COUNT."""
@@ -165,6 +186,8 @@ def check_wire_types(items: Sequence[MissionItem], *, source: str = "<mission>",
         raise c.fail(it, "seq", f"is item {len(items):,} of the list",
                      f"at most {MAX_ITEMS:,} items (MISSION_COUNT.count is uint16)")
     for it in items:
+        if _fits_plainly(it):
+            continue
         for name, lo, hi in _INT_FIELDS:
             v = getattr(it, name)
             if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
