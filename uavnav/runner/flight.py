@@ -29,6 +29,7 @@ from uavnav.runner.kinematics import (
     densify_climbs,
     rest_at_target,
     stop_lead_in,
+    swing_m,
 )
 from uavnav.runner.options import FlightMode
 from uavnav.runner.pathing import PlannedPath, path_ahead
@@ -187,12 +188,22 @@ class Flight:
         # waiting at the start, not flying on blind into what made the replan (the real ArduCopter,
         # planning 3x slower than its estimate on a loaded machine, flew into the new cube). The
         # straight line there keeps the margin, or it goes only to the end of the leg it is on.
-        here = self.newest()[0]
+        # The line is not all it flies: sent across its velocity, the vehicle swings off the line, at
+        # its widest near the start, and carries the swing on into the new path (map5 seed 40: at
+        # 5.6 m/s due west, sent SSW to a start 8.7 m away, it swung 5 m off the line and into a cube
+        # that had just appeared beyond the start). A swing wider than the tracking allowance, which
+        # the margins count on, is not flown: it brakes instead.
+        here, vel = self.newest()
+
+        def clear(start: np.ndarray) -> bool:
+            return swing_m(here, vel, start, opt.brake_accel_m_s2) <= opt.tracking_allowance_m and \
+                self.ctx.margins.legs_keep_margin(np.vstack([here, start]))
+
         start = arc_points(ahead, cum, d, d)[-1]
-        if not self.ctx.margins.legs_keep_margin(np.vstack([here, start])):
+        if not clear(start):
             d = min(d, float(cum[1]))
             start = arc_points(ahead, cum, d, d)[-1]
-            if not self.ctx.margins.legs_keep_margin(np.vstack([here, start])):
+            if not clear(start):
                 return self.brake()
         self.goto(start)
         self.s.flight.handover = True

@@ -72,6 +72,24 @@ def braking_stop(pos_enu_m: np.ndarray, vel_enu_m_s: np.ndarray, lag_s: float, a
     return clip_to_grid(pos + v / speed * braking_distance_m(speed, lag_s, accel_m_s2), grid, min_alt_m)
 
 
+def swing_m(pos_enu_m: np.ndarray, vel_enu_m_s: np.ndarray, target_enu_m: np.ndarray,
+            accel_m_s2: float) -> float:
+    """How far a vehicle sent straight to ``target`` swings off that line: v_across² / (2 a), the
+    distance it needs to stop the part of its velocity across the line.
+
+    A position controller holds the vehicle on its line with the acceleration it has, so that part
+    dies out over this distance while the vehicle goes on along the line; the swing can be at its
+    widest as late as the target, and it carries on into whatever comes after (the sitl_mock's track
+    model; ArduCopter's and PX4's position controllers are limited the same way).
+    """
+    pos = np.asarray(pos_enu_m, dtype=float)
+    v = np.asarray(vel_enu_m_s, dtype=float)
+    d = np.asarray(target_enu_m, dtype=float) - pos
+    length_sq = float(np.dot(d, d))
+    across = v if length_sq < 1e-18 else v - float(np.dot(v, d)) / length_sq * d
+    return float(np.dot(across, across)) / (2.0 * max(accel_m_s2, 1e-3))
+
+
 def carrot(pos_enu_m: np.ndarray, target_enu_m: np.ndarray, h_m: float, v_m: float) -> np.ndarray:
     """A point on the straight line to ``target``, at most ``h_m`` ahead horizontally and ``v_m``
     vertically. An autopilot flies a far GUIDED target with its horizontal and vertical speeds limited

@@ -21,6 +21,7 @@ from uavnav.runner.kinematics import (
     densify_climbs,
     rest_at_target,
     stop_lead_in,
+    swing_m,
 )
 from uavnav.runner.pathing import PlannedPath
 from uavnav.world.grid import GridSpec
@@ -53,6 +54,28 @@ def test_flying_straight_at_a_guided_target_it_comes_to_rest_on_it_or_just_past_
     assert rest_at_target(pos, v, pos + np.array([11.0, 2.0, 0.0]), 2.5) is None   # 10° off its heading
     there = pos + np.array([0.01, 0.0, 0.0])
     assert rest_at_target(pos, v, there, 2.5) == pytest.approx(there)
+
+
+def test_the_swing_is_the_stop_distance_of_the_velocity_across_the_line() -> None:
+    pos = np.array([24.7, 47.9, 11.5])
+    west = np.array([-5.64, 0.0, 0.0])
+    # flying along the line: no swing; due west sent due south: all of v^2 / 2a
+    assert swing_m(pos, west, pos + np.array([-10.0, 0, 0]), 2.5) == pytest.approx(0.0, abs=1e-12)
+    assert swing_m(pos, west, pos + np.array([0, -10.0, 0]), 2.5) == pytest.approx(5.64**2 / 5.0)
+    # map5 seed 40: due west at 5.6 m/s, sent SSW 8.7 m: it swung 4-5 m off the line
+    assert 4.0 < swing_m(pos, west, np.array([20.3, 40.4, 9.7]), 2.5) < 6.0
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.lists(st.floats(-20, 20), min_size=3, max_size=3),
+       st.lists(st.floats(-50, 50), min_size=3, max_size=3), st.floats(0.5, 8.0))
+def test_the_swing_never_exceeds_the_whole_stop_distance_and_grows_with_speed(v, d, a) -> None:
+    pos, v = np.zeros(3), np.array(v)
+    target = np.array(d)
+    full = float(v @ v) / (2 * a)
+    s = swing_m(pos, v, target, a)
+    assert 0.0 <= s <= full + 1e-9
+    assert swing_m(pos, 2 * v, target, a) == pytest.approx(4 * s, rel=1e-9, abs=1e-12)
 
 
 @settings(max_examples=50, deadline=None)
