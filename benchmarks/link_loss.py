@@ -165,7 +165,8 @@ def main() -> int:
     ap.add_argument("--items", type=int, default=120)
     ap.add_argument("--soak", type=int, default=0, metavar="N")
     args = ap.parse_args()
-    logging.basicConfig(level=logging.ERROR)
+    logging.basicConfig(level=getattr(logging, os.environ.get("UAVNAV_BENCH_LOG", "ERROR")),
+                        format="%(relativeCreated)8.0f %(name)s %(message)s")
     os.environ.setdefault("PYTHONPATH", str(REPO))
     print(f"{args.items} items; seconds; p95/max of the upload; read-back = download + compare")
     print("| target | scenario | runs | upload median | p95 | max | read-back median | failed | wrong "

@@ -156,20 +156,24 @@ class MissionClient:
         assert self._send is not None
         resume: DownloadResult | None = None
         best, idle_rounds, rounds, pace_s = -1, 0, 0, 0.0
-        window = self.download_window
+        window, copies = self.download_window, 1
         while True:
             rounds += 1
             machine = DownloadMachine(self._send, mission_type=mission_type, progress=progress,
                                       windowed=self.windowed_downloads, pace_s=pace_s, resume=resume,
-                                      window=window, **self._kw())
+                                      window=window, copies=copies, **self._kw())
             try:
                 return self._run(machine)
             except LinkTimeout as exc:
+                copies = machine.copies  # a link that lost requests keeps losing them
                 partial = getattr(exc, "partial", None)
                 reached = len(partial.items) if partial is not None else -1
                 # a round the vehicle aborted after answering is the link's doing (a late duplicate),
-                # not a dead link; it does not count as idle, but the rounds stay bounded
-                answered = getattr(exc, "aborted", False) and reached > 0
+                # not a dead link; nor is one a strict vehicle (PX4) stopped answering after it had
+                # answered: it aborted and the link lost its word of it. Neither counts as idle, but the
+                # rounds stay bounded. (Every round from such a vehicle starts again at seq 0, so how
+                # far one got says little about the link.)
+                answered = (getattr(exc, "aborted", False) or machine.strict) and reached > 0
                 if machine.strict:
                     window = 1  # e.g. a loss inside a PX4 window: one item at a time from now on
                 if getattr(exc, "aborted", False) and not machine.window_closed:

@@ -28,6 +28,9 @@ from uavnav.mission.items import GLOBAL_FRAMES, MISSION_TYPE_MISSION, MissionIte
 
 log = logging.getLogger(__name__)
 
+#: copies of each request once a strict download has lost something (see DownloadMachine._send_requests)
+LOSSY_COPIES = 3
+
 
 @dataclass(frozen=True)
 class DownloadResult:
@@ -52,7 +55,7 @@ class DownloadMachine(Machine):
     def __init__(self, send: Any, *, mission_type: int = MISSION_TYPE_MISSION,
                  progress: ProgressCallback | None = None, count_only: bool = False,
                  resume: DownloadResult | None = None, windowed: bool = True, pace_s: float = 0.0,
-                 window: int | None = None, **kw: Any) -> None:
+                 window: int | None = None, copies: int = 1, **kw: Any) -> None:
         super().__init__(send, **kw)
         self.mission_type = mission_type
         self.progress = progress
@@ -81,6 +84,11 @@ class DownloadMachine(Machine):
         # requests that arrived out of order: a late copy of a request then lands before the next one
         self.pace_s = pace_s
         self._paced_until: float | None = None
+        # ``copies``: each request of a strict, one-at-a-time download goes out this many times, in
+        # separate datagrams (see _send_requests); raised to LOSSY_COPIES at the first timeout
+        self.copies = max(1, copies)
+        self._copied: set[int] = set()         # seqs asked in several copies (their extra answers are ours)
+        self._last_fresh_at: float | None = None  # when the request for the newest seq went out
         self._asked = -1                       # highest seq requested so far
         self._asked_at: dict[int, float] = {}  # when each seq was first requested
         self._reasked: set[int] = set()        # seqs requested again (Karn: no RTT sample)
@@ -151,7 +159,9 @@ class DownloadMachine(Machine):
             seq = msg.seq
             if self.state != "items" or not len(self.items) <= seq < len(self.items) + self._window:
                 if self.state == "items" and seq < len(self.items):
-                    if seq in self._reasked:
+                    if seq in self._copied:
+                        pass  # the answer to another copy of our request
+                    elif seq in self._reasked:
                         self._duplicate_answer(seq)  # a second copy: was our resend of its request needless?
                     else:
                         self.rtt.link_duplicates += 1  # asked once, answered twice: the link duplicates
@@ -173,8 +183,8 @@ class DownloadMachine(Machine):
             if len(self.items) == self.count:
                 self._send(self._ack_message(ACCEPTED))
                 self._finish(self._result_value())
-            elif self.pace_s > 0 and self._window == 1:
-                self._paced_until = self.deadline = now + self.pace_s
+            elif self._window == 1 and (gap := self._gap_s(now)) > 0:
+                self._paced_until = self.deadline = now + gap
             else:
                 self._request_window(now)
         elif mtype == "MISSION_ACK":
@@ -219,11 +229,12 @@ class DownloadMachine(Machine):
             batch = []
             for seq in range(max(first, self._asked + 1), min(self.count, first + self._window)):
                 if seq not in self._ahead:
-                    batch.append(self._request_message(seq))
+                    batch.append(seq)
                     self._asked_at[seq] = now
                 self._asked = seq
             if batch:
-                self._send_many(batch)
+                self._send_requests(batch)
+                self._last_fresh_at = now
         # the timer and the round-trip sample are for the first missing item
         self._sent_fresh(self._asked_at.get(first, now))
         self._retransmitted = first in self._reasked
@@ -245,14 +256,44 @@ class DownloadMachine(Machine):
             self._aborted(why=f"an answer inside a window of {self._window} requests was lost; "
                               "this vehicle serves only the next seq or the same one again")
             return
+        if self.strict and self._window == 1 and self.copies < LOSSY_COPIES:
+            self.copies = LOSSY_COPIES  # the link loses: ask in several copies from now on
         batch = []
         for seq in range(first, max(first + 1, min(self.count, first + self._window, self._asked + 1))):
             if seq not in self._ahead:
-                batch.append(self._request_message(seq))
+                batch.append(seq)
                 self._reasked.add(seq)
         if batch:
-            self._send_many(batch)  # in one datagram: they cannot arrive out of order
+            self._send_requests(batch)  # in one datagram: they cannot arrive out of order
         self._arm_item(now)
+
+    # A vehicle that serves only the next seq or the same one again (PX4) cannot be asked ahead on a
+    # link that loses, so each lost request or answer costs a retransmit timeout: at 30 % loss each
+    # way half the exchanges fail (measured on the PX4 mock: 120 items, 125 timeouts, 14-17 s). Asking
+    # the same seq in ``copies`` datagrams is within its rule (a copy after the first is "the same one
+    # again", answered again), and one exchange of three then fails with probability 0.51^3 = 0.13.
+    # The price is the spacing: a copy that the link delays must not land after the request for the
+    # next seq has been served (the vehicle aborts the download on it), so after a lossy link has shown
+    # itself, consecutive seqs are asked at least ``_spacing_s`` apart: 4 RTTVAR, the spread of round
+    # trips the link has shown, which bounds how much later one copy can arrive than another.
+    def _send_requests(self, seqs: list[int]) -> None:
+        msgs = [self._request_message(seq) for seq in seqs]
+        if self.copies > 1 and len(seqs) == 1:
+            self._copied.update(seqs)
+            for _ in range(self.copies):
+                self._send(msgs[0])
+        else:
+            self._send_many(msgs)
+
+    def _spacing_s(self) -> float:
+        if self.copies == 1 and not self.rtt.link_duplicates:
+            return 0.0  # nothing of ours can arrive late twice
+        return min(self.config.item_timeout_s, 4 * self.rtt.rttvar_s)
+
+    def _gap_s(self, now: float) -> float:
+        """How long to wait before asking the next seq: the pace after aborts, and the spacing."""
+        since = now - self._last_fresh_at if self._last_fresh_at is not None else 0.0
+        return max(self.pace_s, self._spacing_s() - since)
 
     # A vehicle refuses a download with DENIED while it is receiving an upload of that type (ArduPilot;
     # PX4 ignores the request instead). That upload may be a phantom of ours: on a link that duplicates
