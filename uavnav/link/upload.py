@@ -101,6 +101,8 @@ class UploadMachine(Machine):
         self.resends = 0
         self.invalid_sequence_seen = False
         self.not_ready_text: str | None = None
+        self.count_errors = 0             # MAV_MISSION_ERROR answers to our MISSION_COUNT (PX4: busy)
+        self.last_text: str | None = None  # the vehicle's latest STATUSTEXT, to name a refusal's reason
         # the vehicle's requests that fit no item of this upload (seq beyond the count, another mission
         # type), since its last valid one: the cause to name if the upload then stalls
         self.odd_request: str | None = None
@@ -140,7 +142,9 @@ class UploadMachine(Machine):
     def handle(self, msg: Any, now: float) -> None:
         mtype = msg.get_type()
         if mtype == "STATUSTEXT":
-            text = str(msg.text).strip("\0 ")
+            text = str(msg.text).strip("\0 \t")
+            if msg.get_srcSystem() == self.target_system:
+                self.last_text = text
             if msg.get_srcSystem() == self.target_system and re.search(r"only \d+ items", text.lower()):
                 self.not_ready_text = text
                 if self.state == "no_space":
@@ -313,6 +317,13 @@ class UploadMachine(Machine):
             self.deadline = now + min(0.25, self.config.timeout_s)
             self._maybe_fail_no_space(final=False)
             return
+        if result == MAV.MAV_MISSION_ERROR and self.state == "count_sent":
+            # PX4 answers MISSION_COUNT with ERROR ("WPM: IGN MISSION_COUNT: Busy") while an earlier
+            # transfer is still open on its side, e.g. a download whose final ACK the link lost, until
+            # its own timeout closes it (the real PX4 SITL: 2.4 s). The COUNT timer goes on resending
+            # until the first-answer patience runs out; a refusal that stands then fails with this code.
+            self.count_errors += 1
+            return
         if (result == MAV.MAV_MISSION_ERROR and not self._all_sent()
                 and self._error_acks < self.config.retries):
             # possibly a leftover of the previous transfer (PX4 acks ERROR to each item that arrives
@@ -411,6 +422,14 @@ class UploadMachine(Machine):
             return
         if self.odd_request is not None:
             what = f"the vehicle {self.odd_request} and nothing else"
+        elif self.state == "count_sent" and self.count_errors:
+            why = f" ({self.last_text!r})" if self.last_text else ""
+            self._fail(MissionRejected(MAV.MAV_MISSION_ERROR, None, (
+                f"{type_name(self.mission_type)} upload to system {self.target_system} on "
+                f"{self.link_name}: the vehicle answered MISSION_COUNT({self.count}) with "
+                f"{mission_result_name(MAV.MAV_MISSION_ERROR)} {self.count_errors} times{why} and never "
+                "asked for an item")))
+            return
         elif self.state == "count_sent":
             what = f"no MISSION_REQUEST after MISSION_COUNT({self.count})"
         elif self._all_sent():

@@ -688,3 +688,46 @@ def test_a_px4_download_on_a_lossy_link_asks_in_copies_and_loses_less_time(monke
             assert list(got.items) == items
             times[copies] += sim.now
     assert times[3] < 0.8 * times[1], times  # 3 seeds x 60 items: 32.8 s -> 21.7 s simulated
+
+
+@pytest.mark.parametrize("busy_s", [0.0, 2.4])
+def test_an_upload_waits_out_a_px4_busy_with_an_open_transfer(busy_s: float) -> None:
+    # The real PX4 SITL, after a download whose final ACK was lost: MISSION_ACK ERROR and "WPM: IGN
+    # MISSION_COUNT: Busy" to every MISSION_COUNT until its operation timeout (2.4 s), then it uploads
+    sim = Sim()
+    vehicle = sim.vehicle
+    handle = vehicle.handle
+    answered: list[float] = []
+
+    def busy_until(msg, now: float) -> None:
+        if msg.get_type() == "MISSION_COUNT" and now < busy_s:
+            answered.append(now)
+            vehicle._ack(mav.MAV_MISSION_ERROR, 0)
+            vehicle.send(mav.MAVLink_statustext_message(mav.MAV_SEVERITY_CRITICAL,
+                                                        b"WPM: IGN MISSION_COUNT: Busy\t", 0, 0))
+            return
+        handle(msg, now)
+
+    vehicle.handle = busy_until
+    items = waypoints(5)
+    upload(sim, items)
+    assert vehicle.stored[0] == items
+    assert (len(answered) >= 2) == (busy_s > 0) and sim.now >= busy_s
+
+
+def test_a_count_refused_with_error_for_good_names_the_refusal_and_the_vehicles_words() -> None:
+    sim = Sim()
+    handle = sim.vehicle.handle
+
+    def always_busy(msg, now: float) -> None:
+        if msg.get_type() == "MISSION_COUNT":
+            sim.vehicle._ack(mav.MAV_MISSION_ERROR, 0)
+            sim.vehicle.send(mav.MAVLink_statustext_message(mav.MAV_SEVERITY_CRITICAL,
+                                                            b"WPM: IGN MISSION_COUNT: Busy", 0, 0))
+            return
+        handle(msg, now)
+
+    sim.vehicle.handle = always_busy
+    with pytest.raises(MissionRejected, match="IGN MISSION_COUNT: Busy") as info:
+        upload(sim, waypoints(5))
+    assert info.value.result == mav.MAV_MISSION_ERROR and sim.vehicle.stored[0] == []
