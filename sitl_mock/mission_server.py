@@ -731,6 +731,7 @@ class MissionServer:
         self.transfers: dict[int, Transfer] = {}
         self._px4_int_mode = True
         self._px4_sendlist: tuple[tuple[int, int, int], int] | None = None
+        self._px4_sendlist_rx = 0.0  # when the open download's partner last asked for something
         self._px4_next_seq = 0  # PX4's _transfer_seq of a download
         self._px4_last_done: tuple[tuple[int, int, int], int, int] | None = None
         self.stats = {
@@ -819,7 +820,13 @@ class MissionServer:
                 self._request(active, now)
                 return
             self.transfers.pop(self._slot(mtype), None)  # the same GCS restarts its upload
-        if self.flavor.is_px4:
+        if self.flavor.is_px4 and self._px4_sendlist is not None:
+            if now - self._px4_sendlist_rx < self.PX4_SENDLIST_TIMEOUT_S:
+                # PX4 (seen on its SITL): a download still open, e.g. its final ACK lost, makes every
+                # MISSION_COUNT draw ERROR until the download times out
+                self._statustext(mavlink.MAV_SEVERITY_CRITICAL, "WPM: IGN MISSION_COUNT: Busy")
+                self._ack(link, sysid, compid, mavlink.MAV_MISSION_ERROR, mtype)
+                return
             self._px4_sendlist = None
         if msg.count > self.max_items(mtype):
             self._ack(link, sysid, compid, mavlink.MAV_MISSION_NO_SPACE, mtype)
@@ -1038,6 +1045,7 @@ class MissionServer:
             return
         if self.flavor.is_px4:
             self._px4_sendlist = (self._owner(link, msg), mtype)
+            self._px4_sendlist_rx = now
             self._px4_next_seq = 0
         self._send(link, MissionCount(sysid, compid, self.item_count(mtype), mtype, self.plan_id(mtype)))
 
@@ -1055,6 +1063,7 @@ class MissionServer:
             self._px4_int_mode = is_int
             if self._px4_sendlist is None or self._px4_sendlist != (self._owner(link, msg), mtype):
                 return  # PX4 answers only the partner of a download it started
+            self._px4_sendlist_rx = now
             # handle_mission_request_both: only the next seq or the last one again; any other request
             # aborts the download (a GCS that skips ahead or goes back must start over)
             if msg.seq == self._px4_next_seq and msg.seq < self.item_count(mtype):
@@ -1135,7 +1144,15 @@ class MissionServer:
         self._ack(link, sysid, compid, mavlink.MAV_MISSION_ACCEPTED, mtype)
 
     # ----------------------------------------------------------------- timers
+    #: an open PX4 download with no request for this long is closed ("Operation timeout"): the real PX4
+    #: SITL at speed-up 10 closed one 1.7 s after the last request (and answered MISSION_COUNT with
+    #: ERROR, "WPM: IGN MISSION_COUNT: Busy", until then)
+    PX4_SENDLIST_TIMEOUT_S = 2.0
+
     def update(self, now: float) -> None:
+        if self._px4_sendlist is not None and now - self._px4_sendlist_rx > self.PX4_SENDLIST_TIMEOUT_S:
+            self._px4_sendlist = None
+            self._statustext(mavlink.MAV_SEVERITY_CRITICAL, "Operation timeout")
         for slot, t in list(self.transfers.items()):
             if now - t.last_rx_wall > self.upload_timeout_s:
                 self.transfers.pop(slot, None)

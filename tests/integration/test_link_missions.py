@@ -141,11 +141,19 @@ def test_a_second_gcs_during_a_transfer_is_denied(flavor: str) -> None:
             # the other GCS starts an upload and goes quiet, holding the vehicle's transfer slot
             other.send(mav.MAVLink_mission_count_message(1, 1, 10, 0))
             time.sleep(0.2)
-            with pytest.raises(MissionRejected) as info:
-                vehicle.missions.upload_items([MissionItem(seq=i, **ITEM) for i in range(3)])
-            # the busy answers differ: ArduPilot DENIED, PX4 ERROR (mavlink_mission.cpp)
-            expected = mav.MAV_MISSION_DENIED if flavor == "ardupilot" else mav.MAV_MISSION_ERROR
-            assert info.value.result == expected
+            items = [MissionItem(seq=i, **ITEM) for i in range(3)]
+            if flavor == "ardupilot":
+                with pytest.raises(MissionRejected) as info:
+                    vehicle.missions.upload_items(items)
+                assert info.value.result == mav.MAV_MISSION_DENIED
+            else:
+                # PX4 answers ERROR to each MISSION_COUNT while it is busy (mavlink_mission.cpp): the
+                # upload goes on asking within its first-answer patience, and takes once the other
+                # GCS's transfer has timed out on the vehicle (5 s)
+                t0 = time.monotonic()
+                vehicle.missions.upload_items(items)
+                assert time.monotonic() - t0 >= 4.0
+                assert len(vehicle.download_mission().nav_items) == 3
         finally:
             other.close()
 

@@ -5,9 +5,12 @@ from __future__ import annotations
 
 import math
 import struct
+import time
 
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from sitl_mock.mission_server import MissionServer
 
 from .gcs import Gcs, home_placeholder, offset, takeoff, wp
 
@@ -194,6 +197,9 @@ def test_plan_ids_on_ack_count_and_current(sitl_mock, flavor):
     cur = gcs.recv("MISSION_CURRENT")
     mission_id, fence_id, rally_id = _ext_payload(cur, "<HHBBIII")[4:]
     assert mission_id == opaque and fence_id == 0 and rally_id == 0
+    # the count was all we wanted: end the download (PX4 answers MISSION_COUNT with ERROR, "Busy", while
+    # a download is open)
+    gcs.mav.mission_ack_send(1, 1, mavlink.MAV_MISSION_OPERATION_CANCELLED, 0)
     ack2, _ = gcs.upload(_mission(ap, n_wp=4))  # a different plan -> a different id
     assert _ext_payload(ack2, "<BBBBI")[4] not in (0, opaque)
     gcs.close()
@@ -236,4 +242,19 @@ def test_each_flavour_reads_back_what_its_firmware_stores(sitl_mock):
     assert math.isnan(got[1].param4) and math.isnan(got[4].param4)
     assert (got[3].param1, got[3].param3) == (pytest.approx(10.9), 0.0)
     assert got[2].frame == got[5].frame == MIS
+    gcs.close()
+
+
+def test_px4_answers_a_count_with_error_while_a_download_is_open_until_it_times_out(sitl_mock):
+    # the real PX4 SITL: "WPM: IGN MISSION_COUNT: Busy" and MISSION_ACK ERROR to each MISSION_COUNT while
+    # a download whose final ACK never came is open, then "Operation timeout" and uploads as usual
+    _, gcs = _ready(sitl_mock, "px4")
+    gcs.upload(_mission(False))
+    gcs.mav.mission_request_list_send(1, 1, 0)
+    gcs.recv("MISSION_COUNT")
+    gcs.mav.mission_count_send(1, 1, 3, 0)
+    assert gcs.recv("MISSION_ACK").type == mavlink.MAV_MISSION_ERROR
+    time.sleep(MissionServer.PX4_SENDLIST_TIMEOUT_S + 0.3)
+    gcs.mav.mission_count_send(1, 1, 3, 0)
+    assert gcs.recv("MISSION_REQUEST_INT").seq == 0
     gcs.close()
