@@ -165,7 +165,10 @@ class MissionClient:
             try:
                 return self._run(machine)
             except LinkTimeout as exc:
-                copies = machine.copies  # a link that lost requests keeps losing them
+                # a link that lost requests keeps losing them; one whose stragglers made the vehicle
+                # abort is asked one copy at a time (see DownloadMachine._ask_first_missing)
+                aborted = getattr(exc, "aborted", False) and not machine.window_closed
+                copies = 1 if aborted else machine.copies
                 partial = getattr(exc, "partial", None)
                 reached = len(partial.items) if partial is not None else -1
                 # a round the vehicle aborted after answering is the link's doing (a late duplicate),

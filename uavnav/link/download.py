@@ -256,8 +256,12 @@ class DownloadMachine(Machine):
             self._aborted(why=f"an answer inside a window of {self._window} requests was lost; "
                               "this vehicle serves only the next seq or the same one again")
             return
-        if self.strict and self._window == 1 and self.copies < LOSSY_COPIES:
-            self.copies = LOSSY_COPIES  # the link loses: ask in several copies from now on
+        if self.strict and self._window == 1 and self.copies < LOSSY_COPIES and self.pace_s == 0:
+            # the link loses: ask in several copies from now on, unless it has also made the vehicle
+            # abort (``pace_s``): then it delays or reorders beyond the spacing, and every extra copy is
+            # one more straggler that can land in a later request's place (seen on the mock's 10 %
+            # loss, 5 % reorder and 40 ms delays: a download aborted again and again)
+            self.copies = LOSSY_COPIES
         batch = []
         for seq in range(first, max(first + 1, min(self.count, first + self._window, self._asked + 1))):
             if seq not in self._ahead:
