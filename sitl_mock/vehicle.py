@@ -103,6 +103,8 @@ class Vehicle:
         self.gps_fix_delay_s = gps_fix_delay_s
         self.sim_s = 0.0
         self.e = self.n = self.u = 0.0
+        self._lla_key: tuple[object, ...] | None = None
+        self._lla = (0.0, 0.0, 0.0)
         self.ve = self.vn = self.vu = 0.0
         self.ae = self.an = self.au = 0.0
         self.end_speed_m_s = 0.0  # the speed the current leg ends at (PX4: through a corner)
@@ -138,10 +140,15 @@ class Vehicle:
 
     # ------------------------------------------------------------ geometry
     def lla(self) -> tuple[float, float, float]:
-        lat, lon, alt = pymap3d.enu2geodetic(
-            self.e, self.n, self.u, self.origin.lat_deg, self.origin.lon_deg, self.origin.alt_m
-        )
-        return float(lat), float(lon), float(alt)
+        # every position message of a step asks, and pymap3d's scalar path costs ~100 µs a call (a third
+        # of the mock's CPU in a lockstep run): convert once per position
+        key = (self.e, self.n, self.u, self.origin)
+        if key != self._lla_key:
+            lat, lon, alt = pymap3d.enu2geodetic(
+                self.e, self.n, self.u, self.origin.lat_deg, self.origin.lon_deg, self.origin.alt_m
+            )
+            self._lla_key, self._lla = key, (float(lat), float(lon), float(alt))
+        return self._lla
 
     def enu_of(self, lat_deg: float, lon_deg: float, alt_amsl_m: float) -> tuple[float, float, float]:
         e, n, u = pymap3d.geodetic2enu(
