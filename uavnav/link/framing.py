@@ -27,7 +27,7 @@ FAST_MESSAGES = tuple(
     getattr(mavlink2, f"MAVLink_{name}_message") for name in (
         "mission_request_int", "mission_request", "mission_item_int", "mission_item", "mission_ack",
         "mission_count", "mission_current", "mission_request_list", "mission_clear_all", "heartbeat",
-        "command_ack"))
+        "command_ack", "command_long"))
 _BY_ID: dict[int, Any] = {cls.id: cls for cls in FAST_MESSAGES}
 for _cls in FAST_MESSAGES:  # the shortcut below is only right for flat numeric messages
     assert sum(_cls.lengths) == len(_cls.lengths) and "char" not in _cls.fieldtypes, _cls.msgname

@@ -56,8 +56,8 @@ def segment_is_free(occ: np.ndarray, grid: GridSpec, a_enu_m: np.ndarray, b_enu_
     a = grid.enu_to_fcell(a_enu_m)
     b = grid.enu_to_fcell(b_enu_m)
     n = max(2, int(np.linalg.norm(b - a) / step_cells) + 2)
+    # (repeated cells are looked up twice: cheaper than np.unique over rows)
     pts = np.floor(a + np.linspace(0.0, 1.0, n)[:, None] * (b - a) + 0.5).astype(np.intp)
-    pts = np.unique(pts, axis=0)
     if not np.all(grid.in_bounds(pts)):
         return False
     return not occ[pts[:, 0], pts[:, 1], pts[:, 2]].any()

@@ -109,10 +109,16 @@ class ReflectingMotion(Motion):
 
     def _step_free(self, p: Sequence[float], nxt: Sequence[float]) -> bool:
         """The step's end and every corner of its box are free: a diagonal step between two free cells
-        cuts no blocked cell's corner (positions between samples are interpolated along the step)."""
+        cuts no blocked cell's corner (positions between samples are interpolated along the step).
+        (:meth:`_free` of each corner, with each coordinate's cell worked out once.)"""
+        cs, lo, hi = self._cs, self._lo, self._hi
+        cells = [[None if x < lo[a] or x > hi[a] else math.floor(x / cs + 0.5) for x in (p[a], nxt[a])]
+                 for a in range(3)]
+        xs, ys, zs = cells
+        blocked = self._blocked
         for mask in range(1, 8):
-            q = [nxt[a] if mask >> a & 1 else p[a] for a in range(3)]
-            if not self._free(q):
+            i, j, k = xs[mask & 1], ys[mask >> 1 & 1], zs[mask >> 2 & 1]
+            if i is None or j is None or k is None or blocked[i, j, k]:
                 return False
         return True
 

@@ -71,7 +71,11 @@ class IncrementalPyramid:
         for k in range(1, len(self.levels)):
             if len(changed) == 0:
                 return
-            parents = np.unique(changed >> 1, axis=0)
+            # (unique flat indices: np.unique over rows sorts structured views, several times slower)
+            shape = self.levels[k].shape
+            up = changed >> 1
+            flat = np.unique(np.ravel_multi_index((up[:, 0], up[:, 1], up[:, 2]), shape))
+            parents = np.stack(np.unravel_index(flat, shape), axis=1)
             child = self.levels[k - 1]
             kids = parents[:, None, :] * 2 + _CHILD_OFFSETS[None, :, :]          # (P, 8, 3)
             inside = np.all(kids < np.array(child.shape), axis=2)                # odd sizes: no child

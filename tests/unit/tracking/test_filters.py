@@ -78,6 +78,32 @@ def test_forecast_does_not_change_the_filter_and_extrapolates_velocity() -> None
         assert np.all(np.linalg.eigvalsh(cov) > 0)
 
 
+def test_imm_forecast_is_a_deep_copy_predicted_and_touches_no_state() -> None:
+    # the forecast's twin shares arrays with the filter: nothing of the filter may move, and the
+    # answer must be the deep copy's to the bit (the closed loop's replays depend on it)
+    import copy
+    f = None
+    for t, dets, _ in scans({"a": turning_truth()}, sigma_m=SIGMA, dt_s=0.5, n=120, seed=4):
+        if f is None:
+            f = IMMFilterFactory(SIGMA)(dets[0])
+        else:
+            f.predict(t)
+            f.update(dets[0].pos_enu_m)
+    arrays = lambda g: [g.imm.x, g.imm.P, g.imm.mu, g.imm.omega,  # noqa: E731
+                        *[a for kf in g.imm.filters for a in (kf.x, kf.P, kf.F, kf.Q)]]
+    before = [a.copy() for a in arrays(f)]
+    twin = copy.deepcopy(f)
+    twin.predict(f.time_s + 7.5)
+    want = twin.estimate()
+    for _ in range(2):
+        got = f.forecast(f.time_s + 7.5)
+        for g, w in zip(got, want, strict=True):
+            assert np.array_equal(g, w)
+    for a, b in zip(arrays(f), before, strict=True):
+        assert np.array_equal(a, b)
+    assert f.time_s == twin.time_s - 7.5
+
+
 def test_predicting_backwards_in_time_is_refused() -> None:
     f = CVFilterFactory(SIGMA)(Detection(5.0, [0, 0, 0]))
     with pytest.raises(TrackingError, match="backwards"):

@@ -243,7 +243,13 @@ class IMMMotionFilter:
         return x[:3].copy(), x[3:6].copy(), p[:3, :3].copy()
 
     def forecast(self, time_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        twin = copy.deepcopy(self)
+        # A twin that shares the arrays filterpy's predict only reads and replaces (each filter's x, P,
+        # F, Q; the IMM's mixing weights): the same arithmetic as on a deep copy, at a fraction of its
+        # cost (the pursuit forecasts several times a step). The IMM's x and P are filled in place.
+        twin = copy.copy(self)
+        twin.imm = imm = copy.copy(self.imm)
+        imm.filters = [copy.copy(kf) for kf in self.imm.filters]
+        imm.x, imm.P = self.imm.x.copy(), self.imm.P.copy()
         twin.predict(time_s)
         return twin.estimate()
 
