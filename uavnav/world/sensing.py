@@ -159,6 +159,7 @@ class KnownMap:
         self.pyramid = IncrementalPyramid(self.prior)
         self.observed = grid.empty()
         self.last_seen_s = np.full(grid.size_cells, -np.inf, dtype=np.float32)
+        assert self.observed.flags.c_contiguous and self.last_seen_s.flags.c_contiguous  # (integrate)
 
     @classmethod
     def from_world(cls, world: World, prior: str = "fio") -> KnownMap:
@@ -182,13 +183,15 @@ class KnownMap:
     def integrate(self, obs: Observation) -> KnownUpdate:
         """Take an observation in: sensed cells get the sensed value (the prior FIO stay occupied)."""
         c = obs.cells
-        ix = (c[:, 0], c[:, 1], c[:, 2])
-        new = obs.occupied | self.prior[ix]
-        old = self.pyramid.fine[ix]
+        # flat indices: one conversion for the four look-ups and writes, each several times cheaper
+        # than indexing with three index arrays
+        flat = np.ravel_multi_index((c[:, 0], c[:, 1], c[:, 2]), self.prior.shape)
+        new = obs.occupied | np.take(self.prior, flat)
+        old = np.take(self.pyramid.fine, flat)
         flip = new != old
         self.pyramid.set_cells(c[flip], new[flip])
-        self.observed[ix] = True
-        self.last_seen_s[ix] = obs.time_s
+        self.observed.reshape(-1)[flat] = True        # (views: the grids are C-contiguous, __init__)
+        self.last_seen_s.reshape(-1)[flat] = obs.time_s
         return KnownUpdate(c[flip & new], c[flip & ~new])
 
     def unknown_fraction(self) -> float:
