@@ -88,8 +88,15 @@ class RunOptions:
     max_pursuit_s: float = 180.0            # world seconds on one track before it is dropped
     reached_fraction: float = 0.75          # at a track nearer than this × capture radius and no capture:
                                             # a captured target seen again, or a false track
-    lost_search_m: float = 10.0             # a coasting track whose forecast is this close (or 3 capture
-                                            # radii) and not seen there is dropped as lost
+    lost_search_m: float = 10.0             # a coasting track whose forecast is this close (or
+    lost_search_radii: float = 3.0          # this many capture radii) and not seen there is dropped as lost
+    aim_radius_fraction: float = 0.8        # closing in directly, aim within this × capture radius of the
+                                            # intercept (inside the capture radius, short of the target)
+    captured_place_radii: float = 2.0       # a track within this many capture radii of where a capture
+                                            # happened may be that (static) target: chased last
+    capture_match_radii: float = 3.0        # a capture is put down to the confirmed track nearest the UAV
+    capture_match_sigmas: float = 3.0       # if it is within this many capture radii + sensor sigmas +
+    capture_match_slack_m: float = 5.0      # this (else no track is marked captured)
     captured_gate_p: float = 0.999          # chi² gate (3 dof) of "could be a captured target"
     # -- flying ------------------------------------------------------------------------------------
     waypoint_accept_m: float = 1.0          # GUIDED path following: next waypoint when this close (a

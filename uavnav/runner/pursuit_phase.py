@@ -53,8 +53,8 @@ class PursuitPhase:
         """Could this track be a target already captured? Inside the chi² gate of a captured target's
         last filter predicted to now, or at a place where a capture happened (static targets)."""
         s = self.s
-        if any(np.linalg.norm(x.pos_enu_m - p) < 2 * self.ctx.uav.capture_radius_m
-               for p in s.captured_places):
+        near_m = self.ctx.opt.captured_place_radii * self.ctx.uav.capture_radius_m
+        if any(np.linalg.norm(x.pos_enu_m - p) < near_m for p in s.captured_places):
             return True
         from scipy.stats import chi2
 
@@ -100,14 +100,15 @@ class PursuitPhase:
         if snap.status is TrackStatus.LOST:
             # Coasting: go where it should be; if we are there and it is not, stop chasing a ghost.
             pred = filt.forecast(s.t)[0]
-            if np.linalg.norm(pred - s.pos) < max(3 * ctx.uav.capture_radius_m, opt.lost_search_m):
+            if np.linalg.norm(pred - s.pos) < max(opt.lost_search_radii * ctx.uav.capture_radius_m,
+                                                  opt.lost_search_m):
                 self.give_up(pu.track_id, "target not where its track predicts (lost)")
                 return
         icpt = intercept_filter(filt, s.pos, ctx.uav.speed_m_s, s.t, horizon_s=opt.intercept_horizon_s)
         goal = self.flight.clip(icpt.point_enu_m)
         dist = float(np.linalg.norm(goal - s.pos))
         # Close in directly once the intercept is near and in line of sight.
-        aim = ctx.margins.aim_point(goal, 0.8 * ctx.uav.capture_radius_m)
+        aim = ctx.margins.aim_point(goal, opt.aim_radius_fraction * ctx.uav.capture_radius_m)
         if aim is not None and dist <= opt.direct_range_m and self.line_of_sight(aim):
             c = carrot(s.pos, aim, opt.carrot_h_m, opt.carrot_v_m)
             if pu.mode != FlightMode.DIRECT or pu.last_goto_enu_m is None or \
@@ -245,7 +246,10 @@ class PursuitPhase:
                 best, best_d = x, d
         s.event("capture", f"{cap.target_id} captured at t = {cap.time_s:.1f} s "
                 f"({cap.distance_m:.1f} m from the UAV)")
-        if best is not None and best_d < 3 * ctx.uav.capture_radius_m + 3 * ctx.sensor.noise_sigma_m + 5:
+        opt = ctx.opt
+        gate_m = (opt.capture_match_radii * ctx.uav.capture_radius_m
+                  + opt.capture_match_sigmas * ctx.sensor.noise_sigma_m + opt.capture_match_slack_m)
+        if best is not None and best_d < gate_m:
             s.captured_tracks[best.track_id] = cap.target_id
             s.captured_filters[cap.target_id] = copy.deepcopy(ctx.tracker.filter_of(best.track_id))
             s.estimates_at_capture[cap.target_id] = best.pos_enu_m.copy()
