@@ -11,6 +11,7 @@ to pymavlink unchanged, so signing, dialect coverage and error handling stay pym
 
 from __future__ import annotations
 
+import operator
 import struct
 from typing import Any
 
@@ -102,6 +103,10 @@ _DECODE: dict[int, tuple[Any, Any, int, tuple[str, ...], bytes]] = {
     for cls in FAST_MESSAGES}
 
 
+# class -> the getter of its fields in wire order (one C call instead of a getattr per field)
+_FIELDS: dict[type, Any] = {cls: operator.attrgetter(*cls.ordered_fieldnames) for cls in FAST_MESSAGES}
+
+
 def fast_encodable(msg: Any) -> bool:
     """True for a FAST_MESSAGES type, from this dialect or another with the same definition (e.g.
     ``common``, which uavnav.mission.items builds its messages from)."""
@@ -115,7 +120,10 @@ def encode(msg: Any, seq: int, src_system: int, src_component: int) -> bytes:
     """The unsigned MAVLink 2 frame pymavlink's ``pack`` makes for ``msg`` (a FAST_MESSAGES type):
     payload in wire order, trailing zero bytes cut (MAVLink 2), CRC with CRC_EXTRA."""
     cls = type(msg)
-    payload = cls.unpacker.pack(*[getattr(msg, name) for name in cls.ordered_fieldnames])
+    fields = _FIELDS.get(cls)
+    if fields is None:  # (another dialect's class of the same message: fast_encodable checked it)
+        fields = _FIELDS[cls] = operator.attrgetter(*cls.ordered_fieldnames)
+    payload = cls.unpacker.pack(*fields(msg))
     payload = payload.rstrip(b"\0") or b"\0"
     body = _HEADER.pack(_V2, len(payload), 0, 0, seq, src_system, src_component, cls.id & 0xFFFF,
                         cls.id >> 16) + payload
