@@ -131,8 +131,10 @@ class MissionClient:
                 error: Exception = exc
                 self._cancel(mission_type)
             except MissionRejected as exc:
-                # the vehicle's own timeout, or a stall after INVALID_SEQUENCE: both are the link's doing
-                if exc.result != OPERATION_CANCELLED and not getattr(exc, "stalled", False):
+                # the vehicle's own timeout (cancelled, or dropped and answering ERROR), or a stall after
+                # INVALID_SEQUENCE: all the link's doing
+                if (exc.result != OPERATION_CANCELLED and not getattr(exc, "stalled", False)
+                        and not getattr(exc, "dropped", False)):
                     raise
                 error = exc
             idle_rounds = 0 if machine.max_requested > best else idle_rounds + 1

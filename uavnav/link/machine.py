@@ -220,11 +220,12 @@ class Machine:
     def _fail(self, error: BaseException) -> None:
         self.done, self.error, self.deadline = True, error, None
 
-    def _timeout_s(self, cap_s: float) -> float:
+    def _timeout_s(self, cap_s: float, *, backoff: bool = True) -> float:
         rto = self.rtt.rto_s()
         if not self.config.adaptive or rto is None:
             return cap_s
-        return min(cap_s, max(self.config.min_timeout_s, self.rtt.floor_s, rto) * self._backoff)
+        base = max(self.config.min_timeout_s, self.rtt.floor_s, rto)
+        return min(cap_s, base * self._backoff if backoff else base)
 
     def _arm(self, now: float, cap_s: float, *, adaptive: bool = True,
              patience_s: float | None = None) -> None:

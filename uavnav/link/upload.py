@@ -237,10 +237,12 @@ class UploadMachine(Machine):
                 self.progress(seq, self.count)
             self._send_burst(seq, now)
         elif seq == self.max_requested:
-            # the vehicle asking again (its own timer) or a duplicate: a copy of the item sent within
-            # the retransmit timeout is still on its way
+            # the vehicle asking again (its own timer) or a duplicate: a copy of the item sent within a
+            # round trip is still on its way. Not our backed-off timeout: the vehicle's asking again is
+            # news that the item is lost, and ignoring it for longer let the real PX4 SITL (speed-up 10:
+            # its 5 s protocol timeout is 0.5 s of wall time) drop the transfer ("Operation timeout")
             sent_at = self._sent_at_seq.get(seq)
-            if sent_at is None or now - sent_at >= self._timeout_s(self.config.item_timeout_s):
+            if sent_at is None or now - sent_at >= self._timeout_s(self.config.item_timeout_s, backoff=False):
                 self._send_burst(seq, now)
         # (an older seq: a late or duplicated request; the vehicle has moved on)
         self._arm_after_item(now, seq)
@@ -343,8 +345,20 @@ class UploadMachine(Machine):
             err.ack_missing = True  # type: ignore[attr-defined]
             self._fail(err)
             return
-        self._fail(self._premature_error() if self.premature_ack_at is not None
-                   else MissionRejected(result, seq))
+        if self.premature_ack_at is not None:
+            self._fail(self._premature_error())
+            return
+        err = MissionRejected(result, seq)
+        if result == MAV.MAV_MISSION_ERROR and self.state == "items":
+            # ERROR to item after item, after the vehicle had asked for items: it has no transfer open
+            # any more (PX4: "Operation timeout" after 5 s without an item, then "IGN MISSION_ITEM: No
+            # transfer" to each one). Its old plan stands; the client starts the upload again.
+            why = f" (the vehicle said {self.last_text!r})" if self.last_text else ""
+            err = MissionRejected(result, seq, f"the vehicle dropped the {type_name(self.mission_type)} "
+                                               f"upload and answers items with {mission_result_name(result)}"
+                                               f"{why}")
+            err.dropped = True  # type: ignore[attr-defined]
+        self._fail(err)
 
     def _maybe_fail_no_space(self, *, final: bool) -> None:
         text = self.not_ready_text

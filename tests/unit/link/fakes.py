@@ -74,8 +74,14 @@ class FakeVehicle:
                  legacy_requests: bool | None = None, reject_with: int | None = None,
                  reject_at_seq: int | None = None, supports_set_current_cmd: bool = True,
                  reack_after_done: bool = True, item_timeout_s: float = 0.25, retries: int = 5,
-                 strict_downloads: bool = False) -> None:
+                 strict_downloads: bool = False, protocol_timeout_s: float | None = None) -> None:
         self.sim = sim
+        # PX4's upload timeout (mavlink_mission.cpp, MAVLINK_MISSION_PROTOCOL_TIMEOUT_DEFAULT): it asks
+        # again every ``item_timeout_s`` for as long as it takes, and after this long without an item
+        # drops the transfer with a STATUSTEXT and no ACK; items then draw ERROR ("No transfer")
+        self.protocol_timeout_s = protocol_timeout_s
+        self.last_item_at = 0.0
+        self.dropped_uploads = 0
         # PX4's download rule (handle_mission_request_both): only the next seq or the last one again,
         # anything else aborts the download (MISSION_ACK ERROR and a STATUSTEXT)
         self.strict_downloads = strict_downloads
@@ -202,6 +208,7 @@ class FakeVehicle:
             return
         self.receiving, self.count, self.expected, self.buffer = mt, count, 0, []
         self.retries_left = self.retries
+        self.last_item_at = now
         self._request(0, mt)
         self.deadline = now + self.item_timeout_s
 
@@ -225,6 +232,7 @@ class FakeVehicle:
         self.buffer.append(from_message(msg))
         self.expected += 1
         self.retries_left = self.retries
+        self.last_item_at = now
         if self.expected == self.count:
             self.stored[mt] = self.buffer
             self.opaque[mt] = (self.opaque[mt] + 0x1001) & 0xFFFFFFFF or 1
@@ -237,6 +245,16 @@ class FakeVehicle:
 
     def poll(self, now: float) -> None:
         if self.deadline is None or now < self.deadline or self.receiving is None:
+            return
+        if self.protocol_timeout_s is not None:
+            if now - self.last_item_at > self.protocol_timeout_s:
+                self.receiving, self.deadline = None, None
+                self.dropped_uploads += 1
+                self.send(mav.MAVLink_statustext_message(mav.MAV_SEVERITY_CRITICAL, b"Operation timeout",
+                                                         0, 0))
+                return
+            self._request(self.expected, self.receiving)
+            self.deadline = now + self.item_timeout_s
             return
         if self.retries_left <= 0:
             mt, self.receiving, self.deadline = self.receiving, None, None

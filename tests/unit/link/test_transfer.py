@@ -735,3 +735,30 @@ def test_a_count_refused_with_error_for_good_names_the_refusal_and_the_vehicles_
     with pytest.raises(MissionRejected, match="IGN MISSION_COUNT: Busy") as info:
         upload(sim, waypoints(5))
     assert info.value.result == mav.MAV_MISSION_ERROR and sim.vehicle.stored[0] == []
+
+
+@pytest.mark.parametrize("bursts", [False, True])
+def test_an_upload_the_px4_dropped_on_its_timeout_is_started_again_and_completes(bursts: bool) -> None:
+    # The real PX4 SITL at speed-up 10 drops an upload 0.5 s of wall time after its last item
+    # ("Operation timeout", no ACK) and answers each later item with ERROR ("IGN MISSION_ITEM: No
+    # transfer"); it keeps its old plan. Forty items in a row lost: the transfer is dropped, and the
+    # client must start it again (not report ERROR), and end with the whole new mission.
+    sim = Sim(seed=1, up=LinkFaults(latency_s=0.002), down=LinkFaults(latency_s=0.002))
+    sim.vehicle.item_timeout_s, sim.vehicle.protocol_timeout_s = 0.025, 0.5
+    sim.vehicle.stored[0] = waypoints(4)
+    blackout = (0.05, 0.7)  # every item we send in these seconds is lost
+
+    def send(msg) -> None:
+        if not (msg.get_type() == "MISSION_ITEM_INT" and blackout[0] < sim.now < blackout[1]):
+            sim.gcs_send(msg)
+
+    def send_many(msgs) -> None:
+        sim.gcs_send_many([m for m in msgs if not (m.get_type() == "MISSION_ITEM_INT"
+                                                   and blackout[0] < sim.now < blackout[1])] or msgs[:0])
+
+    client = MissionClient.on(send, sim.run, send_many=send_many, sleep=lambda s: None, **sim.kw())
+    client.upload_bursts = bursts
+    items = waypoints(60)
+    client.upload_items(items)
+    assert sim.vehicle.dropped_uploads >= 1
+    assert sim.vehicle.stored[0] == items
