@@ -79,23 +79,34 @@ def test_a_newcomer_replaces_a_peer_that_never_said_anything_valid_first() -> No
 
 
 def test_a_handler_that_raises_mid_upload_answers_error_and_frees_the_transfer() -> None:
+    # The mock answers MISSION_ACK(ERROR) at once and frees the transfer; the client takes an ERROR in
+    # the middle of the items for a dropped transfer (as PX4's timeout is) and starts again: once
+    # broken, the upload completes on the next round; broken for good, it fails with the ERROR after
+    # its bounded rounds. Either way answered within seconds, never left to time out.
     cfg = MockConfig(flavor="px4", endpoints=["udpin:127.0.0.1:0"], speedup=10, gps_fix_delay_s=0.1)
     with MockServer(cfg) as server, MavConnection.open(server.gcs_urls()[0], timeout_s=5) as conn:
         real_store = server.missions.store
-        calls = {"n": 0}
+        calls = {"n": 0, "broken_from": 3, "broken_to": 3}
 
-        def store_once_broken(*a: Any, **kw: Any) -> Any:
+        def store_broken(*a: Any, **kw: Any) -> Any:
             calls["n"] += 1
-            if calls["n"] == 3:
+            if calls["broken_from"] <= calls["n"] <= calls["broken_to"]:
                 raise OverflowError("a value beyond what the handler expected")
             return real_store(*a, **kw)
 
-        server.missions.store = store_once_broken  # type: ignore[method-assign]
+        server.missions.store = store_broken  # type: ignore[method-assign]
         client = MissionClient(conn)
         started = time.monotonic()
+        client.upload_items(waypoints(6))          # broken once: the next round completes
+        assert time.monotonic() - started < 5.0
+        assert len(server.missions.plans[0].items) == 6 and server.missions.transfers == {}
+        calls["n"], calls["broken_to"] = 0, 10**9  # broken for good from the third item on
+        started = time.monotonic()
         with pytest.raises(Exception, match="ERROR") as info:
-            client.upload_items(waypoints(6))
-        assert time.monotonic() - started < 2.0, info.value  # answered, not left to time out
+            client.upload_items(waypoints(7))
+        assert time.monotonic() - started < 10.0, info.value  # answered, not left to time out
         assert server.missions.transfers == {}
-        client.upload_items(waypoints(6))  # the next upload is served normally
-        assert len(server.missions.plans[0].items) == 6
+        assert len(server.missions.plans[0].items) == 6   # the old plan stands
+        server.missions.store = real_store  # type: ignore[method-assign]
+        client.upload_items(waypoints(7))  # the next upload is served normally
+        assert len(server.missions.plans[0].items) == 7
