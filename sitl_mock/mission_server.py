@@ -669,10 +669,27 @@ class Plan:
 
 
 def plan_id(items: list[WireItem]) -> int:
+    """The ArduPilot flavour's plan id: a CRC32 over the stored items (ArduPilot's own support for
+    opaque_id depends on its version; PX4's is :func:`px4_item_crc`)."""
     crc = 0
     for it in items:
         crc = zlib.crc32(it.crc_bytes(), crc)
     return crc & 0xFFFFFFFF if items else 0
+
+
+_PX4_CRC_ITEM_INT = struct.Struct("<BHB4fiif")
+_PX4_CRC_ITEM_FLOAT = struct.Struct("<BHB7f")
+
+
+def px4_item_crc(msg: Any, is_int: bool, crc: int) -> int:
+    """PX4's plan id, one received item further (MavlinkMissionManager::crc32_for_mission_item): over
+    the item *as received*, not as stored, frame, command and autocontinue then param1..4, x, y, z as
+    float32s, packed; MISSION_ITEM_INT's x / y are their int32 bits, as PX4 decodes every item as a
+    float MISSION_ITEM. The CRC is NuttX's crc32part: zlib's without the pre- and post-inversion."""
+    fields = (msg.frame & 0xFF, msg.command & 0xFFFF, msg.autocontinue & 0xFF, msg.param1, msg.param2,
+              msg.param3, msg.param4, msg.x, msg.y, msg.z)
+    data = (_PX4_CRC_ITEM_INT if is_int else _PX4_CRC_ITEM_FLOAT).pack(*fields)
+    return zlib.crc32(data, crc ^ 0xFFFFFFFF) ^ 0xFFFFFFFF
 
 
 @dataclass
@@ -691,6 +708,7 @@ class Transfer:
     use_int: bool
     items: dict[int, WireItem] = field(default_factory=dict)
     requests_sent: int = 0
+    crc: int = 0  # PX4: its plan id so far, over the items received in order (px4_item_crc)
 
 
 Sender = Callable[[Any, Any], None]
@@ -949,6 +967,8 @@ class MissionServer:
             return
         assert stored is not None
         t.items[item.seq] = stored
+        if self.flavor.is_px4:
+            t.crc = px4_item_crc(msg, is_int, t.crc)
         t.last_rx_wall = now
         t.expected += 1
         if t.expected > t.last:
@@ -964,7 +984,7 @@ class MissionServer:
                     items[seq] = it
             else:
                 items = [t.items[s] for s in range(t.count)]
-            self._commit(mtype, items)
+            self._commit(mtype, items, t.crc if self.flavor.is_px4 else None)
             self.stats["uploads_accepted"] += 1
             self._px4_last_done = (t.owner, mtype, t.count)
             self._ack(link, sysid, compid, mavlink.MAV_MISSION_ACCEPTED, mtype, self.plan_id(mtype))
@@ -1003,9 +1023,9 @@ class MissionServer:
             mission_type=mtype,
         )
 
-    def _commit(self, mtype: int, items: list[WireItem]) -> None:
+    def _commit(self, mtype: int, items: list[WireItem], opaque_id: int | None = None) -> None:
         items = [replace(it, seq=i, current=0, mission_type=mtype) for i, it in enumerate(items)]
-        plan = Plan(items=items, opaque_id=plan_id(items))
+        plan = Plan(items=items, opaque_id=plan_id(items) if opaque_id is None else opaque_id)
         self.plans[mtype] = plan
         self._on_commit(mtype, plan)
 

@@ -10,6 +10,7 @@ the items the table says a firmware refuses are refused with that firmware's MIS
 
 from __future__ import annotations
 
+import json
 import math
 import time
 from dataclasses import replace
@@ -149,8 +150,12 @@ def _session(target: Any, flavour: Flavour, tmp_path: Path) -> None:
 
     # .plan: mission, fence and rally
     plan = CORPUS / f"{flavour}_commands.plan"
-    r = _upload(target, plan)
+    r = _upload(target, plan, "--json")
     assert r.returncode == 0, r.stdout + r.stderr
+    # PX4's plan id is a CRC of the items it received, and uavnav computes the same one: every list is
+    # then verified by it (ArduPilot: by read-back); the independent read-backs below are the judge
+    by_plan_id = json.loads(r.stdout)["verified_by_plan_id"]
+    assert by_plan_id == (["mission", "fence", "rally"] if flavour is Flavour.PX4 else []), r.stdout
     sent = _vehicle_mission(plan, flavour)
     for mtype in (MISSION_TYPE_MISSION, MISSION_TYPE_FENCE, MISSION_TYPE_RALLY):
         _expect_stored(sent.items_of(mtype), target.call(_read_back, target.url, sysid, mtype), flavour)

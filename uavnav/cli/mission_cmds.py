@@ -1,7 +1,7 @@
 """``uavnav upload`` / ``download`` / ``clear``: missions to and from a vehicle over MAVLink.
 
-Exit codes: 0 only when the vehicle holds exactly the mission sent (verified by read-back unless
-``--no-verify``), 1 on a rejection, timeout or read-back difference, 2 on a bad file or bad arguments.
+Exit codes: 0 only when the vehicle holds exactly the mission sent (verified by read-back, or on PX4 by
+its plan id, unless ``--no-verify``), 1 on a rejection, timeout or read-back difference, 2 on a bad file or bad arguments.
 The message always names what failed (the vehicle's MAV_MISSION_RESULT and seq, the URL that timed out,
 the first differences).
 """
@@ -73,6 +73,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--mission-type", choices=TYPE_CHOICES, default="all",
                    help="which lists of FILE to upload (default all it has: mission, and fence / rally)")
     p.add_argument("--no-verify", action="store_true", help="skip the read-back comparison")
+    p.add_argument("--read-back", action="store_true",
+                   help="always verify by reading the mission back, also on a PX4 whose plan id "
+                        "(a CRC-32 of the items it received) already proves the upload")
     p.add_argument("--allow-implausible", action="store_true",
                    help="accept altitudes, hold times, radii and speeds beyond the plausibility limits "
                         "(docs/limits.md); wire types and MAVLink meaning are always checked")
@@ -198,16 +201,26 @@ def cmd_upload(args: argparse.Namespace) -> int:
         with _open(args) as target, _progress(args) as progress:
             kw: dict[str, Any] = {"verify": not args.no_verify, "progress": progress, "mission_types": types}
             if args.backend == "pymavlink":
-                kw.update(wait_ready_s=args.wait_ready, skip_unchanged=args.skip_unchanged)
+                kw.update(wait_ready_s=args.wait_ready, skip_unchanged=args.skip_unchanged,
+                          read_back=args.read_back)
             report = target.upload_mission(mission, **kw)
         elapsed = time.monotonic() - t0
     except UavnavError as exc:
         return _failure(args, exc)
     counts = {MISSION_TYPE_NAMES[t]: n for t, n in report.counts.items()}
-    check = "verified by read-back" if report.verified else "NOT verified (--no-verify)"
+    if not report.verified:
+        check = "NOT verified (--no-verify)"
+    elif report.by_plan_id and len(report.by_plan_id) == len(report.counts) - len(report.skipped):
+        check = "verified by the vehicle's plan id"
+    elif report.by_plan_id:
+        check = (f"verified ({', '.join(MISSION_TYPE_NAMES[t] for t in report.by_plan_id)} by the "
+                 "vehicle's plan id, the rest by read-back)")
+    else:
+        check = "verified by read-back"
     what = _what(report.counts, report.flavour)
     _emit(args, {"ok": True, "command": "upload", "file": args.file, "connect": args.connect,
                  "backend": args.backend, "counts": counts, "verified": report.verified,
+                 "verified_by_plan_id": [MISSION_TYPE_NAMES[t] for t in report.by_plan_id],
                  "home_slot": _home_slot(report.flavour, counts),
                  "flavour": report.flavour, "rounds": report.rounds, "elapsed_s": round(elapsed, 3),
                  "opaque_ids": {MISSION_TYPE_NAMES[t]: i for t, i in report.opaque_ids.items()},

@@ -1,5 +1,5 @@
-"""Whole plans over the link: upload every item list a :class:`~uavnav.mission.Mission` has, verify by
-read-back, download into a Mission.
+"""Whole plans over the link: upload every item list a :class:`~uavnav.mission.Mission` has, verify it
+(by read-back, or on PX4 by its plan id), download into a Mission.
 
 Layering: this module sits above the wire-level :class:`~uavnav.link.client.MissionClient` and is the
 link module that uses uavnav.mission's plan-level API (flavour conversion, ``compare_missions``);
@@ -17,7 +17,7 @@ from dataclasses import dataclass, replace
 from uavnav.errors import LinkTimeout, MissionRejected, MissionVerifyError
 from uavnav.link.client import MissionClient
 from uavnav.link.connection import MAV
-from uavnav.link.wire import MISSION_TYPE_NAMES, ProgressCallback
+from uavnav.link.wire import MISSION_TYPE_NAMES, ProgressCallback, px4_plan_id
 from uavnav.mission.compare import compare_missions
 from uavnav.mission.items import MISSION_TYPE_FENCE, MISSION_TYPE_MISSION, MISSION_TYPE_RALLY, MissionItem
 from uavnav.mission.mission import Flavour, HomePosition, Mission, convert_flavour
@@ -31,8 +31,9 @@ PlanProgress = Callable[[str, int, int], None]
 
 @dataclass(frozen=True)
 class PlanUploadReport:
-    """What ``upload_mission`` did. ``verified``: read back and found equal (or the upload was skipped
-    because the vehicle's plan id showed it already holds this plan)."""
+    """What ``upload_mission`` did. ``verified``: read back and found equal, or (``by_plan_id``) the
+    vehicle's plan id proved it holds the items sent, or the upload was skipped because the vehicle's
+    plan id showed it already holds this plan."""
 
     counts: dict[int, int]          # mission_type -> items uploaded
     opaque_ids: dict[int, int]      # mission_type -> the vehicle's plan id (0: not reported)
@@ -41,6 +42,7 @@ class PlanUploadReport:
     rounds: int                     # upload rounds (1 unless a read-back differed)
     elapsed_s: float
     flavour: Flavour
+    by_plan_id: tuple[int, ...] = ()  # mission types verified by PX4's plan id instead of a read-back
 
 
 def _phase(progress: PlanProgress | None, phase: str) -> ProgressCallback | None:
@@ -79,19 +81,22 @@ class PlanTransfer:
 
     def upload_mission(self, mission: Mission, *, verify: bool = True, progress: PlanProgress | None = None,
                        wait_ready_s: float = 0.0, skip_unchanged: bool = False,
-                       mission_types: Sequence[int] | None = None, rounds: int = 2) -> PlanUploadReport:
+                       mission_types: Sequence[int] | None = None, rounds: int = 2,
+                       read_back: bool = False) -> PlanUploadReport:
         """Upload ``mission`` (its mission items, and its fence / rally items if it has any).
 
-        With ``verify`` each list is read back and compared; a difference triggers one more upload
-        round, then :class:`MissionVerifyError`. ``skip_unchanged`` skips a list whose plan id
-        (``opaque_id``) on the vehicle is the one it reported when we uploaded these same items.
+        With ``verify`` each list is checked: on a PX4 whose plan id proves it received exactly these
+        items (:meth:`_proved_by_plan_id`), by that id; otherwise, or with ``read_back``, it is read back
+        and compared. A difference triggers one more upload round, then :class:`MissionVerifyError`.
+        ``skip_unchanged`` skips a list whose plan id (``opaque_id``) on the vehicle is the one it
+        reported when we uploaded these same items.
         """
         t0 = time.monotonic()
         mission = self._for_vehicle(mission)
         if mission_types is None:
             mission_types = [MISSION_TYPE_MISSION] + [t for t in (MISSION_TYPE_FENCE, MISSION_TYPE_RALLY)
                                                       if mission.items_of(t)]
-        counts, ids, skipped = {}, {}, []
+        counts, ids, skipped, by_plan_id = {}, {}, [], []
         round_no = 0
         for mtype in mission_types:
             items = list(mission.items_of(mtype))
@@ -119,6 +124,11 @@ class PlanTransfer:
                     ack_missing = True
                 if not verify:
                     break
+                if not (read_back or ack_missing) and self._proved_by_plan_id(items, mtype, ids[mtype]):
+                    by_plan_id.append(mtype)
+                    if progress:
+                        progress(f"verify {name}", len(items), len(items))
+                    break
                 try:
                     got = self.client.download_items(mtype, progress=_phase(progress, f"verify {name}"))
                 except MissionRejected as exc:
@@ -141,7 +151,32 @@ class PlanTransfer:
                 log.warning("%s read-back differs (%s); uploading again", name, shown)
             self._held[mtype] = (fp, ids.get(mtype, 0))
         return PlanUploadReport(counts, ids, verify, tuple(skipped), max(round_no, 1),
-                                time.monotonic() - t0, self.flavour)
+                                time.monotonic() - t0, self.flavour, tuple(by_plan_id))
+
+    # PX4 answers an upload with MISSION_ACK(ACCEPTED, opaque_id = a CRC-32 of every item it received)
+    # and reports that id for its plan in MISSION_COUNT (wire.px4_plan_id). An ACK whose id is the CRC of
+    # what we sent, then a MISSION_COUNT with our count and the same id, say the vehicle's current plan
+    # is the one made of exactly our items, in order: what a read-back would show, PX4's storage rules
+    # applied to them (the same items are always stored alike). One round trip instead of one per item,
+    # which on a lossy link is most of a verified upload's time (a PX4 download is one request at a
+    # time, and aborts on a late copy of an old request). Anything else (no id, another id, another
+    # count, no answer) falls back to the read-back.
+    def _proved_by_plan_id(self, items: Sequence[MissionItem], mission_type: int, ack_id: int) -> bool:
+        if self.flavour is not Flavour.PX4 or not items or ack_id != px4_plan_id(items):
+            return False
+        try:
+            count, plan_id = self.client.plan_id(mission_type)
+        except (LinkTimeout, MissionRejected) as exc:
+            log.warning("%s; checking by read-back", exc)
+            return False
+        if (count, plan_id) != (len(items), ack_id):
+            log.warning("the vehicle reports %d %s items with plan id %#x after accepting %d with %#x; "
+                        "checking by read-back", count, MISSION_TYPE_NAMES[mission_type], plan_id,
+                        len(items), ack_id)
+            return False
+        log.info("%s verified by the vehicle's plan id %#x (%d items)", MISSION_TYPE_NAMES[mission_type],
+                 ack_id, count)
+        return True
 
     def download_mission(self, *, mission_types: Sequence[int] = (MISSION_TYPE_MISSION,),
                          progress: PlanProgress | None = None, tolerate_unsupported: bool = True

@@ -895,12 +895,14 @@ class Vehicle:
     # ------------------------------------------------------------------ missions
     def upload_mission(self, mission: Any, *, verify: bool = True, progress: PlanProgress | None = None,
                        wait_ready_s: float = 0.0, skip_unchanged: bool = False,
-                       mission_types: Sequence[int] | None = None) -> PlanUploadReport:
+                       mission_types: Sequence[int] | None = None, read_back: bool = False
+                       ) -> PlanUploadReport:
         """Upload a :class:`~uavnav.mission.Mission` (converted to this vehicle's flavour if needed) and,
-        unless ``verify=False``, read it back; see :meth:`PlanTransfer.upload_mission`."""
+        unless ``verify=False``, verify it: by read-back, or by PX4's plan id unless ``read_back``; see
+        :meth:`PlanTransfer.upload_mission`."""
         return self.plans.upload_mission(mission, verify=verify, progress=progress,
                                          wait_ready_s=wait_ready_s, skip_unchanged=skip_unchanged,
-                                         mission_types=mission_types)
+                                         mission_types=mission_types, read_back=read_back)
 
     def download_mission(self, *, mission_types: Sequence[int] = (MISSION_TYPE_MISSION,),
                          progress: PlanProgress | None = None) -> Any:

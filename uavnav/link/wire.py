@@ -1,5 +1,6 @@
 """Mission-protocol wire helpers shared by the transfer machines: mission type names, result codes,
-and the MAVLink 2 extension fields pymavlink 2.4.50 does not decode (``opaque_id``, MISSION_CURRENT ids).
+the MAVLink 2 extension fields pymavlink 2.4.50 does not decode (``opaque_id``, MISSION_CURRENT ids),
+and PX4's plan id of a list of items.
 
 The item <-> MISSION_ITEM_INT codec is :func:`uavnav.mission.items.to_message` / ``from_message``.
 """
@@ -7,12 +8,13 @@ The item <-> MISSION_ITEM_INT codec is :func:`uavnav.mission.items.to_message` /
 from __future__ import annotations
 
 import struct
-from collections.abc import Callable
+import zlib
+from collections.abc import Callable, Sequence
 from typing import Any
 
 from uavnav.errors import ConfigError
 from uavnav.link.connection import MAV
-from uavnav.mission.items import MISSION_TYPE_FENCE, MISSION_TYPE_MISSION, MISSION_TYPE_RALLY
+from uavnav.mission.items import MISSION_TYPE_FENCE, MISSION_TYPE_MISSION, MISSION_TYPE_RALLY, MissionItem
 
 ProgressCallback = Callable[[int, int], None]
 """``progress(done, total)``: items transferred so far; called on the receive thread."""
@@ -77,6 +79,29 @@ def opaque_id_of(msg: Any) -> int:
     if mtype == "MISSION_COUNT":
         return _extension_u32(msg, 5)
     return 0
+
+
+# PX4's plan id (MavlinkMissionManager::crc32_for_mission_item, mavlink_mission.cpp): a CRC-32 chained
+# over every item it receives, of frame (uint8), command (uint16), autocontinue (uint8), then
+# param1..4, x, y, z as seven float32s, packed, where x and y are MISSION_ITEM_INT's int32 bits taken
+# as they are. PX4's crc32part (NuttX) has no pre- or post-inversion, which zlib's crc32 has: hence
+# the XORs. It is the opaque_id of its MISSION_ACK(ACCEPTED) and, later, of its MISSION_COUNT. Checked
+# against the real PX4 SITL (v1.17), NaN params included.
+_PX4_CRC_ITEM = struct.Struct("<BHB4fiif")
+
+
+def px4_plan_id(items: Sequence[MissionItem]) -> int:
+    """The ``opaque_id`` PX4 reports for a plan of ``items`` received as MISSION_ITEM_INT (0: empty).
+
+    A vehicle that reports this id for a plan of this count received exactly these items, in order;
+    it is computed over what arrived, not over what the vehicle then stores (PX4 drops or converts some
+    fields: mission.storage), so two lists that PX4 stores alike can still have different ids."""
+    crc = 0
+    for it in items:
+        data = _PX4_CRC_ITEM.pack(it.frame, it.command, it.autocontinue, it.param1, it.param2, it.param3,
+                                  it.param4, it.x, it.y, it.z)
+        crc = zlib.crc32(data, crc ^ 0xFFFFFFFF) ^ 0xFFFFFFFF
+    return crc
 
 
 def mission_current_ids(msg: Any) -> tuple[int, int, int]:

@@ -9,6 +9,7 @@ deliberately independent of sitl_mock so the two check each other.
 
 from __future__ import annotations
 
+import binascii
 import heapq
 import itertools
 import random
@@ -24,6 +25,16 @@ from uavnav.mission.items import MissionItem, from_message, to_message
 
 GCS_SYS, GCS_COMP = 255, 190
 VEH_SYS, VEH_COMP = 1, 1
+
+
+def _px4_crc(msg: Any, crc: int) -> int:
+    """PX4's plan id one item further: uint8 frame, uint16 command, uint8 autocontinue, then param1-4,
+    x, y, z as float32 (an int x / y as its bits), CRC-32 with no pre- or post-inversion."""
+    xy = struct.pack("<ii" if msg.get_type() == "MISSION_ITEM_INT" else "<ff", msg.x, msg.y)
+    data = (struct.pack("<BHB", msg.frame, msg.command, msg.autocontinue)
+            + struct.pack("<4f", msg.param1, msg.param2, msg.param3, msg.param4) + xy
+            + struct.pack("<f", msg.z))
+    return ~binascii.crc32(data, ~crc & 0xFFFFFFFF) & 0xFFFFFFFF
 
 
 class _Sink:
@@ -74,8 +85,14 @@ class FakeVehicle:
                  legacy_requests: bool | None = None, reject_with: int | None = None,
                  reject_at_seq: int | None = None, supports_set_current_cmd: bool = True,
                  reack_after_done: bool = True, item_timeout_s: float = 0.25, retries: int = 5,
-                 strict_downloads: bool = False, protocol_timeout_s: float | None = None) -> None:
+                 strict_downloads: bool = False, protocol_timeout_s: float | None = None,
+                 px4_plan_ids: bool = False) -> None:
         self.sim = sim
+        # ``px4_plan_ids``: an accepted plan's opaque_id is PX4's CRC of the items as received (computed
+        # its own way: neither uavnav's nor sitl_mock's code); otherwise a counter that changes on every
+        # upload
+        self.px4_plan_ids = px4_plan_ids
+        self._crc = 0
         # PX4's upload timeout (mavlink_mission.cpp, MAVLINK_MISSION_PROTOCOL_TIMEOUT_DEFAULT): it asks
         # again every ``item_timeout_s`` for as long as it takes, and after this long without an item
         # drops the transfer with a STATUSTEXT and no ACK; items then draw ERROR ("No transfer")
@@ -206,7 +223,7 @@ class FakeVehicle:
             self.opaque[mt] = 0
             self._ack(mav.MAV_MISSION_ACCEPTED, mt)
             return
-        self.receiving, self.count, self.expected, self.buffer = mt, count, 0, []
+        self.receiving, self.count, self.expected, self.buffer, self._crc = mt, count, 0, [], 0
         self.retries_left = self.retries
         self.last_item_at = now
         self._request(0, mt)
@@ -230,12 +247,14 @@ class FakeVehicle:
             self._ack(self.reject_with, mt)
             return
         self.buffer.append(from_message(msg))
+        self._crc = _px4_crc(msg, self._crc)
         self.expected += 1
         self.retries_left = self.retries
         self.last_item_at = now
         if self.expected == self.count:
             self.stored[mt] = self.buffer
-            self.opaque[mt] = (self.opaque[mt] + 0x1001) & 0xFFFFFFFF or 1
+            self.opaque[mt] = (self._crc if self.px4_plan_ids else
+                               (self.opaque[mt] + 0x1001) & 0xFFFFFFFF or 1)
             self.receiving, self.deadline = None, None
             self.last_done = (mt, self.count)
             self._ack(mav.MAV_MISSION_ACCEPTED, mt, self.opaque[mt])

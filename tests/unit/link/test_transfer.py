@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from dataclasses import replace
 
 import pytest
 from hypothesis import given, settings
@@ -24,9 +25,9 @@ from uavnav.link.download import DownloadMachine
 from uavnav.link.machine import RttEstimator
 from uavnav.link.plan import PlanTransfer
 from uavnav.link.upload import UploadMachine
-from uavnav.link.wire import mission_type_from_name
+from uavnav.link.wire import mission_type_from_name, px4_plan_id
 from uavnav.mission import Mission
-from uavnav.mission.items import MissionItem
+from uavnav.mission.items import MissionItem, to_message
 
 
 def upload(sim: Sim, items: list[MissionItem], mission_type: int = 0, progress=None, **config):
@@ -340,6 +341,97 @@ def test_upload_mission_sends_fence_and_rally_lists_too() -> None:
     assert [len(sim.vehicle.stored[t]) for t in (0, 1, 2)] == [3, 4, 2]
     got = PlanTransfer(client(sim), "px4").download_mission(mission_types=(0, 1, 2))
     assert (got.fence_items, got.rally_items) == (mission.fence_items, mission.rally_items)
+
+
+# Three plans uploaded to the real PX4 SITL (v1.17, SIH) as MISSION_ITEM_INT, and the opaque_id its
+# MISSION_ACK(ACCEPTED) and then its MISSION_COUNT carried for each:
+# (frame, command, autocontinue, param1..4, x, y, z) per item.
+_NAN = float("nan")
+PX4_REPORTED = [
+    ([(6, 16, 1, 0.0, 0.0, 0.0, _NAN, 473977420, 85455940, 10.0)], 0x2507E0D2),
+    ([(6, 16, 1, 1.5, 2.0, 0.0, 0.0, 473977420, 85455940, 10.0),
+      (6, 16, 1, 0.0, 0.0, 0.0, 0.0, 473987420, 85465940, 20.0)], 0x654E90DC),
+    ([(2, 178, 1, 1.0, 5.0, -1.0, 0.0, 0, 0, 0.0)], 0x316C000A),
+]
+
+
+def _items(rows: list[tuple]) -> list[MissionItem]:
+    return [MissionItem(seq=i, frame=f, command=c, autocontinue=a, param1=p1, param2=p2, param3=p3,
+                        param4=p4, x=x, y=y, z=z)
+            for i, (f, c, a, p1, p2, p3, p4, x, y, z) in enumerate(rows)]
+
+
+@pytest.mark.parametrize(("rows", "reported"), PX4_REPORTED)
+def test_px4_plan_id_is_the_id_the_real_px4_reported(rows: list[tuple], reported: int) -> None:
+    from sitl_mock.mission_server import px4_item_crc  # the mock's own implementation, for its PX4 flavour
+
+    items = _items(rows)
+    assert px4_plan_id(items) == reported
+    crc = 0
+    for it in items:
+        crc = px4_item_crc(to_message(it, 1, 1), True, crc)
+    assert crc == reported
+    assert px4_plan_id([]) == 0
+
+
+def test_px4_plan_id_changes_with_every_field_the_vehicle_receives() -> None:
+    base = _items(PX4_REPORTED[1][0])
+    ids = {px4_plan_id(base)}
+    for field, value in (("frame", 3), ("command", 17), ("autocontinue", 0), ("param1", 1.25),
+                         ("param4", _NAN), ("x", 473977421), ("y", -85455940), ("z", 10.5)):
+        ids.add(px4_plan_id([base[0], replace(base[1], **{field: value})]))
+    ids.add(px4_plan_id(base[::-1]))  # the order matters
+    assert len(ids) == 10
+    # current and seq are not part of it (PX4 leaves them out)
+    assert px4_plan_id([replace(base[0], current=1), base[1]]) == px4_plan_id(base)
+
+
+def test_a_px4_upload_whose_plan_id_proves_it_is_not_read_back() -> None:
+    sim = Sim()
+    sim.vehicle.px4_plan_ids = True
+    mission = Mission(items=tuple(waypoints(40)), flavour="px4")
+    report = PlanTransfer(client(sim), "px4").upload_mission(mission)
+    assert report.verified and report.by_plan_id == (0,)
+    assert report.opaque_ids[0] == px4_plan_id(mission.items) == sim.vehicle.opaque[0]
+    # one MISSION_REQUEST_LIST for the vehicle's count and id, then cancelled: no item requested
+    assert sim.gcs_tx.sent["MISSION_REQUEST_LIST"] == 1
+    assert "MISSION_REQUEST_INT" not in sim.gcs_tx.sent
+    assert sim.vehicle.stored[0] == list(mission.items)
+
+
+def test_a_px4_plan_id_check_survives_loss_and_a_read_back_is_asked_for_explicitly() -> None:
+    faults = LinkFaults(drop=0.3, duplicate=0.1, delay=0.1, delay_s=0.03)
+    for seed in range(3):
+        sim = Sim(seed=seed, up=faults, down=faults)
+        sim.vehicle.px4_plan_ids = True
+        mission = Mission(items=tuple(waypoints(120)), flavour="px4")
+        report = PlanTransfer(client(sim), "px4").upload_mission(mission)
+        assert report.verified and sim.vehicle.stored[0] == list(mission.items)
+        assert report.by_plan_id in ((0,), ())  # () only when the ACK was lost and a read-back decided
+    sim = Sim()
+    sim.vehicle.px4_plan_ids = True
+    report = PlanTransfer(client(sim), "px4").upload_mission(mission, read_back=True)
+    assert report.verified and report.by_plan_id == () and sim.gcs_tx.sent["MISSION_REQUEST_INT"] == 120
+
+
+@pytest.mark.parametrize("why", ["not PX4's id", "another plan since", "ArduPilot"])
+def test_anything_but_a_matching_px4_plan_id_is_read_back(why: str) -> None:
+    sim = Sim()
+    sim.vehicle.px4_plan_ids = why != "not PX4's id"
+    flavour = "ardupilot" if why == "ArduPilot" else "px4"
+    mission = Mission(items=tuple(waypoints(6)), flavour=flavour)
+    if why == "another plan since":
+        original = sim.vehicle.handle
+
+        def then_changed(msg, now):  # someone else's upload lands between our ACK and our check
+            if msg.get_type() == "MISSION_REQUEST_LIST" and not sim.vehicle.receiving:
+                sim.vehicle.opaque[0] ^= 0x5A5A
+            original(msg, now)
+
+        sim.vehicle.handle = then_changed
+    report = PlanTransfer(client(sim), flavour).upload_mission(mission)
+    assert report.verified and report.by_plan_id == ()
+    assert sim.gcs_tx.sent["MISSION_REQUEST_INT"] >= 6  # read back
 
 
 def test_skip_unchanged_uses_the_vehicles_plan_id() -> None:
