@@ -16,9 +16,11 @@ network namespace, speedup 10; the proxy and the client run inside it). Reported
 the verified upload, the judge's read-back, failures, wrong successes. Targets (issue 15): upload
 median <= 5 s and p95 <= 10 s at 30 % loss, median <= 10 s with duplicates and jitter.
 
-``--soak N``: N uploads alternating between both scenarios, each with a mission different from the
-one before (so a stale read-back cannot pass), every read-back compared; reports the same plus the
-count of identical read-backs.
+``--soak N``: N uploads cycling through ``--scenarios`` (both by default; ``--scenarios dup-jitter``:
+every one with loss, duplicates and reordering), each with a mission different from the one before (so
+a stale read-back cannot pass), every read-back compared; reports the same plus the count of identical
+read-backs. ``--clean-judge``: the judge reads back over a clean link (the verified upload itself still
+runs, and verifies, through the faults), which takes a long soak's time down to the uploads'.
 """
 
 from __future__ import annotations
@@ -91,7 +93,8 @@ def _missions(n_items: int, flavour: Any, count: int) -> list[Any]:
 
 
 def run_scenario(call: Callable[..., Any], proxy: LossyProxy, faults: Faults, runs: int, n_items: int,
-                 *, alternate: dict[str, Faults] | None = None, progress: bool = False) -> dict[str, Any]:
+                 *, alternate: dict[str, Faults] | None = None, progress: bool = False,
+                 clean_judge: bool = False) -> dict[str, Any]:
     """``runs`` verified uploads (PlanTransfer.upload_mission, what ``uavnav upload`` does), each then
     checked by an independent read-back of our own (the judge of a wrong success)."""
     from uavnav.link.client import MissionClient
@@ -122,6 +125,8 @@ def run_scenario(call: Callable[..., Any], proxy: LossyProxy, faults: Faults, ru
                 continue
             res["upload"].append(time.perf_counter() - t)
             res["rounds"] += report.rounds
+            if clean_judge:
+                proxy.faults = Faults()
             t = time.perf_counter()
             try:
                 got = call(client.download_items)
@@ -164,6 +169,8 @@ def main() -> int:
     ap.add_argument("--runs", type=int, default=10)
     ap.add_argument("--items", type=int, default=120)
     ap.add_argument("--soak", type=int, default=0, metavar="N")
+    ap.add_argument("--clean-judge", action="store_true",
+                    help="the judge's own read-back goes over a clean link")
     args = ap.parse_args()
     logging.basicConfig(level=getattr(logging, os.environ.get("UAVNAV_BENCH_LOG", "ERROR")),
                         format="%(relativeCreated)8.0f %(name)s %(message)s")
@@ -173,13 +180,17 @@ def main() -> int:
           "successes | identical |\n|---|---|---|---|---|---|---|---|---|---|")
     for name in args.targets.split(","):
         with target(name) as (call, proxy):
+            scenarios = args.scenarios.split(",")
             if args.soak:
-                res = run_scenario(call, proxy, SCENARIOS["loss"], args.soak, args.items,
-                                   alternate=SCENARIOS, progress=True)
-                report(name, "soak: loss / dup-jitter alternating", res)
+                res = run_scenario(call, proxy, SCENARIOS[scenarios[0]], args.soak, args.items,
+                                   alternate={k: SCENARIOS[k] for k in scenarios}, progress=True,
+                                   clean_judge=args.clean_judge)
+                label = " / ".join(scenarios) + (" alternating" if len(scenarios) > 1 else "")
+                report(name, f"soak: {label}", res)
                 continue
-            for scenario in args.scenarios.split(","):
-                report(name, scenario, run_scenario(call, proxy, SCENARIOS[scenario], args.runs, args.items))
+            for scenario in scenarios:
+                report(name, scenario, run_scenario(call, proxy, SCENARIOS[scenario], args.runs, args.items,
+                                                    clean_judge=args.clean_judge))
     return 0
 
 
