@@ -1,7 +1,8 @@
 """``uavnav upload`` / ``download`` / ``clear``: missions to and from a vehicle over MAVLink.
 
 Exit codes: 0 only when the vehicle holds exactly the mission sent (verified by read-back, or on PX4 by
-its plan id, unless ``--no-verify``), 1 on a rejection, timeout or read-back difference, 2 on a bad file or bad arguments.
+its plan id, unless ``--no-verify``), 1 on a rejection, timeout or read-back difference, 2 on a bad file
+or bad arguments.
 The message always names what failed (the vehicle's MAV_MISSION_RESULT and seq, the URL that timed out,
 the first differences).
 """

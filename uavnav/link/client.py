@@ -169,10 +169,13 @@ class MissionClient:
             except LinkTimeout as exc:
                 # a link that lost requests keeps losing them; one whose stragglers made the vehicle
                 # abort is asked one copy at a time (see DownloadMachine._ask_first_missing)
-                aborted = getattr(exc, "aborted", False) and not machine.window_closed
-                copies = 1 if aborted else machine.copies
                 partial = getattr(exc, "partial", None)
                 reached = len(partial.items) if partial is not None else -1
+                # an abort on a request out of turn (not a drop on the vehicle's timeout, which our
+                # silence caused, not our stragglers)
+                aborted = (getattr(exc, "aborted", False) and not machine.window_closed
+                           and not getattr(exc, "timed_out", False))
+                copies = 1 if aborted else machine.copies
                 # a round the vehicle aborted after answering is the link's doing (a late duplicate),
                 # not a dead link; nor is one a strict vehicle (PX4) stopped answering after it had
                 # answered: it aborted and the link lost its word of it. Neither counts as idle, but the
@@ -181,7 +184,7 @@ class MissionClient:
                 answered = (getattr(exc, "aborted", False) or machine.strict) and reached > 0
                 if machine.strict:
                     window = 1  # e.g. a loss inside a PX4 window: one item at a time from now on
-                if getattr(exc, "aborted", False) and not machine.window_closed:
+                if aborted:
                     # slow down: let late copies arrive before the next
                     pace_s = min(self.config.item_timeout_s, max(2 * pace_s, 0.02))
                 idle_rounds = 0 if reached > best or answered else idle_rounds + 1

@@ -51,6 +51,9 @@ class DownloadMachine(Machine):
     #: PX4's words when it aborts a download (handle_mission_request_both): a request that was neither
     #: the next seq nor the last one again, e.g. a late duplicate of an old request on a bad link
     PX4_ABORT_TEXT = "req. wp was unexpected"
+    #: and when it drops one it has had no request for in MAVLINK_MISSION_PROTOCOL_TIMEOUT_DEFAULT (5 s
+    #: of its clock: 0.5 s of wall time on a SITL at speed-up 10); either way it then ignores requests
+    PX4_TIMEOUT_TEXT = "operation timeout"
 
     def __init__(self, send: Any, *, mission_type: int = MISSION_TYPE_MISSION,
                  progress: ProgressCallback | None = None, count_only: bool = False,
@@ -68,6 +71,11 @@ class DownloadMachine(Machine):
         # count and plan id again, so a retry continues instead of starting over
         self.resume = resume
         self._error_acks = 0
+        # strict vehicle: a MISSION_ACK(ERROR) came after this round's first answer. PX4 sends it when it
+        # aborts (its STATUSTEXT may be lost), and then ignores every request, so if the re-ask it drew
+        # goes unanswered too the round is over at once instead of after the whole patience
+        self._abort_suspected = False
+        self._answers_this_round = 0
         self.resends = 0
         self.invalid_sequence_seen = False
         # ``windowed``: the vehicle answers each request on its own (see _request_window)
@@ -124,9 +132,13 @@ class DownloadMachine(Machine):
     def handle(self, msg: Any, now: float) -> None:
         mtype = msg.get_type()
         if mtype == "STATUSTEXT":
-            if (self.state == "items" and msg.get_srcSystem() == self.target_system
-                    and self.PX4_ABORT_TEXT in str(msg.text).lower()):
-                self._aborted()  # waiting out the retries would get no answer: start again now
+            if self.state == "items" and msg.get_srcSystem() == self.target_system:
+                text = str(msg.text).lower()
+                if self.PX4_ABORT_TEXT in text:
+                    self._aborted()  # waiting out the retries would get no answer: start again now
+                elif self.PX4_TIMEOUT_TEXT in text and self.strict:
+                    self._aborted(why="the vehicle dropped it (\"Operation timeout\": no request reached "
+                                      "it for its protocol timeout)", timed_out=True)
             return
         if mtype in ("MISSION_REQUEST", "MISSION_REQUEST_INT"):
             self._on_stray_request(msg)
@@ -175,6 +187,8 @@ class DownloadMachine(Machine):
             self._busy_done()
             self._answered(now, key=seq)
             self._error_acks = 0
+            self._abort_suspected = False
+            self._answers_this_round += 1
             self.items.append(from_message(msg))
             while len(self.items) in self._ahead:
                 self.items.append(self._ahead.pop(len(self.items)))
@@ -201,6 +215,9 @@ class DownloadMachine(Machine):
             # the previous transfer (PX4 acks ERROR to an upload item that arrives after the end). A real
             # refusal repeats when we ask again; a leftover does not.
             self._error_acks += 1
+            if (result == MAV.MAV_MISSION_ERROR and self.strict and self.state == "items"
+                    and self._answers_this_round > 0):
+                self._abort_suspected = True
             # PX4 sends ERROR for each late upload item (a lossy link leaves several behind), so
             # tolerate as many of those as we would resend; other codes are believed the second time
             limit = self.config.retries + 1 if result == MAV.MAV_MISSION_ERROR else 2
@@ -382,6 +399,9 @@ class DownloadMachine(Machine):
         return DownloadResult(tuple(self.items), self.mission_type, self.opaque_id, self.resends, self.count)
 
     def _on_timeout(self, now: float) -> None:
+        if self._abort_suspected:
+            self._aborted(why="the vehicle answered MISSION_ACK(ERROR), then nothing: it aborted")
+            return
         if self.state == "list_sent" and self._strays:
             self._cancel_strays()  # REQUEST_LIST unanswered: the vehicle may be busy with them (PX4)
         self.resends += 1
@@ -391,7 +411,7 @@ class DownloadMachine(Machine):
         else:
             self._ask_first_missing(now)
 
-    def _aborted(self, why: str = "") -> None:
+    def _aborted(self, why: str = "", *, timed_out: bool = False) -> None:
         what = (f"stopped at seq {len(self.items)} of {self.count}: {why}" if why else
                 f"the vehicle aborted it at seq {len(self.items)} of {self.count} "
                 "(a request it did not expect, e.g. a late duplicate)")
@@ -399,6 +419,7 @@ class DownloadMachine(Machine):
                           f"{self.link_name}: {what}")
         err.partial = self._result_value()  # type: ignore[attr-defined]
         err.aborted = True  # type: ignore[attr-defined]
+        err.timed_out = timed_out  # type: ignore[attr-defined]
         self._fail(err)
 
     def _give_up(self, now: float) -> None:

@@ -89,20 +89,24 @@ _BLASTER = textwrap.dedent("""
     frames = [m.system_time_encode(i, 0).pack(m) for i in range(n)]
     print("go", flush=True)
     t0 = time.monotonic()
+    sent_at = []
     for i, frame in enumerate(frames):
         s.sendto(frame, ("127.0.0.1", port))
+        sent_at.append(time.monotonic())
         delay = t0 + (i + 1) / rate - time.monotonic()
         if delay > 0:
             time.sleep(delay)
+    print(" ".join(f"{t:.6f}" for t in sent_at), flush=True)
 """)
 
 
 @pytest.mark.parametrize("pump", [True, False] if os.environ.get("UAVNAV_PUMP_AB") else [True])
 def test_the_receive_thread_keeps_up_while_the_caller_computes(pump: bool) -> None:
     """2,000 datagrams/s for 1.5 s at a link whose caller spins in pure Python meanwhile: the pump's
-    receive thread has handled >= 90 % of them when the spin ends (3,000 and 2,993 of 3,000 at load 5.5;
-    a plain UDP link 2,286 and 2,155, ``UAVNAV_PUMP_AB=1`` runs it too, and it fails this test: each
-    recvfrom hands the GIL back to the caller and waits for it again)."""
+    receive thread has handled >= 90 % of those the blaster had really sent when the spin ends (3,000 and
+    2,993 of 3,000 at load 5.5; a plain UDP link 2,286 and 2,155 there, and all of them on a quiet
+    machine: ``UAVNAV_PUMP_AB=1`` runs it too. Under contention each recvfrom hands the GIL back to the
+    caller and waits for it again)."""
     port = _free_udp_port()
     conn = MavConnection.open(f"udpin:127.0.0.1:{port}", wait_heartbeat=False, pump=pump)
     got: list = []
@@ -117,9 +121,17 @@ def test_the_receive_thread_keeps_up_while_the_caller_computes(pump: bool) -> No
         while time.monotonic() - t0 < n / rate:
             for i in range(20000):
                 x += i
-        sent_by_now = min(n, (time.monotonic() - t0) * rate)
+        spin_end = time.monotonic()
         handled = len(got)
+        # what the blaster really sent by then (CLOCK_MONOTONIC is the same in both processes): on a
+        # loaded machine it falls behind its rate, and that is not the receive thread's fault
+        sent_at = [float(t) for t in blaster.communicate(timeout=30)[0].split()]
     finally:
+        if blaster.poll() is None:
+            blaster.kill()
         blaster.wait(10)
         conn.close()
-    assert handled >= 0.9 * sent_by_now, f"{handled} of ~{sent_by_now:.0f} handled during the spin"
+    sent_by_now = sum(t <= spin_end for t in sent_at)
+    assert sent_by_now >= 0.5 * n, f"the blaster sent only {sent_by_now} of {n} in the spin"
+    # the last ~5 ms of datagrams may still be in the socket, not a lag of the thread
+    assert handled >= 0.9 * sent_by_now - 10, f"{handled} of {sent_by_now} handled during the spin"

@@ -734,6 +734,43 @@ def test_a_loss_inside_a_px4_download_window_ends_in_one_item_at_a_time_and_a_co
     assert sim.vehicle.aborted_downloads <= 1  # the window closes at the first loss
 
 
+@pytest.mark.parametrize("how", ["abort, its STATUSTEXT lost", "Operation timeout"])
+def test_a_px4_download_the_vehicle_ended_starts_again_after_one_timeout_not_the_whole_patience(
+        how: str) -> None:
+    # PX4 ends a download on a request out of turn (MISSION_ACK ERROR and a STATUSTEXT) or on its
+    # protocol timeout (a STATUSTEXT only), then ignores every request: waiting out the patience (3 s)
+    # for an answer that cannot come is what made real-PX4 downloads on a bad link take minutes
+    sim = _strict_px4_sim(up=LinkFaults(latency_s=0.005), down=LinkFaults(latency_s=0.005))
+    items = waypoints(30)
+    sim.vehicle.stored[0] = list(items)
+    original, ended, lists = sim.vehicle.handle, [], []
+
+    def end_at_seq_10(msg, now):
+        if msg.get_type() == "MISSION_REQUEST_LIST":
+            lists.append(now)
+        if msg.get_type() == "MISSION_REQUEST_INT" and msg.seq == 10 and not ended:
+            ended.append(now)
+            sim.vehicle.download_next = None
+            if how == "Operation timeout":
+                sim.vehicle.send(mav.MAVLink_statustext_message(mav.MAV_SEVERITY_CRITICAL,
+                                                                b"Operation timeout", 0, 0))
+            else:
+                sim.drop_down.add(("STATUSTEXT", 1))
+                sim.vehicle._ack(mav.MAV_MISSION_ERROR, 0)
+                sim.vehicle.send(mav.MAVLink_statustext_message(
+                    mav.MAV_SEVERITY_CRITICAL, b"WPM: REJ. CMD: Req. WP was unexpected", 0, 0))
+            return
+        original(msg, now)
+
+    sim.vehicle.handle = end_at_seq_10
+    # one request at a time, as after a first loss (a loss inside a window ends that round at once)
+    got = MissionClient.on(sim.gcs_send, sim.run, send_many=sim.gcs_send_many, sleep=lambda s: None,
+                           **sim.kw(download_window=1)).download_items()
+    assert list(got.items) == items and ended
+    assert len(lists) == 2  # started again once, within a timeout of the end
+    assert lists[1] - ended[0] < 1.5 * sim.kw()["config"].item_timeout_s, (lists, ended)
+
+
 def test_on_a_lossy_reordering_link_ardupilot_uploads_go_in_bursts_of_one_datagram_and_lose_less_time(
         ) -> None:
     # ArduPilot takes any item whose seq it expects and drops (INVALID_SEQUENCE) the others: items sent
