@@ -26,6 +26,7 @@ runs, and verifies, through the faults), which takes a long soak's time down to 
 from __future__ import annotations
 
 import argparse
+import collections
 import contextlib
 import logging
 import os
@@ -158,8 +159,8 @@ def report(name: str, scenario: str, res: dict[str, Any]) -> None:
     med = f"{statistics.median(up):.2f}" if up else "n/a"
     print(f"| {name} | {scenario} | {len(up) + res['failed']} | {med} | {_q(up, 0.95)} | {_q(up, 1.0)} | "
           f"{_q(rb, 0.5)} | {res['failed']} | {res['wrong']} | {res['identical']} |", flush=True)
-    for err in res["errors"][:5]:
-        print(f"    {err}", file=sys.stderr)
+    for err, n in collections.Counter(res["errors"]).most_common():
+        print(f"    {n} x {err}", file=sys.stderr)
 
 
 def main() -> int:
