@@ -1,7 +1,7 @@
 """Benchmark of the closed loop: many world seeds of a scenario on the bundled mock, in lockstep.
 
     python benchmarks/search_and_capture.py [--scenarios search_and_capture map5] [--seeds 100]
-        [--first-seed 1] [--jobs 2 | --ray] [--algo hgso] [--out DIR]
+        [--first-seed 1] [--jobs N | --ray] [--algo hgso] [--out DIR]
 
 In lockstep a run is a function of (scenario, seed, options), so every figure is reproducible: a run
 that misses a target or the safety margin keeps its report.json in ``DIR/misses/`` and replays with
@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import os
 import statistics
 import sys
 import time
@@ -132,7 +133,11 @@ def main() -> int:
     ap.add_argument("--scenarios", nargs="+", default=["search_and_capture", "map5"])
     ap.add_argument("--seeds", type=int, default=100)
     ap.add_argument("--first-seed", type=int, default=1)
-    ap.add_argument("--jobs", type=int, default=2, help="local processes (default 2)")
+    # A lockstep run is two processes taking turns (the loop waits while the mock steps, and the other
+    # way round), so one run never keeps a core busy: one process more than the cores fills the gaps
+    # (2 cores, 100 seeds of search_and_capture: 644 s with 2, 493 s with 3, the same table)
+    ap.add_argument("--jobs", type=int, default=(os.cpu_count() or 1) + 1,
+                    help="local processes (default: the cores + 1)")
     ap.add_argument("--ray", action="store_true", help="run the seeds as Ray tasks instead")
     ap.add_argument("--algo", default=None)
     ap.add_argument("--out", type=Path, default=Path("bench_out/search_and_capture"))
