@@ -129,7 +129,7 @@ class _OneRequestConn:
     def __init__(self, msg: Any) -> None:
         self.msg = msg
 
-    def subscribe(self, handler: Any, types: Any, *, timer: Any) -> Any:
+    def subscribe(self, handler: Any, types: Any, *, timer: Any, raw: Any = None) -> Any:
         conn = self
 
         class _Sub:

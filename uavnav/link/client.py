@@ -60,6 +60,9 @@ class MissionClient:
         network = url.startswith(("udp", "tcp"))
         self.download_window = (self.config.download_window if network or conn is None
                                 else min(8, self.config.download_window))
+        # the same for the items an upload sends ahead of the requests
+        self.upload_pipeline = (self.config.pipeline if network or conn is None
+                                else min(4, self.config.pipeline))
 
     @classmethod
     def on(cls, send: Callable[[Any], None], run: Callable[[Machine], Any], *, target_system: int,
@@ -116,7 +119,8 @@ class MissionClient:
         best, idle_rounds = -2, 0
         while True:
             machine = UploadMachine(self._send, items, mission_type=mission_type, progress=progress,
-                                    bursts=self.upload_bursts, checked=check, **self._kw())
+                                    bursts=self.upload_bursts, checked=check, pipeline=self.upload_pipeline,
+                                    **self._kw())
             try:
                 return self._run(machine)
             except VehicleNotReady:

@@ -24,7 +24,7 @@ import select
 import socket
 import threading
 import time
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -32,7 +32,7 @@ from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from uavnav.errors import ConfigError, LinkError, LinkTimeout
-from uavnav.link.framing import FrameReader, encode, fast_encodable
+from uavnav.link.framing import FrameReader, RawFrame, encode, fast_encodable
 from uavnav.link.pump import PumpedUdp
 from uavnav.link.signing import SignatureVerifier, wall_timestamp
 from uavnav.link.urls import no_answer_hint, pymavlink_url
@@ -54,6 +54,7 @@ _ID_BY_NAME = {cls.msgname: msg_id for msg_id, cls in mavlink2.mavlink_map.items
 
 MessageHandler = Callable[[Any], None]
 TimerHandler = Callable[[], float | None]
+RawHandler = Callable[[bytes], bool]
 """Called on the receive thread; returns when (``time.monotonic()``) it wants to be called again, or None."""
 
 ACCEPT_UNSIGNED = frozenset({mavlink2.MAVLINK_MSG_ID_RADIO_STATUS, mavlink2.MAVLINK_MSG_ID_RADIO})
@@ -140,11 +141,12 @@ class Subscription:
     """A handle from :meth:`MavConnection.subscribe`; ``close()`` (or ``with``) unsubscribes."""
 
     def __init__(self, conn: MavConnection, handler: MessageHandler, types: frozenset[str] | None,
-                 timer: TimerHandler | None = None) -> None:
+                 timer: TimerHandler | None = None, raw: Mapping[str, RawHandler] | None = None) -> None:
         self._conn = conn
         self.handler = handler
         self.types = types
         self.timer = timer
+        self.raw = dict(raw or {})
 
     def close(self) -> None:
         self._conn._unsubscribe(self)
@@ -338,15 +340,23 @@ class MavConnection:
 
     # ------------------------------------------------------------------ receiving
     def subscribe(self, handler: MessageHandler, types: Iterable[str] | None = None, *,
-                  timer: TimerHandler | None = None) -> Subscription:
+                  timer: TimerHandler | None = None,
+                  raw: Mapping[str, RawHandler] | None = None) -> Subscription:
         """Call ``handler(msg)`` on the receive thread for each message of ``types`` (all if None), and
         ``timer()`` there too whenever the time it last returned has come (and after each batch of
         messages) — so a protocol machine's messages and its timeouts are handled on one thread, with no
         hand-off to the caller's.
 
+        ``raw``: message type -> ``fn(frame) -> bool``, given the frame itself (unsigned MAVLink 2, CRC
+        checked) instead of ``handler`` the message, while this subscription is the only one that wants
+        the type and signing is off; ``fn`` returns False to have it decoded and handed to ``handler``.
+        For a transfer's hot path (an upload's MISSION_REQUEST_INT: no message object per request).
+
         Handlers must be quick and must not block: they run on the one receive thread.
         """
-        sub = Subscription(self, handler, frozenset(types) if types is not None else None, timer)
+        if raw and (types is None or not set(raw) <= set(types)):
+            raise ValueError("raw handlers only for types the subscription names")
+        sub = Subscription(self, handler, frozenset(types) if types is not None else None, timer, raw)
         with self._subs_lock:
             self._subs = (*self._subs, sub)
             self._update_wanted()
@@ -365,7 +375,14 @@ class MavConnection:
             self._update_wanted()
 
     def _update_wanted(self) -> None:
-        """Tell the frame reader which message ids to decode: those some subscriber asked for."""
+        """Tell the frame reader which message ids to decode (those some subscriber asked for), and which
+        to hand on raw (a raw handler's, when no other subscriber wants that type)."""
+        raw: dict[int, RawHandler] = {}
+        for sub in self._subs:
+            for name, fn in sub.raw.items():
+                if all(s is sub or (s.types is not None and name not in s.types) for s in self._subs):
+                    raw[_ID_BY_NAME[name]] = fn
+        self._reader.raw = raw
         if any(s.types is None for s in self._subs):
             self._reader.wanted = None
             return
@@ -413,6 +430,12 @@ class MavConnection:
                 self._stop.wait(0.2)
                 continue
             for msg in msgs or ():
+                if type(msg) is RawFrame:
+                    if self._dispatch_raw(msg):
+                        continue
+                    msg = reader.decode(msg.frame)  # (declined: the usual way)
+                    if msg is None:
+                        continue
                 self._dispatch(msg)
             now = time.monotonic()
             if msgs or now >= next_timer:
@@ -442,6 +465,16 @@ class MavConnection:
             if self._wake_r in ready:
                 with contextlib.suppress(BlockingIOError):
                     self._wake_r.recv(4096)
+
+    def _dispatch_raw(self, raw: RawFrame) -> bool:
+        try:
+            handled = bool(raw.handler(raw.frame))
+        except Exception:
+            log.exception("raw handler raised")
+            handled = True  # (dropped, as a handler's exception drops the message)
+        if handled:
+            self.messages_received += 1
+        return handled
 
     def _dispatch(self, msg: Any) -> None:
         mtype = msg.get_type()

@@ -93,6 +93,37 @@ def fast_decode(frame: bytes) -> Any | None:
     return msg
 
 
+_REQUEST_INT = mavlink2.MAVLink_mission_request_int_message
+_REQUEST_FIELDS = struct.Struct("<HBBB")  # seq, target_system, target_component, mission_type (wire order)
+
+
+def mission_request_fields(frame: bytes) -> tuple[int, int, int, int, int, int] | None:
+    """``(src_system, src_component, seq, target_system, target_component, mission_type)`` of an
+    unsigned MAVLink 2 MISSION_REQUEST_INT frame whose CRC :class:`FrameReader` has checked; None for any
+    other frame. An upload's hot path: one ``struct`` call instead of a message object."""
+    if len(frame) < 12 or frame[0] != _V2 or frame[2] or frame[7:10] != _REQUEST_ID:
+        return None
+    payload = frame[10:10 + frame[1]]
+    if len(payload) < _REQUEST_FIELDS.size:  # (MAVLink 2 cuts trailing zero bytes)
+        payload = payload.ljust(_REQUEST_FIELDS.size, b"\0")
+    seq, tsys, tcomp, mtype = _REQUEST_FIELDS.unpack_from(payload)
+    return frame[5], frame[6], seq, tsys, tcomp, mtype
+
+
+_REQUEST_ID = _REQUEST_INT.id.to_bytes(3, "little")
+
+
+class RawFrame:
+    """A frame :meth:`FrameReader.feed` hands on undecoded, to the handler registered for its message id
+    (``FrameReader.raw``); the handler returns False to have it decoded and dispatched as usual."""
+
+    __slots__ = ("frame", "handler")
+
+    def __init__(self, frame: bytes, handler: Any) -> None:
+        self.frame = frame
+        self.handler = handler
+
+
 def _new_header() -> Any:
     return mavlink2.MAVLink_header.__new__(mavlink2.MAVLink_header)
 
@@ -157,6 +188,9 @@ class FrameReader:
         # pymavlink's ~200 µs decode of each one nobody reads kept the receive thread behind the socket
         self.wanted: frozenset[int] | None = None
         self.unwanted_frames = 0
+        # message id -> handler of the raw frame (unsigned MAVLink 2, CRC checked): returned as a RawFrame
+        # instead of a message, in order with the others (MavConnection.subscribe's ``raw``)
+        self.raw: dict[int, Any] = {}
 
     def feed(self, data: bytes, *, datagram: bool = False) -> list[Any]:
         """The messages completed by ``data``. ``datagram``: ``data`` is one UDP datagram, which holds
@@ -209,6 +243,11 @@ class FrameReader:
                 else:
                     out.append(msg)
                 continue
+            raw = self.raw.get(msg_id) if v2 and not frame[2] & _SIGNED else None
+            if raw is not None and crc_ok(frame):
+                out.append(RawFrame(frame, raw))
+                i += length
+                continue
             msg = fast_decode(frame) if self.fast else None
             if msg is not None:
                 out.append(msg)
@@ -224,6 +263,17 @@ class FrameReader:
             i += length
         del buf[:n if datagram else i]
         return out
+
+
+    def decode(self, frame: bytes) -> Any | None:
+        """The message in one whole frame whose CRC is checked (a RawFrame its handler declined)."""
+        msg = fast_decode(frame) if self.fast else None
+        if msg is not None:
+            return msg
+        try:
+            return next((m for m in self.mav.parse_buffer(frame) or [] if m.get_type() != "BAD_DATA"), None)
+        except mavlink2.MAVError:
+            return None
 
 
 def _next_magic(buf: bytearray, start: int) -> int:

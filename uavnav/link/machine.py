@@ -45,10 +45,11 @@ class TransferConfig:
     adaptive: bool = True           # shorten the waits to the measured round trip (never beyond the above)
     min_timeout_s: float = 0.01     # floor of the adaptive timeout
     command_timeout_s: float = 1.5  # COMMAND_ACK wait (IN_PROGRESS extends it)
-    pipeline: int = 2               # upload: keep this many items ahead of the vehicle's requests (0:
-    #                                 only answer requests, as the spec's sequence diagram); both
-    #                                 firmwares take an in-order item whose seq they expect, requested
-    #                                 or not (see UploadMachine._on_request)
+    pipeline: int = 16              # upload: keep up to this many items ahead of the vehicle's requests
+    #                                 (0: only answer requests, as the spec's sequence diagram), topped
+    #                                 up in batches of half; both firmwares take an in-order item whose
+    #                                 seq they expect, requested or not (UploadMachine._send_ahead); a
+    #                                 serial radio at most 4 (MissionClient)
     upload_window: int = 4          # on an upload timeout, resend up to this many items (1: only the
     #                                 requested one, as the spec; see UploadMachine._on_timeout)
     download_window: int = 32       # download: keep up to this many requests out ahead, asked in
@@ -271,13 +272,23 @@ class Machine:
             self.rtt.spurious(entry[1] - entry[0])
 
     def _is_from_target(self, msg: Any) -> bool:
-        if msg.get_srcSystem() != self.target_system:
+        return self._is_from(msg.get_srcSystem(), msg.get_srcComponent(), getattr(msg, "target_system", 0),
+                             getattr(msg, "target_component", 0))
+
+    def _is_from(self, src_system: int, src_component: int, target_system: int,
+                 target_component: int) -> bool:
+        """From our vehicle (system, and component if we know it) to us or to everyone."""
+        if src_system != self.target_system:
             return False
-        if self.target_component and msg.get_srcComponent() != self.target_component:
+        if self.target_component and src_component != self.target_component:
             return False
-        tsys = getattr(msg, "target_system", 0)
-        tcomp = getattr(msg, "target_component", 0)
-        return tsys in (0, self.own_system) and tcomp in (0, self.own_component)
+        return target_system in (0, self.own_system) and target_component in (0, self.own_component)
+
+    def raw_handlers(self) -> dict[str, Callable[[bytes, float], bool]]:
+        """Message type -> ``fn(frame, now) -> bool`` that handles the raw frame instead of a message
+        (False: not handled, decode it). For a driver whose link offers raw frames; ``handle`` must do
+        the same with the decoded message."""
+        return {}
 
 
 def drive(conn: Any, machine: Machine, *, clock: Clock = time.monotonic) -> Any:
@@ -314,7 +325,23 @@ def drive(conn: Any, machine: Machine, *, clock: Clock = time.monotonic) -> Any:
                 return None
             return machine.deadline
 
-    with conn.subscribe(on_message, machine.MESSAGE_TYPES, timer=on_timer):
+    def raw(fn: Callable[[bytes, float], bool]) -> Callable[[bytes], bool]:
+        def on_raw(frame: bytes) -> bool:
+            with lock:
+                if machine.done:
+                    return True
+                try:
+                    handled = fn(frame, clock())
+                except Exception as exc:
+                    machine._fail(exc)
+                    handled = True
+                if machine.done:
+                    finished.set()
+                return handled
+        return on_raw
+
+    raw_handlers = {name: raw(fn) for name, fn in machine.raw_handlers().items()}
+    with conn.subscribe(on_message, machine.MESSAGE_TYPES, timer=on_timer, raw=raw_handlers or None):
         with lock:
             machine.start(clock())
             if machine.done:

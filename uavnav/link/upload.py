@@ -23,6 +23,7 @@ from typing import Any
 
 from uavnav.errors import LinkTimeout, MissionError, MissionRejected, VehicleNotReady, mission_result_name
 from uavnav.link.connection import MAV
+from uavnav.link.framing import mission_request_fields
 from uavnav.link.machine import ITEM_PATIENCE_S, Machine
 from uavnav.link.wire import (
     ACCEPTED,
@@ -39,6 +40,7 @@ from uavnav.mission.items import MISSION_TYPE_MISSION, MissionItem, to_message
 log = logging.getLogger(__name__)
 
 UPLOAD_ITEM_PATIENCE_S = ITEM_PATIENCE_S
+LOSSY_PIPELINE = 2  # items sent ahead once something was lost (see UploadMachine._send_ahead)
 
 
 @dataclass(frozen=True)
@@ -58,12 +60,14 @@ class UploadMachine(Machine):
 
     def __init__(self, send: Any, items: Sequence[MissionItem], *, mission_type: int = MISSION_TYPE_MISSION,
                  progress: ProgressCallback | None = None, bursts: bool = False, checked: bool = False,
-                 **kw: Any) -> None:
+                 pipeline: int | None = None, **kw: Any) -> None:
         super().__init__(send, **kw)
         # ``bursts``: the vehicle takes any item whose seq is the one it expects, requested or not, and
         # drops the others (ArduPilot, MissionItemProtocol::handle_mission_item; see _send_burst)
         self.bursts = bursts
         self.bursts_sent = 0
+        self.pipeline = self.config.pipeline if pipeline is None else pipeline
+        self.clean = True  # nothing lost, resent or refused yet: the deep pipeline (see _send_ahead)
         if len(items) > 0xFFFF:
             raise MissionError(f"{len(items)} {type_name(mission_type)} items: MISSION_COUNT's count "
                                "is a uint16, at most 65535 items")
@@ -85,6 +89,7 @@ class UploadMachine(Machine):
         self._implied_at: float | None = None
         self._error_acks = 0
         self._sent_at_seq: dict[int, float] = {}  # when each item was last sent
+        self._progress_at = 0.0  # when the vehicle last asked for a new seq (or we sent MISSION_COUNT)
         # Every item checked against its wire types before the first byte goes out: a value that cannot
         # be packed fails here, naming the item and field, not later in the receive thread. ``checked``:
         # the caller has run uavnav.mission.validate.check_wire_types on them, so each message is built
@@ -134,6 +139,7 @@ class UploadMachine(Machine):
     def start(self, now: float) -> None:
         self.state = "count_sent"
         self._send(self._count_message())
+        self._progress_at = now
         self._sent_fresh(now)
         self._arm(now, self.config.timeout_s)
         if self.progress:
@@ -150,18 +156,36 @@ class UploadMachine(Machine):
                 if self.state == "no_space":
                     self._maybe_fail_no_space(final=False)
             return
-        if not self._is_from_target(msg):
+        if mtype in ("MISSION_REQUEST_INT", "MISSION_REQUEST"):
+            self.request(msg.get_srcSystem(), msg.get_srcComponent(), msg.seq,
+                         getattr(msg, "target_system", 0), getattr(msg, "target_component", 0),
+                         mission_type_of(msg), now, legacy=mtype == "MISSION_REQUEST")
+        elif (mtype == "MISSION_ACK" and self._is_from_target(msg)
+              and mission_type_of(msg) == self.mission_type):
+            self._on_ack(msg, now)
+
+    def raw_handlers(self) -> dict[str, Any]:
+        return {"MISSION_REQUEST_INT": self._raw_request}
+
+    def _raw_request(self, frame: bytes, now: float) -> bool:
+        fields = mission_request_fields(frame)
+        if fields is None:
+            return False
+        self.request(*fields, now)
+        return True
+
+    def request(self, src_system: int, src_component: int, seq: int, target_system: int,
+                target_component: int, mission_type: int, now: float, *, legacy: bool = False) -> None:
+        """A MISSION_REQUEST_INT (``legacy``: MISSION_REQUEST) by its fields: ``handle``'s, or those of a
+        raw frame (an upload's hot path, see MavConnection.subscribe)."""
+        if not self._is_from(src_system, src_component, target_system, target_component):
             return
-        request = mtype in ("MISSION_REQUEST_INT", "MISSION_REQUEST")
-        if mission_type_of(msg) != self.mission_type:
-            if request and self.state != "idle":
-                self._odd(f"requested {type_name(mission_type_of(msg))} item {msg.seq} during a "
+        if mission_type != self.mission_type:
+            if self.state != "idle":
+                self._odd(f"requested {type_name(mission_type)} item {seq} during a "
                           f"{type_name(self.mission_type)} upload")
             return
-        if request:
-            self._on_request(msg.seq, legacy=mtype == "MISSION_REQUEST", now=now)
-        elif mtype == "MISSION_ACK":
-            self._on_ack(msg, now)
+        self._on_request(seq, legacy=legacy, now=now)
 
     def _odd(self, what: str) -> None:
         """A request no item answers: ignored (it may be a stale copy), remembered as the cause if the
@@ -189,12 +213,21 @@ class UploadMachine(Machine):
             self._answered(now)  # the request for a new seq is the answer to our previous item/count
         else:
             self._retransmitted = True  # Karn: the next round trip is ambiguous
+            self.clean = False  # the vehicle asked again (or a copy came): something was lost
         if self.bursts and self.answer_all:
             self._on_request_bursting(seq, fresh, now)
             return
+        # A request for an item sent ahead within a timeout of its sending crossed it on the wire. On a
+        # clean link's deep pipeline the item may also wait its turn at the vehicle: while the requests
+        # keep coming, one within a timeout of the one before crossed it too. (Timed only from the
+        # item's sending, a deep pipeline's later items looked lost and went twice: ArduPilot acks each
+        # copy INVALID_SEQUENCE.) If it was lost after all, the timer resends it.
         sent_at = self._sent_at_seq.get(seq)
+        timeout_s = self._timeout_s(self.config.item_timeout_s)
         crossing = (fresh and sent_at is not None and not self.answer_all
-                    and now - sent_at < self._timeout_s(self.config.item_timeout_s))
+                    and (now - sent_at < timeout_s or (self.clean and now - self._progress_at < timeout_s)))
+        if fresh:
+            self._progress_at = now
         if not crossing:  # (a pipelined item already on its way crossed this request: do not repeat it)
             self._send_item(seq, now)
         else:
@@ -207,14 +240,37 @@ class UploadMachine(Machine):
             self._sent_fresh(now)
             if self.progress:
                 self.progress(seq, self.count)
-            # Send the next items now, before the vehicle asks: its request for each then crosses the
-            # item on the wire, and our latency per item is hidden (see TransferConfig.pipeline).
-            # Never the last item: it goes out only when requested, so an ACCEPTED can only be final
-            # once the vehicle has asked for every item (a vehicle that stops short is caught).
-            for ahead in range(seq + 1, min(seq + 1 + self.config.pipeline, self.count - 1)):
+            self._send_ahead(seq, now)
+        self._arm_after_item(now, seq)
+
+    def _send_ahead(self, seq: int, now: float) -> None:
+        """Keep items out ahead of the vehicle's request for ``seq``, before it asks: its request for
+        each then crosses the item on the wire, and our latency per item is hidden (see
+        TransferConfig.pipeline). Never the last item: it goes out only when requested, so an ACCEPTED
+        can only be final once the vehicle has asked for every item (a vehicle that stops short is
+        caught).
+
+        While nothing has been lost, up to ``pipeline`` items, topped up in one datagram once half of
+        them are taken: a write and a wake-up of the vehicle per half-window, not per item (700 items to
+        MAVSDK's mission server in about half the time, docs/link.md). From the first loss on, at most
+        LOSSY_PIPELINE, one at a time: a lost item makes every item behind it one the vehicle drops,
+        and PX4 drops the whole upload after its protocol timeout without an item it expects (the
+        real PX4 SITL at 30 % loss: 16 s median with the deep pipeline, 1.3 s without)."""
+        if not self.clean:
+            for ahead in range(seq + 1, min(seq + 1 + min(self.pipeline, LOSSY_PIPELINE), self.count - 1)):
                 if ahead not in self._sent_at_seq:
                     self._send_item(ahead, now)
-        self._arm_after_item(now, seq)
+            return
+        depth = self.pipeline
+        end = min(seq + depth, self.count - 2)
+        lo = max(seq + 1, self.max_sent + 1)   # (every item up to max_sent has gone out at least once)
+        if lo > end or self.max_sent - seq >= (depth + 1) // 2:
+            return
+        self._send_many([self._message(s) for s in range(lo, end + 1)])
+        for s in range(lo, end + 1):
+            self._sent_at_seq[s] = now
+        self.last_sent_seq = end
+        self.max_sent = max(self.max_sent, end)
 
     # On a link that has lost or reordered something (``answer_all``), to a vehicle that takes any item
     # whose seq it expects and drops the others (ArduPilot acks each dropped one INVALID_SEQUENCE), every
@@ -285,12 +341,18 @@ class UploadMachine(Machine):
                     self.progress(self.count, self.count)
                 self._finish(UploadResult(self.count, self.mission_type, opaque_id_of(msg),
                                           self.legacy_requests, self.resends))
+            elif self._error_acks:
+                # after ERROR to our items: PX4, its transfer dropped, answers an item whose seq is its
+                # stored plan's last with that plan's ACCEPTED again (an item sent ahead can be that
+                # one). Not about this upload, which stands dropped: it starts again
+                log.debug("ACCEPTED for the vehicle's old plan after ERROR; the upload was dropped")
             else:  # a stale copy of an earlier transfer's ACK, or a vehicle that stopped short: never
                 # a success; if no further request comes within the final-ACK patience, a failure
                 log.debug("ACCEPTED before all %d items were requested", self.count)
                 self.premature_ack_at = self.max_requested
             return
         if result == INVALID_SEQUENCE and self.state == "items":
+            self.clean = False
             # ArduPilot: an item it did not expect; the transfer goes on. If that item was our resend of
             # the highest seq it asked for, it already holds that one (its expected seq only grows, one
             # item at a time), so it expects the next: its request was lost. Answer the implied request
@@ -331,6 +393,7 @@ class UploadMachine(Machine):
             # possibly a leftover of the previous transfer (PX4 acks ERROR to each item that arrives
             # after an upload ended); a real refusal repeats each time the vehicle sees our next message
             self._error_acks += 1
+            self.clean = False
             if self.state == "count_sent":
                 self._send(self._count_message())
             return
@@ -381,6 +444,7 @@ class UploadMachine(Machine):
 
     def _on_timeout(self, now: float) -> None:
         self.resends += 1
+        self.clean = False
         if self.state == "count_sent":
             self._send(self._count_message())
             self._arm(now, self.config.timeout_s)

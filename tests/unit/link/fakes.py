@@ -293,7 +293,7 @@ class Sim:
         self.rng = random.Random(seed)
         self.up = up or LinkFaults()      # GCS -> vehicle
         self.down = down or LinkFaults()  # vehicle -> GCS
-        self._events: list[tuple[float, int, str, bytes]] = []
+        self._events: list[tuple[float, int, str, Any]] = []  # (a queued message: not bytes)
         self._tick = itertools.count()
         self._gcs_enc = mav.MAVLink(_Sink(), GCS_SYS, GCS_COMP)
         self._veh_enc = mav.MAVLink(_Sink(), VEH_SYS, VEH_COMP)
@@ -309,6 +309,13 @@ class Sim:
         self.datagrams_up = 0  # what the GCS sent, counted in datagrams (send_many: one per batch)
         self.inject_to_gcs: list[tuple[float, Any]] = []
         self.machine: Machine | None = None
+        # the vehicle takes this long per message it handles (a queue: a datagram of several items is
+        # worked through one by one), as a busy autopilot loop does
+        self.vehicle_message_s = 0.0
+        self._vehicle_busy_until = 0.0
+        # hand the machine the frames it takes raw (Machine.raw_handlers), as MavConnection does
+        self.raw = False
+        self.raw_taken = 0
 
     # -- the sender handed to the machine
     def gcs_send(self, msg: Any) -> None:
@@ -384,9 +391,22 @@ class Sim:
                 _, _, dest, frame = heapq.heappop(self._events)
                 if dest == "vehicle":
                     for msg in self._veh_dec.parse_buffer(frame) or []:  # (a datagram may hold several)
-                        self.vehicle.handle(msg, self.now)
+                        if self.vehicle_message_s:
+                            self._vehicle_busy_until = (max(self.now, self._vehicle_busy_until)
+                                                        + self.vehicle_message_s)
+                            heapq.heappush(self._events, (self._vehicle_busy_until, next(self._tick),
+                                                          "vehicle-queue", msg))
+                        else:
+                            self.vehicle.handle(msg, self.now)
+                elif dest == "vehicle-queue":
+                    self.vehicle.handle(frame, self.now)
                 else:
-                    machine.handle(self._decode(self._gcs_dec, frame), self.now)
+                    name = mav.mavlink_map[frame[7] | frame[8] << 8 | frame[9] << 16].msgname
+                    raw = machine.raw_handlers().get(name) if self.raw else None
+                    if raw is not None and raw(frame, self.now):
+                        self.raw_taken += 1
+                    else:
+                        machine.handle(self._decode(self._gcs_dec, frame), self.now)
                 continue
             self.vehicle.poll(self.now)
             machine.poll(self.now)

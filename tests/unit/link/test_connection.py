@@ -11,6 +11,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mav
 
 from uavnav.errors import ConfigError, LinkTimeout
 from uavnav.link.connection import MavConnection, parse_signing_key
+from uavnav.link.framing import mission_request_fields
 
 
 class Peer:
@@ -100,6 +101,47 @@ def test_subscribers_each_get_every_message_of_their_types(peer: Peer) -> None:
         assert c and c[0].text == "hello"
         assert len(a) >= 2 and all(m.get_type() == "HEARTBEAT" for m in a)
         assert {m.get_type() for m in b} == {"HEARTBEAT", "STATUSTEXT"}
+
+
+def _until(cond, timeout_s: float = 3.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not cond() and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert cond()
+
+
+def test_a_raw_handler_gets_the_frames_only_while_no_other_subscriber_wants_their_type(peer: Peer) -> None:
+    # an upload's MISSION_REQUEST_INTs go to its raw handler undecoded (the hot path); another subscriber
+    # to the type must still get every one decoded, so then nothing is taken raw
+    with MavConnection.open(peer.url, timeout_s=5) as conn:
+        raw: list[bytes] = []
+        decoded: list = []
+        other: list = []
+        conn.subscribe(decoded.append, ("MISSION_REQUEST_INT", "STATUSTEXT"),
+                       raw={"MISSION_REQUEST_INT": lambda frame: raw.append(frame) or True})
+        peer.conn.mav.mission_request_int_send(255, 190, 7, 0)
+        _until(lambda: raw)
+        assert mission_request_fields(raw[0]) == (1, 1, 7, 255, 190, 0) and decoded == []
+        with conn.subscribe(other.append, ("MISSION_REQUEST_INT",)):
+            peer.conn.mav.mission_request_int_send(255, 190, 8, 0)
+            _until(lambda: decoded and other)
+            assert [m.seq for m in decoded] == [8] and [m.seq for m in other] == [8] and len(raw) == 1
+        peer.conn.mav.mission_request_int_send(255, 190, 9, 2)
+        peer.conn.mav.statustext_send(mav.MAV_SEVERITY_INFO, b"after")
+        _until(lambda: len(raw) == 2 and len(decoded) == 2)
+        assert mission_request_fields(raw[1])[2:] == (9, 255, 190, 2)
+        assert decoded[-1].get_type() == "STATUSTEXT"
+
+
+def test_a_raw_frame_the_handler_declines_is_decoded_and_dispatched(peer: Peer) -> None:
+    with MavConnection.open(peer.url, timeout_s=5) as conn:
+        decoded: list = []
+        conn.subscribe(decoded.append, ("MISSION_REQUEST_INT",), raw={"MISSION_REQUEST_INT": lambda f: False})
+        peer.conn.mav.mission_request_int_send(255, 190, 3, 1)
+        _until(lambda: decoded)
+        assert (decoded[0].seq, decoded[0].mission_type, decoded[0].get_srcSystem()) == (3, 1, 1)
+    with pytest.raises(ValueError, match="raw"):
+        conn.subscribe(decoded.append, ("HEARTBEAT",), raw={"MISSION_REQUEST_INT": lambda f: True})
 
 
 def test_close_stops_both_threads(peer: Peer) -> None:

@@ -252,6 +252,67 @@ def test_pipelined_upload_sends_each_item_once_and_hides_the_round_trip(flavour:
     assert times[2] < 0.6 * times[0]
 
 
+@pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
+def test_a_deep_pipeline_to_a_busy_vehicle_sends_each_item_once_in_batches(flavour: str) -> None:
+    # The vehicle works through a queue, 3 ms per message against a 1 ms link: the items sent ahead wait
+    # their turn there, and the requests for them must not look like losses (a resend is a duplicate,
+    # which ArduPilot acks INVALID_SEQUENCE, and the upload would fall back to its lossy-link mode)
+    sim = Sim()
+    sim.vehicle.flavour = flavour
+    sim.vehicle.legacy_requests = flavour == "ardupilot"
+    sim.vehicle_message_s = 0.003
+    items = waypoints(200)
+    sim.run(UploadMachine(sim.gcs_send, items, send_many=sim.gcs_send_many, **sim.kw(pipeline=16)))
+    assert sim.vehicle.stored[0] == items
+    assert sim.gcs_tx.sent["MISSION_ITEM_INT"] == 200
+    assert sim.gcs_rx.sent["MISSION_ACK"] == 1  # the final ACCEPTED only: no INVALID_SEQUENCE
+    assert sim.datagrams_up <= 200 / 8 + 4      # topped up per half-window, not per item
+    assert sim.now < 200 * 0.003 * 1.2          # the vehicle never waits for us
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_requests_taken_raw_drive_an_upload_exactly_as_decoded_ones(seed: int) -> None:
+    # MavConnection hands an upload its MISSION_REQUEST_INTs as frames (no message object per request);
+    # through loss, duplicates and reordering the transfer must go exactly as with decoded messages
+    outcomes = []
+    for raw in (False, True):
+        sim = Sim(seed=seed, up=LinkFaults(drop=0.2, duplicate=0.1, delay=0.3),
+                  down=LinkFaults(drop=0.2, duplicate=0.1, delay=0.3))
+        sim.raw = raw
+        try:  # (a lost final ACK ends the machine with LinkTimeout: the client then reads back)
+            result: object = sim.run(UploadMachine(sim.gcs_send, waypoints(60), send_many=sim.gcs_send_many,
+                                                   **sim.kw()))
+        except LinkTimeout as exc:
+            result = str(exc)
+        outcomes.append((result, sim.now, dict(sim.gcs_tx.sent), dict(sim.gcs_rx.sent), sim.datagrams_up,
+                         sim.vehicle.stored[0]))
+    assert outcomes[0] == outcomes[1]
+    assert sim.raw_taken >= 30  # most requests went raw (20 % are lost on the way)
+
+
+def test_a_raw_request_is_checked_as_a_decoded_one() -> None:
+    # from another system, to another GCS, for another mission type: ignored or named the same either way
+    enc = mav.MAVLink(None, 1, 1)
+    frames = [mav.MAVLink_mission_request_int_message(255, 190, 0, 0).pack(enc),
+              mav.MAVLink_mission_request_int_message(255, 190, 1, 0).pack(mav.MAVLink(None, 9, 1)),
+              mav.MAVLink_mission_request_int_message(254, 190, 1, 0).pack(enc),
+              mav.MAVLink_mission_request_int_message(255, 190, 1, 2).pack(enc)]
+    machines = []
+    for raw in (False, True):
+        sent: list = []
+        m = UploadMachine(sent.append, waypoints(5), **Sim().kw(pipeline=0))
+        m.start(0.0)
+        for i, frame in enumerate(frames):
+            if raw:
+                assert m.raw_handlers()["MISSION_REQUEST_INT"](bytes(frame), 0.01 * i)
+            else:
+                m.handle(mav.MAVLink(None).parse_buffer(bytes(frame))[0], 0.01 * i)
+        machines.append(([(x.get_type(), getattr(x, "seq", None)) for x in sent], m.max_requested,
+                         m.odd_request, m.odd_requests))
+    assert machines[0] == machines[1]
+    assert machines[0][1] == 0 and "rally" in machines[0][2]
+
+
 def test_adaptive_timeout_makes_a_lost_item_cost_far_less_than_250_ms() -> None:
     items = waypoints(60)
     times = {}
@@ -875,15 +936,21 @@ def test_an_upload_the_px4_dropped_on_its_timeout_is_started_again_and_completes
     sim = Sim(seed=1, up=LinkFaults(latency_s=0.002), down=LinkFaults(latency_s=0.002))
     sim.vehicle.item_timeout_s, sim.vehicle.protocol_timeout_s = 0.025, 0.5
     sim.vehicle.stored[0] = waypoints(4)
-    blackout = (0.05, 0.7)  # every item we send in these seconds is lost
+    blackout: list[float] = []  # every item we send in the 0.65 s from the first of seq >= 10 is lost
+
+    def lost(msg) -> bool:
+        if msg.get_type() != "MISSION_ITEM_INT":
+            return False
+        if not blackout and msg.seq >= 10:
+            blackout.append(sim.now)
+        return bool(blackout) and sim.now < blackout[0] + 0.65
 
     def send(msg) -> None:
-        if not (msg.get_type() == "MISSION_ITEM_INT" and blackout[0] < sim.now < blackout[1]):
+        if not lost(msg):
             sim.gcs_send(msg)
 
     def send_many(msgs) -> None:
-        sim.gcs_send_many([m for m in msgs if not (m.get_type() == "MISSION_ITEM_INT"
-                                                   and blackout[0] < sim.now < blackout[1])] or msgs[:0])
+        sim.gcs_send_many([m for m in msgs if not lost(m)])
 
     client = MissionClient.on(send, sim.run, send_many=send_many, sleep=lambda s: None, **sim.kw())
     client.upload_bursts = bursts
