@@ -85,7 +85,9 @@ class RawGcs:
             got += self.collect(1.0, until=lambda m: m.get_type() == "COMMAND_ACK" and m.command == command)
             acks = [m for m in got if m.get_type() == "COMMAND_ACK" and m.command == command]
             if acks:
-                got += self.collect(0.3)
+                # after a resend, the answer to the other copy may still come: wait it out, or the next
+                # command of this id takes it for its own (COMMAND_ACK names no request)
+                got += self.collect(1.0 if confirmation else 0.3)
                 break
         return (acks[0].result if acks else None), got
 
