@@ -93,24 +93,26 @@ def fast_decode(frame: bytes) -> Any | None:
     return msg
 
 
-_REQUEST_INT = mavlink2.MAVLink_mission_request_int_message
+# MISSION_REQUEST_INT and the legacy MISSION_REQUEST (ArduPilot's) have the same fields in the same order
 _REQUEST_FIELDS = struct.Struct("<HBBB")  # seq, target_system, target_component, mission_type (wire order)
+_REQUESTS = (mavlink2.MAVLink_mission_request_int_message, mavlink2.MAVLink_mission_request_message)
+_REQUEST_IDS = frozenset(cls.id.to_bytes(3, "little") for cls in _REQUESTS)
+assert all(cls.ordered_fieldnames[:4] == ["seq", "target_system", "target_component", "mission_type"]
+           for cls in _REQUESTS)
 
 
 def mission_request_fields(frame: bytes) -> tuple[int, int, int, int, int, int] | None:
     """``(src_system, src_component, seq, target_system, target_component, mission_type)`` of an
-    unsigned MAVLink 2 MISSION_REQUEST_INT frame whose CRC :class:`FrameReader` has checked; None for any
-    other frame. An upload's hot path: one ``struct`` call instead of a message object."""
-    if len(frame) < 12 or frame[0] != _V2 or frame[2] or frame[7:10] != _REQUEST_ID:
+    unsigned MAVLink 2 MISSION_REQUEST_INT or MISSION_REQUEST frame whose CRC :class:`FrameReader` has
+    checked; None for any other frame. An upload's hot path: one ``struct`` call instead of a message
+    object."""
+    if len(frame) < 12 or frame[0] != _V2 or frame[2] or frame[7:10] not in _REQUEST_IDS:
         return None
     payload = frame[10:10 + frame[1]]
     if len(payload) < _REQUEST_FIELDS.size:  # (MAVLink 2 cuts trailing zero bytes)
         payload = payload.ljust(_REQUEST_FIELDS.size, b"\0")
     seq, tsys, tcomp, mtype = _REQUEST_FIELDS.unpack_from(payload)
     return frame[5], frame[6], seq, tsys, tcomp, mtype
-
-
-_REQUEST_ID = _REQUEST_INT.id.to_bytes(3, "little")
 
 
 class RawFrame:

@@ -165,19 +165,22 @@ class UploadMachine(Machine):
             self._on_ack(msg, now)
 
     def raw_handlers(self) -> dict[str, Any]:
-        return {"MISSION_REQUEST_INT": self._raw_request}
+        return {"MISSION_REQUEST_INT": self._raw_request, "MISSION_REQUEST": self._raw_legacy_request}
 
-    def _raw_request(self, frame: bytes, now: float) -> bool:
+    def _raw_request(self, frame: bytes, now: float, *, legacy: bool = False) -> bool:
         fields = mission_request_fields(frame)
         if fields is None:
             return False
-        self.request(*fields, now)
+        self.request(*fields, now, legacy=legacy)
         return True
+
+    def _raw_legacy_request(self, frame: bytes, now: float) -> bool:
+        return self._raw_request(frame, now, legacy=True)
 
     def request(self, src_system: int, src_component: int, seq: int, target_system: int,
                 target_component: int, mission_type: int, now: float, *, legacy: bool = False) -> None:
-        """A MISSION_REQUEST_INT (``legacy``: MISSION_REQUEST) by its fields: ``handle``'s, or those of a
-        raw frame (an upload's hot path, see MavConnection.subscribe)."""
+        """A MISSION_REQUEST_INT (``legacy``: MISSION_REQUEST, ArduPilot's) by its fields: ``handle``'s, or
+        those of a raw frame (an upload's hot path, see MavConnection.subscribe)."""
         if not self._is_from(src_system, src_component, target_system, target_component):
             return
         if mission_type != self.mission_type:

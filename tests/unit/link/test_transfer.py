@@ -270,14 +270,18 @@ def test_a_deep_pipeline_to_a_busy_vehicle_sends_each_item_once_in_batches(flavo
     assert sim.now < 200 * 0.003 * 1.2          # the vehicle never waits for us
 
 
-@pytest.mark.parametrize("seed", range(4))
-def test_requests_taken_raw_drive_an_upload_exactly_as_decoded_ones(seed: int) -> None:
-    # MavConnection hands an upload its MISSION_REQUEST_INTs as frames (no message object per request);
-    # through loss, duplicates and reordering the transfer must go exactly as with decoded messages
+@pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
+@pytest.mark.parametrize("seed", range(3))
+def test_requests_taken_raw_drive_an_upload_exactly_as_decoded_ones(seed: int, flavour: str) -> None:
+    # MavConnection hands an upload its MISSION_REQUEST_INTs (ArduPilot: MISSION_REQUESTs) as frames, no
+    # message object per request; through loss, duplicates and reordering the transfer must go exactly
+    # as with decoded messages
     outcomes = []
     for raw in (False, True):
         sim = Sim(seed=seed, up=LinkFaults(drop=0.2, duplicate=0.1, delay=0.3),
                   down=LinkFaults(drop=0.2, duplicate=0.1, delay=0.3))
+        sim.vehicle.flavour = flavour
+        sim.vehicle.legacy_requests = flavour == "ardupilot"
         sim.raw = raw
         try:  # (a lost final ACK ends the machine with LinkTimeout: the client then reads back)
             result: object = sim.run(UploadMachine(sim.gcs_send, waypoints(60), send_many=sim.gcs_send_many,
@@ -291,26 +295,31 @@ def test_requests_taken_raw_drive_an_upload_exactly_as_decoded_ones(seed: int) -
 
 
 def test_a_raw_request_is_checked_as_a_decoded_one() -> None:
-    # from another system, to another GCS, for another mission type: ignored or named the same either way
+    # from another system, to another GCS, for another mission type: ignored or named the same either
+    # way; then a legacy MISSION_REQUEST, counted as one
     enc = mav.MAVLink(None, 1, 1)
     frames = [mav.MAVLink_mission_request_int_message(255, 190, 0, 0).pack(enc),
               mav.MAVLink_mission_request_int_message(255, 190, 1, 0).pack(mav.MAVLink(None, 9, 1)),
               mav.MAVLink_mission_request_int_message(254, 190, 1, 0).pack(enc),
-              mav.MAVLink_mission_request_int_message(255, 190, 1, 2).pack(enc)]
+              mav.MAVLink_mission_request_int_message(255, 190, 1, 2).pack(enc),
+              mav.MAVLink_mission_request_message(255, 190, 1, 0).pack(enc)]
     machines = []
     for raw in (False, True):
         sent: list = []
         m = UploadMachine(sent.append, waypoints(5), **Sim().kw(pipeline=0))
         m.start(0.0)
         for i, frame in enumerate(frames):
+            msg = mav.MAVLink(None).parse_buffer(bytes(frame))[0]
             if raw:
-                assert m.raw_handlers()["MISSION_REQUEST_INT"](bytes(frame), 0.01 * i)
+                assert m.raw_handlers()[msg.get_type()](bytes(frame), 0.01 * i)
             else:
-                m.handle(mav.MAVLink(None).parse_buffer(bytes(frame))[0], 0.01 * i)
+                m.handle(msg, 0.01 * i)
+            if i == 3:
+                odd = m.odd_request
         machines.append(([(x.get_type(), getattr(x, "seq", None)) for x in sent], m.max_requested,
-                         m.odd_request, m.odd_requests))
+                         odd, m.legacy_requests))
     assert machines[0] == machines[1]
-    assert machines[0][1] == 0 and "rally" in machines[0][2]
+    assert machines[0][1] == 1 and "rally" in machines[0][2] and machines[0][3] == 1
 
 
 def test_adaptive_timeout_makes_a_lost_item_cost_far_less_than_250_ms() -> None:
