@@ -54,7 +54,10 @@ def test_a_thousand_peers_neither_fill_the_table_nor_stay_in_the_cpu() -> None:
         started = time.monotonic()
         MissionClient(conn).upload_items(waypoints(50))
         assert time.monotonic() - started < 5
-        time.sleep(2.6)  # the stale peers' idle time runs out; ours heartbeats at 1 Hz
+        # the stale peers' idle time runs out, seen by the once-a-second sweep; ours heartbeats at 1 Hz
+        deadline = time.monotonic() + cfg.peer_idle_s + 1.0 + 2.0  # + the sweep's period + slack
+        while [lk.name for lk in server.links] != [ours] and time.monotonic() < deadline:
+            time.sleep(0.1)
         assert [lk.name for lk in server.links] == [ours]
         after = _busy(server._thread)
         # the work per second is what one peer costs again, whoever came and went meanwhile
