@@ -94,13 +94,29 @@ class Flight:
         return bool(np.all(q >= -slack) and np.all(q <= self.ctx.grid.extent_m + slack))
 
     # -- GUIDED and braking --------------------------------------------------------------------------
-    def goto(self, enu: np.ndarray) -> None:
+    def goto(self, enu: np.ndarray, *, learn_lag: bool = True) -> None:
+        """Reposition (GUIDED) to ``enu``; ``learn_lag``: from the loop's own step (not the watchdog's
+        brake, whose step is as old as the loop's silence)."""
         assert self.s.origin is not None
+        vehicle = self.ctx.vehicle
         with self.command_lock:
+            decided_s = self.s.t
             self.s.flight.guided_enu_m = np.asarray(enu, dtype=float).copy()
             lat, lon, _ = self.s.origin.to_geodetic(np.asarray(enu, dtype=float))
-            self.ctx.vehicle.goto(float(lat), float(lon), float(enu[2]))
+            vehicle.goto(float(lat), float(lon), float(enu[2]))
             self.s.stats.repositions += 1
+            if learn_lag and not vehicle.lockstep:
+                self._learn_command_lag(vehicle.latest().time_boot_s - self.s.t_boot0 - decided_s)
+
+    def _learn_command_lag(self, lag_s: float) -> None:
+        """The world time a reposition took from its report to the vehicle: on the vehicle's clock the
+        vehicle flies on meanwhile, by the loop's work and the link's round trip times the speed-up.
+        At speed-up 10 on a loaded machine the real PX4 came to rest 3 m past a stop point that had
+        counted one report interval (0.1 s) for it: 0.6-0.8 s were measured. A longer lag counts at
+        once, a shorter one slowly (a loaded machine's lag comes back)."""
+        f = self.s.flight
+        lag = min(max(lag_s, 0.0), 2.0)
+        f.command_lag_s = lag if lag > f.command_lag_s else 0.8 * f.command_lag_s + 0.2 * lag
 
     def stop_point(self, lag_s: float | None = None, *, physical: bool = False,
                    state: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
@@ -112,20 +128,22 @@ class Flight:
         a plan starts where the vehicle is then (it will fly that far anyway).
         """
         opt = self.ctx.opt
-        lag = self.s.report_dt_s if lag_s is None else lag_s
+        cmd_lag = self.s.flight.command_lag_s
+        lag = (self.s.report_dt_s if lag_s is None else lag_s) + cmd_lag
         pos, v = (self.s.pos, self.s.vel) if state is None else state
         if float(np.linalg.norm(v)) < opt.rest_speed_m_s:
             return pos.copy()
         g = self.s.flight.guided_enu_m
-        rest = None if g is None else rest_at_target(pos, v, g, opt.brake_accel_m_s2, opt.guided_straight_deg)
+        rest = None if g is None else rest_at_target(pos, v, g, opt.brake_a_m_s2, opt.guided_straight_deg,
+                                                     lag_s=cmd_lag)
         if rest is not None:
             return rest
-        stop = braking_stop(pos, v, lag, opt.brake_accel_m_s2, self.ctx.grid, opt.min_goal_alt_m)
+        stop = braking_stop(pos, v, lag, opt.brake_a_m_s2, self.ctx.grid, opt.min_goal_alt_m)
         if not physical and not segment_is_free(self.ctx.known.occupancy, self.ctx.grid, pos, stop):
             return pos.copy()
         return stop
 
-    def brake(self) -> np.ndarray:
+    def brake(self, *, learn_lag: bool = True) -> np.ndarray:
         """Before planning: brake (GUIDED) to the stop point; -> that point, where the new path starts.
 
         The planner and the upload take time while the vehicle flies on. Left on its old mission it
@@ -137,7 +155,7 @@ class Flight:
         real PX4 was braked back to where it had been, through the obstacle it had just flown into.
         """
         stop = self.stop_point(state=self.newest())
-        self.goto(stop)
+        self.goto(stop, learn_lag=learn_lag)
         self.s.flight.handover = False
         return stop
 
@@ -176,8 +194,8 @@ class Flight:
             return self.brake()
         ahead = path_ahead(np.asarray(old_path_enu_m, dtype=float), self.s.pos)
         cum = cumulative_length_m(ahead)
-        d = braking_distance_m(speed, self.expected_plan_latency_s(len(ahead) + 3),
-                               opt.brake_accel_m_s2) + opt.handover_slack_m
+        lag = self.expected_plan_latency_s(len(ahead) + 3) + self.s.flight.command_lag_s
+        d = braking_distance_m(speed, lag, opt.brake_a_m_s2) + opt.handover_slack_m
         if d >= cum[-1] - 1.0:
             return self.brake()
         if new_cells is not None and len(new_cells):
@@ -196,7 +214,7 @@ class Flight:
         here, vel = self.newest()
 
         def clear(start: np.ndarray) -> bool:
-            return swing_m(here, vel, start, opt.brake_accel_m_s2) <= opt.tracking_allowance_m and \
+            return swing_m(here, vel, start, opt.brake_a_m_s2) <= opt.tracking_allowance_m and \
                 self.ctx.margins.legs_keep_margin(np.vstack([here, start]))
 
         start = arc_points(ahead, cum, d, d)[-1]

@@ -39,15 +39,16 @@ def clip_to_grid(p_enu_m: np.ndarray, grid: GridSpec, min_alt_m: float = 1.0) ->
 
 
 def rest_at_target(pos_enu_m: np.ndarray, vel_enu_m_s: np.ndarray, target_enu_m: np.ndarray,
-                   accel_m_s2: float, straight_deg: float = 5.0) -> np.ndarray | None:
+                   accel_m_s2: float, straight_deg: float = 5.0, lag_s: float = 0.0) -> np.ndarray | None:
     """Where a vehicle flying GUIDED at ``target`` comes to rest, or None when the target is off its
     heading (more than ``straight_deg``: the autopilot then spends part of its acceleration limit on
     turning, the mock, like a position controller, serving the cross-track part first).
 
-    Flying straight at it, it is braking to it already (the command is under way: no lag): it stops
-    on the target from at least its braking distance v² / 2a, and nearer it overshoots to that
-    distance along the line. A new stop point with the lag of a new command is farther on still: after
-    a capture beside a cube that lag put the stop point 0.6 m from the cube (map5 seed 5).
+    Flying straight at it, it is braking to it already (the command is under way: only the lag
+    ``lag_s`` of the command's own way to the vehicle): it stops on the target from at least its
+    braking distance v·τ + v² / 2a, and nearer it overshoots to that distance along the line. A new
+    stop point with the lag of a new command is farther on still: after a capture beside a cube that
+    lag put the stop point 0.6 m from the cube (map5 seed 5).
     """
     v = np.asarray(vel_enu_m_s, dtype=float)
     target = np.asarray(target_enu_m, dtype=float)
@@ -58,7 +59,7 @@ def rest_at_target(pos_enu_m: np.ndarray, vel_enu_m_s: np.ndarray, target_enu_m:
         return target.copy()
     if float(d @ v) < math.cos(math.radians(straight_deg)) * dist * speed:
         return None
-    return pos_enu_m + d / dist * max(dist, braking_distance_m(speed, 0.0, accel_m_s2))
+    return pos_enu_m + d / dist * max(dist, braking_distance_m(speed, lag_s, accel_m_s2))
 
 
 def braking_stop(pos_enu_m: np.ndarray, vel_enu_m_s: np.ndarray, lag_s: float, accel_m_s2: float,

@@ -59,6 +59,8 @@ class SearchAndCapture:
         self.state = RunState(step_s=self.opt.tick_s)
         k = max(vehicle.speedup, 1.0)       # first guesses, learnt as the run goes (Flight.planned)
         self.state.flight.plan_s_ema, self.state.flight.upload_s_per_item = 0.5 * k, 0.02 * k
+        if not vehicle.lockstep:
+            self.state.flight.command_lag_s = self.opt.command_lag_first_s
         self.flight = Flight(self.ctx, self.state)
         self.senses = Senses(self.ctx, self.state, self.flight)
         self.search = SearchPhase(self.ctx, self.state, self.flight)

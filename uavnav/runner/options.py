@@ -46,6 +46,13 @@ class AbortAction(StrEnum):
     LAND = "land"
 
 
+# The deceleration each firmware brakes a reposition with, as flown: ArduCopter its WPNAV_ACCEL
+# (2.5 m/s², measured 2.4); PX4 less than its MPC_ACC_HOR (3) because its jerk-limited smoothing ramps
+# into the braking and eases towards the target: 1.6-2.6 m/s² measured from 5 m/s on the real PX4,
+# where 2.5 m/s² put the stop point 3 m short of where it came to rest (docs/autopilots.md, "Braking").
+BRAKE_ACCEL_M_S2 = {"ardupilot": 2.5, "px4": 2.0}
+
+
 @dataclass(frozen=True)
 class RunOptions:
     """Knobs of the loop (defaults suit the shipped scenario on the bundled mock).
@@ -117,9 +124,13 @@ class RunOptions:
     tracking_allowance_m: float = 1.0       # how far the vehicle may stray from a straight leg: added
                                             # to the safety margin for the planning map, band-edge
                                             # goals and mission corners (the clearance)
-    brake_accel_m_s2: float = 2.5           # the deceleration the vehicle stops with (ArduCopter
-                                            # WPNAV_ACCEL 2.5, PX4 MPC_ACC_HOR 3): new paths start
-                                            # where it comes to rest, not where it is
+    brake_accel_m_s2: float | None = None   # the deceleration the vehicle stops with; None: its
+                                            # flavour's (BRAKE_ACCEL_M_S2). New paths start where it
+                                            # comes to rest, not where it is
+    command_lag_first_s: float = 0.5        # on the vehicle's clock, the world seconds a reposition is
+                                            # counted to take to act until one is measured
+                                            # (flight.Flight.goto; 0.2-0.7 s on the real firmwares at
+                                            # speed-up 10); in lockstep none passes
     rest_speed_m_s: float = 0.3             # slower than this it stops where it is
     handover_min_speed_m_s: float = 0.5     # slower than this a replan brakes instead of handing over
     handover_slack_m: float = 2.0           # added to the flight expected during a plan (hand-over)
@@ -135,3 +146,10 @@ class RunOptions:
     corner_turn_deg: float = 20.0           # corners turning less than this never hold
     # -- lockstep ----------------------------------------------------------------------------------
     latency: LatencyModel = field(default_factory=LatencyModel)   # world time of plans and uploads
+
+    @property
+    def brake_a_m_s2(self) -> float:
+        """The braking deceleration in force: the option's, else the flavour's."""
+        if self.brake_accel_m_s2 is not None:
+            return self.brake_accel_m_s2
+        return BRAKE_ACCEL_M_S2.get(self.flavour, BRAKE_ACCEL_M_S2["ardupilot"])

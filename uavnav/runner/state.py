@@ -127,6 +127,8 @@ class FlightState:
     mission_started_s: float = -np.inf                     # world time the last mission was started
     plan_s_ema: float = 0.5                    # world seconds a plan takes (runner.latency)
     upload_s_per_item: float = 0.02            # world seconds per uploaded item; refined by every upload
+    command_lag_s: float = 0.0      # world seconds from the report a reposition was decided on to its
+                                    # being sent and acknowledged (flight.Flight.goto); 0 in lockstep
 
 
 @dataclass

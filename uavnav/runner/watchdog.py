@@ -82,7 +82,7 @@ class Watchdog:
             stop = self.flight.stop_point(state=(here, vel), physical=True)
             if not self.ctx.margins.legs_keep_margin(np.vstack([here, stop])):
                 return False
-            self.flight.brake()
+            self.flight.brake(learn_lag=False)
             self.fired = (now, now - last)
             log.warning("no loop step for %.1f s of world time: braked the vehicle", now - last)
             return True

@@ -56,6 +56,14 @@ def test_flying_straight_at_a_guided_target_it_comes_to_rest_on_it_or_just_past_
     assert rest_at_target(pos, v, there, 2.5) == pytest.approx(there)
 
 
+def test_a_command_that_takes_time_to_act_moves_the_rest_point_on_by_the_flight_meanwhile() -> None:
+    pos, v = np.array([10.0, 10.0, 12.0]), np.array([5.0, 0.0, 0.0])        # brakes in 5 m
+    near = rest_at_target(pos, v, pos + np.array([4.0, 0.0, 0.0]), 2.5, lag_s=0.4)
+    assert near == pytest.approx(pos + np.array([7.0, 0.0, 0.0]))            # + 2 m flown meanwhile
+    far = pos + np.array([20.0, 0.0, 0.0])
+    assert rest_at_target(pos, v, far, 2.5, lag_s=0.4) == pytest.approx(far)
+
+
 def test_the_swing_is_the_stop_distance_of_the_velocity_across_the_line() -> None:
     pos = np.array([24.7, 47.9, 11.5])
     west = np.array([-5.64, 0.0, 0.0])

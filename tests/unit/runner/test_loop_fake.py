@@ -304,6 +304,68 @@ def test_the_brake_is_aimed_from_the_newest_report() -> None:
     assert np.array([sent[0], sent[1], alt]) == pytest.approx(stop, abs=1e-3)
 
 
+class _SlowCommands(_Recorder):
+    """On its own clock, as a real vehicle at speed-up 10 on a loaded machine: a reposition takes
+    ``lag_s`` of world time from the loop's report to its acknowledgement."""
+
+    lag_s = 0.75                      # whole steps of the fake (0.25 s)
+
+    @property
+    def lockstep(self) -> bool:
+        return False
+
+    def goto(self, lat_deg: float, lon_deg: float, rel_alt_m: float) -> None:
+        super().goto(lat_deg, lon_deg, rel_alt_m)
+        self.spend(self.lag_s)
+
+
+def _slow_runner(flavour: str = "ardupilot") -> tuple[SearchAndCapture, _SlowCommands]:
+    sc = small_scenario([{"id": "s", "kind": "static", "cell": [26, 24, 2]}])
+    v = _vehicle(sc, _SlowCommands)
+    run = SearchAndCapture(sc, v, RunOptions(flavour=flavour))
+    run.flight.anchor(v.latest())
+    run.state.t = v.latest().time_boot_s - run.state.t_boot0
+    run.state.pos, run.state.vel = np.array([20.0, 20.0, 12.0]), np.array([5.0, 0.0, 0.0])
+    return run, v
+
+
+def test_on_the_vehicles_clock_the_stop_point_counts_the_time_a_command_takes_to_act() -> None:
+    # the real PX4 at speed-up 10 came to rest 3 m past a stop point that counted 0.1 s for it
+    run, v = _slow_runner()
+    f, opt = run.state.flight, run.opt
+    assert f.command_lag_s == opt.command_lag_first_s        # counted before any is measured
+    lag = run.state.report_dt_s + opt.command_lag_first_s
+    assert run.flight.stop_point() == pytest.approx([20.0 + 5.0 * lag + 5.0, 20.0, 12.0])
+    run.flight.goto(np.array([60.0, 20.0, 12.0]))
+    assert f.command_lag_s == pytest.approx(v.lag_s)          # a longer lag counts at once
+    v.lag_s = 0.25
+    run.state.t = v.latest().time_boot_s - run.state.t_boot0
+    run.flight.goto(np.array([60.0, 20.0, 12.0]))
+    assert f.command_lag_s == pytest.approx(0.8 * 0.75 + 0.2 * 0.25)   # a shorter one slowly
+    # flying straight at its target it still flies on for the command's lag before braking
+    f.guided_enu_m = np.array([22.0, 20.0, 12.0])
+    assert run.flight.stop_point() == pytest.approx([20.0 + 5.0 * f.command_lag_s + 5.0, 20.0, 12.0])
+    # the watchdog's brake is not a measure of it: its step is as old as the loop's silence
+    before = f.command_lag_s
+    run.state.t -= 5.0
+    run.flight.brake(learn_lag=False)
+    assert f.command_lag_s == before
+
+
+def test_in_lockstep_no_world_time_passes_for_a_command() -> None:
+    run, _ = _recorded_runner_at([20.0, 20.0, 12.0], [5.0, 0.0, 0.0])
+    run.flight.goto(np.array([60.0, 20.0, 12.0]))
+    assert run.state.flight.command_lag_s == 0.0
+
+
+def test_px4_is_counted_to_brake_softer_than_its_acceleration_limit() -> None:
+    assert RunOptions().brake_a_m_s2 == 2.5 and RunOptions(flavour="px4").brake_a_m_s2 == 2.0
+    assert RunOptions(flavour="px4", brake_accel_m_s2=3.0).brake_a_m_s2 == 3.0
+    run, _ = _slow_runner("px4")
+    lag = run.state.report_dt_s + run.opt.command_lag_first_s
+    assert run.flight.stop_point() == pytest.approx([20.0 + 5.0 * lag + 25.0 / 4.0, 20.0, 12.0])
+
+
 class _NoFixYet(FakeVehicle):
     """Reports 0°, 0° until it is ready to arm, as ArduCopter does before its EKF has an origin."""
 
