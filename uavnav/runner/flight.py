@@ -112,8 +112,9 @@ class Flight:
         """The world time a reposition took from its report to the vehicle: on the vehicle's clock the
         vehicle flies on meanwhile, by the loop's work and the link's round trip times the speed-up.
         At speed-up 10 on a loaded machine the real PX4 came to rest 3 m past a stop point that had
-        counted one report interval (0.1 s) for it: 0.6-0.8 s were measured. A longer lag counts at
-        once, a shorter one slowly (a loaded machine's lag comes back)."""
+        counted one report interval (0.1 s) for it; 0.2-0.7 s were measured. A second reposition in the
+        same step counts the plan between them too (on the safe side). A longer lag counts at once, a
+        shorter one slowly (a loaded machine's lag comes back)."""
         f = self.s.flight
         lag = min(max(lag_s, 0.0), 2.0)
         f.command_lag_s = lag if lag > f.command_lag_s else 0.8 * f.command_lag_s + 0.2 * lag
