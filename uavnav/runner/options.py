@@ -47,10 +47,10 @@ class AbortAction(StrEnum):
 
 
 # The deceleration each firmware brakes a reposition with, as flown: ArduCopter its WPNAV_ACCEL
-# (2.5 m/s², measured 2.4); PX4 less than its MPC_ACC_HOR (3) because its jerk-limited smoothing ramps
-# into the braking and eases towards the target: 1.6-2.6 m/s² measured from 5 m/s on the real PX4,
-# where 2.5 m/s² put the stop point 3 m short of where it came to rest (docs/autopilots.md, "Braking").
-BRAKE_ACCEL_M_S2 = {"ardupilot": 2.5, "px4": 2.0}
+# (2.5 m/s², measured 2.4); PX4 much less than its MPC_ACC_HOR (3): repositioned 2 m ahead at 3 and
+# 5 m/s it came to rest 3.3 and 7.6 m on at speed-up 1 (1.5-1.6 m/s²), where 2.5 m/s² had put the
+# stop point 3 m short of where it stopped (docs/autopilots.md, "Braking").
+BRAKE_ACCEL_M_S2 = {"ardupilot": 2.5, "px4": 1.6}
 
 
 @dataclass(frozen=True)

@@ -359,11 +359,11 @@ def test_in_lockstep_no_world_time_passes_for_a_command() -> None:
 
 
 def test_px4_is_counted_to_brake_softer_than_its_acceleration_limit() -> None:
-    assert RunOptions().brake_a_m_s2 == 2.5 and RunOptions(flavour="px4").brake_a_m_s2 == 2.0
+    assert RunOptions().brake_a_m_s2 == 2.5 and RunOptions(flavour="px4").brake_a_m_s2 == 1.6
     assert RunOptions(flavour="px4", brake_accel_m_s2=3.0).brake_a_m_s2 == 3.0
     run, _ = _slow_runner("px4")
     lag = run.state.report_dt_s + run.opt.command_lag_first_s
-    assert run.flight.stop_point() == pytest.approx([20.0 + 5.0 * lag + 25.0 / 4.0, 20.0, 12.0])
+    assert run.flight.stop_point() == pytest.approx([20.0 + 5.0 * lag + 25.0 / 3.2, 20.0, 12.0])
 
 
 class _NoFixYet(FakeVehicle):
