@@ -102,16 +102,20 @@ _BLASTER = textwrap.dedent("""
 
 @pytest.mark.parametrize("pump", [True, False] if os.environ.get("UAVNAV_PUMP_AB") else [True])
 def test_the_receive_thread_keeps_up_while_the_caller_computes(pump: bool) -> None:
-    """2,000 datagrams/s for 1.5 s at a link whose caller spins in pure Python meanwhile: the pump's
-    receive thread has handled >= 90 % of those the blaster had really sent when the spin ends (3,000 and
-    2,993 of 3,000 at load 5.5; a plain UDP link 2,286 and 2,155 there, and all of them on a quiet
-    machine: ``UAVNAV_PUMP_AB=1`` runs it too. Under contention each recvfrom hands the GIL back to the
-    caller and waits for it again)."""
+    """2,000 datagrams/s for 3 s at a link whose caller spins in pure Python meanwhile: when the spin
+    ends, no datagram the blaster had sent has waited more than 0.5 s to be handled.
+
+    The loop needs the newest report, so the bound is on the backlog's age, not on a share handled: a
+    thread that falls behind its rate lets that age grow with the run, one that keeps up is behind by
+    its scheduling delay only (0.01 s here with four busy processes on 2 cores; 0.17 s once on a loaded
+    CI machine). Under contention each recvfrom of a plain link hands the GIL back to the caller and
+    waits for it again (it handled 72-76 % at load 5.5 on an older machine, all of them on this one;
+    ``UAVNAV_PUMP_AB=1`` runs it too)."""
     port = _free_udp_port()
     conn = MavConnection.open(f"udpin:127.0.0.1:{port}", wait_heartbeat=False, pump=pump)
-    got: list = []
-    conn.subscribe(got.append, ["SYSTEM_TIME"])
-    n, rate = 3000, 2000.0
+    got: list[int] = []
+    conn.subscribe(lambda m: got.append(m.time_unix_usec), ["SYSTEM_TIME"])
+    n, rate = 6000, 2000.0
     blaster = subprocess.Popen([sys.executable, "-c", _BLASTER, str(port), str(n), str(rate)],
                                stdout=subprocess.PIPE, text=True)
     try:
@@ -122,16 +126,18 @@ def test_the_receive_thread_keeps_up_while_the_caller_computes(pump: bool) -> No
             for i in range(20000):
                 x += i
         spin_end = time.monotonic()
-        handled = len(got)
-        # what the blaster really sent by then (CLOCK_MONOTONIC is the same in both processes): on a
-        # loaded machine it falls behind its rate, and that is not the receive thread's fault
+        handled = set(got)
+        # when each was really sent (CLOCK_MONOTONIC is the same in both processes): on a loaded machine
+        # the blaster falls behind its rate, and that is not the receive thread's fault
         sent_at = [float(t) for t in blaster.communicate(timeout=30)[0].split()]
     finally:
         if blaster.poll() is None:
             blaster.kill()
         blaster.wait(10)
         conn.close()
-    sent_by_now = sum(t <= spin_end for t in sent_at)
-    assert sent_by_now >= 0.5 * n, f"the blaster sent only {sent_by_now} of {n} in the spin"
-    # the last ~5 ms of datagrams may still be in the socket, not a lag of the thread
-    assert handled >= 0.9 * sent_by_now - 10, f"{handled} of {sent_by_now} handled during the spin"
+    sent = [i for i, t in enumerate(sent_at) if t <= spin_end]
+    assert len(sent) >= 0.5 * n, f"the blaster sent only {len(sent)} of {n} in the spin"
+    waiting = [i for i in sent if i not in handled]
+    age_s = spin_end - sent_at[waiting[0]] if waiting else 0.0
+    assert age_s <= 0.5, (f"{len(sent) - len(waiting)} of {len(sent)} handled during the spin; "
+                          f"the oldest unhandled had waited {age_s:.2f} s")
