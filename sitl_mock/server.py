@@ -613,22 +613,19 @@ class MockServer:
                 round(lon * 1e7),
                 round(alt * 1000),
                 round(v.u * 1000),
-                _i16(v.vel_n * 100),
-                _i16(v.vel_e * 100),
+                _i16(v.vn * 100),
+                _i16(v.ve * 100),
                 _i16(-v.vu * 100),
                 round(hdg_deg * 100) % 36000,
             )
         if name == "LOCAL_POSITION_NED":
-            return mavlink.MAVLink_local_position_ned_message(
-                tb, v.pos_n, v.pos_e, -v.u, v.vel_n, v.vel_e, -v.vu
-            )
+            return mavlink.MAVLink_local_position_ned_message(tb, v.n, v.e, -v.u, v.vn, v.ve, -v.vu)
         if name == "ATTITUDE":
             roll, pitch, yaw = v.attitude()
             yaw = math.atan2(math.sin(yaw), math.cos(yaw))
             return mavlink.MAVLink_attitude_message(tb, roll, pitch, yaw, 0.0, 0.0, 0.0)
         if name == "GPS_RAW_INT":
-            speed = v.reported_speed_h_m_s
-            cog = round(math.degrees(math.atan2(v.vel_e, v.vel_n)) % 360 * 100) if speed > 0.2 else 65535
+            cog = round(math.degrees(math.atan2(v.ve, v.vn)) % 360 * 100) if v.speed_h_m_s > 0.2 else 65535
             return mavlink.MAVLink_gps_raw_int_message(
                 self.clock.time_usec,
                 3,
@@ -637,14 +634,14 @@ class MockServer:
                 round(alt * 1000),
                 121,
                 200,
-                round(speed * 100),
+                round(v.speed_h_m_s * 100),
                 cog,
                 10,
             )
         if name == "VFR_HUD":
             throttle = 0 if not v.armed or v.landed else 45
             return mavlink.MAVLink_vfr_hud_message(
-                v.reported_speed_h_m_s, v.reported_speed_h_m_s, round(hdg_deg) % 360, throttle, alt, v.vu
+                v.speed_h_m_s, v.speed_h_m_s, round(hdg_deg) % 360, throttle, alt, v.vu
             )
         return None
 

@@ -25,16 +25,6 @@ angle alpha it keeps the speed a circle inside the acceptance radius r allows at
 
 and its acceleration grows at most at the jerk limit (|a| <= |a_prev| + j * dt).
 
-That is PX4's trajectory setpoint. PX4's airframe follows it late: on the real PX4 SIH, braking a
-reposition from 4-5 m/s, the vehicle's speed trailed the setpoint's by ~0.3 s and it passed the
-setpoint's stop by 1.0-1.5 m before coming back (docs/autopilots.md, "Braking"). The PX4 flavour's
-reports are the airframe's, offset x from the setpoint (horizontal, per axis) by a fitted second-order
-lag driven by the setpoint's braking b (its acceleration along its velocity, where that is negative):
-
-    tau * x'' + x' + k * x = -tau * b        tau = TRACK_LAG_S, k = TRACK_PULL_1_S
-
-Waypoint acceptance and the flight logic use the setpoint, as PX4's own trajectory is planned from it.
-
 Horizontal speed is limited by the cruise speed (ArduPilot ``WPNAV_SPEED``, PX4 ``MPC_XY_CRUISE``,
 changed by DO_CHANGE_SPEED), vertical by the climb and descent rates, both axes by the acceleration
 limit. Attitude is what a quadrotor needs to produce the commanded acceleration (small-angle), yaw
@@ -117,8 +107,6 @@ class Vehicle:
         self._lla = (0.0, 0.0, 0.0)
         self.ve = self.vn = self.vu = 0.0
         self.ae = self.an = self.au = 0.0
-        # PX4: the airframe's horizontal offset from the trajectory setpoint (e, n above) and its rate
-        self.off_e = self.off_n = self.off_ve = self.off_vn = 0.0
         self.end_speed_m_s = 0.0  # the speed the current leg ends at (PX4: through a corner)
         self.yaw_rad = 0.0
         self.armed = False
@@ -154,11 +142,10 @@ class Vehicle:
     def lla(self) -> tuple[float, float, float]:
         # every position message of a step asks, and pymap3d's scalar path costs ~100 µs a call (a third
         # of the mock's CPU in a lockstep run): convert once per position
-        e, n = self.pos_e, self.pos_n
-        key = (e, n, self.u, self.origin)
+        key = (self.e, self.n, self.u, self.origin)
         if key != self._lla_key:
             lat, lon, alt = pymap3d.enu2geodetic(
-                e, n, self.u, self.origin.lat_deg, self.origin.lon_deg, self.origin.alt_m
+                self.e, self.n, self.u, self.origin.lat_deg, self.origin.lon_deg, self.origin.alt_m
             )
             self._lla_key, self._lla = key, (float(lat), float(lon), float(alt))
         return self._lla
@@ -230,27 +217,6 @@ class Vehicle:
     @property
     def speed_h_m_s(self) -> float:
         return math.hypot(self.ve, self.vn)
-
-    # what the vehicle reports: the airframe (PX4: the setpoint plus its lag behind it)
-    @property
-    def pos_e(self) -> float:
-        return self.e + self.off_e
-
-    @property
-    def pos_n(self) -> float:
-        return self.n + self.off_n
-
-    @property
-    def vel_e(self) -> float:
-        return self.ve + self.off_ve
-
-    @property
-    def vel_n(self) -> float:
-        return self.vn + self.off_vn
-
-    @property
-    def reported_speed_h_m_s(self) -> float:
-        return math.hypot(self.vel_e, self.vel_n)
 
     def landed_state(self) -> int:
         if self.landed:
@@ -612,27 +578,6 @@ class Vehicle:
         c = 2.0 * a * dist_m + end_speed_m_s * end_speed_m_s
         return max(0.5 * (-b + math.sqrt(b * b + 4.0 * c)), end_speed_m_s)
 
-    # PX4's airframe behind its setpoint (module docstring), fitted to six braking runs of the real PX4
-    # SIH from 2.9-4.9 m/s: the farthest point within 0.22 m of the real one in each, 0.08 m short on
-    # average (docs/autopilots.md, "Braking")
-    TRACK_LAG_S = 0.35
-    TRACK_PULL_1_S = 0.1
-
-    def _follow_setpoint(self, dt: float) -> None:
-        if not self.flavor.is_px4 or self.landed or not self.armed:
-            self.off_e = self.off_n = self.off_ve = self.off_vn = 0.0
-            return
-        tau, k = self.TRACK_LAG_S, self.TRACK_PULL_1_S
-        # only the setpoint's braking drives it: the real airframe keeps to its setpoint while it speeds
-        # up and never flies faster than the cruise speed (cruise 4.87-4.94 m/s at 5, 0.08-0.17 m off)
-        v = self.speed_h_m_s
-        a_along = (self.ae * self.ve + self.an * self.vn) / v if v > 1e-3 else 0.0
-        be, bn = (self.ve / v * a_along, self.vn / v * a_along) if a_along < 0.0 else (0.0, 0.0)
-        self.off_ve += (-(self.off_ve + k * self.off_e) / tau - be) * dt
-        self.off_vn += (-(self.off_vn + k * self.off_n) / tau - bn) * dt
-        self.off_e += self.off_ve * dt
-        self.off_n += self.off_vn * dt
-
     XT_GAIN_1_S = 2.0  # cross-track correction: metres per second of velocity per metre off the track
     XT_SHARE = 0.9  # most of the acceleration limit the cross-track correction may take
 
@@ -775,7 +720,6 @@ class Vehicle:
         if self.u < 0.0:
             self.u = 0.0
             self.vu = max(self.vu, 0.0)
-        self._follow_setpoint(dt)
 
     def attitude(self) -> tuple[float, float, float]:
         """(roll, pitch, yaw) rad that produce the current horizontal acceleration."""
@@ -794,8 +738,8 @@ class Vehicle:
             "lon_deg": lon,
             "alt_amsl_m": round(alt, 3),
             "alt_rel_m": round(self.u, 3),
-            "enu_m": [round(self.pos_e, 3), round(self.pos_n, 3), round(self.u, 3)],
-            "vel_enu_m_s": [round(self.vel_e, 3), round(self.vel_n, 3), round(self.vu, 3)],
+            "enu_m": [round(self.e, 3), round(self.n, 3), round(self.u, 3)],
+            "vel_enu_m_s": [round(self.ve, 3), round(self.vn, 3), round(self.vu, 3)],
             "mode": self.flavor.mode_name(self.custom_mode),
             "custom_mode": self.custom_mode,
             "armed": self.armed,
