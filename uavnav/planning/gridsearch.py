@@ -99,7 +99,11 @@ def heap_push(h: np.ndarray, n: int, k1: float, k2: float, k3: float, node: int)
     """Push into heap ``h`` holding ``n`` rows; returns ``h`` (a doubled copy when it was full)."""
     if n == len(h):
         bigger = np.empty((2 * len(h), 4))
-        bigger[:n] = h[:n]
+        # element by element: numba's slice assignment compiles its broadcasting and error-message
+        # machinery, 4-5 s of a cold start (docs/planning.md)
+        for i in range(n):
+            for k in range(4):
+                bigger[i, k] = h[i, k]
         h = bigger
     h[n, 0], h[n, 1], h[n, 2], h[n, 3] = k1, k2, k3, node
     i = n
