@@ -153,3 +153,26 @@ def test_plan_to_mission_to_vehicle_and_back(tmp_path: Path, capsys) -> None:
         assert "mission completed, landed and disarmed" in capsys.readouterr().err
     finally:
         m.stop()
+
+
+@pytest.mark.parametrize(("flavor", "hold_mode"), [("ardupilot", "LOITER"), ("px4", "AUTO.LOITER")])
+def test_fly_that_runs_out_of_time_holds_where_it_is(flavor: str, hold_mode: str, tmp_path: Path,
+                                                      capsys) -> None:
+    """``--on-abort hold`` puts either autopilot in its own position-hold mode, not the other's name."""
+    from sitl_mock.process import MockProcess
+    from uavnav.cli import main
+    from uavnav.link.vehicle import Vehicle
+
+    plan = tmp_path / "m.plan"
+    save_mission(mission_of(30, flavor), plan)
+    m = MockProcess(flavor=flavor, speedup=10, gps_delay_s=0.2).start()
+    try:
+        code = main(["fly", str(plan), "--connect", m.gcs_url, "--wait-ready", "20", "--max-time", "3",
+                     "--on-abort", "hold"])
+        assert code == 1
+        assert "not completed within --max-time 3 s; commanded HOLD" in capsys.readouterr().err
+        with Vehicle.connect(m.gcs_url, timeout_s=10) as v:
+            v.telemetry.wait_for(lambda t: t.custom_mode is not None, 5.0, "a heartbeat")
+            assert v.mode == hold_mode
+    finally:
+        m.stop()

@@ -51,7 +51,7 @@ def _abort(vehicle: Any, action: str) -> str:
         elif action == "land":
             vehicle.land()
         else:
-            vehicle.set_mode("LOITER" if str(vehicle.flavour) == "ardupilot" else "HOLD")
+            vehicle.set_mode("HOLD")     # LOITER on ArduPilot, AUTO.LOITER on PX4 (link.vehicle aliases)
     except UavnavError as exc:
         return f"commanding {action.upper()} FAILED ({exc}): take control of the vehicle"
     return f"commanded {action.upper()}"
