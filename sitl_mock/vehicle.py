@@ -57,6 +57,7 @@ from .mission_server import WireItem
 from .params import ParamTable
 
 GRAVITY = 9.80665
+ARRIVED_SPEED_M_S = 0.1   # ArduPilot flavour: "at rest on the waypoint", when a hold may start
 RELATIVE_FRAMES = frozenset(
     {
         mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT,
@@ -406,7 +407,7 @@ class Vehicle:
             if self.item_phase == "go":
                 dh = math.hypot(tgt[0] - self.e, tgt[1] - self.n)
                 radius = self.acceptance_radius_m(it) if cmd == C.MAV_CMD_NAV_WAYPOINT else 1.0
-                if dh <= radius and abs(tgt[2] - self.u) <= 1.0:
+                if dh <= radius and abs(tgt[2] - self.u) <= 1.0 and self._hold_may_start(it):
                     if cmd == C.MAV_CMD_NAV_LOITER_UNLIM:
                         self.item_phase = "loiter_forever"
                         return False
@@ -474,6 +475,21 @@ class Vehicle:
         self._item_reached(self.seq)
         self._advance()
         return True
+
+    def _hold_may_start(self, it: WireItem) -> bool:
+        """May the item's hold (loiter) time start, the vehicle being within its radius?
+
+        PX4 starts it on entering the acceptance radius. ArduCopter starts it when the waypoint is
+        reached, and a waypoint it is to stop at (a hold or loiter time) is reached only once the
+        position target has arrived on it with the vehicle within WPNAV_RADIUS (AC_WPNav's "regular
+        waypoints", ModeAuto::verify_nav_wp / verify_loiter_time): the vehicle has stopped there. The
+        mock's vehicle is its own position target, so: at rest. Measured on the real ArduCopter
+        (benchmarks/flight_model.py --hold 3): within 2 m of the corner at 21.6 s, below 0.3 m/s at
+        23.3 s, the hold's end at 27.1 s.
+        """
+        if self.flavor.is_px4 or it.command == mavlink.MAV_CMD_NAV_LOITER_UNLIM or not it.param1 > 0:
+            return True
+        return math.sqrt(self.ve**2 + self.vn**2 + self.vu**2) <= ARRIVED_SPEED_M_S
 
     def _corner_speed_m_s(self, it: WireItem) -> float:
         """PX4: the speed through this waypoint into the next leg (0: it stops here). ArduPilot's
