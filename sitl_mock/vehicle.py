@@ -34,7 +34,8 @@ vehicle starts and where GPS sets home); WGS84 conversion is pymap3d's.
 Mission execution (AUTO): takeoff, waypoints (acceptance radius, hold time in param1), loiter time and
 unlimited, DO_CHANGE_SPEED, DO_JUMP with repeat counters, CONDITION_DELAY, RTL and LAND. An item is
 *reached* (MISSION_ITEM_REACHED) when it completes, i.e. after its hold or loiter time, as both
-firmwares report it. DO_JUMP is control flow and is never reported as reached.
+firmwares report it; the hold starts on entering the acceptance radius (PX4) or once at rest on the
+waypoint (ArduPilot). DO_JUMP is control flow and is never reported as reached.
 """
 
 from __future__ import annotations
