@@ -163,7 +163,7 @@ class PathPlanner:
                 continue
             pieces.append(leg.path_enu_m[1:])
             cur = leg.path_enu_m[-1]
-        pts = dedupe_points(np.vstack(pieces))
+        pts = drop_spurs(dedupe_points(np.vstack(pieces)))
         length = float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
         return PlannedPath(pts, len(pts) > 1, self.algorithm, length, 0, time.perf_counter() - t0,
                            pts[-1], f"{skipped} legs skipped" if skipped else "", evaluations)
@@ -200,6 +200,25 @@ def smooth_cells(plan_occ: np.ndarray, cells: np.ndarray, grid: GridSpec) -> np.
     if not path_is_free(plan_occ, grid, pts):   # the smoother guarantees it; the runner checks anyway
         pts = grid.cell_to_enu(cells)
     return pts
+
+
+def drop_spurs(pts: np.ndarray, tol_m: float = 0.05) -> np.ndarray:
+    """The points without out-and-back spurs A -> B -> A (within ``tol_m``): B and the second A go.
+
+    A leg to a point inside the clearance band ends at that point moved to the band's edge, and the next
+    leg starts back at the free cell the planner reached: a spur of 0.7-2 m at a sharp turn, which a
+    vehicle arriving at speed overruns towards the obstacle it was moved away from (map5 seed 93,
+    search_and_capture seed 90). The free cell is within a cell of the point, so a sweep still passes it.
+    """
+    out = [p for p in np.asarray(pts, dtype=float)]
+    i = 1
+    while i + 1 < len(out) and len(out) > 3:      # (a path of one spur stays: it is all there is)
+        if float(np.linalg.norm(out[i + 1] - out[i - 1])) <= tol_m:
+            del out[i:i + 2]
+            i = max(i - 1, 1)
+        else:
+            i += 1
+    return np.array(out).reshape(-1, 3)
 
 
 def dedupe_points(pts: np.ndarray, tol_m: float = 0.05) -> np.ndarray:

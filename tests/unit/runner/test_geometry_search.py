@@ -23,7 +23,7 @@ from uavnav.runner.geometry import (
     segment_clearance_m,
     segments_distance_m,
 )
-from uavnav.runner.pathing import path_ahead
+from uavnav.runner.pathing import drop_spurs, path_ahead
 from uavnav.runner.search import lawnmower, swath_half_width_m
 from uavnav.world.grid import GridSpec
 
@@ -177,3 +177,20 @@ def test_a_goal_inside_the_margin_band_is_reached_at_the_band_edge() -> None:
     # without a margin the exact goal is kept (the old behaviour a target next to a wall relied on)
     bare = PathPlanner(GRID, "astar").plan(plan, occ, np.array([6.0, 30.0, 9.0]), goal)
     assert np.allclose(bare.path_enu_m[-1], goal)
+
+
+points = st.lists(st.tuples(*[st.integers(0, 3)] * 3), min_size=2, max_size=12)
+
+
+@settings(max_examples=200, deadline=None)
+@given(pts=points)
+@example(pts=[(0, 0, 0), (1, 0, 0), (2, 1, 0), (1, 0, 0), (3, 0, 0)])
+def test_drop_spurs_leaves_no_out_and_back_and_keeps_the_ends(pts: list[tuple[int, int, int]]) -> None:
+    p = np.array(pts, dtype=float)
+    out = drop_spurs(p)
+    assert np.array_equal(out[0], p[0]) and np.linalg.norm(out[-1] - p[-1]) <= 0.05
+    assert all(any(np.array_equal(q, r) for r in p) for q in out)        # only points of the input
+    if len(out) > 3:
+        assert all(np.linalg.norm(out[i + 1] - out[i - 1]) > 0.05 for i in range(1, len(out) - 1))
+    if len(p) >= 5 and np.array_equal(p[1], p[3]) and not np.array_equal(p[1], p[2]):
+        assert len(out) < len(p)                                          # a spur is taken out
