@@ -135,8 +135,11 @@ class Flight:
         if float(np.linalg.norm(v)) < opt.rest_speed_m_s:
             return pos.copy()
         g = self.s.flight.guided_enu_m
-        rest = None if g is None else rest_at_target(pos, v, g, opt.brake_a_m_s2, opt.guided_straight_deg,
-                                                     lag_s=cmd_lag)
+        # (an explicit lag asks where a brake that late ends: the command judged would replace the
+        # GUIDED target, so resting on it says nothing; search_and_capture seeds 15 and 88 passed their
+        # line-of-sight checks that way half a second too long and came within 1 m of a cube)
+        rest = None if g is None or lag_s is not None else rest_at_target(
+            pos, v, g, opt.brake_a_m_s2, opt.guided_straight_deg, lag_s=cmd_lag)
         if rest is not None:
             return rest
         stop = braking_stop(pos, v, lag, opt.brake_a_m_s2, self.ctx.grid, opt.min_goal_alt_m)

@@ -141,6 +141,9 @@ def test_before_planning_it_brakes_and_the_new_path_starts_where_the_vehicle_has
     # the stop point 0.6 m from it); off its heading the target is not where it stops
     run.state.flight.guided_enu_m = here + np.array([4.0, 0.0, 0.0])
     assert run.flight.stop_point() == pytest.approx(here + np.array([5.0, 0.0, 0.0]))
+    # but asked where a brake 0.5 s from now ends (a check of flying on, which would replace that
+    # target), it is 2.5 m of flight plus the 5 m braking distance on, target or no target
+    assert run.flight.stop_point(lag_s=0.5, physical=True) == pytest.approx(here + np.array([7.5, 0.0, 0.0]))
     run.state.flight.guided_enu_m = here + np.array([11.0, 2.0, 0.0])
     assert run.flight.stop_point() == pytest.approx(here + np.array([6.25, 0.0, 0.0]))
     # at rest it stops where it is
