@@ -254,6 +254,10 @@ class PursuitPhase:
             s.captured_filters[cap.target_id] = copy.deepcopy(ctx.tracker.filter_of(best.track_id))
             s.estimates_at_capture[cap.target_id] = best.pos_enu_m.copy()
             s.track_at_capture[cap.target_id] = best.track_id
+            # A caught target is out of play: the sensor never reports it again, so all its track
+            # could still take is another target's detections (map5 seed 81: T3's coasting track took
+            # T1's, 70 m away, and T1 was never chased, being "captured").
+            ctx.tracker.drop(best.track_id)
         s.captured_places.append(cap.uav_pos_enu_m.copy())
         if s.pursuit is not None and (best is None or best.track_id == s.pursuit.track_id):
             s.pursuit = None

@@ -118,6 +118,12 @@ class Tracker:
         """CONFIRMED and LOST tracks: the targets the tracker believes in."""
         return self.tracks(TrackStatus.CONFIRMED, TrackStatus.LOST)
 
+    def drop(self, track_id: int) -> bool:
+        """Delete a track now (its target is known to be gone, e.g. caught); True if it was live."""
+        n = len(self._tracks)
+        self._tracks = [t for t in self._tracks if t.track_id != track_id]
+        return len(self._tracks) < n
+
     def filter_of(self, track_id: int):  # -> MotionFilter
         """The live filter of a track (for prediction and intercepts); TrackingError if there is none."""
         for t in self._tracks:

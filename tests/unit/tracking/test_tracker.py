@@ -132,3 +132,20 @@ def test_ids_are_unique_and_never_reused() -> None:
             tracker.step(t, [Detection(t, np.array([round_ * 100.0, 0, 0]) + rng.normal(0, SIGMA, 3))])
         seen += [s.track_id for s in tracker.confirmed() if s.status is TrackStatus.CONFIRMED]
     assert len(set(seen)) == 3
+
+
+def test_a_dropped_track_takes_no_more_detections() -> None:
+    """After drop (its target caught at t = 10 s), another target's detections start a track of their
+    own instead of going to the caught target's coasting track."""
+    a = cv_truth((0.0, 0.0, 5.0), (0.5, 0.0, 0.0))
+    b = cv_truth((20.0, 0.0, 5.0), (0.0, 0.0, 0.0))
+    truths = {"a": lambda t: a(t) if t < 10.0 else None, "b": lambda t: b(t) if t >= 10.0 else None}
+    tracker = Tracker.default(SIGMA)
+    caught = None
+    for t, dets, _ in scans(truths, sigma_m=SIGMA, dt_s=0.5, n=40, seed=4):
+        if caught is None and t >= 10.0:
+            (caught,) = tracker.confirmed()
+            assert tracker.drop(caught.track_id) and not tracker.drop(caught.track_id)
+        tracker.step(t, dets)
+    (new,) = tracker.confirmed()
+    assert new.track_id != caught.track_id and np.linalg.norm(new.pos_enu_m - b(19.5)) < 3.0
