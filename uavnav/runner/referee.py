@@ -8,7 +8,8 @@ It is fed every position the vehicle reported (not the plan) and the tracker's e
   map); the same to the static obstacles the runner had known for at least ``react_s`` (an FRO cube
   that pops up closer than the braking distance cannot be avoided: the first number shows those, the
   second judges the runner); and to the dynamic obstacles;
-- tracking quality: OSPA per scan between the tracks and the present targets inside the sensor's range,
+- tracking quality: OSPA per scan between the tracks and the present, uncaptured targets inside the
+  sensor's range,
   and the position error of each converged track paired with its target (for RMSE per target).
 """
 
@@ -150,7 +151,10 @@ class Referee:
         """Score one scan; returns its OSPA (metres)."""
         r = self.sensor_radius_m
         uav = np.asarray(uav_pos_enu_m, dtype=float)
-        truths = [(g.id, g.position_enu_m(t_s)) for g in self.world.targets if g.present(t_s)]
+        # (a captured target is out of play: the sensor no longer reports it and the tracker drops its
+        # track, so it is no longer a target the tracks are scored against)
+        truths = [(g.id, g.position_enu_m(t_s)) for g in self.world.targets
+                  if g.present(t_s) and g.id not in self.captures]
         truths = [(i, p) for i, p in truths if np.linalg.norm(p - uav) <= r]
         est = [s for s in tracks if np.linalg.norm(s.pos_enu_m - uav) <= r]
         value = self.score.add([s.pos_enu_m for s in est], [p for _, p in truths], count_error=False)

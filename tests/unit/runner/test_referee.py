@@ -60,3 +60,14 @@ def test_minima_equal_the_distances_at_every_report() -> None:
         assert ref.min_known_obstacle_m == want["known"]
         assert ref.min_dynamic_m == want["dynamic"]
         assert want["static"] < reach and want["known"] < reach   # the bounds were exercised near obstacles
+
+
+def test_a_captured_target_is_no_longer_scored_by_ospa() -> None:
+    """Out of play once caught: no track for it is not a miss (OSPA 0 with no tracks), before it is."""
+    world = _world(1)
+    ref = Referee(world, 4.0, 30.0, prior=KnownMap.from_world(world).prior.copy())
+    target = world.targets[0].position_enu_m(0.0)
+    assert ref.observe_tracks(0.0, target, ()) == ref.ospa_c_m           # in range, untracked: c
+    ref.observe_uav(0.1, target)                                         # within the capture radius
+    assert "s" in ref.captures
+    assert ref.observe_tracks(0.2, target, ()) == 0.0
