@@ -210,7 +210,7 @@ def drop_spurs(pts: np.ndarray, tol_m: float = 0.05) -> np.ndarray:
     vehicle arriving at speed overruns towards the obstacle it was moved away from (map5 seed 93,
     search_and_capture seed 90). The free cell is within a cell of the point, so a sweep still passes it.
     """
-    out = [p for p in np.asarray(pts, dtype=float)]
+    out = list(np.asarray(pts, dtype=float))
     i = 1
     while i + 1 < len(out) and len(out) > 3:      # (a path of one spur stays: it is all there is)
         if float(np.linalg.norm(out[i + 1] - out[i - 1])) <= tol_m:
