@@ -27,6 +27,7 @@ import socket
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -230,4 +231,8 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    # MAVSDK leaves a mavsdk-component-metadata-* directory in the temp dir for every instance (client
+    # and server alike, 20 a run): give this run and its children a temp dir of their own, removed after
+    with tempfile.TemporaryDirectory(prefix="link_speed-") as _tmp:
+        os.environ["TMPDIR"] = _tmp
+        raise SystemExit(main())
