@@ -18,8 +18,10 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import statistics
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -133,4 +135,8 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    # each MAVSDK instance leaves a mavsdk-component-metadata-* directory in the temp dir: a temp dir
+    # of this run's own, removed after
+    with tempfile.TemporaryDirectory(prefix="upload_speed-") as _tmp:
+        os.environ["TMPDIR"] = _tmp
+        raise SystemExit(main())
