@@ -1,7 +1,7 @@
 """Benchmark of the closed loop: many world seeds of a scenario on the bundled mock, in lockstep.
 
     python benchmarks/search_and_capture.py [--scenarios search_and_capture map5] [--seeds 100]
-        [--first-seed 1] [--jobs N | --ray] [--algo hgso] [--out DIR]
+        [--first-seed 1] [--flavour ardupilot|px4] [--jobs N | --ray] [--algo hgso] [--out DIR]
 
 In lockstep a run is a function of (scenario, seed, options), so every figure is reproducible: a run
 that misses a target or the safety margin keeps its report.json in ``DIR/misses/`` and replays with
@@ -29,13 +29,14 @@ from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-COLUMNS = ["scenario", "seed", "status", "captured", "targets", "sim_time_s", "last_capture_s",
+COLUMNS = ["scenario", "flavour", "seed", "status", "captured", "targets", "sim_time_s", "last_capture_s",
            "capture_times_s", "path_length_m", "min_obstacle_m", "min_known_obstacle_m",
            "min_dynamic_obstacle_m", "margin_m", "rmse_m", "ospa_m", "plans", "replans", "plan_world_s",
            "plan_wall_s", "wall_s"]
 
 
-def one(scenario_name: str, seed: int, algo: str | None, misses_dir: str | None) -> dict[str, Any]:
+def one(scenario_name: str, seed: int, algo: str | None, misses_dir: str | None,
+        flavour: str = "ardupilot") -> dict[str, Any]:
     """One lockstep run; the row of the table (and the report kept if it missed)."""
     from uavnav.runner.options import RunOptions
     from uavnav.runner.session import run_session
@@ -44,7 +45,8 @@ def one(scenario_name: str, seed: int, algo: str | None, misses_dir: str | None)
     sc = load_scenario(resolve_scenario_path(scenario_name))
     for _attempt in range(3):       # a mock that did not start (a starved machine) is not a result
         t0 = time.perf_counter()
-        out = run_session(sc, options=RunOptions(seed=seed, algorithm=algo), picture=False, lockstep=True)
+        out = run_session(sc, options=RunOptions(seed=seed, algorithm=algo, flavour=flavour), picture=False,
+                          lockstep=True)
         wall = time.perf_counter() - t0
         if out.result is not None:
             break
@@ -52,7 +54,8 @@ def one(scenario_name: str, seed: int, algo: str | None, misses_dir: str | None)
     tot = r.get("totals") or {}
     caps = [g["capture_time_s"] for g in r.get("targets", []) if g["captured"]]
     row = {
-        "scenario": scenario_name, "seed": seed, "status": r["status"], "captured": tot.get("captured", 0),
+        "scenario": scenario_name, "flavour": flavour, "seed": seed, "status": r["status"],
+        "captured": tot.get("captured", 0),
         "targets": tot.get("targets", len(sc.targets)), "sim_time_s": r.get("sim_time_s"),
         "last_capture_s": max(caps) if len(caps) == len(sc.targets) and caps else None,
         "capture_times_s": " ".join(f"{c:.1f}" for c in caps),
@@ -64,13 +67,22 @@ def one(scenario_name: str, seed: int, algo: str | None, misses_dir: str | None)
         "plan_world_s": tot.get("plan_world_s"), "plan_wall_s": (r.get("wall") or {}).get("plan_s"),
         "wall_s": round(wall, 2),
     }
-    missed = row["captured"] < row["targets"] or (row["min_obstacle_m"] is not None and
-                                                  row["min_obstacle_m"] < row["margin_m"])
+    missed = row["captured"] < row["targets"] or _margin_broken(row) or _contact(row)
     if misses_dir is not None and missed:
         d = Path(misses_dir)
         d.mkdir(parents=True, exist_ok=True)
         (d / f"{scenario_name}_seed{seed}.json").write_text(json.dumps(r, indent=1) + "\n")
     return row
+
+
+def _margin_broken(row: dict) -> bool:
+    """The margin to a static obstacle known for >= 5 s broken (the loop's promise: docs/runner.md)."""
+    return row["min_known_obstacle_m"] is not None and row["min_known_obstacle_m"] < row["margin_m"]
+
+
+def _contact(row: dict) -> bool:
+    """Any static obstacle touched, however new."""
+    return row["min_obstacle_m"] is not None and row["min_obstacle_m"] <= 0.0
 
 
 def _stats(rows: list[dict], key: str, worst: str) -> str:
@@ -96,6 +108,9 @@ def table(rows: list[dict]) -> str:
         f"all in {sum(r['captured'] == r['targets'] for r in rs)} / {len(rs)} runs")
     add("margin kept (static obstacles)", lambda rs: f"{sum(r['status'] != 'unsafe' for r in rs)} / "
         f"{len(rs)} (margin {rs[0]['margin_m']:g} m)")
+    add("margin kept (static, known >= 5 s)",
+        lambda rs: f"{sum(not _margin_broken(r) for r in rs)} / {len(rs)}")
+    add("no contact with any obstacle", lambda rs: f"{sum(not _contact(r) for r in rs)} / {len(rs)}")
     add("world time to the last capture [s]", lambda rs: _stats(rs, "last_capture_s", "max"))
     add("flown length [m]", lambda rs: _stats(rs, "path_length_m", "max"))
     add("closest approach, static obstacles [m]", lambda rs: _stats(rs, "min_obstacle_m", "min"))
@@ -123,7 +138,7 @@ def _resumed(path: Path) -> list[dict]:
     with path.open() as f:
         for r in csv.DictReader(f):
             out.append({k: (None if v == "" else int(v) if k in ints else
-                            v if k in ("scenario", "status", "capture_times_s") else float(v))
+                            v if k in ("scenario", "flavour", "status", "capture_times_s") else float(v))
                         for k, v in r.items()})
     return out
 
@@ -140,6 +155,8 @@ def main() -> int:
                     help="local processes (default: the cores + 1)")
     ap.add_argument("--ray", action="store_true", help="run the seeds as Ray tasks instead")
     ap.add_argument("--algo", default=None)
+    ap.add_argument("--flavour", "--flavor", choices=("ardupilot", "px4"), default="ardupilot",
+                    help="the bundled mock's autopilot flavour (and the loop's braking model)")
     ap.add_argument("--out", type=Path, default=Path("bench_out/search_and_capture"))
     ap.add_argument("--resume", type=Path, metavar="CSV",
                     help="keep the rows of an earlier runs.csv (same code: lockstep runs do not change) and "
@@ -163,21 +180,22 @@ def main() -> int:
             f.flush()
             print(f"[{len(rows)}/{len(jobs)} {time.perf_counter() - t0:6.0f} s] {row['scenario']} seed "
                   f"{row['seed']}: {row['status']}, {row['captured']}/{row['targets']}, min "
-                  f"{row['min_obstacle_m']} m, {row['wall_s']} s", flush=True)
+                  f"{row['min_obstacle_m']} m (known {row['min_known_obstacle_m']} m), {row['wall_s']} s",
+                  flush=True)
 
         if args.ray:
             import ray
 
             ray.init(num_cpus=args.jobs, include_dashboard=False, log_to_driver=False)
             remote = ray.remote(one)
-            pending = [remote.remote(n, s, args.algo, misses) for n, s in jobs]
+            pending = [remote.remote(n, s, args.algo, misses, args.flavour) for n, s in jobs]
             while pending:
                 ready, pending = ray.wait(pending)
                 for ref in ready:
                     done(ray.get(ref))
         else:
             with ProcessPoolExecutor(max_workers=args.jobs) as pool:
-                futs = [pool.submit(one, n, s, args.algo, misses) for n, s in jobs]
+                futs = [pool.submit(one, n, s, args.algo, misses, args.flavour) for n, s in jobs]
                 for fut in as_completed(futs):
                     done(fut.result())
     rows.sort(key=lambda r: (args.scenarios.index(r["scenario"]), r["seed"]))

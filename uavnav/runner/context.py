@@ -11,6 +11,7 @@ from uavnav.runner.margins import Margins
 from uavnav.runner.options import RunOptions
 from uavnav.runner.pathing import PathPlanner
 from uavnav.runner.referee import Referee
+from uavnav.runner.safety import SafetyMonitor
 from uavnav.runner.vehicle import VehicleIO
 from uavnav.tracking import Tracker
 from uavnav.world import Scenario, World
@@ -35,6 +36,7 @@ class RunContext:
     tracker: Tracker
     referee: Referee
     planner: PathPlanner
+    monitor: SafetyMonitor
 
     @classmethod
     def build(cls, scenario: Scenario, vehicle: VehicleIO, opt: RunOptions) -> RunContext:
@@ -50,6 +52,9 @@ class RunContext:
                               scenario_params(scenario), margin_m=margins.clear_m,
                               min_margin_m=uav.safety_margin_m,
                               goal_shift_m=max(0.8 * uav.capture_radius_m, world.grid.cell_size_m))
+        monitor = SafetyMonitor(known, world.grid, uav.safety_margin_m, buffer_m=opt.monitor_buffer_m,
+                                accel_m_s2=opt.brake_a_m_s2, speed_m_s=uav.speed_m_s,
+                                accept_m=opt.corner_radius_m, min_alt_m=opt.min_goal_alt_m)
         return cls(scenario, opt, vehicle, seed, world, world.grid, uav, known, margins,
                    SensorModel.from_uav(uav), np.random.default_rng([seed, 1]),
-                   Tracker.default(max(uav.sensor_noise_sigma_m, 0.05)), referee, planner)
+                   Tracker.default(max(uav.sensor_noise_sigma_m, 0.05)), referee, planner, monitor)

@@ -18,7 +18,7 @@ import numpy as np
 from uavnav.geo import GeoOrigin
 from uavnav.mission import MissionEnd, mission_from_path
 from uavnav.runner.context import RunContext
-from uavnav.runner.geometry import segment_is_free
+from uavnav.runner.geometry import segment_is_free, segments_distance_m
 from uavnav.runner.kinematics import (
     arc_points,
     braking_distance_m,
@@ -33,6 +33,7 @@ from uavnav.runner.kinematics import (
 )
 from uavnav.runner.options import FlightMode
 from uavnav.runner.pathing import PlannedPath, path_ahead
+from uavnav.runner.safety import Verdict
 from uavnav.runner.state import RunState
 from uavnav.runner.vehicle import Telemetry
 
@@ -94,19 +95,57 @@ class Flight:
         return bool(np.all(q >= -slack) and np.all(q <= self.ctx.grid.extent_m + slack))
 
     # -- GUIDED and braking --------------------------------------------------------------------------
-    def goto(self, enu: np.ndarray, *, learn_lag: bool = True) -> None:
+    def goto(self, enu: np.ndarray, *, learn_lag: bool = True, judged: bool = False) -> bool:
         """Reposition (GUIDED) to ``enu``; ``learn_lag``: from the loop's own step (not the watchdog's
-        brake, whose step is as old as the loop's silence)."""
+        brake, whose step is as old as the loop's silence). The safety monitor judges the track it makes
+        first (``judged``: already done): a refused target is not sent, the vehicle is braked to its
+        safe stop instead. -> whether ``enu`` was sent. Any reposition ends a mission waiting to start."""
         assert self.s.origin is not None
         vehicle = self.ctx.vehicle
         with self.command_lock:
+            target, sent_as_asked = np.asarray(enu, dtype=float).copy(), True
+            if self.ctx.opt.monitor and not judged:
+                here, vel = self.newest()
+                verdict = self.ctx.monitor.judge(here, vel, target[None], self.command_lag_s())
+                if not verdict.ok:
+                    sent_as_asked = False
+                    self.s.stats.monitor_refusals += 1
+                    self._monitor_event(f"GUIDED target {fmt_enu(target)} refused, "
+                                        f"{verdict.describe()}; braking to a safe stop")
+                    target = self.safe_stop(here, vel)
+            self.s.flight.pending_start = False
             decided_s = self.s.t
-            self.s.flight.guided_enu_m = np.asarray(enu, dtype=float).copy()
-            lat, lon, _ = self.s.origin.to_geodetic(np.asarray(enu, dtype=float))
-            vehicle.goto(float(lat), float(lon), float(enu[2]))
+            self.s.flight.guided_enu_m = target
+            lat, lon, _ = self.s.origin.to_geodetic(target)
+            vehicle.goto(float(lat), float(lon), float(target[2]))
             self.s.stats.repositions += 1
             if learn_lag and not vehicle.lockstep:
                 self._learn_command_lag(vehicle.latest().time_boot_s - self.s.t_boot0 - decided_s)
+            return sent_as_asked
+
+    def command_lag_s(self) -> float:
+        """World seconds from the newest report until a command sent now acts: the report's age and
+        the command's own way to the vehicle."""
+        return self.s.report_dt_s + self.s.flight.command_lag_s
+
+    def safe_stop(self, here: np.ndarray, vel: np.ndarray) -> np.ndarray:
+        """Where to brake to (runner.safety.SafetyMonitor.safe_stop); flying straight at a GUIDED target
+        whose track keeps the margin, that target (it is braking to it already)."""
+        opt, g = self.ctx.opt, self.s.flight.guided_enu_m
+        lag = self.command_lag_s()
+        straight_at_g = g is not None and rest_at_target(
+            here, vel, g, opt.brake_a_m_s2, opt.guided_straight_deg, lag_s=lag) is not None
+        if straight_at_g and self.ctx.monitor.judge(here, vel, g[None], lag).ok:
+            return g.copy()
+        stop, verdict = self.ctx.monitor.safe_stop(here, vel, lag)
+        if not verdict.ok:
+            self._monitor_event(f"no stop keeps the margin from here; the best is {verdict.describe()}")
+        return stop
+
+    def _monitor_event(self, text: str) -> None:
+        if self.s.t - self.s.flight.refused_event_s >= 2.0:
+            self.s.flight.refused_event_s = self.s.t
+            self.s.event("monitor", text)
 
     def _learn_command_lag(self, lag_s: float) -> None:
         """The world time a reposition took from its report to the vehicle: on the vehicle's clock the
@@ -158,8 +197,9 @@ class Flight:
         The stop point is from the newest report, not the step's: at speed-up 10 on a busy machine the
         real PX4 was braked back to where it had been, through the obstacle it had just flown into.
         """
-        stop = self.stop_point(state=self.newest())
-        self.goto(stop, learn_lag=learn_lag)
+        here, vel = self.newest()
+        stop = self.safe_stop(here, vel) if self.ctx.opt.monitor else self.stop_point(state=(here, vel))
+        self.goto(stop, learn_lag=learn_lag, judged=True)
         self.s.flight.handover = False
         return stop
 
@@ -227,7 +267,10 @@ class Flight:
             start = arc_points(ahead, cum, d, d)[-1]
             if not clear(start):
                 return self.brake()
-        self.goto(start)
+        if not self.goto(start):            # refused: braked to a safe stop instead
+            self.s.flight.handover = False
+            assert self.s.flight.guided_enu_m is not None
+            return self.s.flight.guided_enu_m.copy()
         self.s.flight.handover = True
         return start
 
@@ -290,6 +333,46 @@ class Flight:
         ctx, s = self.ctx, self.s
         assert s.origin is not None
         flown = densify_climbs(path_enu_m, ctx.opt.carrot_v_m)
+        holds = self.corner_holds(flown)
+        self._upload(flown, holds)
+        s.flight.mission_end_enu_m = np.asarray(path_enu_m[-1], dtype=float)
+        s.flight.mission_refused = False
+        if not ctx.opt.monitor:
+            self._start_mission()
+            return FlightMode.AUTO
+        # Judged from where the vehicle is once the items are out: flown as uploaded, or with every
+        # corner held, from here or once at rest (docs/runner.md, "The safety monitor")
+        all_held = self.all_corner_holds(flown)
+        here, vel = self.newest()
+        rest = self._rest_point(here, vel)
+        for variant, from_rest in ((holds, False), (all_held, False), (holds, True), (all_held, True)):
+            p0, v0 = (rest, np.zeros(3)) if from_rest else (here, vel)
+            verdict = ctx.monitor.judge(p0, v0, flown[1:], 0.0 if from_rest else self.command_lag_s(),
+                                        holds=variant > 0)
+            if not verdict.ok:
+                continue
+            if variant is not holds:
+                self._upload(flown, variant)
+            if from_rest:
+                s.stats.monitor_waits += 1
+                self._monitor_event(f"mission held back until the vehicle is at rest (from here it is "
+                                    f"{self._start_verdict().describe()})")
+                if s.flight.guided_enu_m is None:
+                    self.brake()
+                s.flight.pending_start = True
+            else:
+                self._start_mission()
+            return FlightMode.AUTO
+        s.stats.monitor_rejects += 1
+        self._monitor_event(f"mission not started: even from rest it is {verdict.describe()}")
+        if s.flight.guided_enu_m is None:
+            self.brake()
+        s.flight.mission_refused = True
+        return FlightMode.AUTO
+
+    def _upload(self, flown: np.ndarray, holds: np.ndarray) -> None:
+        ctx, s = self.ctx, self.s
+        assert s.origin is not None
         # The mission's takeoff item (the vehicle is already flying) is at the lower end of the first
         # leg, where the vehicle is when the mission starts: ArduCopter never descends for a takeoff but
         # climbs to it where it is, and at the first point's altitude it climbed a descending vehicle
@@ -298,7 +381,7 @@ class Flight:
         mission = mission_from_path(flown, s.origin, flavour=ctx.opt.flavour, home=s.home,
                                     takeoff_alt_m=takeoff_alt_m,
                                     speed_m_s=ctx.uav.speed_m_s, acceptance_radius_m=ctx.opt.mission_accept_m,
-                                    hold_time_s=self.corner_holds(flown), end=MissionEnd.LOITER)
+                                    hold_time_s=holds, end=MissionEnd.LOITER)
         st = ctx.vehicle.upload_mission(mission)
         if ctx.vehicle.lockstep:        # the vehicle flies on (brakes, holds) while the items go out
             dt = ctx.opt.latency.upload_s(st.items)
@@ -311,6 +394,73 @@ class Flight:
         s.stats.upload_world_s += dt
         s.flight.upload_s_per_item = 0.5 * s.flight.upload_s_per_item + 0.5 * dt / max(st.items, 1)
         s.last_mission = mission
+        s.flight.flown_enu_m, s.flight.flown_holds = flown, np.asarray(holds, dtype=float) > 0
+        s.flight.pending_start = False
+
+    def all_corner_holds(self, flown: np.ndarray) -> np.ndarray:
+        """A hold on every corner that turns (and the monitor's fallback: a vehicle that stops on each
+        corner flies the checked straight legs)."""
+        opt = self.ctx.opt
+        return corner_holds(flown, None, self.ctx.grid, 0.0, 0.0, opt.corner_hold_s, opt.corner_turn_deg)
+
+    def _rest_point(self, here: np.ndarray, vel: np.ndarray) -> np.ndarray:
+        """Where the vehicle comes to rest: its GUIDED target (a brake, a hand-over start), or its stop."""
+        g = self.s.flight.guided_enu_m
+        if g is not None:
+            return g.copy()
+        return self.ctx.monitor.safe_stop(here, vel, self.command_lag_s())[0]
+
+    def _start_verdict(self, *, ahead_only: bool = False) -> Verdict:
+        """The uploaded mission judged from the newest report (``ahead_only``: from where the vehicle is
+        along it, for a mission already flown)."""
+        f = self.s.flight
+        assert f.flown_enu_m is not None and f.flown_holds is not None
+        here, vel = self.newest()
+        pts, holds = f.flown_enu_m[1:], f.flown_holds
+        if ahead_only:
+            k = len(f.flown_enu_m) - len(path_ahead(f.flown_enu_m, here))   # vertices passed, less one
+            pts, holds = f.flown_enu_m[k + 1:], f.flown_holds[k:]
+        return self.ctx.monitor.judge(here, vel, pts, self.command_lag_s(), holds=holds)
+
+    def try_start(self) -> None:
+        """A mission waiting for the monitor (fly_mission): start it once its track from the newest
+        report keeps the margin, or the vehicle is at rest; at rest and still not clear, it is refused
+        and the phase plans again."""
+        f = self.s.flight
+        if not f.pending_start:
+            return
+        with self.command_lock:
+            if self._start_verdict().ok:
+                self._start_mission()
+                return
+            if float(np.linalg.norm(self.s.vel)) < self.ctx.opt.rest_speed_m_s:
+                f.pending_start, f.mission_refused = False, True
+                self.s.stats.monitor_rejects += 1
+                self._monitor_event("mission not started: at rest, its track is "
+                                    f"{self._start_verdict().describe()}")
+
+    def flying_mission_unsafe(self, new_cells: np.ndarray | None) -> bool:
+        """Newly learnt cells near the mission being flown: is its predicted track from here still
+        clear? (A cube learnt inside a mission's clearance, beside a corner it swings: the replan test's
+        reach is the margin, the swing's is not.)"""
+        f, opt = self.s.flight, self.ctx.opt
+        if not opt.monitor or new_cells is None or len(new_cells) == 0 or f.flown_enu_m is None or \
+                f.guided_enu_m is not None or f.pending_start or f.mission_refused:
+            return False
+        ahead = path_ahead(f.flown_enu_m, self.s.pos)
+        centres = self.ctx.grid.cell_to_enu(new_cells)
+        reach = self.ctx.monitor.reach_m(opt.tracking_allowance_m + opt.corner_radius_m)
+        if not bool((segments_distance_m(ahead, centres) <= reach).any()):
+            return False
+        verdict = self._start_verdict(ahead_only=True)
+        if verdict.ok:
+            return False
+        self.s.stats.monitor_replans += 1
+        self._monitor_event(f"the mission flown is now {verdict.describe()}; replanning")
+        return True
+
+    def _start_mission(self) -> None:
+        ctx, s = self.ctx, self.s
         ctx.vehicle.start_mission()
         # the stall watchdog counts from the start: planning and the upload took time that the vehicle
         # spent holding at its stop point (70 s of world time at speed-up 10 on a busy machine), and the
@@ -318,9 +468,8 @@ class Flight:
         now = ctx.vehicle.latest()
         s.moved_from, s.moved_t = self.enu(now), now.time_boot_s - s.t_boot0
         s.flight.guided_enu_m = None
-        s.flight.mission_end_enu_m = np.asarray(path_enu_m[-1], dtype=float)
+        s.flight.pending_start = False
         s.flight.mission_started_s = s.moved_t     # checked against the known map just now (watchdog)
-        return FlightMode.AUTO
 
     def mission_finished(self) -> bool:
         """The uploaded mission is on its last item (the loiter) and the UAV is at that point."""

@@ -145,7 +145,7 @@ def stop_lead_in(occ: np.ndarray, grid: GridSpec, here_enu_m: np.ndarray, stop_e
     return _with_points(path, pts)
 
 
-def corner_holds(path_enu_m: np.ndarray, known: np.ndarray, grid: GridSpec, clearance: float,
+def corner_holds(path_enu_m: np.ndarray, known: np.ndarray | None, grid: GridSpec, clearance: float,
                  corner_radius_m: float, hold_s: float, turn_deg: float = 20.0) -> np.ndarray:
     """Hold time per waypoint (the path's points after the first).
 
@@ -162,7 +162,7 @@ def corner_holds(path_enu_m: np.ndarray, known: np.ndarray, grid: GridSpec, clea
     na, nb = np.linalg.norm(a, axis=1), np.linalg.norm(b, axis=1)
     cos = (a * b).sum(1) / np.maximum(na * nb, 1e-12)
     need = clearance + corner_radius_m
-    near = clearance_m(known, grid, pts[1:-1], need + 1.0) < need
+    near = True if known is None else clearance_m(known, grid, pts[1:-1], need + 1.0) < need
     holds[:-1][(cos < math.cos(math.radians(turn_deg))) & near] = hold_s
     return holds
 

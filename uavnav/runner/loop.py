@@ -192,6 +192,7 @@ class SearchAndCapture:
             s.moved_from, s.moved_t = s.pos.copy(), s.t
         if braked is not None:
             self._after_watchdog(braked)
+        self.flight.try_start()
         if s.phase == Phase.SEARCH:
             self.search.pass_lanes()
             target = self.pursuit.choose_target(conf)

@@ -132,6 +132,9 @@ class RunOptions:
                                             # (flight.Flight.goto; 0.2-0.7 s on the real firmwares at
                                             # speed-up 10); in lockstep none passes
     rest_speed_m_s: float = 0.3             # slower than this it stops where it is
+    monitor: bool = True                    # judge every command by its predicted track (runner.safety)
+    monitor_buffer_m: float = 0.25          # ... which keeps the safety margin plus this (what the
+                                            # track model does not know)
     handover_min_speed_m_s: float = 0.5     # slower than this a replan brakes instead of handing over
     handover_slack_m: float = 2.0           # added to the flight expected during a plan (hand-over)
     guided_straight_deg: float = 5.0        # flying GUIDED within this of its target, it stops there

@@ -113,7 +113,9 @@ class PursuitPhase:
             c = carrot(s.pos, aim, opt.carrot_h_m, opt.carrot_v_m)
             if pu.mode != FlightMode.DIRECT or pu.last_goto_enu_m is None or \
                     np.linalg.norm(c - pu.last_goto_enu_m) > opt.goto_resend_m:
-                self.flight.goto(c)
+                if not self.flight.goto(c):       # refused by the monitor: braked; plan next
+                    pu.path, pu.mode, pu.last_goto_enu_m = None, FlightMode.NONE, None
+                    return
                 pu.last_goto_enu_m = c
             pu.mode = FlightMode.DIRECT
             pu.goal_enu_m = goal
@@ -131,10 +133,15 @@ class PursuitPhase:
         opt = self.ctx.opt
         if force or pu.path is None:
             return "new target" if force else "no path"
+        if self.s.flight.mission_refused and pu.mode == FlightMode.AUTO:
+            self.s.flight.mission_refused = False
+            return "mission refused by the safety monitor"
         if pu.mode == FlightMode.DIRECT:
             return "left line of sight"
         if self.ctx.margins.blocks_ahead(pu.path.path_enu_m, self.s.pos, new_occupied):
             return "path blocked by a newly seen obstacle"
+        if pu.mode == FlightMode.AUTO and self.flight.flying_mission_unsafe(new_occupied):
+            return "path blocked: the monitor judged the mission unsafe"
         if pu.goal_enu_m is not None and np.linalg.norm(goal - pu.goal_enu_m) > max(
                 opt.intercept_shift_min_m, opt.intercept_shift_fraction * dist):
             return "intercept moved"
@@ -219,7 +226,9 @@ class PursuitPhase:
             pu.wp_index += 1
         wp = carrot(s.pos, pts[min(pu.wp_index, len(pts) - 1)], opt.carrot_h_m, opt.carrot_v_m)
         if pu.last_goto_enu_m is None or np.linalg.norm(wp - pu.last_goto_enu_m) > opt.goto_resend_m:
-            self.flight.goto(wp)
+            if not self.flight.goto(wp):          # refused by the monitor: braked; plan next
+                pu.path, pu.mode, pu.last_goto_enu_m = None, FlightMode.NONE, None
+                return
             pu.last_goto_enu_m = wp
 
     # -- endings -------------------------------------------------------------------------------------

@@ -115,6 +115,7 @@ def build_report(result: RunResult, *, scenario_name: str, source: str, seed: in
         "uploads": st["uploads"], "upload_items": st["upload_items"],
         "upload_world_s": _num(st["upload_world_s"]),
         "repositions": st["repositions"], "watchdog_brakes": st.get("watchdog_brakes", 0),
+        "monitor": {k: st.get(f"monitor_{k}", 0) for k in ("refusals", "waits", "rejects", "replans")},
         "tracker_rmse_m": _num(ref.rmse_all()),
         "tracker_rmse_by_kind_m": {k: _num(rmse(np.array(v)) if v else None) for k, v in by_kind.items()},
         "ospa_mean_m": _num(ref.score.mean_ospa_m), "ospa_c_m": ref.ospa_c_m, "ospa_p": ref.ospa_p,

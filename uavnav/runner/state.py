@@ -93,6 +93,10 @@ class Stats:
     upload_world_s: float = 0.0       # world time the uploads took (measured, or modelled in lockstep)
     repositions: int = 0
     watchdog_brakes: int = 0          # brakes by the watchdog: the loop fell silent during a mission
+    monitor_refusals: int = 0         # GUIDED targets the safety monitor replaced by a safe stop
+    monitor_waits: int = 0            # missions started only once the vehicle was at rest
+    monitor_rejects: int = 0          # missions not started at all (planned again)
+    monitor_replans: int = 0          # flying missions a newly learnt cell made unsafe
     planned_length_m: float = 0.0
     fro_appeared: int = 0
     planned_turns: int = 0
@@ -129,6 +133,11 @@ class FlightState:
     upload_s_per_item: float = 0.02            # world seconds per uploaded item; refined by every upload
     command_lag_s: float = 0.0      # world seconds from the report a reposition was decided on to its
                                     # being sent and acknowledged (flight.Flight.goto); 0 in lockstep
+    flown_enu_m: np.ndarray | None = None   # the mission uploaded last, as flown (climbs split) ...
+    flown_holds: np.ndarray | None = None   # ... and whether it holds at each point after the first
+    pending_start: bool = False     # uploaded, to start once the monitor clears it (flight.try_start)
+    mission_refused: bool = False   # uploaded, never cleared: the phase plans again
+    refused_event_s: float = -np.inf       # last "monitor" event (one in a while, not one per step)
 
 
 @dataclass
