@@ -1,6 +1,7 @@
 """The search phase: the lawnmower sweep (uavnav.runner.search) flown as one uploaded mission from the
 nearest remaining lane point; repaired when a newly seen obstacle blocks it, flown anew when it is done
-or gets the vehicle nowhere. Every second repeat sweep flies higher (see :meth:`SearchPhase.sweep_alt_m`).
+or gets the vehicle nowhere. Each sweep flies the next of the search layers, up and down again (see
+:meth:`SearchPhase.sweep_alt_m`).
 """
 
 from __future__ import annotations
@@ -10,24 +11,29 @@ import numpy as np
 from uavnav.runner.context import RunContext
 from uavnav.runner.flight import Flight
 from uavnav.runner.options import Phase
-from uavnav.runner.search import lawnmower
+from uavnav.runner.search import lawnmower, search_layers_m, target_heights_m
 from uavnav.runner.state import RunState
 
 
 class SearchPhase:
     def __init__(self, ctx: RunContext, state: RunState, flight: Flight) -> None:
         self.ctx, self.s, self.flight = ctx, state, flight
+        grid = ctx.grid
+        top_m = (grid.size_cells[2] - 1) * grid.cell_size_m - ctx.margins.clear_m
+        self.layers_m = search_layers_m(ctx.uav.takeoff_alt_m, ctx.sensor.radius_m,
+                                        target_heights_m(ctx.scenario.targets, grid), top_m)
 
     def lawnmower(self) -> np.ndarray:
         return lawnmower(self.ctx.grid, self.sweep_alt_m(), self.ctx.sensor.radius_m)
 
     def sweep_alt_m(self) -> float:
-        """The search altitude: the take-off altitude, and on every second repeat sweep a higher one
-        (h + R/2, below 0.9 R), which a moving target that has climbed out of the first band is seen
-        from (the sensor is a sphere: from height h it sees heights h ± √(R² − r²))."""
-        h, r = self.ctx.uav.takeoff_alt_m, self.ctx.sensor.radius_m
-        high = min(h + r / 2.0, 0.9 * r)
-        return high if self.s.search.sweeps % 2 == 1 and high > h + 1.0 else h
+        """The altitude of the sweep being flown: the search layers in turn, up and back down
+        (0, 1, ..., n-1, n-2, ..., 1, 0, 1, ...; runner.search.search_layers_m)."""
+        n = len(self.layers_m)
+        if n == 1:
+            return self.layers_m[0]
+        k = self.s.search.sweeps % (2 * n - 2)
+        return self.layers_m[k if k < n else 2 * n - 2 - k]
 
     def ceiling_m(self) -> float:
         return max(self.sweep_alt_m(), float(self.s.pos[2])) + self.ctx.opt.ceiling_margin_m
@@ -63,8 +69,18 @@ class SearchPhase:
             return
         sw.path = path.path_enu_m
         self.flight.fly_mission(path.path_enu_m)
+        if s.flight.mission_refused:
+            self._hold_and_retry()
+            return
         sw.active = True
         s.event("search", f"sweeping {len(rest)} lane points ({path.length_m:.0f} m)")
+
+    def _hold_and_retry(self) -> None:
+        """The safety monitor refused the sweep (runner.safety): hold where it stops, try again later."""
+        s, sw = self.s, self.s.search
+        s.flight.mission_refused = False
+        sw.active = False
+        sw.retry_s = s.t + self.ctx.opt.search_retry_s
 
     def pass_lanes(self) -> None:
         """Count the lane points the UAV has passed."""
@@ -80,7 +96,11 @@ class SearchPhase:
             s.event("search", "sweep finished without a target in hand; sweeping again")
             self.start()
             return
-        if sw.path is not None and ctx.margins.blocks_ahead(sw.path, s.pos, new_occupied):
+        if s.flight.mission_refused:
+            self._hold_and_retry()
+            return
+        if sw.path is not None and (ctx.margins.blocks_ahead(sw.path, s.pos, new_occupied) or
+                                    self.flight.flying_mission_unsafe(new_occupied)):
             s.stats.replan("search path blocked")
             start = self.flight.start_point(sw.path, new_occupied)   # brakes first if it must
             occ = ctx.margins.planning_occ(self.ceiling_m())
