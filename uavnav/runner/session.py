@@ -111,7 +111,9 @@ def run_session(scenario: Scenario, *, connect: str | None = None, speedup: floa
                 vehicle.close()
         if mock is not None:
             mock.stop()
-    vehicle_info.update(url=url, flavour=opt.flavour)
+    # the vehicle's clock at the run's t = 0: world time t is its time_boot t + this (a record of the
+    # vehicle's own, such as the mock's --record, lines up with the run's events and obstacles by it)
+    vehicle_info.update(url=url, flavour=opt.flavour, time_boot_s_at_t0=round(runner.state.t_boot0, 3))
     report = build_report(result, scenario_name=scenario.name, source=scenario.source, seed=seed,
                           algorithm=algorithm, vehicle=vehicle_info,
                           replay=replay_fields(scenario, opt, seed, algorithm))
