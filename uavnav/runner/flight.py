@@ -348,7 +348,7 @@ class Flight:
         for variant, from_rest in ((holds, False), (all_held, False), (holds, True), (all_held, True)):
             p0, v0 = (rest, np.zeros(3)) if from_rest else (here, vel)
             verdict = ctx.monitor.judge(p0, v0, flown[1:], 0.0 if from_rest else self.command_lag_s(),
-                                        holds=variant > 0)
+                                        holds=variant > 0, origin_enu_m=self._first_leg_origin(p0))
             if not verdict.ok:
                 continue
             if variant is not holds:
@@ -373,11 +373,17 @@ class Flight:
     def _upload(self, flown: np.ndarray, holds: np.ndarray) -> None:
         ctx, s = self.ctx, self.s
         assert s.origin is not None
-        # The mission's takeoff item (the vehicle is already flying) is at the lower end of the first
-        # leg, where the vehicle is when the mission starts: ArduCopter never descends for a takeoff but
-        # climbs to it where it is, and at the first point's altitude it climbed a descending vehicle
-        # back up by 1 m under a cube it had braked beside (map5 seed 5: 0.56 m).
-        takeoff_alt_m = float(min(flown[0][2], flown[min(1, len(flown) - 1)][2]))
+        # The mission's takeoff item (the vehicle is already flying) is at the altitude the vehicle comes
+        # to rest at (its brake's or hand-over's GUIDED target), or the first waypoint's if that is
+        # lower: ArduCopter never descends for a takeoff but climbs to it where it is (at the first
+        # point's altitude it climbed a descending vehicle back up by 1 m under a cube it had braked
+        # beside), and the mock begins the first leg at the takeoff's altitude (at the plan's start,
+        # 1.8 m below a vehicle still climbing into its brake, it pulled it up 3 m past its first
+        # waypoint toward a cube); the monitor models that leg's origin (_first_leg_origin).
+        g = s.flight.guided_enu_m
+        rest_z = float(self.newest()[0][2] if g is None else g[2])
+        takeoff_alt_m = float(min(rest_z, flown[min(1, len(flown) - 1)][2]))
+        s.flight.takeoff_alt_m = takeoff_alt_m
         mission = mission_from_path(flown, s.origin, flavour=ctx.opt.flavour, home=s.home,
                                     takeoff_alt_m=takeoff_alt_m,
                                     speed_m_s=ctx.uav.speed_m_s, acceptance_radius_m=ctx.opt.mission_accept_m,
@@ -397,6 +403,12 @@ class Flight:
         s.flight.flown_enu_m, s.flight.flown_holds = flown, np.asarray(holds, dtype=float) > 0
         s.flight.pending_start = False
 
+    def _first_leg_origin(self, start_enu_m: np.ndarray) -> np.ndarray:
+        """Where the mission's first leg begins when it is started at ``start``: the takeoff item's
+        point, at its altitude (the mock's ArduPilot flavour begins the leg there; a vehicle above it
+        is pulled back toward that line while it flies the leg)."""
+        return np.array([start_enu_m[0], start_enu_m[1], self.s.flight.takeoff_alt_m])
+
     def all_corner_holds(self, flown: np.ndarray) -> np.ndarray:
         """A hold on every corner that turns (and the monitor's fallback: a vehicle that stops on each
         corner flies the checked straight legs)."""
@@ -410,17 +422,19 @@ class Flight:
             return g.copy()
         return self.ctx.monitor.safe_stop(here, vel, self.command_lag_s())[0]
 
-    def _start_verdict(self, *, ahead_only: bool = False) -> Verdict:
+    def _start_verdict(self, *, ahead_only: bool = False, horizon_s: float = 30.0) -> Verdict:
         """The uploaded mission judged from the newest report (``ahead_only``: from where the vehicle is
         along it, for a mission already flown)."""
         f = self.s.flight
         assert f.flown_enu_m is not None and f.flown_holds is not None
         here, vel = self.newest()
         pts, holds = f.flown_enu_m[1:], f.flown_holds
+        origin = None if ahead_only else self._first_leg_origin(here)
         if ahead_only:
             k = len(f.flown_enu_m) - len(path_ahead(f.flown_enu_m, here))   # vertices passed, less one
             pts, holds = f.flown_enu_m[k + 1:], f.flown_holds[k:]
-        return self.ctx.monitor.judge(here, vel, pts, self.command_lag_s(), holds=holds)
+        return self.ctx.monitor.judge(here, vel, pts, self.command_lag_s(), holds=holds, horizon_s=horizon_s,
+                                      origin_enu_m=origin)
 
     def try_start(self) -> None:
         """A mission waiting for the monitor (fly_mission): start it once its track from the newest
@@ -452,7 +466,8 @@ class Flight:
         reach = self.ctx.monitor.reach_m(opt.tracking_allowance_m + opt.corner_radius_m)
         if not bool((segments_distance_m(ahead, centres) <= reach).any()):
             return False
-        verdict = self._start_verdict(ahead_only=True)
+        horizon_s = opt.block_horizon_m / self.ctx.uav.speed_m_s + 5.0
+        verdict = self._start_verdict(ahead_only=True, horizon_s=horizon_s)
         if verdict.ok:
             return False
         self.s.stats.monitor_replans += 1

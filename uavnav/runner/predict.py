@@ -9,7 +9,9 @@ multicopter position controller shares, with the run's own braking deceleration 
   the vehicle flies on at its velocity;
 * along a leg o → w it flies at the speed it can still stop on w from, v = min(v_max, √(2 a d)), d the
   distance left; across the leg it is pulled back onto the line at k metres per second per metre off;
-* the velocity changes by at most a · dt per step (the acceleration limit, shared by the two);
+* the velocity changes by at most a · dt per step; on a leg the change across it is served first, with
+  up to 90 % of that, and the change along it gets the rest (a controller that holds the vehicle on
+  its line brakes late when it also has to turn: the widest overshoot, which is the one to check);
 * a waypoint is passed once the vehicle is within its acceptance radius, at whatever speed it has
   then (the swing into the next leg is what the model is for); a held waypoint once it is at rest.
 
@@ -27,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 CROSS_TRACK_GAIN_1_S = 2.0      # m/s of correction per metre off the leg
+CROSS_TRACK_SHARE = 0.9         # of the acceleration limit the correction across a leg may take
 REST_SPEED_M_S = 0.3            # slower than this the vehicle is at rest
 
 
@@ -42,10 +45,12 @@ class Dynamics:
 
 def predict_track(pos_enu_m: np.ndarray, vel_enu_m_s: np.ndarray, waypoints_enu_m: np.ndarray,
                   dyn: Dynamics, *, holds: Sequence[bool] | None = None, dt_s: float = 0.1,
-                  horizon_s: float = 30.0, stop_at_hold: bool = True) -> np.ndarray:
+                  horizon_s: float = 30.0, stop_at_hold: bool = True,
+                  origin_enu_m: np.ndarray | None = None) -> np.ndarray:
     """Positions (N, 3) every ``dt_s`` of a vehicle at (pos, vel) commanded to fly ``waypoints`` in order,
     from now until it comes to rest on the last (or on the first held one, with ``stop_at_hold``), or
-    for ``horizon_s``. ``holds[k]``: the vehicle stops on waypoint k before going on."""
+    for ``horizon_s``. ``holds[k]``: the vehicle stops on waypoint k before going on. ``origin``: where
+    the first leg starts (default: where the vehicle is when the command acts)."""
     p = [float(x) for x in pos_enu_m]
     v = [float(x) for x in vel_enu_m_s]
     wps = np.asarray(waypoints_enu_m, dtype=float).reshape(-1, 3)
@@ -60,7 +65,7 @@ def predict_track(pos_enu_m: np.ndarray, vel_enu_m_s: np.ndarray, waypoints_enu_
         out.append(tuple(p))
         t += dt_s
     k = 0
-    origin = list(p)
+    origin = list(p) if origin_enu_m is None else [float(x) for x in origin_enu_m]
     while k < len(wps) and t < horizon_s:
         w = wps[k]
         last = k == len(wps) - 1
@@ -79,9 +84,18 @@ def predict_track(pos_enu_m: np.ndarray, vel_enu_m_s: np.ndarray, waypoints_enu_
         if norm > dyn.speed_m_s:
             want = [x / norm * dyn.speed_m_s for x in want]
         dv = [want[i] - v[i] for i in range(3)]
-        dvn = math.sqrt(sum(x * x for x in dv))
-        if dvn > lim:
-            dv = [x / dvn * lim for x in dv]
+        if length > 1e-6:
+            par = sum(dv[i] * u[i] for i in range(3))
+            perp = [dv[i] - par * u[i] for i in range(3)]
+            pn = math.sqrt(sum(x * x for x in perp))
+            if pn > CROSS_TRACK_SHARE * lim:
+                perp, pn = [x / pn * CROSS_TRACK_SHARE * lim for x in perp], CROSS_TRACK_SHARE * lim
+            par = math.copysign(min(abs(par), math.sqrt(max(lim * lim - pn * pn, 0.0))), par)
+            dv = [perp[i] + par * u[i] for i in range(3)]
+        else:
+            dvn = math.sqrt(sum(x * x for x in dv))
+            if dvn > lim:
+                dv = [x / dvn * lim for x in dv]
         v = [v[i] + dv[i] for i in range(3)]
         p = [p[i] + v[i] * dt_s for i in range(3)]
         out.append(tuple(p))

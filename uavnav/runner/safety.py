@@ -67,11 +67,13 @@ class SafetyMonitor:
         return Verdict(bool(c[i] >= need), float(c[i]), pts[i].copy(), pts)
 
     def judge(self, pos_enu_m: np.ndarray, vel_enu_m_s: np.ndarray, waypoints_enu_m: np.ndarray,
-              lag_s: float, *, holds: np.ndarray | None = None, horizon_s: float = 30.0) -> Verdict:
-        """The track of flying ``waypoints`` from (pos, vel) after ``lag_s``, judged."""
+              lag_s: float, *, holds: np.ndarray | None = None, horizon_s: float = 30.0,
+              origin_enu_m: np.ndarray | None = None) -> Verdict:
+        """The track of flying ``waypoints`` from (pos, vel) after ``lag_s`` (the first leg from
+        ``origin``, if given), judged."""
         track = predict_track(pos_enu_m, vel_enu_m_s, waypoints_enu_m, self.dynamics(lag_s),
                               holds=None if holds is None else [bool(h) for h in holds],
-                              horizon_s=horizon_s)
+                              horizon_s=horizon_s, origin_enu_m=origin_enu_m)
         return self.judge_track(track)
 
     def safe_stop(self, pos_enu_m: np.ndarray, vel_enu_m_s: np.ndarray,
