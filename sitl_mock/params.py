@@ -40,9 +40,13 @@ def _ardupilot_table(sysid: int) -> list[Param]:
         Param("WPNAV_ACCEL", 250.0, REAL32, 50, 500),  # cm/s/s
         Param("WPNAV_RADIUS", 200.0, REAL32, 5, 1000),  # cm
         Param("RTL_ALT", 1500.0, REAL32, 200, 300000),  # cm
+        Param("RTL_CONE_SLOPE", 3.0, REAL32, 0.0, 10.0),  # the mock returns at RTL_ALT (no cone)
         Param("LAND_SPEED", 50.0, REAL32, 30, 200),  # cm/s final descent
         Param("PILOT_TKOFF_ALT", 0.0, REAL32, 0, 1000),  # cm
-        Param("FENCE_ENABLE", 0, INT8, 0, 1),
+        Param("FENCE_ENABLE", 0, INT8, 0, 1),  # the fence is stored, not enforced (docs/sitl_mock.md)
+        Param("FENCE_TYPE", 7, INT8, 0, 15),  # bitmask: 1 altitude max, 2 circle, 4 polygons, 8 alt min
+        Param("FENCE_ACTION", 1, INT8, 0, 6),  # 1 RTL or land, 4 brake or land
+        Param("FENCE_ALT_MAX", 100.0, REAL32, 10.0, 1000.0),  # m
         Param("ARMING_CHECK", 1, INT32, 0, 0x7FFFFFFF),
         Param("MIS_TOTAL", 0, INT16, 0, 32766),
     ]
@@ -62,8 +66,11 @@ def _px4_table(sysid: int) -> list[Param]:
         Param("NAV_ACC_RAD", 2.0, REAL32, 0.05, 200.0),  # m
         Param("MIS_TAKEOFF_ALT", 2.5, REAL32, 0.0, 100.0),  # m
         Param("RTL_RETURN_ALT", 30.0, REAL32, 0.0, 150.0),  # m
+        Param("RTL_CONE_ANG", 45.0, REAL32, 0.0, 90.0),  # deg; the mock returns at RTL_RETURN_ALT
         Param("COM_RC_IN_MODE", 1, INT32, 0, 4),
         Param("NAV_DLL_ACT", 0, INT32, 0, 6),
+        Param("GF_ACTION", 2, INT32, 0, 5),  # 2 hold; the fence is stored, not enforced
+        Param("GF_MAX_VER_DIST", 0.0, REAL32, 0.0, 10000.0),  # m above home; 0: none
     ]
 
 

@@ -324,17 +324,17 @@ class Flight:
         time_to_go = float(np.linalg.norm(np.diff(path_enu_m, axis=0), axis=1).sum()) / self.ctx.uav.speed_m_s
         return time_to_go >= opt.upload_min_time_to_go_s and est_upload_s <= opt.upload_fraction * time_to_go
 
-    def fly_mission(self, path_enu_m: np.ndarray) -> FlightMode:
+    def fly_mission(self, path_enu_m: np.ndarray, *, end: MissionEnd = MissionEnd.LOITER) -> FlightMode:
         """Upload and start a mission along the path (climbs split, holds at tight corners)."""
         with self.command_lock:
-            return self._fly_mission(path_enu_m)
+            return self._fly_mission(path_enu_m, end)
 
-    def _fly_mission(self, path_enu_m: np.ndarray) -> FlightMode:
+    def _fly_mission(self, path_enu_m: np.ndarray, end: MissionEnd) -> FlightMode:
         ctx, s = self.ctx, self.s
         assert s.origin is not None
         flown = densify_climbs(path_enu_m, ctx.opt.carrot_v_m)
         holds = self.corner_holds(flown)
-        self._upload(flown, holds)
+        self._upload(flown, holds, end)
         s.flight.mission_end_enu_m = np.asarray(path_enu_m[-1], dtype=float)
         s.flight.mission_refused = False
         if not ctx.opt.monitor:
@@ -352,7 +352,7 @@ class Flight:
             if not verdict.ok:
                 continue
             if variant is not holds:
-                self._upload(flown, variant)
+                self._upload(flown, variant, end)
             if from_rest:
                 s.stats.monitor_waits += 1
                 self._monitor_event(f"mission held back until the vehicle is at rest (from here it is "
@@ -370,7 +370,7 @@ class Flight:
         s.flight.mission_refused = True
         return FlightMode.AUTO
 
-    def _upload(self, flown: np.ndarray, holds: np.ndarray) -> None:
+    def _upload(self, flown: np.ndarray, holds: np.ndarray, end: MissionEnd) -> None:
         ctx, s = self.ctx, self.s
         assert s.origin is not None
         # The mission's takeoff item (the vehicle is already flying) is at the altitude the vehicle comes
@@ -387,7 +387,7 @@ class Flight:
         mission = mission_from_path(flown, s.origin, flavour=ctx.opt.flavour, home=s.home,
                                     takeoff_alt_m=takeoff_alt_m,
                                     speed_m_s=ctx.uav.speed_m_s, acceptance_radius_m=ctx.opt.mission_accept_m,
-                                    hold_time_s=holds, end=MissionEnd.LOITER)
+                                    hold_time_s=holds, end=end)
         st = ctx.vehicle.upload_mission(mission)
         if ctx.vehicle.lockstep:        # the vehicle flies on (brakes, holds) while the items go out
             dt = ctx.opt.latency.upload_s(st.items)

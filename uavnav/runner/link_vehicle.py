@@ -260,6 +260,39 @@ class LinkVehicle:
             raise MissionError("the vehicle does not hold the mission that was sent (read-back differs)")
         return UploadStats(sum(rep.counts.values()), time.monotonic() - t0)
 
+    def install_fence(self, fence: Mission, params: Sequence[tuple[str, float, bool]]) -> list[str]:
+        from uavnav.mission.items import MISSION_TYPE_FENCE
+
+        self._check_alive()
+        rep = self.v.upload_mission(fence, verify=True, mission_types=[MISSION_TYPE_FENCE])
+        if not rep.verified:
+            raise MissionError("the vehicle does not hold the fence that was sent (read-back differs)")
+        return self.set_params(params)
+
+    def param(self, name: str) -> float | None:
+        from uavnav.link.params import get_param
+
+        self._check_alive()
+        try:
+            return get_param(self.v, name)
+        except LinkTimeout:
+            return None
+
+    def set_params(self, params: Sequence[tuple[str, float, bool]]) -> list[str]:
+        from uavnav.link.params import set_param
+
+        self._check_alive()
+        refused = []
+        for name, value, integer in params:
+            try:
+                got = set_param(self.v, name, value, integer=integer)
+            except LinkTimeout:
+                refused.append(f"{name} (no answer)")
+                continue
+            if abs(got - value) > 1e-3 * max(1.0, abs(value)):
+                refused.append(f"{name} (holds {got:g}, not {value:g})")
+        return refused
+
     def start_mission(self) -> None:
         """Start the mission just uploaded; a start refused for now (PX4 before its navigator has checked
         the new mission) is asked again for up to ``start_retry_wall_s``."""

@@ -132,6 +132,7 @@ class RunOptions:
                                             # (flight.Flight.goto; 0.2-0.7 s on the real firmwares at
                                             # speed-up 10); in lockstep none passes
     rest_speed_m_s: float = 0.3             # slower than this it stops where it is
+    fence: bool = True                      # a geofence on the autopilot too (runner.fence)
     monitor: bool = True                    # judge every command by its predicted track (runner.safety)
     monitor_buffer_m: float = 0.25          # ... which keeps the safety margin plus this (what the
                                             # track model does not know)

@@ -75,14 +75,16 @@ def search_layers_m(takeoff_alt_m: float, sensor_radius_m: float, heights_m: tup
 
 
 def lawnmower(grid: GridSpec, alt_m: float, sensor_radius_m: float, *, overlap: float = 0.8,
-              inset_m: float | None = None) -> np.ndarray:
-    """Lane end points (N, 3) ENU metres at ``alt_m``, in flying order. Below 0.9 R the lanes are
-    spaced for the ground (√(R² − h²) to the side); higher, for the heights h ± R/2 (√(R² − R²/4))."""
+              inset_m: float | None = None, ground: bool = True) -> np.ndarray:
+    """Lane end points (N, 3) ENU metres at ``alt_m``, in flying order. The ground layer's lanes are
+    spaced for the ground (√(R² − h²) to the side; a sensor that cannot reach it is refused); a layer
+    above (``ground=False``) below 0.9 R the same, higher for the heights h ± R/2 (√(R² − R²/4))."""
     ext = grid.extent_m
     half = grid.cell_size_m / 2.0
     x_lo, y_lo = -half, -half
     x_hi, y_hi = ext[0] - half, ext[1] - half
-    r = swath_half_width_m(sensor_radius_m, alt_m if alt_m < 0.9 * sensor_radius_m else sensor_radius_m / 2)
+    r = swath_half_width_m(sensor_radius_m, alt_m if ground or alt_m < 0.9 * sensor_radius_m
+                           else sensor_radius_m / 2)
     spacing = 2.0 * r * overlap
     # lane ends in from the edges by at most what keeps the corners in range: √(a² + (spacing/2)²) ≤ r
     corner = math.sqrt(max(r**2 - (spacing / 2.0) ** 2, 0.0))

@@ -25,7 +25,8 @@ class SearchPhase:
                                         target_heights_m(ctx.scenario.targets, grid), top_m)
 
     def lawnmower(self) -> np.ndarray:
-        return lawnmower(self.ctx.grid, self.sweep_alt_m(), self.ctx.sensor.radius_m)
+        alt = self.sweep_alt_m()
+        return lawnmower(self.ctx.grid, alt, self.ctx.sensor.radius_m, ground=alt == self.layers_m[0])
 
     def sweep_alt_m(self) -> float:
         """The altitude of the sweep being flown: the search layers in turn, up and back down

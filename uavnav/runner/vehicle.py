@@ -82,6 +82,19 @@ class VehicleIO(Protocol):
         """Fly the uploaded mission from its first item (AUTO)."""
         ...
 
+    def install_fence(self, fence: Mission, params: Sequence[tuple[str, float, bool]]) -> list[str]:
+        """Upload and verify ``fence``'s fence items, then set ``params`` (name, value, integer) in
+        order; -> the parameters the vehicle did not take (the fence is then not enforced)."""
+        ...
+
+    def param(self, name: str) -> float | None:
+        """A parameter's value, or None when the vehicle does not answer for it."""
+        ...
+
+    def set_params(self, params: Sequence[tuple[str, float, bool]]) -> list[str]:
+        """Set (name, value, integer) in order; -> those the vehicle did not take, with why."""
+        ...
+
     def goto(self, lat_deg: float, lon_deg: float, rel_alt_m: float) -> None:
         """GUIDED reposition to a point ``rel_alt_m`` above home (fast retargeting, no upload)."""
         ...

@@ -35,6 +35,8 @@ class FakeVehicle:
         self.die_at_s = die_at_s
         self.uploads: list[list] = []
         self.gotos = 0
+        self.params: dict[str, float] = {"RTL_ALT": 1500.0}
+        self.fence: list = []
         self._pending: list[Telemetry] = [self._report()]
 
     @property
@@ -77,6 +79,18 @@ class FakeVehicle:
         self.uploads.append(items)
         self.current = -1
         return UploadStats(len(items), 0.001)
+
+    def install_fence(self, fence, params) -> list[str]:
+        self._alive()
+        self.fence = list(fence.fence_items)
+        return self.set_params(params)
+
+    def param(self, name: str) -> float | None:
+        return self.params.get(name)
+
+    def set_params(self, params) -> list[str]:
+        self.params.update({name: value for name, value, _ in params})
+        return []
 
     def start_mission(self) -> None:
         self._alive()

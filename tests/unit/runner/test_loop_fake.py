@@ -175,15 +175,32 @@ def test_missions_stop_at_corners_that_a_cut_would_take_into_the_margin() -> Non
         mission_from_path(path, GeoOrigin(47.0, 8.0, 400.0), hold_time_s=[1.0, 0.0])
 
 
-def test_repeat_sweeps_alternate_with_a_higher_one_that_sees_targets_that_climbed() -> None:
-    run = _runner_at([6.0, 11.0, 12.0], [0.0, 0.0, 0.0])     # take-off 12 m, sensor radius 40 m
-    assert run.search.sweep_alt_m() == 12.0
+def test_the_sweeps_go_up_through_the_layers_where_targets_can_be_and_back_down() -> None:
+    # take-off 12 m, sensor radius 40 m (reaches 20 m up and down at 35 m to the side); a walker that
+    # roams the grid's whole height (0-45 m): the layers 12 and 32 m
+    sc = small_scenario([{"id": "w", "kind": "moving", "cell": [20, 20, 3], "motion": "random_walk",
+                          "speed_m_s": 1.0}])
+    run = SearchAndCapture(sc, _vehicle(sc), RunOptions())
+    assert run.search.layers_m == [12.0, 32.0]
+    alts = []
+    for k in range(4):
+        run.state.search.sweeps = k
+        alts.append(run.search.sweep_alt_m())
+    assert alts == [12.0, 32.0, 12.0, 32.0]
     run.state.search.sweeps = 1
-    assert run.search.sweep_alt_m() == 32.0                          # h + R/2, below 0.9 R = 36 m
     high = run.search.lawnmower()
     assert np.all(high[:, 2] == 32.0) and len(high) > 2
-    run.state.search.sweeps = 2
-    assert run.search.sweep_alt_m() == 12.0
+    # static targets on the ground only: one layer, every sweep at the take-off altitude
+    assert _runner_at([6.0, 11.0, 12.0], [0.0, 0.0, 0.0]).search.layers_m == [12.0]
+
+
+def test_a_target_roaming_a_tall_grid_is_searched_for_in_layers_a_sensor_radius_apart() -> None:
+    from uavnav.runner.search import search_layers_m
+
+    # map5's sensor (24 m) and height (0-126 m): layers 24 m apart from the take-off altitude, up and down
+    layers = search_layers_m(12.0, 24.0, (0.0, 126.0), 124.0)
+    assert layers == [12.0, 36.0, 60.0, 84.0, 108.0]
+    assert all(b - a == 24.0 for a, b in zip(layers, layers[1:]))
 
 
 def test_a_target_beside_an_obstacle_is_approached_along_a_planned_path_not_directly() -> None:
