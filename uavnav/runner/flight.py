@@ -466,8 +466,7 @@ class Flight:
         reach = self.ctx.monitor.reach_m(opt.tracking_allowance_m + opt.corner_radius_m)
         if not bool((segments_distance_m(ahead, centres) <= reach).any()):
             return False
-        horizon_s = opt.block_horizon_m / self.ctx.uav.speed_m_s + 5.0
-        verdict = self._start_verdict(ahead_only=True, horizon_s=horizon_s)
+        verdict = self._start_verdict(ahead_only=True)
         if verdict.ok:
             return False
         self.s.stats.monitor_replans += 1

@@ -86,30 +86,6 @@ class Margins:
             return False
         return self.near_new_cells(path_ahead(path_enu_m, pos_enu_m), new_cells)
 
-    def split_by_reach(self, path_enu_m: np.ndarray, pos_enu_m: np.ndarray, cells: np.ndarray,
-                       horizon_m: float, reach_m: float) -> tuple[np.ndarray, np.ndarray]:
-        """Known-occupied ``cells`` within ``reach_m`` of the path still ahead of ``pos``: (those within
-        ``horizon_m`` of
-        flight along it, those farther on). Cells no longer occupied, or near no part of it, are in
-        neither: a moving obstacle seen crossing the path far ahead is gone by the time the vehicle
-        gets there, and a block far ahead is replanned round when it comes within the horizon."""
-        empty = np.zeros((0, 3), dtype=np.intp)
-        if len(cells) == 0:
-            return empty, empty
-        occ = self.known.occupancy
-        cells = cells[occ[cells[:, 0], cells[:, 1], cells[:, 2]]]
-        if len(cells) == 0:
-            return empty, empty
-        ahead = path_ahead(path_enu_m, pos_enu_m)
-        seg = np.linalg.norm(np.diff(ahead, axis=0), axis=1)
-        cum = np.concatenate([[0.0], np.cumsum(seg)])
-        k = int(np.searchsorted(cum, horizon_m, side="right"))
-        near_part = ahead[:max(k + 1, 2)]
-        centres = self.grid.cell_to_enu(cells)
-        near = segments_distance_m(near_part, centres) <= reach_m
-        on_path = segments_distance_m(ahead, centres) <= reach_m
-        return cells[near], cells[on_path & ~near]
-
     def aim_point(self, goal_enu_m: np.ndarray, max_shift_m: float) -> np.ndarray | None:
         """Where to fly to catch a target at ``goal``: the goal itself when it lies outside the band, else
         the nearest point at the band's edge within ``max_shift_m`` (a target next to a wall is caught

@@ -140,8 +140,6 @@ class RunOptions:
     handover_slack_m: float = 2.0           # added to the flight expected during a plan (hand-over)
     guided_straight_deg: float = 5.0        # flying GUIDED within this of its target, it stops there
     lead_in_straight_deg: float = 10.0      # a stop vertex with the next point this straight on is dropped
-    block_horizon_m: float = 48.0           # a sweep is replanned round a block within this of flight
-                                            # ahead (6 s at 8 m/s); a farther one when it comes this near
     hold_range_m: float = 20.0              # a block nearer than this, plus the flight during a plan,
                                             # stops the vehicle before replanning; a farther one is
                                             # replanned round while it flies on along the old path

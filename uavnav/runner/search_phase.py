@@ -18,7 +18,6 @@ from uavnav.runner.state import RunState
 class SearchPhase:
     def __init__(self, ctx: RunContext, state: RunState, flight: Flight) -> None:
         self.ctx, self.s, self.flight = ctx, state, flight
-        self.deferred = np.zeros((0, 3), dtype=np.intp)     # cells near the sweep beyond the horizon
         grid = ctx.grid
         top_m = (grid.size_cells[2] - 1) * grid.cell_size_m - ctx.margins.clear_m
         self.layers_m = search_layers_m(ctx.uav.takeoff_alt_m, ctx.sensor.radius_m,
@@ -70,30 +69,12 @@ class SearchPhase:
             sw.next += 1
             return
         sw.path = path.path_enu_m
-        self.deferred = self.deferred[:0]
         self.flight.fly_mission(path.path_enu_m)
         if s.flight.mission_refused:
             self._hold_and_retry()
             return
         sw.active = True
         s.event("search", f"sweeping {len(rest)} lane points ({path.length_m:.0f} m)")
-
-    def _near_blocks(self, new_occupied: np.ndarray | None) -> np.ndarray:
-        """The new and the deferred cells that have come within the block horizon of the sweep ahead
-        (runner.margins.Margins.split_by_reach); the rest near the path stay deferred."""
-        sw = self.s.search
-        cells = self.deferred if new_occupied is None or len(new_occupied) == 0 else \
-            np.vstack([self.deferred, np.asarray(new_occupied, dtype=np.intp)])
-        if sw.path is None or len(cells) == 0:
-            self.deferred = cells[:0]
-            return cells[:0]
-        opt = self.ctx.opt
-        # as far as either check looks: a block's (the margin) and the monitor's (corners swung)
-        reach = max(self.ctx.margins.new_cell_reach_m(),
-                    self.ctx.monitor.reach_m(opt.tracking_allowance_m + opt.corner_radius_m))
-        near, self.deferred = self.ctx.margins.split_by_reach(sw.path, self.s.pos, cells,
-                                                              opt.block_horizon_m, reach)
-        return near
 
     def _hold_and_retry(self) -> None:
         """The safety monitor refused the sweep (runner.safety): hold where it stops, try again later."""
@@ -119,10 +100,8 @@ class SearchPhase:
         if s.flight.mission_refused:
             self._hold_and_retry()
             return
-        near = self._near_blocks(new_occupied)
-        if sw.path is not None and len(near) and (ctx.margins.blocks_ahead(sw.path, s.pos, near) or
-                                                  self.flight.flying_mission_unsafe(near)):
-            new_occupied = near
+        if sw.path is not None and (ctx.margins.blocks_ahead(sw.path, s.pos, new_occupied) or
+                                    self.flight.flying_mission_unsafe(new_occupied)):
             s.stats.replan("search path blocked")
             start = self.flight.start_point(sw.path, new_occupied)   # brakes first if it must
             occ = ctx.margins.planning_occ(self.ceiling_m())
@@ -131,7 +110,6 @@ class SearchPhase:
             self.flight.count_plan(path)
             if path.reached:
                 sw.path = path.path_enu_m
-                self.deferred = self.deferred[:0]
                 self.flight.fly_mission(path.path_enu_m)
             else:
                 self.start()
