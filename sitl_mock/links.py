@@ -151,8 +151,6 @@ class Link:
         self.last_rx_wall = 0.0
         self.last_datagram_wall = self.created_wall = time.monotonic()
         self.closed = False
-        # per-link telemetry schedule: msg name -> [interval_sim_s, next_due_sim_s, last_wall_s]
-        self.streams: dict[str, list[float]] = {}
         self.signing = signing
         self.signing_counts = {"good": 0, "bad": 0, "unsigned_accepted": 0, "rejected": 0}
         # received frames are decoded without a key and checked by ``signing`` (not by pymavlink, which

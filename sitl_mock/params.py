@@ -10,12 +10,16 @@ INT32 parameters bytewise (the int's four bytes reinterpreted as a float), as it
 
 from __future__ import annotations
 
+import logging
 import math
 import struct
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+log = logging.getLogger("sitl_mock")
 REAL32 = mavlink.MAV_PARAM_TYPE_REAL32
 INT32 = mavlink.MAV_PARAM_TYPE_INT32
 INT16 = mavlink.MAV_PARAM_TYPE_INT16
@@ -117,3 +121,53 @@ class ParamTable:
 
     def set_internal(self, name: str, value: float) -> None:
         self._by_name[name].value = value
+
+
+def param_name(raw: Any) -> str:
+    """PARAM_*'s param_id as a str (NUL-padded bytes or str on the wire)."""
+    if isinstance(raw, bytes):
+        raw = raw.decode("ascii", "replace")
+    return str(raw).split("\x00", 1)[0].strip()
+
+
+class ParamService:
+    """The parameter protocol over one vehicle's table: PARAM_REQUEST_LIST / _READ / PARAM_SET."""
+
+    def __init__(
+        self,
+        params: ParamTable,
+        send: Callable[[Any, Any], None],
+        broadcast: Callable[[Any], None],
+    ) -> None:
+        self.params, self._send, self._broadcast = params, send, broadcast
+
+    def _value_msg(self, p: Param, index: int) -> Any:
+        return mavlink.MAVLink_param_value_message(
+            p.name.encode(), self.params.encode(p), p.ptype, len(self.params), index
+        )
+
+    def _send_value(self, link: Any, index: int) -> None:
+        p = self.params.by_index(index)
+        if p is not None:
+            self._send(link, self._value_msg(p, index))
+
+    def request_list(self, link: Any, m: Any, now: float) -> None:
+        for i in range(len(self.params)):
+            self._send_value(link, i)
+
+    def request_read(self, link: Any, m: Any, now: float) -> None:
+        if m.param_index >= 0:
+            self._send_value(link, m.param_index)
+            return
+        name = param_name(m.param_id)
+        if self.params.by_name(name) is not None:
+            self._send_value(link, self.params.index_of(name))
+
+    def set(self, link: Any, m: Any, now: float) -> None:
+        name = param_name(m.param_id)
+        p = self.params.set(name, m.param_value)
+        if p is None:
+            log.info("PARAM_SET of unknown %r ignored", name)
+            return
+        # every GCS hears the new value (so a second GCS stays in sync), as both firmwares do
+        self._broadcast(self._value_msg(p, self.params.index_of(name)))

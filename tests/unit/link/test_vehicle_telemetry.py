@@ -47,8 +47,8 @@ def test_connect_asks_for_every_stream_and_wait_ready_works() -> None:
         v.telemetry.wait_for(lambda t: t.landed_state == R.MAV_LANDED_STATE_ON_GROUND, 2, "landed state")
         assert v.home().alt_m == pytest.approx(server.cfg.home[2])
         link = server.links[0]
-        assert link.streams["GLOBAL_POSITION_INT"][0] == pytest.approx(0.1)  # 10 Hz asked
-        assert link.streams["ATTITUDE"][0] == 0.0  # not asked for, not sent
+        assert server.stream_table(link)["GLOBAL_POSITION_INT"][0] == pytest.approx(0.1)  # 10 Hz asked
+        assert server.stream_table(link)["ATTITUDE"][0] == 0.0  # not asked for, not sent
 
 
 def test_without_requests_an_ardupilot_never_gets_ready() -> None:
@@ -70,15 +70,16 @@ def test_an_interval_set_later_is_kept_over_the_default() -> None:
         while v.requests.rounds < 2 and time.monotonic() < deadline:
             time.sleep(0.05)
         time.sleep(0.3)  # the round's commands
-        assert server.links[0].streams["GLOBAL_POSITION_INT"][0] == pytest.approx(0.05)
+        assert server.stream_table(server.links[0])["GLOBAL_POSITION_INT"][0] == pytest.approx(0.05)
 
 
 def test_data_stream_and_get_home_fallbacks() -> None:
     """A vehicle that answers UNSUPPORTED to SET_MESSAGE_INTERVAL and REQUEST_MESSAGE."""
     port = _free_udp_port()
     with _mock(port, gps_fix_delay_s=10.0) as server:  # home a second (wall) after connect
-        server._cmd_message_interval = lambda *a: R.MAV_RESULT_UNSUPPORTED  # type: ignore[method-assign]
-        server._cmd_request_message = lambda *a: R.MAV_RESULT_UNSUPPORTED  # type: ignore[method-assign]
+        handlers = server.autopilots[0].commands.handlers
+        handlers[R.MAV_CMD_SET_MESSAGE_INTERVAL] = lambda *a: R.MAV_RESULT_UNSUPPORTED
+        handlers[R.MAV_CMD_REQUEST_MESSAGE] = lambda *a: R.MAV_RESULT_UNSUPPORTED
         with Vehicle.connect(f"udpout:127.0.0.1:{port}", timeout_s=5, request_capabilities=False) as v:
             v.wait_ready(10)
             assert v.requests is not None and v.requests.method == "data_stream"
@@ -106,7 +107,7 @@ def test_asks_again_after_the_vehicle_restarts() -> None:
             v.telemetry.wait_for(lambda t: t.link_drops >= 1 and t.reboots >= 1, 5, "the restart")
             assert v.requests.rounds > rounds
             v.wait_ready(10)
-            assert again.links[0].streams["GLOBAL_POSITION_INT"][0] == pytest.approx(0.1)
+            assert again.stream_table(again.links[0])["GLOBAL_POSITION_INT"][0] == pytest.approx(0.1)
             assert v.position(timeout_s=2).time_boot_ms < 20_000
     finally:
         v.close()
