@@ -14,7 +14,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from .dialect import MissionCount
 from .items import PLAN_TYPES, TYPE_MISSION
 from .mission_upload import owner_of
-from .storage_px4 import PLAIN_FRAME
+from .storage_px4 import INT_FRAME, PLAIN_FRAME
 
 if TYPE_CHECKING:
     from .mission_server import MissionServer
@@ -120,12 +120,14 @@ class Downloads:
         current = 1 if (mtype == TYPE_MISSION and msg.seq == self.ms.current_seq()) else 0
         frame = it.frame
         self.stats["items_served"] += 1
+        if self.flavor.is_px4:  # format_mavlink_mission_item: the frame's form follows the request's
+            frame = (INT_FRAME if is_int else PLAIN_FRAME).get(frame, frame)
         if is_int:
             out = mavlink.MAVLink_mission_item_int_message(
                 sysid,
                 compid,
                 msg.seq,
-                it.frame,
+                frame,
                 it.command,
                 current,
                 it.autocontinue,
@@ -140,8 +142,6 @@ class Downloads:
             )
         else:
             x, y = (it.x / 1e7, it.y / 1e7) if it.is_global else (float(it.x), float(it.y))
-            if self.flavor.is_px4:  # format_mavlink_mission_item: plain frames outside int mode
-                frame = PLAIN_FRAME.get(frame, frame)
             out = mavlink.MAVLink_mission_item_message(
                 sysid,
                 compid,

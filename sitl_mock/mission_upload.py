@@ -14,9 +14,9 @@ from typing import TYPE_CHECKING, Any
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from .flavors import Flavor
-from .items import GLOBAL_FRAMES, PLAN_TYPES, TYPE_MISSION, WireItem, c_cast
-from .storage_ardupilot import ardupilot_float_result
-from .storage_px4 import px4_item_crc
+from .items import PLAN_TYPES, TYPE_MISSION, WireItem
+from .storage_ardupilot import ardupilot_float_result, ardupilot_float_xy
+from .storage_px4 import px4_float_xy, px4_item_crc
 
 if TYPE_CHECKING:
     from .mission_server import MissionServer
@@ -57,7 +57,9 @@ class Uploads:
         self.flavor = ms.flavor
         self.stats = ms.stats
         self.transfers: dict[int, Transfer] = {}
-        self._px4_int_mode = True
+        # PX4 asks for a fresh link's first upload with the legacy MISSION_REQUEST and uses the INT
+        # messages once the GCS has (MavlinkMissionManager::_int_mode; measured on the real PX4 SITL)
+        self._px4_int_mode = False
         self._px4_last_done: tuple[tuple[int, int, int], int, int] | None = None
 
     def note_int_mode(self, link: Any, is_int: bool) -> None:
@@ -211,7 +213,7 @@ class Uploads:
             item = to_wire(msg, is_int, mtype, self.flavor)
             # ArduPilot validates seq 0 like any item (replace_item -> mavlink_int_to_mission_cmd) before
             # it stores it; reading it back always answers the vehicle's own home (stored_item)
-            result, stored = self.ms.store(item, t.count, t.use_int)
+            result, stored = self.ms.store(item, t.count, is_int)
         if result != mavlink.MAV_MISSION_ACCEPTED:
             self.transfers.pop(self._slot(mtype), None)
             self.stats["uploads_failed"] += 1
@@ -222,6 +224,7 @@ class Uploads:
         t.items[item.seq] = stored
         if self.flavor.is_px4:
             t.crc = px4_item_crc(msg, is_int, t.crc)
+            t.use_int = is_int  # PX4's next request is of the kind the GCS just used
         t.last_rx_wall = now
         t.expected += 1
         if t.expected > t.last:
@@ -252,6 +255,7 @@ class Uploads:
         if t is not None and t.owner == owner_of(link, msg) and t.mission_type == mtype:
             if msg.type == mavlink.MAV_MISSION_UNSUPPORTED and self.flavor.is_px4:
                 t.use_int = not t.use_int  # PX4: the GCS can't do this request type; switch
+                self._px4_int_mode = t.use_int
                 self.request(t, now)
                 return True
             if msg.type != mavlink.MAV_MISSION_ACCEPTED:
@@ -298,24 +302,15 @@ class Uploads:
 
 def to_wire(msg: Any, is_int: bool, mtype: int, flavor: Flavor) -> WireItem:
     """A received MISSION_ITEM(_INT) as the item the firmware's conversion makes of it."""
-    frame = int(msg.frame)
-    x, y = msg.x, msg.y
-    if frame in GLOBAL_FRAMES:
-        if is_int:
-            xi, yi = int(x), int(y)
-        else:  # degrees -> degE7; beyond int32 (x = 1e30) as INT32_MAX like NaN, never a bigger int
-            xi = round(x * 1e7) if abs(x) < 214.7 else 2**31 - 1
-            yi = round(y * 1e7) if abs(y) < 214.7 else 2**31 - 1
-    elif is_int:
-        xi, yi = int(x), int(y)
+    if is_int:
+        xi, yi = int(msg.x), int(msg.y)
     elif flavor.is_px4:
-        xi = int(x) if abs(x) < 2**31 else 0
-        yi = int(y) if abs(y) < 2**31 else 0
-    else:  # ArduPilot: C's float -> int32 (INT32_MIN beyond, x86)
-        xi, yi = c_cast(x, 32, True), c_cast(y, 32, True)
+        xi, yi = px4_float_xy(msg)
+    else:
+        xi, yi = ardupilot_float_xy(msg)
     return WireItem(
         seq=int(msg.seq),
-        frame=frame,
+        frame=int(msg.frame),
         command=int(msg.command),
         current=int(msg.current),
         autocontinue=int(msg.autocontinue),

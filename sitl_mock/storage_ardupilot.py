@@ -324,6 +324,17 @@ def ardupilot_float_result(msg: Any) -> int:
     return C.MAV_MISSION_ACCEPTED
 
 
+def ardupilot_float_xy(msg: Any) -> tuple[int, int]:
+    """x / y of a legacy float MISSION_ITEM as convert_MISSION_ITEM_to_MISSION_ITEM_INT makes them:
+    ``packet.x * 1.0e7f``, a float32 product, cast to int32 (so 47.3977419 degrees, float32
+    47.39774322509766, becomes 473977440: the exact product 473977432.25 rounded to float32); the
+    commands that keep x / y as they are get the plain cast. Call after :func:`ardupilot_float_result`
+    accepted the message (latitude / longitude in range)."""
+    if int(msg.command) in _AP_XY_AS_IS:
+        return c_cast(msg.x, 32, True), c_cast(msg.y, 32, True)
+    return c_cast(f32(f32(msg.x) * 1e7), 32, True), c_cast(f32(f32(msg.y) * 1e7), 32, True)
+
+
 def ardupilot_stored(it: WireItem) -> WireItem:
     """What ArduCopter reads back of an item it accepts (ValueError naming the result otherwise)."""
     result, stored = ardupilot_store(it)

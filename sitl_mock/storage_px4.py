@@ -15,7 +15,7 @@ from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from .items import FENCE_COMMANDS, TYPE_FENCE, TYPE_MISSION, WireItem, c_cast, f32
+from .items import FENCE_COMMANDS, GLOBAL_FRAMES, TYPE_FENCE, TYPE_MISSION, WireItem, c_cast, f32
 
 C = mavlink
 
@@ -65,10 +65,12 @@ _PX4_GLOBAL_COMMANDS = frozenset(
         C.MAV_CMD_NAV_RALLY_POINT,
     }
 )
+# format_mavlink_mission_item picks the frame's form by the link's mode, not by how the item came
 PLAIN_FRAME = {
     C.MAV_FRAME_GLOBAL_INT: C.MAV_FRAME_GLOBAL,
     C.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT: C.MAV_FRAME_GLOBAL_RELATIVE_ALT,
 }
+INT_FRAME = {plain: int_frame for int_frame, plain in PLAIN_FRAME.items()}
 _PI_F = f32(math.pi)
 _TWO_PI_F = f32(2 * math.pi)
 
@@ -221,6 +223,18 @@ def px4_store(it: WireItem, int_mode: bool = True) -> tuple[int, WireItem | None
         y=round(lon * 1e7),
         z=params[6],
     )
+
+
+def px4_float_xy(msg: Any) -> tuple[int, int]:
+    """x / y of a legacy float MISSION_ITEM as PX4 keeps them, in degE7: a global frame's position is
+    stored as the double of the float (mission_item_s lat / lon) and read back rounded (47.3977419
+    degrees, float32 47.39774322509766, becomes 473977432); beyond int32 (x = 1e30) as INT32_MAX like
+    NaN, never a bigger int. Other frames keep the float's integer part."""
+    if int(msg.frame) in GLOBAL_FRAMES:
+        xi = round(msg.x * 1e7) if abs(msg.x) < 214.7 else 2**31 - 1
+        yi = round(msg.y * 1e7) if abs(msg.y) < 214.7 else 2**31 - 1
+        return xi, yi
+    return (int(msg.x) if abs(msg.x) < 2**31 else 0), (int(msg.y) if abs(msg.y) < 2**31 else 0)
 
 
 def px4_stored(it: WireItem) -> WireItem:

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import json
 import math
-import time
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -30,83 +29,16 @@ from uavnav.mission.items import (
     MISSION_TYPE_RALLY,
     MissionItem,
     canonical_frame,
-    from_message,
 )
 from uavnav.mission.mission import home_item
 from uavnav.mission.storage import refusal, stored_item
+
+from .sessions import raw_upload, read_back
 
 pytestmark = pytest.mark.integration
 
 M = mavutil.mavlink
 CAPACITY = {Flavour.ARDUPILOT: 650, Flavour.PX4: 10000}  # the real firmwares' mission capacity
-
-
-# ------------------------------------------------------------------------------ independent read-back
-def _read_back(url: str, sysid: int, mission_type: int, timeout_s: float = 20.0) -> list[MissionItem]:
-    """Every item of one list, with plain pymavlink (MISSION_REQUEST_LIST / MISSION_REQUEST_INT)."""
-    conn = mavutil.mavlink_connection(url, source_system=246, source_component=190)
-    try:
-        deadline = time.monotonic() + timeout_s
-        while True:  # a udpout link is only known to the vehicle once we have sent something
-            conn.mav.heartbeat_send(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0)
-            if conn.recv_match(type="HEARTBEAT", blocking=True, timeout=1) is not None:
-                break
-            assert time.monotonic() < deadline, "no HEARTBEAT"
-        count = None
-        while count is None:
-            assert time.monotonic() < deadline, "no MISSION_COUNT"
-            conn.mav.mission_request_list_send(sysid, 1, mission_type)
-            msg = conn.recv_match(type="MISSION_COUNT", blocking=True, timeout=1)
-            if msg is not None and getattr(msg, "mission_type", 0) == mission_type:
-                count = msg.count
-        items: list[MissionItem] = []
-        while len(items) < count:
-            assert time.monotonic() < deadline, f"item {len(items)} of {count} never came"
-            conn.mav.mission_request_int_send(sysid, 1, len(items), mission_type)
-            msg = conn.recv_match(type="MISSION_ITEM_INT", blocking=True, timeout=0.5)
-            if msg is not None and msg.seq == len(items) and msg.mission_type == mission_type:
-                items.append(from_message(msg))
-        conn.mav.mission_ack_send(sysid, 1, M.MAV_MISSION_ACCEPTED, mission_type)
-        return items
-    finally:
-        conn.close()
-
-
-def _raw_upload(url: str, sysid: int, items: list[MissionItem], mission_type: int,
-                timeout_s: float = 60.0) -> int:
-    """Upload with plain pymavlink; the vehicle's final MISSION_ACK type. NO_SPACE before an
-    ArduPilot has its home is waited out."""
-    conn = mavutil.mavlink_connection(url, source_system=246, source_component=190)
-    try:
-        deadline = time.monotonic() + timeout_s
-        sent = False
-        answered: dict[int, float] = {}
-        while True:
-            assert time.monotonic() < deadline, "no MISSION_ACK"
-            conn.mav.heartbeat_send(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0)
-            conn.mav.mission_count_send(sysid, 1, len(items), mission_type)
-            while True:
-                msg = conn.recv_match(type=["MISSION_REQUEST", "MISSION_REQUEST_INT", "MISSION_ACK"],
-                                      blocking=True, timeout=1.0)
-                if msg is None or getattr(msg, "mission_type", 0) != mission_type:
-                    break
-                if msg.get_type() == "MISSION_ACK":
-                    if msg.type == M.MAV_MISSION_NO_SPACE and len(items) <= 10:
-                        time.sleep(1.0)  # no home yet
-                        break
-                    if sent or msg.type == M.MAV_MISSION_NO_SPACE:
-                        return int(msg.type)
-                    continue  # a late answer to the previous upload's duplicate item
-                if time.monotonic() - answered.get(msg.seq, -1.0) < 0.5:
-                    continue  # PX4 re-requests fast: a duplicate item would draw a second ACK (ERROR)
-                answered[msg.seq] = time.monotonic()
-                it = items[msg.seq]
-                sent = True
-                conn.mav.mission_item_int_send(sysid, 1, it.seq, it.frame, it.command, 0, it.autocontinue,
-                                               it.param1, it.param2, it.param3, it.param4, it.x, it.y, it.z,
-                                               mission_type)
-    finally:
-        conn.close()
 
 
 def _key(it: MissionItem) -> tuple[Any, ...]:
@@ -146,7 +78,7 @@ def _session(target: Any, flavour: Flavour, tmp_path: Path) -> None:
     r = _upload(target, wpl)
     assert r.returncode == 0, r.stdout + r.stderr
     sent = _vehicle_mission(wpl, flavour)
-    _expect_stored(sent.items, target.call(_read_back, target.url, sysid, MISSION_TYPE_MISSION), flavour)
+    _expect_stored(sent.items, target.call(read_back, target.url, sysid, MISSION_TYPE_MISSION), flavour)
 
     # .plan: mission, fence and rally
     plan = CORPUS / f"{flavour}_commands.plan"
@@ -158,7 +90,7 @@ def _session(target: Any, flavour: Flavour, tmp_path: Path) -> None:
     assert by_plan_id == (["mission", "fence", "rally"] if flavour is Flavour.PX4 else []), r.stdout
     sent = _vehicle_mission(plan, flavour)
     for mtype in (MISSION_TYPE_MISSION, MISSION_TYPE_FENCE, MISSION_TYPE_RALLY):
-        _expect_stored(sent.items_of(mtype), target.call(_read_back, target.url, sysid, mtype), flavour)
+        _expect_stored(sent.items_of(mtype), target.call(read_back, target.url, sysid, mtype), flavour)
 
     # one item over the capacity: refused, and the mission from the .plan stays
     home = HOMES[flavour]
@@ -173,7 +105,7 @@ def _session(target: Any, flavour: Flavour, tmp_path: Path) -> None:
     r = _upload(target, big, "--mission-type", "mission")
     assert r.returncode == 1, r.stdout + r.stderr
     assert "NO_SPACE" in r.stdout + r.stderr
-    _expect_stored(sent.items, target.call(_read_back, target.url, sysid, MISSION_TYPE_MISSION), flavour)
+    _expect_stored(sent.items, target.call(read_back, target.url, sysid, MISSION_TYPE_MISSION), flavour)
 
 
 def test_ardupilot_stores_the_corpus_as_the_table_says(ardupilot_vehicle: Any, tmp_path: Path) -> None:
@@ -221,7 +153,7 @@ def _refusals(target: Any, flavour: Flavour) -> None:
         items = [bad]
         if mtype == MISSION_TYPE_MISSION and flavour.reserves_home:
             items = [home_item(home), replace(bad, seq=1)]
-        got.append(target.call(_raw_upload, target.url, target.sysid, items, mtype))
+        got.append(target.call(raw_upload, target.url, target.sysid, items, mtype))
         want.append(ack)
     assert got == want
 

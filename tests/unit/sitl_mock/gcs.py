@@ -168,7 +168,8 @@ class Gcs:
             self.mav.mission_item_int_send(
                 1, 1, seq, frame, command, 0, 1, p1, p2, p3, p4, x, y, z, mission_type
             )
-        else:
+        else:  # the float message carries the plain frames (PX4 refuses an INT frame in it)
+            frame = {5: 0, 6: 3, 11: 10}.get(frame, frame)
             self.mav.mission_item_send(
                 1, 1, seq, frame, command, 0, 1, p1, p2, p3, p4, lat, lon, z, mission_type
             )

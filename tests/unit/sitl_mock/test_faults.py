@@ -129,12 +129,12 @@ def test_upload_survives_inbound_mission_loss(sitl_mock):
     ack = None
     for _attempt in range(10):  # MISSION_COUNT itself may be lost: send it until asked for items
         gcs.mav.mission_count_send(1, 1, len(items), 0)
-        req = gcs.recv(["MISSION_REQUEST_INT", "MISSION_ACK"], timeout=0.6)
+        req = gcs.recv(["MISSION_REQUEST", "MISSION_REQUEST_INT", "MISSION_ACK"], timeout=0.6)
         if req is not None:
             break
     while req is not None and req.get_type() != "MISSION_ACK":
         gcs.send_item(req.seq, items[req.seq])
-        req = gcs.recv(["MISSION_REQUEST_INT", "MISSION_ACK"], timeout=2.0)
+        req = gcs.recv(["MISSION_REQUEST", "MISSION_REQUEST_INT", "MISSION_ACK"], timeout=2.0)
     ack = req
     assert ack is not None and ack.type == mavlink.MAV_MISSION_ACCEPTED
     gcs.close()

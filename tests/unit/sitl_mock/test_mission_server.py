@@ -42,8 +42,12 @@ def test_upload_download_roundtrip_keeps_degE7(sitl_mock, flavor):
     items = _mission(ap)
     ack, requests = gcs.upload(items)
     assert ack is not None and ack.type == mavlink.MAV_MISSION_ACCEPTED
-    # ArduPilot drives uploads with the legacy MISSION_REQUEST, PX4 with MISSION_REQUEST_INT
-    assert set(requests) == {"MISSION_REQUEST" if ap else "MISSION_REQUEST_INT"}
+    # ArduPilot drives uploads with the legacy MISSION_REQUEST; PX4 asks a fresh link with it too, then
+    # with MISSION_REQUEST_INT once the GCS has answered with MISSION_ITEM_INT (as the real PX4 SITL does)
+    if ap:
+        assert set(requests) == {"MISSION_REQUEST"}
+    else:
+        assert requests == ["MISSION_REQUEST"] + ["MISSION_REQUEST_INT"] * (len(items) - 1)
     assert len(requests) == len(items)
     got = gcs.download()
     assert got is not None and len(got) == len(items)

@@ -128,7 +128,7 @@ def test_signing_ignores_unsigned_and_wrongly_signed_writes(sitl_mock):
     for g in (unsigned, wrong):
         assert g.command(C.MAV_CMD_REQUEST_MESSAGE, C.MAVLINK_MSG_ID_AUTOPILOT_VERSION, timeout=0.5) is None
         g.mav.mission_count_send(1, 1, 2, 0)
-        assert g.recv(["MISSION_REQUEST_INT", "MISSION_ACK"], timeout=0.4) is None
+        assert g.recv(["MISSION_REQUEST", "MISSION_REQUEST_INT", "MISSION_ACK"], timeout=0.4) is None
         g.mav.mission_request_list_send(1, 1, 0)  # reads too: PX4 takes only RADIO_STATUS & co. unsigned
         assert g.recv("MISSION_COUNT", timeout=0.4) is None
     ack = right.command(C.MAV_CMD_REQUEST_MESSAGE, C.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
