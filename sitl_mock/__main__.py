@@ -1,8 +1,14 @@
-"""``python -m sitl_mock``: run the mock vehicle until SIGINT / SIGTERM.
+"""``python -m sitl_mock``: run the mock vehicle (or a fleet of them) until SIGINT / SIGTERM.
 
-Once every endpoint is bound it prints one line on stdout, ``sitl_mock ready URL [URL ...]`` with the
-actual addresses (so ``udpin:127.0.0.1:0`` tells you the port it got), and on exit one line
-``sitl_mock stats {json}`` (per-link traffic, fault counters, mission transfer counters).
+Once every endpoint is bound it prints one ``sitl_mock vehicle {json}`` line per vehicle (sysid,
+flavor, home, the URLs it is on) and then ``sitl_mock ready URL [URL ...]`` with every actual address
+(so ``udpin:127.0.0.1:0`` tells you the port it got), and on exit one line ``sitl_mock stats {json}``
+(per-link traffic, fault counters, mission transfer counters, per vehicle).
+
+A fleet: ``--vehicles N`` (of ``--flavor``) or ``--fleet ardupilot,px4,...`` (mixed), system ids
+``--sysid``.. on; ``--endpoint`` then gives the endpoints every vehicle shares, ``--vehicle-endpoint``
+each vehicle's own (``sitl``: the firmwares' SITL ports by instance; the default for a fleet without
+``--endpoint``). See docs/sitl_mock.md, "A fleet".
 """
 
 from __future__ import annotations
@@ -34,6 +40,16 @@ def _home(text: str) -> tuple[float, float, float]:
     return lat, lon, alt
 
 
+def _fleet(text: str) -> list[str]:
+    names = [n.strip().lower() for n in text.split(",") if n.strip()]
+    bad = [n for n in names if n not in FLAVORS]
+    if not names or bad:
+        raise argparse.ArgumentTypeError(
+            f"--fleet {text!r}: expected a comma-separated list of {' | '.join(sorted(FLAVORS))}"
+        )
+    return names
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(
         prog="python -m sitl_mock", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -55,7 +71,32 @@ def build_parser() -> argparse.ArgumentParser:
         "with param1 = the simulated time in s to run to; --speedup is then unused",
     )
     ap.add_argument("--home", type=_home, default=MockConfig.home, metavar="LAT,LON,ALT")
-    ap.add_argument("--sysid", type=int, default=1)
+    ap.add_argument("--sysid", type=int, default=1, help="system id (a fleet's first; the others follow)")
+    fleet = ap.add_mutually_exclusive_group()
+    fleet.add_argument("--vehicles", type=int, default=None, metavar="N", help="serve N vehicles of --flavor")
+    fleet.add_argument(
+        "--fleet",
+        type=_fleet,
+        default=None,
+        metavar="FLAVOR,...",
+        help="serve one vehicle per listed flavour (ardupilot | px4, mixed allowed)",
+    )
+    ap.add_argument(
+        "--vehicle-endpoint",
+        action="append",
+        default=[],
+        metavar="URL|sitl",
+        help="an endpoint of each vehicle's own (repeatable): sitl = the firmware's SITL ports for the "
+        "vehicle's instance (ArduPilot tcpin 5760+10i; PX4 udpin 18570+i and udpout 14540+i, i = sysid-1); "
+        "a URL's port is shifted likewise (ArduPilot +10, PX4 +1 per instance; port 0: a free one each)",
+    )
+    ap.add_argument(
+        "--pad-spacing",
+        type=float,
+        default=10.0,
+        metavar="M",
+        help="metres between a fleet's homes: vehicle k starts k*M east of --home (10)",
+    )
     ap.add_argument(
         "--gps-delay",
         type=float,
@@ -127,6 +168,9 @@ def main(argv: list[str] | None = None) -> int:
             raise ValueError(f"--speedup {args.speedup}: expected > 0")
         if args.capacity is not None and args.capacity < 0:
             raise ValueError(f"--capacity {args.capacity}: expected >= 0")
+        if args.vehicles is not None and not 1 <= args.vehicles <= 255:
+            raise ValueError(f"--vehicles {args.vehicles}: expected 1..255")
+        fleet = args.fleet or ([args.flavor] * args.vehicles if args.vehicles else [])
         cfg = MockConfig(
             flavor=args.flavor,
             endpoints=args.endpoint,
@@ -145,6 +189,9 @@ def main(argv: list[str] | None = None) -> int:
             parent_pid=args.parent_pid,
             upload_retry_s=args.upload_retry,
             lockstep=args.lockstep,
+            fleet=fleet,
+            pad_spacing_m=args.pad_spacing,
+            vehicle_endpoints=args.vehicle_endpoint,
         )
         server = MockServer(cfg)
         urls = server.open()
@@ -157,7 +204,7 @@ def main(argv: list[str] | None = None) -> int:
 
     signal.signal(signal.SIGTERM, _stop)
     signal.signal(signal.SIGINT, _stop)
-    print_ready(urls)
+    print_ready(urls, vehicles=server.vehicles())
     server.run()
     try:
         sys.stdout.write("sitl_mock stats " + json.dumps(server.stats()) + "\n")

@@ -110,6 +110,7 @@ class Autopilot:
             self.telemetry,
             self.links,
             self.statustext,
+            src=(self.sysid, self.compid),
             heartbeat_wall_hz=options.heartbeat_wall_hz,
             max_stream_wall_hz=options.max_stream_wall_hz,
         )
@@ -193,17 +194,19 @@ class Autopilot:
 
     # ================================================================ sending
     def send(self, link: Link, msg: Any) -> None:
-        link.send(msg, time.monotonic())
+        link.send(msg, time.monotonic(), (self.sysid, self.compid))
 
     def broadcast(self, msg: Any) -> None:
         now = time.monotonic()
         for link in list(self.links):
-            link.send(msg, now)
+            link.send(msg, now, (self.sysid, self.compid))
 
     def statustext(self, severity: int, text: str) -> None:
         self.broadcast(mavlink.MAVLink_statustext_message(severity, text.encode()[:50]))
         if self.recorder:
-            self.recorder.event(self.clock.sim_s, "statustext", {"severity": severity, "text": text})
+            self.recorder.event(
+                self.clock.sim_s, "statustext", {"severity": severity, "text": text}, self.sysid
+            )
 
     def request_mode(self, custom_mode: int, link: Link | None = None) -> int:
         """Switch mode if the firmware would; returns a MAV_RESULT."""
@@ -226,7 +229,7 @@ class Autopilot:
         if self.recorder and kind != "text":
             if kind == "mode_changed":
                 data = {**data, "mode_name": self.flavor.mode_name(data["mode"])}
-            self.recorder.event(self.vehicle.sim_s, kind, data)
+            self.recorder.event(self.vehicle.sim_s, kind, data, self.sysid)
 
     def _on_commit(self, mission_type: int, plan: Plan) -> None:
         if mission_type == TYPE_MISSION:
@@ -239,6 +242,7 @@ class Autopilot:
                 self.clock.sim_s,
                 "plan_committed",
                 {"mission_type": mission_type, "count": len(plan.items), "opaque_id": plan.opaque_id},
+                self.sysid,
             )
 
     def _home_item(self) -> WireItem | None:

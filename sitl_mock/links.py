@@ -143,6 +143,9 @@ class Link:
         self._write = write
         self.mav = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=compid)
         self.mav.robust_parsing = True
+        # a link may carry several vehicles: each (system id, component id) has its own sequence numbers
+        self._src = (sysid, compid)
+        self._seq_of: dict[tuple[int, int], int] = {}
         self.out_faults = FaultLine(faults.outbound, faults.seed * 1000 + 2 * self.id, faults.msg_prefixes)
         self.in_faults = FaultLine(faults.inbound, faults.seed * 1000 + 2 * self.id + 1, faults.msg_prefixes)
         self.bad_frames = 0
@@ -163,9 +166,15 @@ class Link:
             self.mav.signing.link_id = self.id & 0xFF
             self.mav.signing.timestamp = max(_wall_timestamp(), signing.highest)
 
-    def send(self, msg: Any, now_wall: float) -> None:
+    def send(self, msg: Any, now_wall: float, src: tuple[int, int] | None = None) -> None:
+        """Send ``msg`` as system/component ``src`` (default: the link's own)."""
         if self.closed:
             return
+        if src is not None and src != self._src:
+            self._seq_of[self._src] = self.mav.seq
+            self._src = src
+            self.mav.srcSystem, self.mav.srcComponent = src
+            self.mav.seq = self._seq_of.get(src, 0)
         try:
             buf = bytes(msg.pack(self.mav))
             # pymavlink's MAVLink.send() advances the sequence number, pack() does not: do it here,

@@ -21,10 +21,10 @@ class Recorder:
     def tick(self, v: Vehicle, sysid: int = 1) -> None:
         if v.sim_s + 1e-9 >= self._next_s.get(sysid, 0.0):
             self._next_s[sysid] = v.sim_s + self.period_s
-            self.write(v.snapshot())
+            self.write({"sysid": sysid, **v.snapshot()})
 
     def event(self, sim_s: float, kind: str, data: dict[str, Any], sysid: int = 1) -> None:
-        self.write({"t_s": round(sim_s, 3), "event": kind, **data})
+        self.write({"t_s": round(sim_s, 3), "sysid": sysid, "event": kind, **data})
 
     def write(self, obj: dict[str, Any]) -> None:
         if not self._f.closed:

@@ -11,6 +11,7 @@ of which answers only what is addressed to its system id (or to everyone).
 from __future__ import annotations
 
 import contextlib
+import json
 import logging
 import os
 import select
@@ -27,6 +28,7 @@ from .clock import SimClock
 from .commands import MAV_CMD_SIM_STEP
 from .faults import FaultConfig
 from .flavors import get_flavor
+from .fleet import DEFAULT_PAD_SPACING_M, SITL, own_endpoints, pad_home
 from .items import TYPE_FENCE, TYPE_MISSION, TYPE_RALLY
 from .links import Endpoint, EndpointSpec, Link, _LinkFactory, gcs_url_for, mavsdk_url_for, open_endpoint
 from .recorder import Recorder
@@ -58,10 +60,29 @@ class MockConfig:
     lockstep: bool = False  # simulated time passes only on MAV_CMD_SIM_STEP (see sitl_mock.clock)
     peer_idle_s: float = 30.0  # a UDP peer silent this long (wall s) is forgotten
     max_peers: int = 16  # links per endpoint (UDP peers, TCP clients); the real firmwares serve one per port
+    # a fleet (sitl_mock.fleet): the flavours of vehicles sysid, sysid + 1, ...; empty: one of ``flavor``
+    fleet: list[str] = field(default_factory=list)
+    pad_spacing_m: float = DEFAULT_PAD_SPACING_M  # vehicle k stands k * this east of ``home``
+    # each vehicle's own endpoints: "sitl" or URL templates (sitl_mock.fleet.own_endpoints); ``endpoints``
+    # are then the shared ones. A fleet with neither gets "sitl", as the firmwares' instances would.
+    vehicle_endpoints: list[str] = field(default_factory=list)
 
     def vehicle_specs(self) -> list[VehicleSpec]:
-        """The vehicles to serve: one, ``flavor`` / ``sysid`` / ``home``, on ``endpoints``."""
-        return [VehicleSpec(self.sysid, self.flavor, self.home)]
+        """The vehicles to serve: system ids ``sysid``.., flavours, homes on the pad, own endpoints."""
+        flavours = self.fleet or [self.flavor]
+        last = self.sysid + len(flavours) - 1
+        if not (self.sysid >= 1 and last <= 255):
+            raise ValueError(f"system ids {self.sysid}..{last}: expected 1..255")
+        templates = self.vehicle_endpoints
+        if not templates and not self.endpoints and len(flavours) > 1:
+            templates = [SITL]
+        specs = []
+        for k, flavour in enumerate(flavours):
+            sysid = self.sysid + k
+            home = pad_home(self.home, k, self.pad_spacing_m)
+            own = tuple(own_endpoints(templates, flavour, sysid - 1))
+            specs.append(VehicleSpec(sysid, get_flavor(flavour).name, home, own))
+        return specs
 
     def vehicle_options(self) -> VehicleOptions:
         return VehicleOptions(
@@ -90,6 +111,7 @@ class MockServer:
         self.links: list[Link] = []
         self.endpoints: list[Endpoint] = []
         self._vehicles_of: dict[int, list[Autopilot]] = {}  # link id -> the vehicles on that link
+        self._endpoint_vehicles: list[tuple[Endpoint, list[Autopilot]]] = []
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
 
@@ -126,12 +148,30 @@ class MockServer:
 
     # ================================================================ lifecycle
     def open(self) -> list[str]:
-        """Bind every endpoint; returns their actual URLs (ports resolved)."""
-        ap = self.autopilots[0]
-        urls = self.cfg.endpoints or list(ap.flavor.default_endpoints)
-        for url in urls:
+        """Bind every endpoint (the shared ones, then each vehicle's own); returns their actual URLs
+        (ports resolved). A single vehicle without endpoints gets its flavour's SITL defaults."""
+        shared = list(self.cfg.endpoints)
+        if not shared and not any(ap.spec.endpoints for ap in self.autopilots):
+            shared = list(self.autopilots[0].flavor.default_endpoints)
+        for url in shared:
             self._open(url, self.autopilots)
+        for ap in self.autopilots:
+            for url in ap.spec.endpoints:
+                self._open(url, [ap])
         return self.actual_urls()
+
+    def vehicles(self) -> list[dict[str, Any]]:
+        """Each vehicle as the ``sitl_mock vehicle`` line gives it: sysid, flavor, home, the actual
+        URLs of the endpoints it is on (shared first)."""
+        return [
+            {
+                "sysid": ap.sysid,
+                "flavor": ap.flavor.name,
+                "home": list(ap.spec.home),
+                "urls": [ep.actual_url() for ep, aps in self._endpoint_vehicles if ap in aps],
+            }
+            for ap in self.autopilots
+        ]
 
     def _open(self, url: str, vehicles: list[Autopilot]) -> Endpoint:
         first = vehicles[0]
@@ -156,6 +196,7 @@ class MockServer:
         )
         ep = open_endpoint(EndpointSpec.parse(url), factory)
         self.endpoints.append(ep)
+        self._endpoint_vehicles.append((ep, vehicles))
         return ep
 
     def actual_urls(self) -> list[str]:
@@ -210,6 +251,15 @@ class MockServer:
             ],
             "mission": dict(self.missions.stats),
             "errors": self.errors,
+            "vehicles": [
+                {
+                    "sysid": ap.sysid,
+                    "flavor": ap.flavor.name,
+                    "mission": dict(ap.missions.stats),
+                    "errors": ap.errors,
+                }
+                for ap in self.autopilots
+            ],
         }
 
     # ================================================================ the loop
@@ -298,8 +348,13 @@ class MockServer:
             ap.drop_link(link)
 
 
-def print_ready(urls: list[str], stream: TextIO = sys.stdout) -> None:
-    """The machine-readable ready line: ``sitl_mock ready URL [URL ...]`` (actual bound addresses)."""
+def print_ready(
+    urls: list[str], stream: TextIO = sys.stdout, vehicles: list[dict[str, Any]] | None = None
+) -> None:
+    """The machine-readable ready line, ``sitl_mock ready URL [URL ...]`` (actual bound addresses), after
+    one ``sitl_mock vehicle {json}`` line per vehicle (:meth:`MockServer.vehicles`)."""
+    for v in vehicles or []:
+        stream.write("sitl_mock vehicle " + json.dumps(v) + "\n")
     stream.write("sitl_mock ready " + " ".join(urls) + "\n")
     stream.flush()
 

@@ -56,11 +56,13 @@ class Streams:
         links: list[Link],
         statustext: Callable[[int, str], None],
         *,
+        src: tuple[int, int],
         heartbeat_wall_hz: float,
         max_stream_wall_hz: float,
     ) -> None:
         self.flavor, self.clock, self.telemetry, self.links = flavor, clock, telemetry, links
         self._statustext = statustext
+        self.src = src  # the vehicle's (system id, component id): what its messages go out as
         self.heartbeat_period_s = 1.0 / heartbeat_wall_hz
         self.max_stream_wall_hz = max_stream_wall_hz
         # link id -> msg name -> [interval_sim_s, next_due_sim_s, last_wall_s]
@@ -96,7 +98,7 @@ class Streams:
         """The heartbeats a change made due (lockstep: sent before a SIM_STEP's ACK)."""
         for lk in self.links:
             if self._last_heartbeat_wall.get(lk.id) == -math.inf and lk.id not in self._heartbeat_off:
-                lk.send(self.telemetry.heartbeat(), now)
+                lk.send(self.telemetry.heartbeat(), now, self.src)
                 self._last_heartbeat_wall[lk.id] = now
 
     def tick(self, now: float) -> None:
@@ -107,7 +109,7 @@ class Streams:
                 continue
             if now - self._last_heartbeat_wall.get(link.id, -math.inf) >= self.heartbeat_period_s:
                 heartbeat = heartbeat or self.telemetry.heartbeat()
-                link.send(heartbeat, now)
+                link.send(heartbeat, now, self.src)
                 self._last_heartbeat_wall[link.id] = now
         period = self.flavor.timesync_period_s
         if period > 0 and self.clock.sim_s >= self._next_timesync_s:
@@ -115,7 +117,7 @@ class Streams:
             self._next_timesync_s = self.clock.sim_s + period
             msg = mavlink.MAVLink_timesync_message(0, int(self.clock.sim_s * 1e9))
             for link in list(self.links):
-                link.send(msg, now)
+                link.send(msg, now, self.src)
         self.send_due(now)
 
     # ------------------------------------------------------------------ streams
@@ -139,7 +141,7 @@ class Streams:
                     st[1], st[2] = due, now
                     msg = self.telemetry.message(name)
                     if msg is not None:
-                        link.send(msg, now)
+                        link.send(msg, now, self.src)
                 next_due = min(next_due, due)  # a stream just sent is due again then, in these steps
         self.next_due_s = next_due
 
