@@ -208,10 +208,6 @@ class Autopilot:
                 self.clock.sim_s, "statustext", {"severity": severity, "text": text}, self.sysid
             )
 
-    def request_mode(self, custom_mode: int, link: Link | None = None) -> int:
-        """Switch mode if the firmware would; returns a MAV_RESULT."""
-        return self.modes.request(custom_mode, link)
-
     # ================================================================ the vehicle's events
     def _on_vehicle_event(self, kind: str, **data: Any) -> None:
         if kind == "item_reached":

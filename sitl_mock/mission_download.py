@@ -96,7 +96,7 @@ class Downloads:
                 self.ms.ack(link, sysid, compid, mavlink.MAV_MISSION_DENIED, mtype)
             return
         if self.flavor.is_px4:
-            self.ms.uploads.note_int_mode(link, is_int)
+            self.ms.uploads.note_int_mode(is_int)
             if self.open is None or self.open != (owner_of(link, msg), mtype):
                 return  # PX4 answers only the partner of a download it started
             self.partner_rx_wall = now

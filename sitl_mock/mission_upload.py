@@ -62,8 +62,9 @@ class Uploads:
         self._px4_int_mode = False
         self._px4_last_done: tuple[tuple[int, int, int], int, int] | None = None
 
-    def note_int_mode(self, link: Any, is_int: bool) -> None:
-        """PX4: the GCS used the INT (or the float) messages; its next upload is requested with them."""
+    def note_int_mode(self, is_int: bool) -> None:
+        """PX4: a GCS used the INT (or the float) messages; the next request is of that kind. PX4 keeps
+        this per MAVLink instance; the mock per vehicle."""
         self._px4_int_mode = is_int
 
     def _slot(self, mission_type: int) -> int:
@@ -186,7 +187,7 @@ class Uploads:
         sysid, compid = msg.get_srcSystem(), msg.get_srcComponent()
         t = self.active(mtype)
         if self.flavor.is_px4:
-            self.note_int_mode(link, is_int)
+            self.note_int_mode(is_int)
         if t is None or t.mission_type != mtype:
             if not self.flavor.is_px4:
                 return  # ArduPilot: no upload in progress on this link -> ignored
