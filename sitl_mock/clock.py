@@ -8,7 +8,7 @@ Two ways for simulated time to pass:
 - **free-running** (the default): ``speedup`` times faster than the wall clock, as a SITL does; any
   ground station works against it.
 - **lockstep**: only when the ground station lets it. Simulated time stands still until a
-  ``SIM_STEP`` command (:data:`MAV_CMD_SIM_STEP`, see ``sitl_mock.server``) asks the mock to run to a
+  ``SIM_STEP`` command (:data:`MAV_CMD_SIM_STEP`, see ``sitl_mock.commands``) asks the mock to run to a
   given time; the steps run at once, as fast as the machine can, and their telemetry goes out before
   the command's ACK. So a run is a function of its inputs, not of the machine's load.
 
