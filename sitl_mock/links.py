@@ -143,6 +143,9 @@ class Link:
         self._write = write
         self.mav = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=compid)
         self.mav.robust_parsing = True
+        # a link may carry several vehicles: each (system id, component id) has its own sequence numbers
+        self._src = (sysid, compid)
+        self._seq_of: dict[tuple[int, int], int] = {}
         self.out_faults = FaultLine(faults.outbound, faults.seed * 1000 + 2 * self.id, faults.msg_prefixes)
         self.in_faults = FaultLine(faults.inbound, faults.seed * 1000 + 2 * self.id + 1, faults.msg_prefixes)
         self.bad_frames = 0
@@ -151,8 +154,6 @@ class Link:
         self.last_rx_wall = 0.0
         self.last_datagram_wall = self.created_wall = time.monotonic()
         self.closed = False
-        # per-link telemetry schedule: msg name -> [interval_sim_s, next_due_sim_s, last_wall_s]
-        self.streams: dict[str, list[float]] = {}
         self.signing = signing
         self.signing_counts = {"good": 0, "bad": 0, "unsigned_accepted": 0, "rejected": 0}
         # received frames are decoded without a key and checked by ``signing`` (not by pymavlink, which
@@ -165,9 +166,15 @@ class Link:
             self.mav.signing.link_id = self.id & 0xFF
             self.mav.signing.timestamp = max(_wall_timestamp(), signing.highest)
 
-    def send(self, msg: Any, now_wall: float) -> None:
+    def send(self, msg: Any, now_wall: float, src: tuple[int, int] | None = None) -> None:
+        """Send ``msg`` as system/component ``src`` (default: the link's own)."""
         if self.closed:
             return
+        if src is not None and src != self._src:
+            self._seq_of[self._src] = self.mav.seq
+            self._src = src
+            self.mav.srcSystem, self.mav.srcComponent = src
+            self.mav.seq = self._seq_of.get(src, 0)
         try:
             buf = bytes(msg.pack(self.mav))
             # pymavlink's MAVLink.send() advances the sequence number, pack() does not: do it here,
