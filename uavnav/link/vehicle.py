@@ -20,15 +20,13 @@ until one arrives (MAV_CMD_REQUEST_MESSAGE; MAV_CMD_GET_HOME_POSITION where that
 asks again after a link drop or a reboot of the vehicle.
 """
 
+
 from __future__ import annotations
 
 import logging
 import math
-import threading
 import time
-from collections import deque
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 from typing import Any
 
 from uavnav.errors import CommandRejected, ConfigError, LinkError, LinkTimeout, VehicleNotReady
@@ -36,522 +34,62 @@ from uavnav.link.client import MissionClient
 from uavnav.link.command import CommandMachine, mav_result_name
 from uavnav.link.connection import MAV, MavConnection, VehicleIdentity
 from uavnav.link.machine import TransferConfig, drive
+from uavnav.link.modes import (
+    ARDUPILOT_ALIASES,
+    ARDUPILOT_COPTER_MODES,
+    PX4_ALIASES,
+    PX4_AUTO_SUB,
+    PX4_MAIN,
+    as_flavour,
+    flavour_of,
+    mode_name,
+    mode_number,
+    px4_custom_mode,
+)
 from uavnav.link.plan import PlanProgress, PlanTransfer, PlanUploadReport
+from uavnav.link.streams import LEGACY_STREAMS, TELEMETRY_STREAMS, StreamRequest, TelemetryRequests
+from uavnav.link.telemetry import Home, MissionProgress, Position, StatusText, Telemetry, VehicleEvent
 from uavnav.mission.items import MISSION_TYPE_MISSION
 from uavnav.mission.mission import Flavour
+
+__all__ = [
+    "ARDUPILOT_ALIASES",
+    "ARDUPILOT_COPTER_MODES",
+    "FORCE_ARM_MAGIC",
+    "LEGACY_STREAMS",
+    "MAV",
+    "POSITION_ONLY_TYPE_MASK",
+    "PX4_ALIASES",
+    "PX4_AUTO_SUB",
+    "PX4_MAIN",
+    "TELEMETRY_STREAMS",
+    "Flavour",
+    "Home",
+    "MissionProgress",
+    "Position",
+    "StatusText",
+    "StreamRequest",
+    "Telemetry",
+    "TelemetryRequests",
+    "Vehicle",
+    "VehicleEvent",
+    "VehicleIdentity",
+    "as_flavour",
+    "flavour_of",
+    "mav_result_name",
+    "mode_name",
+    "mode_number",
+    "px4_custom_mode",
+]
 
 log = logging.getLogger(__name__)
 
 START_RETRY_S = 0.2  # between two MISSION_STARTs refused for now
 
-# ArduCopter custom modes (ArduCopter/mode.h)
-ARDUPILOT_COPTER_MODES = {"STABILIZE": 0, "ACRO": 1, "ALT_HOLD": 2, "AUTO": 3, "GUIDED": 4, "LOITER": 5,
-                          "RTL": 6, "CIRCLE": 7, "LAND": 9, "BRAKE": 17}
-ARDUPILOT_ALIASES = {"MISSION": "AUTO", "HOLD": "LOITER"}
-
-# PX4 main / sub modes (px4_custom_mode.h); custom_mode = main << 16 | sub << 24
-PX4_MAIN = {"MANUAL": 1, "ALTCTL": 2, "POSCTL": 3, "AUTO": 4, "ACRO": 5, "OFFBOARD": 6, "STABILIZED": 7}
-PX4_AUTO_SUB = {"READY": 1, "TAKEOFF": 2, "LOITER": 3, "MISSION": 4, "RTL": 5, "LAND": 6}
-PX4_ALIASES = {"AUTO": "AUTO.MISSION", "MISSION": "AUTO.MISSION", "GUIDED": "AUTO.LOITER",
-               "HOLD": "AUTO.LOITER", "LOITER": "AUTO.LOITER", "RTL": "AUTO.RTL", "LAND": "AUTO.LAND",
-               "TAKEOFF": "AUTO.TAKEOFF"}
-
 POSITION_ONLY_TYPE_MASK = 3576  # ignore velocity, acceleration, yaw, yaw rate: position setpoint only
 FORCE_ARM_MAGIC = 21196         # MAV_CMD_COMPONENT_ARM_DISARM param2 that skips pre-arm checks
 
 
-def px4_custom_mode(main: int, sub: int = 0) -> int:
-    return (main << 16) | (sub << 24)
-
-
-def as_flavour(flavour: Flavour | str) -> Flavour:
-    """``Flavour`` from an enum member or its name ("ardupilot", "px4"); ConfigError otherwise."""
-    if isinstance(flavour, Flavour):
-        return flavour
-    try:
-        return Flavour(str(flavour).lower())
-    except ValueError:
-        raise ConfigError(f"unknown flavour {flavour!r}", field="flavour",
-                          expected=", ".join(f.value for f in Flavour)) from None
-
-
-def flavour_of(identity: VehicleIdentity) -> Flavour:
-    """How to drive the vehicle: a generic MAVLink autopilot is driven as PX4 (as QGroundControl does)."""
-    return Flavour.from_firmware_type(identity.autopilot)
-
-
-def mode_number(flavour: Flavour | str, name: str) -> tuple[int, tuple[float, float, float]]:
-    """(custom_mode as HEARTBEAT shows it, DO_SET_MODE params 1-3) for a mode name of ``flavour``."""
-    flavour = as_flavour(flavour)
-    key = name.upper().replace("_MISSION", ".MISSION") if flavour is Flavour.PX4 else name.upper()
-    flag = float(MAV.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED)
-    if flavour is Flavour.ARDUPILOT:
-        key = ARDUPILOT_ALIASES.get(key, key)
-        if key not in ARDUPILOT_COPTER_MODES:
-            raise ConfigError(f"unknown ArduCopter mode {name!r}", field="mode",
-                              expected=", ".join(sorted(ARDUPILOT_COPTER_MODES)))
-        number = ARDUPILOT_COPTER_MODES[key]
-        return number, (flag, float(number), 0.0)
-    key = PX4_ALIASES.get(key, key)
-    main_name, _, sub_name = key.partition(".")
-    if main_name not in PX4_MAIN or (sub_name and (main_name != "AUTO" or sub_name not in PX4_AUTO_SUB)):
-        raise ConfigError(f"unknown PX4 mode {name!r}", field="mode",
-                          expected=", ".join([*PX4_MAIN, *(f"AUTO.{s}" for s in PX4_AUTO_SUB)]))
-    main = PX4_MAIN[main_name]
-    sub = PX4_AUTO_SUB[sub_name] if sub_name else 0
-    return px4_custom_mode(main, sub), (flag, float(main), float(sub))
-
-
-def mode_name(flavour: Flavour | str, custom_mode: int) -> str:
-    if as_flavour(flavour) is Flavour.ARDUPILOT:
-        for name, number in ARDUPILOT_COPTER_MODES.items():
-            if number == custom_mode:
-                return name
-        return f"MODE_{custom_mode}"
-    main, sub = (custom_mode >> 16) & 0xFF, (custom_mode >> 24) & 0xFF
-    main_name = next((n for n, v in PX4_MAIN.items() if v == main), f"MAIN_{main}")
-    if main_name == "AUTO":
-        return "AUTO." + next((n for n, v in PX4_AUTO_SUB.items() if v == sub), f"SUB_{sub}")
-    return main_name
-
-
-# ------------------------------------------------------------------------------------------ telemetry
-@dataclass(frozen=True)
-class Position:
-    """From GLOBAL_POSITION_INT. ``alt_m`` is AMSL, ``rel_alt_m`` above home; velocity NED m/s."""
-
-    lat_deg: float
-    lon_deg: float
-    alt_m: float
-    rel_alt_m: float
-    vn_m_s: float
-    ve_m_s: float
-    vd_m_s: float
-    heading_deg: float | None
-    time_boot_ms: int
-    received_s: float  # time.monotonic() when it arrived
-
-
-@dataclass(frozen=True)
-class Home:
-    lat_deg: float
-    lon_deg: float
-    alt_m: float  # AMSL
-
-
-@dataclass(frozen=True)
-class MissionProgress:
-    """From MISSION_CURRENT / MISSION_ITEM_REACHED. ``state`` is MISSION_STATE (0 unknown … 5 complete)."""
-
-    current_seq: int
-    total: int | None
-    state: int | None
-    last_reached_seq: int | None
-
-
-@dataclass(frozen=True)
-class StatusText:
-    severity: int
-    text: str
-    received_s: float
-
-
-@dataclass(frozen=True)
-class VehicleEvent:
-    """Something that happened: kind ``"item_reached"`` (value seq), ``"current"`` (seq), ``"statustext"``
-    (StatusText), ``"mode"`` (name), ``"armed"`` (bool), ``"home"`` (Home), ``"link_restored"`` and
-    ``"reboot"`` (None)."""
-
-    kind: str
-    value: Any
-    received_s: float
-
-
-class Telemetry:
-    """Latest vehicle state, updated on the receive thread; every read is a consistent snapshot.
-
-    It also notices when the vehicle must be asked for its streams again: a HEARTBEAT after more than
-    ``link_gap_s`` (wall) of silence (a link drop, or a reboot), or ``time_boot_ms`` going backwards (a
-    reboot: streams, home and GPS state start afresh). Listeners added with :meth:`add_restart_listener`
-    hear ``"link_restored"`` or ``"reboot"``; a reboot also clears home, position and the GPS fix.
-    """
-
-    TYPES = ("HEARTBEAT", "GLOBAL_POSITION_INT", "HOME_POSITION", "MISSION_CURRENT", "MISSION_ITEM_REACHED",
-             "STATUSTEXT", "GPS_RAW_INT", "EXTENDED_SYS_STATE", "SYS_STATUS", "SYSTEM_TIME",
-             "EKF_STATUS_REPORT")
-    STREAMED = frozenset({"GLOBAL_POSITION_INT", "GPS_RAW_INT", "SYS_STATUS", "EXTENDED_SYS_STATE",
-                          "MISSION_CURRENT", "EKF_STATUS_REPORT"})
-    """Types that arrive only while a stream is on (on ArduPilot: only when asked for)."""
-    BOOT_CLOCK_SLACK_MS = 1000  # reordered datagrams may step back a little; a reboot steps back more
-
-    def __init__(self, conn: MavConnection, identity: VehicleIdentity, *, max_events: int = 1000,
-                 link_gap_s: float = 3.0) -> None:
-        self._identity = identity
-        self._flavour = flavour_of(identity)
-        self._cond = threading.Condition()
-        self.link_gap_s = link_gap_s
-        self.position: Position | None = None
-        self.home: Home | None = None
-        self.home_messages = 0  # HOME_POSITION messages received (a request's answer is a new one)
-        self.gps_fix_type = 0
-        self.battery_remaining_pct: int | None = None
-        self.sensors_present = 0  # SYS_STATUS onboard_control_sensors_present / _health (MAV_SYS_STATUS_*)
-        self.sensors_health = 0
-        self.sys_status_seen = False
-        self.ekf_flags: int | None = None  # EKF_STATUS_REPORT.flags (ArduPilot), None until one arrives
-        self.last_heartbeat_s: float | None = None
-        self.last_stream_s: float | None = None  # when a STREAMED message last arrived
-        self.time_boot_ms: int | None = None
-        self.link_drops = 0
-        self.reboots = 0
-        self._restart_listeners: list[Callable[[str], None]] = []
-        self.custom_mode: int | None = None
-        self.base_mode = 0
-        self.system_status = 0
-        self.landed_state: int | None = None
-        self.current_seq: int | None = None
-        self.mission_total: int | None = None
-        self.mission_state: int | None = None
-        self.reached: list[int] = []
-        self.statustexts: deque[StatusText] = deque(maxlen=200)
-        self.events: deque[VehicleEvent] = deque(maxlen=max_events)
-        self._listeners: list[Callable[[VehicleEvent], None]] = []
-        self._sub = conn.subscribe(self._on_message, self.TYPES)
-
-    def close(self) -> None:
-        self._sub.close()
-
-    @property
-    def armed(self) -> bool:
-        return bool(self.base_mode & MAV.MAV_MODE_FLAG_SAFETY_ARMED)
-
-    @property
-    def prearm_ok(self) -> bool | None:
-        """The vehicle's own pre-arm verdict (SYS_STATUS bit MAV_SYS_STATUS_PREARM_CHECK); None when it
-        does not report one (or no SYS_STATUS has arrived)."""
-        if not self.sensors_present & MAV.MAV_SYS_STATUS_PREARM_CHECK:
-            return None
-        return bool(self.sensors_health & MAV.MAV_SYS_STATUS_PREARM_CHECK)
-
-    @property
-    def position_estimate_ok(self) -> bool | None:
-        """ArduCopter's "position ok" on the ground, from EKF_STATUS_REPORT: an absolute horizontal
-        position (or its prediction) and no constant-position mode. None without a report."""
-        flags = self.ekf_flags
-        if flags is None:
-            return None
-        horizontal = flags & (MAV.EKF_POS_HORIZ_ABS | MAV.EKF_PRED_POS_HORIZ_ABS)
-        return bool(horizontal) and not flags & MAV.EKF_CONST_POS_MODE
-
-    def add_restart_listener(self, listener: Callable[[str], None]) -> None:
-        """Call ``listener("link_restored" | "reboot")`` (on the receive thread; keep it quick)."""
-        with self._cond:
-            self._restart_listeners.append(listener)
-
-    def _restarted(self, kind: str, now: float) -> None:
-        if kind == "reboot":
-            self.reboots += 1
-            self.home = None  # the rebooted vehicle sets (and may move) its home anew
-            self.position = None
-            self.gps_fix_type = 0
-            self.ekf_flags = None
-        else:
-            self.link_drops += 1
-        self._event(kind, None, now)
-        for listener in self._restart_listeners:
-            try:
-                listener(kind)
-            except Exception:
-                log.exception("telemetry restart listener raised")
-
-    def _boot_clock(self, time_boot_ms: int, now: float) -> None:
-        if self.time_boot_ms is not None and time_boot_ms < self.time_boot_ms - self.BOOT_CLOCK_SLACK_MS:
-            log.info("vehicle clock went back from %d to %d ms: it rebooted", self.time_boot_ms, time_boot_ms)
-            self.time_boot_ms = time_boot_ms
-            self._restarted("reboot", now)
-        self.time_boot_ms = time_boot_ms if self.time_boot_ms is None else max(self.time_boot_ms,
-                                                                                 time_boot_ms)
-
-    def add_listener(self, listener: Callable[[VehicleEvent], None]) -> None:
-        """Call ``listener(event)`` (on the receive thread; keep it quick) for each new event."""
-        with self._cond:
-            self._listeners.append(listener)
-
-    def _event(self, kind: str, value: Any, now: float) -> None:
-        ev = VehicleEvent(kind, value, now)
-        self.events.append(ev)
-        for listener in self._listeners:
-            try:
-                listener(ev)
-            except Exception:
-                log.exception("telemetry listener raised")
-
-    def _on_message(self, msg: Any) -> None:
-        if msg.get_srcSystem() != self._identity.system_id:
-            return
-        mtype = msg.get_type()
-        now = time.monotonic()
-        with self._cond:
-            if mtype in self.STREAMED:
-                self.last_stream_s = now
-            if mtype == "GLOBAL_POSITION_INT":
-                self._boot_clock(int(msg.time_boot_ms), now)
-                self.position = Position(msg.lat / 1e7, msg.lon / 1e7, msg.alt / 1000.0,
-                                         msg.relative_alt / 1000.0, msg.vx / 100.0, msg.vy / 100.0,
-                                         msg.vz / 100.0, None if msg.hdg == 65535 else msg.hdg / 100.0,
-                                         int(msg.time_boot_ms), now)
-            elif mtype == "HEARTBEAT":
-                if msg.get_srcComponent() != self._identity.component_id:
-                    return
-                silent_s = None if self.last_heartbeat_s is None else now - self.last_heartbeat_s
-                self.last_heartbeat_s = now
-                if silent_s is not None and silent_s > self.link_gap_s:
-                    log.info("HEARTBEAT again after %.1f s of silence", silent_s)
-                    self._restarted("link_restored", now)
-                armed_before = self.armed
-                if self.custom_mode != msg.custom_mode:
-                    self._event("mode", mode_name(self._flavour, msg.custom_mode), now)
-                self.custom_mode, self.base_mode = int(msg.custom_mode), int(msg.base_mode)
-                self.system_status = int(msg.system_status)
-                if self.armed != armed_before:
-                    self._event("armed", self.armed, now)
-            elif mtype == "HOME_POSITION":
-                home = Home(msg.latitude / 1e7, msg.longitude / 1e7, msg.altitude / 1000.0)
-                self.home_messages += 1
-                if home != self.home:
-                    self.home = home
-                    self._event("home", home, now)
-            elif mtype == "GPS_RAW_INT":
-                self.gps_fix_type = int(msg.fix_type)
-            elif mtype == "EXTENDED_SYS_STATE":
-                self.landed_state = int(msg.landed_state)
-            elif mtype == "SYS_STATUS":
-                self.sys_status_seen = True
-                self.sensors_present = int(msg.onboard_control_sensors_present)
-                self.sensors_health = int(msg.onboard_control_sensors_health)
-                pct = int(msg.battery_remaining)
-                self.battery_remaining_pct = None if pct < 0 else pct  # -1: not estimated
-            elif mtype == "EKF_STATUS_REPORT":
-                self.ekf_flags = int(msg.flags)
-            elif mtype == "SYSTEM_TIME":
-                self._boot_clock(int(msg.time_boot_ms), now)
-            elif mtype == "MISSION_CURRENT":
-                if self.current_seq != msg.seq:
-                    self._event("current", int(msg.seq), now)
-                self.current_seq = int(msg.seq)
-                self.mission_total = getattr(msg, "total", None)
-                self.mission_state = getattr(msg, "mission_state", None)
-            elif mtype == "MISSION_ITEM_REACHED":
-                if not self.reached or self.reached[-1] != msg.seq:  # streams repeat it
-                    self.reached.append(int(msg.seq))
-                    self._event("item_reached", int(msg.seq), now)
-            elif mtype == "STATUSTEXT":
-                st = StatusText(int(msg.severity), str(msg.text).rstrip("\0"), now)
-                self.statustexts.append(st)
-                self._event("statustext", st, now)
-            self._cond.notify_all()
-
-    def wait_for(self, predicate: Callable[[Telemetry], bool], timeout_s: float, what: str) -> None:
-        """Block until ``predicate(self)`` holds (checked on every message) or raise LinkTimeout."""
-        deadline = time.monotonic() + timeout_s
-        with self._cond:
-            while not predicate(self):
-                remaining = deadline - time.monotonic()
-                if remaining <= 0:
-                    raise LinkTimeout(f"timed out after {timeout_s:g} s waiting for {what}")
-                self._cond.wait(min(remaining, 0.5))
-
-
-# ------------------------------------------------------------------------------------- telemetry requests
-@dataclass(frozen=True)
-class StreamRequest:
-    """A message :class:`Telemetry` reads and the rate to ask for, in Hz of the vehicle's own clock
-    (a SITL at speedup 10 sends ten times as many per wall second)."""
-
-    message_id: int
-    rate_hz: float
-
-    @property
-    def interval_us(self) -> int:
-        return round(1e6 / self.rate_hz)
-
-
-TELEMETRY_STREAMS: tuple[StreamRequest, ...] = (
-    StreamRequest(MAV.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, 10.0),
-    StreamRequest(MAV.MAVLINK_MSG_ID_GPS_RAW_INT, 2.0),
-    StreamRequest(MAV.MAVLINK_MSG_ID_SYS_STATUS, 1.0),
-    StreamRequest(MAV.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, 2.0),
-    StreamRequest(MAV.MAVLINK_MSG_ID_MISSION_CURRENT, 2.0),
-    # home moves (ArduCopter sets it again where it arms); a slow stream keeps it current
-    StreamRequest(MAV.MAVLINK_MSG_ID_HOME_POSITION, 0.5),
-    # ArduPilot only (PX4 answers FAILED): its EKF's position verdict, which arming waits for
-    StreamRequest(MAV.MAVLINK_MSG_ID_EKF_STATUS_REPORT, 1.0),
-)
-"""What uavnav asks every vehicle for on connect."""
-
-LEGACY_STREAMS: tuple[tuple[int, float], ...] = (
-    (MAV.MAV_DATA_STREAM_POSITION, 10.0),         # ArduPilot: GLOBAL_POSITION_INT, LOCAL_POSITION_NED
-    (MAV.MAV_DATA_STREAM_EXTENDED_STATUS, 2.0),   # SYS_STATUS, GPS_RAW_INT, MISSION_CURRENT, ...
-)
-"""REQUEST_DATA_STREAM (stream id, Hz) for vehicles without SET_MESSAGE_INTERVAL. ArduCopter puts
-EXTENDED_SYS_STATE in no stream, so there the landed state stays unknown."""
-
-
-class TelemetryRequests:
-    """Asks the vehicle for the streams :class:`Telemetry` reads, on a thread of its own.
-
-    A round sets every interval with MAV_CMD_SET_MESSAGE_INTERVAL; a vehicle that answers UNSUPPORTED
-    (or nothing) gets REQUEST_DATA_STREAM instead. HOME_POSITION is then requested every
-    ``home_retry_s`` until one arrives (MAV_CMD_REQUEST_MESSAGE; MAV_CMD_GET_HOME_POSITION if that is
-    UNSUPPORTED): ArduPilot accepts the request before it has a home and simply sends nothing.
-    A new round starts after a link drop or a reboot (:class:`Telemetry` tells), and when heartbeats
-    arrive but no streamed message has for ``quiet_s`` (an answer lost, or a reboot we missed).
-    An interval set through :meth:`Vehicle.command_result` is remembered and asked for in later rounds.
-    """
-
-    def __init__(self, vehicle: Vehicle, streams: Sequence[StreamRequest] = TELEMETRY_STREAMS, *,
-                 home_retry_s: float = 1.0, quiet_s: float = 5.0) -> None:
-        self._vehicle = vehicle
-        self._telemetry = vehicle.telemetry
-        self.home_retry_s = home_retry_s
-        self.quiet_s = quiet_s
-        self._quiet_wait_s = quiet_s  # doubles (to a minute) while quiet re-asks bring nothing
-        self.lock = threading.RLock()  # one SET_MESSAGE_INTERVAL at a time, so the newest wish wins
-        self._intervals_us: dict[int, int] = {s.message_id: s.interval_us for s in streams}
-        self.results: dict[int, int | None] = {}  # message id -> MAV_RESULT of its last request
-        self.method: str | None = None  # "message_interval" or "data_stream", once a round is done
-        self.rounds = 0
-        self.home_requests = 0
-        self._home_command = MAV.MAV_CMD_REQUEST_MESSAGE
-        self._home_pending = True
-        self._home_seen = 0  # Telemetry.home_messages when the current home request began
-        self._asked_s = -math.inf
-        self._home_asked_s = -math.inf
-        self._wanted = True
-        self._wake = threading.Event()
-        self._stop = threading.Event()
-        self.first_round = threading.Event()
-        self._thread = threading.Thread(target=self._run, daemon=True,
-                                        name=f"telemetry-requests {vehicle.conn.url}")
-        self._telemetry.add_restart_listener(self._on_restart)
-
-    def start(self) -> TelemetryRequests:
-        self._thread.start()
-        return self
-
-    def close(self, *, join_s: float = 2.0) -> None:
-        """Stop asking. A command in flight ends when the connection closes (Vehicle.close closes it
-        before joining), so this does not wait for its answer."""
-        self._stop.set()
-        self._wake.set()
-        if join_s > 0 and self._thread.is_alive() and self._thread is not threading.current_thread():
-            self._thread.join(timeout=join_s)
-
-    def remember(self, message_id: int, interval_us: float) -> None:
-        """Ask for ``message_id`` at ``interval_us`` in later rounds too (-1 off, 0 the default)."""
-        with self.lock:
-            self._intervals_us[int(message_id)] = round(interval_us)
-
-    def request_again(self, why: str = "asked") -> None:
-        """Start a new round soon (on the requests thread)."""
-        log.info("asking %s for telemetry again: %s", self._vehicle.conn.url, why)
-        self._wanted = True
-        self._wake.set()
-
-    def _on_restart(self, kind: str) -> None:
-        self.request_again(kind.replace("_", " "))
-
-    # ------------------------------------------------------------------ the thread
-    def _run(self) -> None:
-        try:
-            while not self._stop.is_set():
-                now = time.monotonic()
-                if self._wanted or self._quiet(now):
-                    self._wanted = False
-                    self._round()
-                    self.first_round.set()
-                    now = time.monotonic()
-                if self._home_pending and self._telemetry.home_messages > self._home_seen:
-                    self._home_pending = False
-                if self._home_pending and now - self._home_asked_s >= self.home_retry_s:
-                    self._ask_home()
-                self._wake.wait(0.25)
-                self._wake.clear()
-        except LinkError as exc:  # the connection closed under us: nothing more to ask
-            log.debug("telemetry requests on %s stop: %s", self._vehicle.conn.url, exc)
-        except Exception:  # a bug here must not pass silently, nor take the receive thread with it
-            log.exception("telemetry requests on %s failed", self._vehicle.conn.url)
-        finally:
-            self.first_round.set()
-
-    def _quiet(self, now: float) -> bool:
-        """Heartbeats but no streams for ``quiet_s`` since the last round: ask again."""
-        t = self._telemetry
-        if t.last_stream_s is not None and now - t.last_stream_s <= self.quiet_s:
-            self._quiet_wait_s = self.quiet_s  # streams flow
-            return False
-        if now - self._asked_s < self._quiet_wait_s or t.last_heartbeat_s is None:
-            return False
-        if now - t.last_heartbeat_s > t.link_gap_s:
-            return False  # nobody is there: the next heartbeat after the gap starts a round
-        self._quiet_wait_s = min(2 * self._quiet_wait_s, 60.0)  # a vehicle that streams nothing at all
-        return True
-
-    def _round(self) -> None:
-        self.rounds += 1
-        self._asked_s = time.monotonic()
-        self._home_pending = True
-        self._home_seen = self._telemetry.home_messages
-        self._home_asked_s = -math.inf
-        with self.lock:
-            wanted = dict(self._intervals_us)
-        method = "message_interval"
-        for message_id, interval_us in wanted.items():
-            if self._stop.is_set():
-                return
-            with self.lock:
-                interval_us = self._intervals_us.get(message_id, interval_us)
-                try:
-                    result: int | None = self._vehicle.command_result(
-                        MAV.MAV_CMD_SET_MESSAGE_INTERVAL, message_id, interval_us, remember=False)
-                except LinkTimeout:
-                    result = None
-            self.results[message_id] = result
-            if result in (None, MAV.MAV_RESULT_UNSUPPORTED):
-                method = "data_stream"  # no SET_MESSAGE_INTERVAL here: nothing else will do better
-                break
-            if result != MAV.MAV_RESULT_ACCEPTED:
-                log.info("vehicle on %s refused an interval for message %d: %s", self._vehicle.conn.url,
-                         message_id, mav_result_name(result))
-        if method == "data_stream":
-            self._request_data_streams()
-        self.method = method
-        self._asked_s = time.monotonic()
-
-    def _request_data_streams(self) -> None:
-        v = self._vehicle
-        for stream_id, rate_hz in LEGACY_STREAMS:  # no answer exists for it
-            v.conn.send(MAV.MAVLink_request_data_stream_message(
-                v.identity.system_id, v.identity.component_id, stream_id, max(1, round(rate_hz)), 1))
-
-    def _ask_home(self) -> None:
-        self.home_requests += 1
-        params: tuple[float, ...] = ((MAV.MAVLINK_MSG_ID_HOME_POSITION,)
-                                     if self._home_command == MAV.MAV_CMD_REQUEST_MESSAGE else ())
-        try:
-            result = self._vehicle.command_result(self._home_command, *params)
-        except LinkTimeout:
-            result = None  # asked again after home_retry_s
-        self._home_asked_s = time.monotonic()  # the retry period counts from the answer
-        if result == MAV.MAV_RESULT_UNSUPPORTED:
-            if self._home_command == MAV.MAV_CMD_REQUEST_MESSAGE:
-                self._home_command = MAV.MAV_CMD_GET_HOME_POSITION
-                self._home_asked_s = -math.inf
-            else:  # neither: home comes unasked or not at all
-                self._home_pending = False
-
-
-# ------------------------------------------------------------------------------------------ vehicle
 class Vehicle:
     """One connected autopilot. Build with :meth:`connect`; close it (or use ``with``)."""
 
