@@ -8,7 +8,9 @@ from uavnav.link.client import MissionClient
 from uavnav.link.connection import MavConnection, VehicleIdentity
 from uavnav.link.machine import TransferConfig
 from uavnav.link.plan import PlanTransfer, PlanUploadReport
+from uavnav.link.telemetry import TelemetrySnapshot
 from uavnav.link.vehicle import Home, MissionProgress, Position, StatusText, Vehicle, VehicleEvent
 
 __all__ = ["Home", "MavConnection", "MissionClient", "MissionProgress", "PlanTransfer", "PlanUploadReport",
-           "Position", "StatusText", "TransferConfig", "Vehicle", "VehicleEvent", "VehicleIdentity"]
+           "Position", "StatusText", "TelemetrySnapshot", "TransferConfig", "Vehicle", "VehicleEvent",
+           "VehicleIdentity"]

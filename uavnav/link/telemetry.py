@@ -69,6 +69,26 @@ class VehicleEvent:
     received_s: float
 
 
+@dataclass(frozen=True)
+class TelemetrySnapshot:
+    """One consistent reading of :class:`Telemetry` (:meth:`Telemetry.snapshot`): what a loop's step reads
+    of a vehicle, taken under the view's lock at once instead of field by field."""
+
+    system_id: int
+    position: Position | None
+    home: Home | None
+    armed: bool
+    custom_mode: int | None
+    mode: str | None
+    gps_fix_type: int
+    landed_state: int | None
+    battery_remaining_pct: int | None
+    progress: MissionProgress
+    last_heartbeat_s: float | None
+    link_drops: int
+    reboots: int
+
+
 class Telemetry:
     """Latest vehicle state, updated on the receive thread; every read is a consistent snapshot.
 
@@ -252,6 +272,29 @@ class Telemetry:
                 self.statustexts.append(st)
                 self._event("statustext", st, now)
             self._cond.notify_all()
+
+    def snapshot(self) -> TelemetrySnapshot:
+        """Everything at once, consistent (the receive thread cannot update it half-way)."""
+        with self._cond:
+            cm = self.custom_mode
+            return TelemetrySnapshot(
+                self._identity.system_id, self.position, self.home, self.armed, cm,
+                None if cm is None else mode_name(self._flavour, cm), self.gps_fix_type, self.landed_state,
+                self.battery_remaining_pct, self._progress(), self.last_heartbeat_s, self.link_drops,
+                self.reboots)
+
+    def progress(self) -> MissionProgress:
+        with self._cond:
+            return self._progress()
+
+    def _progress(self) -> MissionProgress:
+        return MissionProgress(self.current_seq if self.current_seq is not None else -1, self.mission_total,
+                               self.mission_state, self.reached[-1] if self.reached else None)
+
+    def recent_statustexts(self) -> list[StatusText]:
+        """The last 200 STATUSTEXTs, oldest first."""
+        with self._cond:
+            return list(self.statustexts)
 
     def wait_for(self, predicate: Callable[[Telemetry], bool], timeout_s: float, what: str) -> None:
         """Block until ``predicate(self)`` holds (checked on every message) or raise LinkTimeout."""

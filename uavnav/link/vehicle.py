@@ -48,7 +48,15 @@ from uavnav.link.modes import (
 )
 from uavnav.link.plan import PlanProgress, PlanTransfer, PlanUploadReport
 from uavnav.link.streams import LEGACY_STREAMS, TELEMETRY_STREAMS, StreamRequest, TelemetryRequests
-from uavnav.link.telemetry import Home, MissionProgress, Position, StatusText, Telemetry, VehicleEvent
+from uavnav.link.telemetry import (
+    Home,
+    MissionProgress,
+    Position,
+    StatusText,
+    Telemetry,
+    TelemetrySnapshot,
+    VehicleEvent,
+)
 from uavnav.mission.items import MISSION_TYPE_MISSION
 from uavnav.mission.mission import Flavour
 
@@ -71,6 +79,7 @@ __all__ = [
     "StreamRequest",
     "Telemetry",
     "TelemetryRequests",
+    "TelemetrySnapshot",
     "Vehicle",
     "VehicleEvent",
     "VehicleIdentity",
@@ -417,18 +426,14 @@ class Vehicle:
         return self.telemetry.home
 
     def mission_progress(self) -> MissionProgress:
-        t = self.telemetry
-        with t._cond:
-            return MissionProgress(t.current_seq if t.current_seq is not None else -1, t.mission_total,
-                                   t.mission_state, t.reached[-1] if t.reached else None)
+        return self.telemetry.progress()
 
     def wait_item_reached(self, seq: int, *, timeout_s: float = 60.0) -> None:
         """Block until MISSION_ITEM_REACHED(seq) has been seen (now or earlier on this connection)."""
         self.telemetry.wait_for(lambda t: seq in t.reached, timeout_s, f"MISSION_ITEM_REACHED({seq})")
 
     def statustexts(self) -> list[StatusText]:
-        with self.telemetry._cond:
-            return list(self.telemetry.statustexts)
+        return self.telemetry.recent_statustexts()
 
     # ------------------------------------------------------------------ missions
     def upload_mission(self, mission: Any, *, verify: bool = True, progress: PlanProgress | None = None,
