@@ -77,6 +77,18 @@ class MissionVerifyError(MissionError):
         super().__init__(message)
 
 
+class FleetUploadError(MissionError):
+    """One or more of several concurrent uploads failed. ``errors``: vehicle ("system 2 on URL") -> the
+    exception; ``reports``: vehicle -> the report of each upload that succeeded (and was verified)."""
+
+    def __init__(self, errors: dict, reports: dict) -> None:
+        self.errors = dict(errors)
+        self.reports = dict(reports)
+        failed = "; ".join(f"{name}: {exc}" for name, exc in sorted(self.errors.items()))
+        super().__init__(f"{len(self.errors)} of {len(self.errors) + len(self.reports)} uploads failed: "
+                         f"{failed}")
+
+
 class VehicleNotReady(MissionRejected):
     """The vehicle refused a mission because it is not ready for one yet (ArduPilot without a home answers
     MISSION_COUNT with NO_SPACE, "Only 0 items are supported"). ``result`` is the code it sent."""
@@ -88,6 +100,19 @@ class LinkError(UavnavError):
 
 class LinkTimeout(LinkError):
     """No answer within the configured timeout and retries."""
+
+
+class DuplicateSystemId(LinkError):
+    """Two vehicles answer as one system id on one link: whatever is sent to that id reaches both, so
+    nothing is sent to it (no mission, no arming). ``sources`` describes the two heartbeat sources."""
+
+    def __init__(self, system_id: int, sources: tuple[str, str], url: str, evidence: str) -> None:
+        self.system_id = system_id
+        self.sources = sources
+        super().__init__(
+            f"two vehicles answer as system {system_id} on {url}: {sources[0]} and {sources[1]} "
+            f"({evidence}); give each its own system id (ArduPilot SYSID_THISMAV or --sysid, PX4 MAV_SYS_ID "
+            f"or its instance number) before flying them")
 
 
 class CommandRejected(LinkError):

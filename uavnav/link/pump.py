@@ -102,12 +102,18 @@ class PumpedUdp:
         out: list[bytes] = []
         i, n, h = 0, len(buf), HEADER.size
         peers = set()
+        # a routed socket (uavnav.link.fleet.RoutedUdp) learns each datagram's sender itself
+        note = getattr(self.inner, "note_datagram", None)
         while n - i >= h:
             host, port, length = HEADER.unpack_from(buf, i)
             if n - i - h < length:
                 break
-            out.append(bytes(buf[i + h:i + h + length]))
-            peers.add((host, port))
+            datagram = bytes(buf[i + h:i + h + length])
+            out.append(datagram)
+            if note is not None:
+                note(datagram, (socket.inet_ntoa(host), port))
+            else:
+                peers.add((host, port))
             i += h + length
         del buf[:i]
         for host, port in peers:

@@ -33,6 +33,7 @@ from uavnav.errors import CommandRejected, ConfigError, LinkError, LinkTimeout, 
 from uavnav.link.client import MissionClient
 from uavnav.link.command import CommandMachine, mav_result_name
 from uavnav.link.connection import MAV, MavConnection, VehicleIdentity
+from uavnav.link.fleet import SystemLink, attach_link, open_system
 from uavnav.link.machine import TransferConfig, drive
 from uavnav.link.modes import (
     ARDUPILOT_ALIASES,
@@ -102,7 +103,7 @@ FORCE_ARM_MAGIC = 21196         # MAV_CMD_COMPONENT_ARM_DISARM param2 that skips
 class Vehicle:
     """One connected autopilot. Build with :meth:`connect`; close it (or use ``with``)."""
 
-    def __init__(self, conn: MavConnection, *, config: TransferConfig | None = None) -> None:
+    def __init__(self, conn: MavConnection | SystemLink, *, config: TransferConfig | None = None) -> None:
         if conn.identity is None:
             raise LinkError(f"no vehicle discovered on {conn.url}")
         self.conn = conn
@@ -120,27 +121,50 @@ class Vehicle:
                 source_system: int = 255, source_component: int = 190,
                 request_capabilities: bool = True,
                 telemetry: Sequence[StreamRequest] | None = TELEMETRY_STREAMS,
-                first_request_wait_s: float = 0.0, pump: bool = False) -> Vehicle:
+                first_request_wait_s: float = 0.0, pump: bool = False,
+                system_id: int | None = None) -> Vehicle:
         """Open ``url`` (pymavlink syntax), wait for the vehicle's HEARTBEAT, ask for its capabilities
         and for ``telemetry`` (None: ask for nothing; see :class:`TelemetryRequests`).
 
         The telemetry requests run on their own thread; connect waits at most ``first_request_wait_s``
         for their first round (by default not at all: an interval set meanwhile through
         :meth:`command_result` wins over the round's either way). ``pump``: see
-        :meth:`MavConnection.open`. Raises ConfigError (bad URL),
-        LinkError (cannot open) or LinkTimeout (no vehicle in time).
+        :meth:`MavConnection.open`. ``system_id``: vehicle ``system_id`` of a link that carries several;
+        Vehicles of one URL then share this process's one link of it (:mod:`uavnav.link.fleet`), closed
+        with the last of them. Raises ConfigError (bad URL), LinkError (cannot open), LinkTimeout (no
+        vehicle in time) or DuplicateSystemId (two vehicles answer to ``system_id``).
         """
-        conn = MavConnection.open(url, baud=baud, signing_key=signing_key, timeout_s=timeout_s,
-                                  target_system=target_system, source_system=source_system,
-                                  source_component=source_component, pump=pump)
+        if system_id is not None:
+            link: Any = open_system(url, system_id, timeout_s=timeout_s, baud=baud, signing_key=signing_key,
+                                    source_system=source_system, source_component=source_component, pump=pump)
+        else:
+            link = MavConnection.open(url, baud=baud, signing_key=signing_key, timeout_s=timeout_s,
+                                      target_system=target_system, source_system=source_system,
+                                      source_component=source_component, pump=pump)
+        return cls._started(link, config, request_capabilities, telemetry, first_request_wait_s)
+
+    @classmethod
+    def attach(cls, conn: MavConnection, system_id: int, *, timeout_s: float = 10.0,
+               config: TransferConfig | None = None, request_capabilities: bool = True,
+               telemetry: Sequence[StreamRequest] | None = TELEMETRY_STREAMS,
+               first_request_wait_s: float = 0.0) -> Vehicle:
+        """Vehicle ``system_id`` of ``conn``, a link carrying several (a :class:`FleetConnection`): it hears
+        only its own messages and sends only to its own system. Closing it detaches it; the link stays
+        open for the others. Raises LinkTimeout (no HEARTBEAT from it) or DuplicateSystemId."""
+        link = attach_link(conn, system_id, timeout_s)
+        return cls._started(link, config, request_capabilities, telemetry, first_request_wait_s)
+
+    @classmethod
+    def _started(cls, link: Any, config: TransferConfig | None, request_capabilities: bool,
+                 telemetry: Sequence[StreamRequest] | None, first_request_wait_s: float) -> Vehicle:
         try:
-            vehicle = cls(conn, config=config)
+            vehicle = cls(link, config=config)
             if request_capabilities:
                 vehicle._request_capabilities()
             if telemetry is not None:
                 vehicle.request_telemetry(telemetry, wait_s=first_request_wait_s)
         except BaseException:
-            conn.close()
+            link.close()
             raise
         return vehicle
 
@@ -223,6 +247,9 @@ class Vehicle:
         return self._command_result(command, params, use_int, frame)
 
     def _command_result(self, command: int, params: Sequence[float], use_int: bool, frame: int) -> int:
+        before = getattr(self.conn, "before_command", None)  # a fleet's link: no arming while in doubt
+        if before is not None:
+            before(command, params)
         machine = CommandMachine(self.conn.send, command, tuple(params), use_int=use_int, frame=frame,
                                  **self.missions._kw())
         return int(drive(self.conn, machine))
