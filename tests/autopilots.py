@@ -17,10 +17,7 @@ stopped by PID.
 
 from __future__ import annotations
 
-import concurrent.futures
 import contextlib
-import ctypes
-import fcntl
 import os
 import shutil
 import signal
@@ -32,6 +29,10 @@ from functools import cache
 from pathlib import Path
 from typing import Any, TypeVar
 
+from uavnav import sitl_fleet
+from uavnav.sitl_fleet import NetnsThread, reserve_px4_instance
+from uavnav.sitl_fleet import px4_tree as _px4_tree
+
 T = TypeVar("T")
 
 ARDUPILOT_ENV = "UAVNAV_ARDUPILOT_SITL"
@@ -39,22 +40,9 @@ PX4_ENV = "UAVNAV_PX4_SITL"
 GCS_URL = "udpin:127.0.0.1:14550"
 """Both firmwares send to 127.0.0.1:14550 (ArduPilot: ``--serial0 udpclient:``; PX4: its GCS link)."""
 
-CLONE_NEWNET = 0x40000000
-
 
 class AutopilotStartError(RuntimeError):
     """The firmware did not start, or sent no HEARTBEAT in time."""
-
-
-@cache
-def netns_available() -> bool:
-    """True when this process may make network namespaces (``unshare -n``; root, in practice)."""
-    if shutil.which("unshare") is None or shutil.which("nsenter") is None:
-        return False
-    try:
-        return subprocess.run(["unshare", "-n", "true"], capture_output=True, timeout=10).returncode == 0
-    except (OSError, subprocess.TimeoutExpired):
-        return False
 
 
 def ardupilot_binary() -> Path | None:
@@ -73,81 +61,12 @@ def skip_reason(env: str) -> str:
             "autopilots')")
 
 
-def _locked(path: str, lock: Callable[[int, int], Any]) -> bool:
-    try:
-        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
-    except OSError:
-        return True
-    try:
-        lock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        lock(fd, fcntl.LOCK_UN)
-        return False
-    except OSError:
-        return True
-    finally:
-        os.close(fd)
+netns_available = cache(sitl_fleet.netns_available)
 
 
 def _reserve_px4_instance() -> tuple[int, int]:
-    """A PX4 instance number no px4 holds and no other test process has reserved: (number, lock fd).
-
-    px4 keeps a POSIX lock on /tmp/px4_lock-N while it runs; between choosing N and px4 taking that lock
-    another process could choose N too, so N is also reserved with our own flock until the fd is closed.
-    """
-    for n in range(10):
-        if _locked(f"/tmp/px4_lock-{n}", fcntl.lockf):
-            continue
-        fd = os.open(f"/tmp/uavnav-px4-instance-{n}", os.O_RDWR | os.O_CREAT, 0o666)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            os.close(fd)
-            continue
-        return n, fd
-    raise AutopilotStartError("no free PX4 instance number in 0..9")
-
-
-def _px4_tree(build: Path, into: Path) -> Path:
-    """A runnable PX4 SITL tree in ``into``: ``bin/px4``, ``bin/px4-<module>`` symlinks to it, ``etc``.
-
-    PX4's module commands (``px4-param`` ...) are symlinks to ``px4`` in its build; copies that lost the
-    links (a plain file holding the target's name) or the write bits are repaired here. The binary and
-    the ROMFS are linked, not copied. Returns the ``px4`` to run.
-    """
-    (into / "bin").mkdir(parents=True)
-    (into / "etc").symlink_to(build / "etc")
-    for entry in (build / "bin").iterdir():
-        target: str | Path = entry
-        if entry.is_symlink():
-            target = os.readlink(entry)
-        elif entry.name != "px4" and entry.stat().st_size < 64:
-            target = entry.read_text().strip()  # a symlink flattened to its target's name
-        (into / "bin" / entry.name).symlink_to(target)
-    return into / "bin" / "px4"
-
-
-class _NetnsThread:
-    """One worker thread inside a network namespace (setns on /proc/PID/ns/net)."""
-
-    def __init__(self, pid: int) -> None:
-        self._pool = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="netns",
-                                                           initializer=self._enter, initargs=(pid,))
-
-    @staticmethod
-    def _enter(pid: int) -> None:
-        libc = ctypes.CDLL(None, use_errno=True)
-        fd = os.open(f"/proc/{pid}/ns/net", os.O_RDONLY)
-        try:
-            if libc.setns(fd, CLONE_NEWNET) != 0:
-                raise OSError(ctypes.get_errno(), "setns(CLONE_NEWNET) failed")
-        finally:
-            os.close(fd)
-
-    def call(self, fn: Callable[..., T], *args: Any, **kwargs: Any) -> T:
-        return self._pool.submit(fn, *args, **kwargs).result()
-
-    def close(self) -> None:
-        self._pool.shutdown(wait=True)
+    """A PX4 instance number in 0..9 no px4 holds and no other test process has reserved."""
+    return reserve_px4_instance(0, 10)
 
 
 class RealAutopilot:
@@ -170,7 +89,7 @@ class RealAutopilot:
         self._env = env
         self._keep = keep_workdir
         self._proc: subprocess.Popen[bytes] | None = None
-        self._ns: _NetnsThread | None = None
+        self._ns: NetnsThread | None = None
         self.on_stop: list[Callable[[], None]] = []
 
     # -------------------------------------------------------------------- lifecycle
@@ -269,7 +188,7 @@ class RealAutopilot:
         if not self.isolated:
             return fn(*args, **kwargs)
         if self._ns is None:
-            self._ns = _NetnsThread(self.pid)
+            self._ns = NetnsThread(self.pid)
         return self._ns.call(fn, *args, **kwargs)
 
     def command(self, argv: Sequence[str]) -> list[str]:
