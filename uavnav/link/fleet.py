@@ -38,6 +38,7 @@ from pymavlink import mavutil
 
 from uavnav.errors import FleetUploadError, LinkError, LinkTimeout, UavnavError
 from uavnav.link.connection import (
+    _ID_BY_NAME,
     MAV,
     MavConnection,
     MessageHandler,
@@ -148,6 +149,26 @@ class FleetConnection(MavConnection):
                                                            m.autopilot), ("HEARTBEAT",))
         self.subscribe(lambda m: self.roster.autopilot_version(m.get_srcSystem(), m.uid, bytes(m.uid2)),
                        ("AUTOPILOT_VERSION",))
+
+    def _update_wanted(self) -> None:
+        """As MavConnection's, and one raw handler more per type that only vehicles want, each with a
+        raw handler of its own (several uploads at once): it hands each frame to its system's, so
+        concurrent transfers keep the raw fast path one transfer alone has."""
+        super()._update_wanted()
+        raw = dict(self._reader.raw)
+        for name in {n for s in self._subs for n in s.raw}:
+            wanting = [s for s in self._subs if s.types is None or name in s.types]
+            systems = {getattr(s, "system_id", None) for s in wanting}
+            if len(wanting) < 2 or None in systems or len(systems) != len(wanting) or \
+                    not all(name in s.raw for s in wanting):
+                continue
+            table = {s.system_id: s.raw[name] for s in wanting}  # type: ignore[attr-defined]
+            raw[_ID_BY_NAME[name]] = lambda frame, t=table: (h := t.get(frame[5])) is not None and h(frame)
+        self._reader.raw = raw
+
+    def refresh_wanted(self) -> None:
+        with self._subs_lock:
+            self._update_wanted()
 
     @classmethod
     def open(cls, url: str, *, wait_heartbeat: bool = False, **kw: Any) -> FleetConnection:  # type: ignore[override]
@@ -383,7 +404,11 @@ class SystemLink:
             return lambda frame: frame[5] == sysid and fn(frame)
 
         wrapped = {name: only_mine(fn) for name, fn in (raw or {}).items()}
-        return self.fleet.subscribe(mine, types, timer=timer, raw=wrapped or None)
+        sub = self.fleet.subscribe(mine, types, timer=timer, raw=wrapped or None)
+        if wrapped:  # a vehicle's: its raw frames are told from the others' (FleetConnection._update_wanted)
+            sub.system_id = sysid  # type: ignore[attr-defined]
+            self.fleet.refresh_wanted()
+        return sub
 
     def wake(self) -> None:
         self.fleet.wake()
