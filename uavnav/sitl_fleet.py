@@ -381,14 +381,18 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        lat, lon, alt = (float(v) for v in args.home.split(","))
+        try:
+            lat, lon, alt = (float(v) for v in args.home.split(","))
+        except ValueError:
+            raise ValueError(f"--home {args.home!r}: expected LAT,LON,ALT (degrees, degrees, metres AMSL)") \
+                from None
         arducopter_bin, px4_build, defaults = env_paths()
         fleet = SitlFleet(arducopter=args.arducopter, px4=args.px4,
                           arducopter_bin=args.arducopter_bin or arducopter_bin,
                           px4_build=args.px4_build or px4_build, defaults=defaults,
                           speedup=args.speedup, home=(lat, lon, alt), spacing_m=args.spacing_m,
                           port=args.port, netns=args.netns, keep_workdirs=args.keep_workdirs)
-    except ValueError as exc:  # (also a --home that is not three numbers)
+    except ValueError as exc:
         print(f"sitl_fleet: error: {exc}", file=sys.stderr)
         return 2
     stop = []

@@ -131,10 +131,11 @@ def test_vehicles_of_one_url_share_one_link_closed_with_the_last() -> None:
     port = free_udp_port()
     url = f"udpin:127.0.0.1:{port}"
     with mocks_sending_to(port, [("ardupilot", 1), ("px4", 2)]):
-        a = Vehicle.connect(url, system_id=1, timeout_s=10)
+        a = Vehicle.connect(url, system_id=1, timeout_s=10, pump=True)  # (the loop's pumped socket)
         b = Vehicle.connect(url, system_id=2, timeout_s=10)
         assert a.conn.fleet is b.conn.fleet
         link = a.conn.fleet
+        assert link.routed is not None and link.routed.routes.keys() >= {1, 2}  # learned through the pump
         a.close()
         assert not link.closed
         b.wait_ready(20)

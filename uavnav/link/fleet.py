@@ -213,8 +213,8 @@ class FleetConnection(MavConnection):
     # ------------------------------------------------------------------ discovery
     def vehicles(self, count: int | None = None, *, timeout_s: float = 10.0,
                  settle_s: float = 2.5) -> list[VehicleIdentity]:
-        """The autopilots on the link, by system id: ``count`` of them (LinkTimeout if fewer come within
-        ``timeout_s``), or (``count=None``) all heard within ``settle_s``. Each is heard for the
+        """The autopilots on the link, by system id: at least ``count`` of them (LinkTimeout if fewer come
+        within ``timeout_s``), or (``count=None``) all heard within ``settle_s``. Each is heard for the
         roster's ``confirm_s`` first, and asked for AUTOPILOT_VERSION (its uid); a system id two vehicles
         answer to raises :class:`~uavnav.errors.DuplicateSystemId`."""
         roster = self.roster
