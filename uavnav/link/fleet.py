@@ -25,13 +25,15 @@ system id is the one-vehicle link it always was.
 
 from __future__ import annotations
 
+import collections
 import concurrent.futures
 import contextlib
 import errno
 import logging
 import threading
 import time
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
+from dataclasses import replace
 from typing import TYPE_CHECKING, Any
 
 from pymavlink import mavutil
@@ -432,6 +434,27 @@ def open_system(url: str, system_id: int, *, timeout_s: float = 10.0, **open_kw:
         raise
 
 
+def _link_of(vehicle: Vehicle) -> Any:
+    conn = vehicle.conn
+    return conn.fleet if isinstance(conn, SystemLink) else conn
+
+
+@contextlib.contextmanager
+def _patient(vehicle: Vehicle, sharing: int) -> Iterator[None]:
+    """While ``sharing`` transfers run on the vehicle's link, its adaptive timeouts start no lower than
+    ``sharing`` times the usual floor: every answer then waits behind the others' on the one receive
+    thread (and, for SITL, the one CPU), and a floor tuned for one transfer fired hundreds of needless
+    resends in eight at once on loopback (each one work for both ends). The spec's caps stay."""
+    client = vehicle.missions
+    config = client.config
+    if sharing > 1:
+        client.config = replace(config, min_timeout_s=config.min_timeout_s * sharing)
+    try:
+        yield
+    finally:
+        client.config = config
+
+
 def upload_missions(uploads: Iterable[tuple[Vehicle, Any]], **upload_kw: Any) -> list[PlanUploadReport]:
     """Upload a mission to each vehicle at once (a thread each) and verify each as
     :meth:`Vehicle.upload_mission` does; the reports in the order given. Raises
@@ -440,8 +463,12 @@ def upload_missions(uploads: Iterable[tuple[Vehicle, Any]], **upload_kw: Any) ->
     if not pairs:
         return []
     names = [f"system {v.identity.system_id} on {v.conn.url}" for v, _ in pairs]
-    with concurrent.futures.ThreadPoolExecutor(len(pairs), thread_name_prefix="fleet-upload") as pool:
-        futures = [pool.submit(v.upload_mission, mission, **upload_kw) for v, mission in pairs]
+    sharing = collections.Counter(id(_link_of(v)) for v, _ in pairs)
+    with contextlib.ExitStack() as patience:
+        for v, _ in pairs:
+            patience.enter_context(_patient(v, sharing[id(_link_of(v))]))
+        with concurrent.futures.ThreadPoolExecutor(len(pairs), thread_name_prefix="fleet-upload") as pool:
+            futures = [pool.submit(v.upload_mission, mission, **upload_kw) for v, mission in pairs]
     reports: dict[str, PlanUploadReport] = {}
     errors: dict[str, BaseException] = {}
     for name, future in zip(names, futures, strict=True):
