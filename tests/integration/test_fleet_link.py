@@ -4,6 +4,7 @@ own mission (uploaded at once, each verified); two vehicles with one system id a
 
 from __future__ import annotations
 
+import concurrent.futures
 import contextlib
 import socket
 import time
@@ -66,6 +67,10 @@ def test_one_link_three_vehicles_each_with_its_own_telemetry_and_mission() -> No
                         for v in vehicles}
             reports = upload_missions([(v, missions[v.identity.system_id]) for v in vehicles])
             assert all(r.verified for r in reports)
+            # commands at once, each answered to its own vehicle: every one ends in its own flavour's HOLD
+            with concurrent.futures.ThreadPoolExecutor(len(vehicles)) as pool:
+                list(pool.map(lambda v: v.set_mode("HOLD"), vehicles))
+            assert [v.mode for v in vehicles] == ["LOITER", "LOITER", "AUTO.LOITER"]
             for v in vehicles:
                 back = v.download_mission()
                 sent = missions[v.identity.system_id]
