@@ -186,6 +186,8 @@ class SitlFleet:
         if arducopter and arducopter_bin is None:
             raise ValueError(f"--arducopter {arducopter} needs the ArduCopter SITL binary "
                              f"(--arducopter-bin or {ARDUPILOT_ENV})")
+        if arducopter and arducopter_bin is not None and not arducopter_bin.is_file():
+            raise ValueError(f"{arducopter_bin}: no ArduCopter SITL binary there")
         if px4 and px4_build is None:
             raise ValueError(f"--px4 {px4} needs a PX4 SITL build (--px4-build or {PX4_ENV})")
         if px4_build is not None and px4 and not (px4_build / "bin" / "px4").exists():

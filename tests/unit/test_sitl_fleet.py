@@ -26,6 +26,7 @@ def test_homes_lie_on_a_line_spacing_apart() -> None:
     ([], "a fleet needs vehicles"),
     (["--arducopter", "1", "--speedup", "0"], "--speedup"),
     (["--arducopter", "1", "--home", "47.3,8.5"], "LAT,LON,ALT"),
+    (["--arducopter", "1", "--arducopter-bin", "/nonexistent/arducopter"], "no ArduCopter SITL binary"),
 ])
 def test_bad_arguments_exit_2_with_one_line(argv: list[str], says: str, tmp_path: Path,
                                             monkeypatch: pytest.MonkeyPatch,
