@@ -9,6 +9,8 @@ multicopter position controller shares, with the run's own braking deceleration 
   the vehicle flies on at its velocity;
 * along a leg o → w it flies at the speed it can still stop on w from, v = min(v_max, √(2 a d)), d the
   distance left; across the leg it is pulled back onto the line at k metres per second per metre off;
+  it climbs and descends no faster than the firmware's vertical speed limits (a climb turning into a
+  descent is taken wide, over the top);
 * the velocity changes by at most a · dt per step; on a leg the change across it is served first, with
   up to 90 % of that, and the change along it gets the rest (a controller that holds the vehicle on
   its line brakes late when it also has to turn: the widest overshoot, which is the one to check);
@@ -41,6 +43,8 @@ class Dynamics:
     speed_m_s: float
     lag_s: float = 0.0
     accept_m: float = 1.0
+    climb_m_s: float = 2.5          # ArduCopter WPNAV_SPEED_UP; PX4 MPC_Z_VEL_MAX_UP is 3
+    descent_m_s: float = 1.5        # both firmwares' default (WPNAV_SPEED_DN, MPC_Z_VEL_MAX_DN)
 
 
 def predict_track(pos_enu_m: np.ndarray, vel_enu_m_s: np.ndarray, waypoints_enu_m: np.ndarray,
@@ -83,6 +87,7 @@ def predict_track(pos_enu_m: np.ndarray, vel_enu_m_s: np.ndarray, waypoints_enu_
         norm = math.sqrt(sum(x * x for x in want))
         if norm > dyn.speed_m_s:
             want = [x / norm * dyn.speed_m_s for x in want]
+        want[2] = min(max(want[2], -dyn.descent_m_s), dyn.climb_m_s)
         dv = [want[i] - v[i] for i in range(3)]
         if length > 1e-6:
             par = sum(dv[i] * u[i] for i in range(3))

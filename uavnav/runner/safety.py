@@ -73,7 +73,7 @@ class SafetyMonitor:
         ``origin``, if given), judged."""
         track = predict_track(pos_enu_m, vel_enu_m_s, waypoints_enu_m, self.dynamics(lag_s),
                               holds=None if holds is None else [bool(h) for h in holds],
-                              horizon_s=horizon_s, origin_enu_m=origin_enu_m)
+                              horizon_s=horizon_s, origin_enu_m=origin_enu_m, stop_at_hold=False)
         return self.judge_track(track)
 
     def safe_stop(self, pos_enu_m: np.ndarray, vel_enu_m_s: np.ndarray,
