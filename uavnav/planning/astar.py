@@ -8,8 +8,8 @@ empty 26-connected grid, hence admissible and consistent:
 
     h = √3·d1 + √2·(d2 − d1) + (d3 − d2),   d1 ≤ d2 ≤ d3 the sorted |Δx|, |Δy|, |Δz|.
 
-Ties in f are broken towards larger g (deeper nodes), then by insertion order, so the result is
-deterministic. ``expanded`` counts the nodes taken off the open list and expanded (each at most once).
+Ties in f are broken towards larger g (deeper nodes), so the result is deterministic. ``expanded``
+counts the nodes taken off the open list and expanded (each at most once).
 
 :func:`astar_weighted` is the same search with a per-cell cost factor ``w >= 1`` (a step costs its
 length times the mean factor of its two cells; the heuristic stays admissible) on an explicit free mask:
@@ -23,7 +23,18 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from uavnav.planning.gridsearch import flat_index, heap_pop, heap_push, move_ok, moves, trace, unflat
+from uavnav.planning.gridsearch import (
+    DIRS,
+    TIE,
+    flat_index,
+    heap_grow,
+    heap_pop,
+    heap_push,
+    move_ok,
+    moves,
+    trace,
+    unflat,
+)
 from uavnav.planning.traversal import Padded, padded
 
 _SQ2 = np.sqrt(2.0)
@@ -45,71 +56,65 @@ def octile(a: np.ndarray, b: np.ndarray) -> float:
 
 
 @njit(cache=True)
-def _search(free: np.ndarray, weight: np.ndarray, strides: np.ndarray, s: int, g: int, off: np.ndarray,
-            step: np.ndarray, need: np.ndarray, n_need: np.ndarray) -> tuple[np.ndarray, int, int, float]:
-    n = free.size
-    # np.zeros and np.empty leave untouched pages unallocated (a 256³ grid is 17 M nodes); a node's g and
-    # parent are set when it is first seen.
+def _search(blocked: np.ndarray, weight: np.ndarray, strides: np.ndarray, s: int, g: int, off: np.ndarray,
+            dirs: np.ndarray, step: np.ndarray, need: np.ndarray) -> tuple[np.ndarray, int, int, float]:
+    n = blocked.size
+    # np.empty and np.zeros leave untouched pages unallocated (a 256³ grid is 17 M nodes): a node's g and
+    # parent are set when it is first seen. state: 0 unseen, 1 open, 2 closed.
     g_cost = np.empty(n)
     parent = np.empty(n, dtype=np.int64)
-    seen = np.zeros(n, dtype=np.bool_)
-    closed = np.zeros(n, dtype=np.bool_)
+    state = np.zeros(n, dtype=np.uint8)
     weighted = weight.size > 0
     sx, sy = strides[0], strides[1]
     gx, gy, gz = g // sx, (g % sx) // sy, g % sy
-    heap = np.empty((1024, 4))
+    hk, hn = np.empty(4096), np.empty(4096, dtype=np.int64)
     size = 0
-    counter = 0
-    g_cost[s] = 0.0
-    seen[s] = True
-    parent[s] = -1
-    heap = heap_push(heap, size, 0.0, 0.0, 0.0, s)
+    g_cost[s], parent[s], state[s] = 0.0, -1, 1
+    heap_push(hk, hn, size, 0.0, s)
     size += 1
     expanded = 0
     generated = 0
     while size > 0:
-        size = heap_pop(heap, size)
-        u = int(heap[size, 3])
-        if closed[u]:
+        u = heap_pop(hk, hn, size)
+        size -= 1
+        if state[u] == 2:
             continue
-        closed[u] = True
+        state[u] = 2
         if u == g:
             break
         expanded += 1
         gu = g_cost[u]
+        ux, uy, uz = u // sx - gx, (u % sx) // sy - gy, u % sy - gz
         for m in range(26):
             v = u + off[m]
-            if closed[v] or not move_ok(free, u, m, off, need, n_need):
+            if state[v] == 2 or not move_ok(blocked, u, m, off, need):
                 continue
             c = step[m] * (0.5 * (weight[u] + weight[v]) if weighted else 1.0)
             gv = gu + c
-            if not seen[v]:
-                seen[v] = True
-                g_cost[v] = np.inf
-            if gv < g_cost[v]:
+            if state[v] == 0 or gv < g_cost[v]:
+                state[v] = 1
                 generated += 1
                 g_cost[v] = gv
                 parent[v] = u
-                d0 = abs(v // sx - gx)
-                d1 = abs((v % sx) // sy - gy)
-                d2 = abs(v % sy - gz)
+                d0, d1, d2 = abs(ux + dirs[m, 0]), abs(uy + dirs[m, 1]), abs(uz + dirs[m, 2])
                 lo = min(d0, d1, d2)
                 hi = max(d0, d1, d2)
                 mid = d0 + d1 + d2 - lo - hi
                 h = 1.7320508075688772 * lo + 1.4142135623730951 * (mid - lo) + (hi - mid)
-                counter += 1
-                heap = heap_push(heap, size, gv + h, -gv, float(counter), v)
+                if size == len(hk):
+                    hk, hn = heap_grow(hk, hn)
+                heap_push(hk, hn, size, gv + h - TIE * gv, v)
                 size += 1
-    if not closed[g]:
+    if state[g] != 2:
         return np.empty(0, dtype=np.int64), expanded, generated, np.inf
     return trace(parent, s, g), expanded, generated, g_cost[g]
 
 
-def _run(pad: Padded, free: np.ndarray, weight: np.ndarray, start: np.ndarray,
+def _run(pad: Padded, blocked: np.ndarray, weight: np.ndarray, start: np.ndarray,
          goal: np.ndarray) -> AStarResult:
-    off, step, need, n_need = moves(pad)
-    nodes, expanded, generated, cost = _search(free, weight, pad.strides, flat_index(pad, start),
-                                               flat_index(pad, goal), off, step, need, n_need)
+    off, step, need = moves(pad)
+    nodes, expanded, generated, cost = _search(blocked, weight, pad.strides, flat_index(pad, start),
+                                               flat_index(pad, goal), off, DIRS, step, need)
     if len(nodes) == 0:
         return AStarResult(np.empty((0, 3), dtype=np.int64), False, expanded, float("inf"), generated)
     return AStarResult(unflat(pad, nodes), True, expanded, float(cost), generated)
@@ -118,7 +123,7 @@ def _run(pad: Padded, free: np.ndarray, weight: np.ndarray, start: np.ndarray,
 def astar(occ: np.ndarray | Padded, start: np.ndarray, goal: np.ndarray) -> AStarResult:
     """Shortest 26-connected, corner-cut-free path from ``start`` to ``goal`` (integer cells)."""
     pad = padded(occ)
-    return _run(pad, ~pad.flat, np.zeros(0), np.asarray(start), np.asarray(goal))
+    return _run(pad, pad.flat, np.zeros(0), np.asarray(start), np.asarray(goal))
 
 
 def astar_weighted(occ: np.ndarray | Padded, start: np.ndarray, goal: np.ndarray, weight: np.ndarray,
@@ -127,8 +132,8 @@ def astar_weighted(occ: np.ndarray | Padded, start: np.ndarray, goal: np.ndarray
     cells; only cells that are free and ``allowed`` (a bool array like ``occ``, default all) are used.
     ``length`` is then the weighted cost."""
     pad = padded(occ)
-    free = ~pad.flat
+    blocked = pad.flat
     if allowed is not None:
-        free &= np.pad(np.asarray(allowed, dtype=bool), 1, constant_values=False).ravel()
+        blocked = blocked | ~np.pad(np.asarray(allowed, dtype=bool), 1, constant_values=False).ravel()
     w = np.pad(np.asarray(weight, dtype=float), 1, constant_values=1.0).ravel()
-    return _run(pad, free, w, np.asarray(start), np.asarray(goal))
+    return _run(pad, blocked, w, np.asarray(start), np.asarray(goal))

@@ -17,15 +17,16 @@ from numba import njit
 from uavnav.planning.traversal import Padded
 
 
-def moves(pad: Padded) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def moves(pad: Padded) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The 26 moves on ``pad``: (flat offset (26,), step length (26,), cells of the crossed unit block
-    that must also be free as flat offsets (26, 6), how many of those (26,))."""
+    that must also be free as flat offsets (26, 6); unused slots hold 0, the node itself, which is free,
+    so the check is a fixed loop of six that numba unrolls)."""
     return _moves(int(pad.strides[0]), int(pad.strides[1]))
 
 
 @functools.lru_cache(maxsize=64)
-def _moves(sx: int, sy: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    off, step, need, n_need = [], [], np.zeros((26, 6), dtype=np.int64), []
+def _moves(sx: int, sy: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    off, step, need = [], [], np.zeros((26, 6), dtype=np.int64)
     for d in itertools.product((-1, 0, 1), repeat=3):
         if d == (0, 0, 0):
             continue
@@ -39,10 +40,13 @@ def _moves(sx: int, sy: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.nda
                 c[ax] = d[ax] if on else 0
             cells.append(c[0] * sx + c[1] * sy + c[2])
         need[len(off), :len(cells)] = cells
-        n_need.append(len(cells))
         off.append(d[0] * sx + d[1] * sy + d[2])
         step.append(float(np.sqrt(len(axes))))
-    return np.array(off, dtype=np.int64), np.array(step), need, np.array(n_need, dtype=np.int64)
+    return np.array(off, dtype=np.int64), np.array(step), need
+
+
+# The 26 moves' (dx, dy, dz), in the order of :func:`moves`.
+DIRS = np.array([d for d in itertools.product((-1, 0, 1), repeat=3) if d != (0, 0, 0)], dtype=np.int64)
 
 
 def flat_index(pad: Padded, cell: np.ndarray) -> int:
@@ -59,11 +63,12 @@ def unflat(pad: Padded, nodes: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True)
-def move_ok(free: np.ndarray, u: int, m: int, off: np.ndarray, need: np.ndarray, n_need: np.ndarray) -> bool:
-    if not free[u + off[m]]:
+def move_ok(blocked: np.ndarray, u: int, m: int, off: np.ndarray, need: np.ndarray) -> bool:
+    """May the search step from the free node ``u`` along move ``m``? (``blocked``: the padded flat grid.)"""
+    if blocked[u + off[m]]:
         return False
-    for j in range(n_need[m]):  # noqa: SIM110 (numba compiles the loop, not a generator)
-        if not free[u + need[m, j]]:
+    for j in range(6):  # noqa: SIM110 (numba compiles the loop, not a generator)
+        if blocked[u + need[m, j]]:
             return False
     return True
 
@@ -84,55 +89,52 @@ def trace(parent: np.ndarray, s: int, g: int) -> np.ndarray:
     return out
 
 
-# A min-heap of (key1, key2, key3, node) rows in a float array, keys compared lexicographically.
-
-@njit(cache=True)
-def _less(h: np.ndarray, i: int, j: int) -> bool:
-    for k in range(3):
-        if h[i, k] != h[j, k]:
-            return h[i, k] < h[j, k]
-    return False
+# The open list: a binary min-heap of (key, node) in two parallel arrays; entries are moved, not swapped,
+# while sifting. The searches push key = f − TIE·g, so ties in f go to the larger g (deeper nodes first)
+# without a second key to compare: that costs at most TIE·g ≈ 10⁻⁶ cells of optimality on a 256³ grid.
+TIE = 1e-9
 
 
 @njit(cache=True)
-def heap_push(h: np.ndarray, n: int, k1: float, k2: float, k3: float, node: int) -> np.ndarray:
-    """Push into heap ``h`` holding ``n`` rows; returns ``h`` (a doubled copy when it was full)."""
-    if n == len(h):
-        bigger = np.empty((2 * len(h), 4))
-        # element by element: numba's slice assignment compiles its broadcasting and error-message
-        # machinery, 4-5 s of a cold start (docs/planning.md)
-        for i in range(n):
-            for k in range(4):
-                bigger[i, k] = h[i, k]
-        h = bigger
-    h[n, 0], h[n, 1], h[n, 2], h[n, 3] = k1, k2, k3, node
+def heap_push(hk: np.ndarray, hn: np.ndarray, n: int, key: float, node: int) -> None:
+    """Insert into a heap holding ``n`` entries (the caller keeps ``n < len(hk)``, see :func:`heap_grow`)."""
     i = n
     while i > 0:
-        p = (i - 1) // 2
-        if _less(h, i, p):
-            for k in range(4):
-                h[i, k], h[p, k] = h[p, k], h[i, k]
-            i = p
-        else:
+        p = (i - 1) >> 1
+        if hk[p] <= key:
             break
-    return h
+        hk[i], hn[i] = hk[p], hn[p]
+        i = p
+    hk[i], hn[i] = key, node
 
 
 @njit(cache=True)
-def heap_pop(h: np.ndarray, n: int) -> int:
-    """Remove the smallest row (moved to row ``n - 1``, where the caller reads it)."""
-    last = n - 1
-    for k in range(4):
-        h[0, k], h[last, k] = h[last, k], h[0, k]
+def heap_pop(hk: np.ndarray, hn: np.ndarray, n: int) -> int:
+    """Remove the smallest of ``n`` entries and return its node (the heap then holds ``n - 1``)."""
+    top = hn[0]
+    n -= 1
+    key, node = hk[n], hn[n]
     i = 0
     while True:
-        left, right, small = 2 * i + 1, 2 * i + 2, i
-        if left < last and _less(h, left, small):
-            small = left
-        if right < last and _less(h, right, small):
-            small = right
-        if small == i:
-            return last
-        for k in range(4):
-            h[i, k], h[small, k] = h[small, k], h[i, k]
-        i = small
+        c = 2 * i + 1
+        if c >= n:
+            break
+        if c + 1 < n and hk[c + 1] < hk[c]:
+            c += 1
+        if key <= hk[c]:
+            break
+        hk[i], hn[i] = hk[c], hn[c]
+        i = c
+    hk[i], hn[i] = key, node
+    return top
+
+
+@njit(cache=True)
+def heap_grow(hk: np.ndarray, hn: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The heap's arrays at twice the capacity (copied element by element: numba's slice assignment
+    compiles its broadcasting and error-message machinery, seconds of a cold start, docs/planning.md)."""
+    n = len(hk)
+    k2, n2 = np.empty(2 * n), np.empty(2 * n, dtype=np.int64)
+    for i in range(n):
+        k2[i], n2[i] = hk[i], hn[i]
+    return k2, n2

@@ -136,6 +136,57 @@ def segment_blocked(flat: np.ndarray, strides: np.ndarray, shape: np.ndarray, a:
 
 
 @njit(cache=True)
+def centres_visible(flat: np.ndarray, sx: int, sy: int, u: int, dx: int, dy: int, dz: int) -> bool:
+    """The strict check between two cell *centres*, exactly, in integers: is the segment from the padded
+    flat node ``u`` to ``u + (dx, dy, dz)`` clear of every occupied cell's closed cube?
+
+    Amanatides & Woo's walk: axis i's k-th crossing is at t = (2k + 1) / (2|d_i|), compared across axes
+    as (2k + 1) · (the product of the other |d|s). Where two or three crossings coincide the segment
+    passes an edge or a corner, and every cell sharing it is tested. The same answer as
+    :func:`segment_blocked` (whose tolerance ``EPS`` cannot confuse crossings of centre-to-centre
+    segments: on a grid under 10⁴ cells they are at least 10⁻⁸ apart) at a fraction of its cost, and
+    what the grid searches use for line of sight."""
+    nx, ny, nz = abs(dx), abs(dy), abs(dz)
+    stx = sx if dx > 0 else -sx
+    sty = sy if dy > 0 else -sy
+    stz = 1 if dz > 0 else -1
+    px, py, pz = max(ny, 1) * max(nz, 1), max(nx, 1) * max(nz, 1), max(nx, 1) * max(ny, 1)
+    big = 1 << 62
+    tx = px if nx > 0 else big
+    ty = py if ny > 0 else big
+    tz = pz if nz > 0 else big
+    if flat[u]:
+        return False
+    for _ in range(nx + ny + nz):
+        t = min(tx, ty, tz)
+        if t == big:
+            break
+        mx, my, mz = tx == t, ty == t, tz == t
+        ox = stx if mx else 0
+        oy = sty if my else 0
+        oz = stz if mz else 0
+        if mx + my + mz == 1:
+            u += ox + oy + oz
+            if flat[u]:
+                return False
+        else:
+            if (flat[u + ox] or flat[u + oy] or flat[u + oz] or flat[u + ox + oy] or flat[u + ox + oz]
+                    or flat[u + oy + oz] or flat[u + ox + oy + oz]):
+                return False
+            u += ox + oy + oz
+        if mx:
+            nx -= 1
+            tx = tx + 2 * px if nx > 0 else big
+        if my:
+            ny -= 1
+            ty = ty + 2 * py if ny > 0 else big
+        if mz:
+            nz -= 1
+            tz = tz + 2 * pz if nz > 0 else big
+    return True
+
+
+@njit(cache=True)
 def blocked_batch(flat: np.ndarray, strides: np.ndarray, shape: np.ndarray, a: np.ndarray, b: np.ndarray,
                   out: np.ndarray) -> None:
     for s in range(len(a)):
