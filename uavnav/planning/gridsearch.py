@@ -138,3 +138,35 @@ def heap_grow(hk: np.ndarray, hn: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     for i in range(n):
         k2[i], n2[i] = hk[i], hn[i]
     return k2, n2
+
+
+@njit(cache=True)
+def distance_field(blocked: np.ndarray, g: int, off: np.ndarray, step: np.ndarray) -> np.ndarray:
+    """Dijkstra from node ``g`` over the free nodes of a padded flat grid, all 26 moves allowed (no corner
+    rule: the distances are then a lower bound for any path that stays in free-or-partly-free cells):
+    the 26-connected distance of every node to ``g``, inf where unreachable or blocked."""
+    dist = np.full(blocked.size, np.inf)
+    done = np.zeros(blocked.size, dtype=np.bool_)
+    hk, hn = np.empty(4096), np.empty(4096, dtype=np.int64)
+    dist[g] = 0.0
+    heap_push(hk, hn, 0, 0.0, g)
+    size = 1
+    while size > 0:
+        u = heap_pop(hk, hn, size)
+        size -= 1
+        if done[u]:
+            continue
+        done[u] = True
+        du = dist[u]
+        for m in range(26):
+            v = u + off[m]
+            if blocked[v] or done[v]:
+                continue
+            dv = du + step[m]
+            if dv < dist[v]:
+                dist[v] = dv
+                if size == len(hk):
+                    hk, hn = heap_grow(hk, hn)
+                heap_push(hk, hn, size, dv, v)
+                size += 1
+    return dist

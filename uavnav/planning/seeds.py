@@ -20,28 +20,27 @@ by the paper's cost, :mod:`uavnav.planning.swarm`):
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import ndimage
 
 from uavnav.planning.astar import astar_weighted
-from uavnav.planning.theta import lazy_theta
+from uavnav.planning.gridsearch import distance_field, flat_index, moves
+from uavnav.planning.theta import ThetaResult, lazy_theta
 from uavnav.planning.traversal import Padded
-
-_CUBE = np.ones((3, 3, 3), dtype=bool)
 
 
 @dataclass(frozen=True)
 class SeedParams:
-    top_size: int = 16         # the coarse level keeps at least this many cells per axis
+    top_size: int = 8          # the coarse level keeps at least this many cells per axis
     routes: int = 3            # homotopy classes tried
     density_weight: float = 4.0  # λ: a step through a half-full coarse cell costs 1 + λ/2 per cell
     penalty: float = 3.0       # cost factor added to a found route's cells before the next search
     max_detour: float = 1.5    # drop routes costing more than this × the first (coarse weighted cost)
-    tube: int = 1              # coarse cells either side of a route a finer search may use
-    h_weight: float = 1.0      # ε of the refining Lazy Theta* (> 1: faster, but 2-3 % longer on 25 % maps)
+    tube: int = 2              # cells either side of a route a finer search may use (on the route's level)
+    h_weight: float = 1.1      # ε of the refining Lazy Theta* (the tube and the tightening keep the length)
 
 
 @dataclass(frozen=True)
@@ -66,6 +65,20 @@ def _fraction(occ: np.ndarray, f: int) -> np.ndarray:
     return counts / float(f**3)
 
 
+def _full_blocks(occ: np.ndarray, f: int) -> np.ndarray:
+    """Which f×f×f blocks are entirely occupied (the grid padded with free cells to a multiple of f): the
+    halves of every axis and-ed in turn (bool operations, cheaper than counting)."""
+    pad = [(0, (-s) % f) for s in occ.shape]
+    o = np.pad(occ, pad, constant_values=False) if any(p for _, p in pad) else occ
+    k = 1
+    while k < f:
+        o = o[0::2] & o[1::2]
+        o = o[:, 0::2] & o[:, 1::2]
+        o = o[:, :, 0::2] & o[:, :, 1::2]
+        k *= 2
+    return o
+
+
 def _expand(mask: np.ndarray, f: int, shape: tuple[int, ...]) -> np.ndarray:
     """A coarse mask at factor ``f`` as a mask on a grid ``shape`` (each coarse cell -> its f³ cells)."""
     fine = np.repeat(np.repeat(np.repeat(mask, f, axis=0), f, axis=1), f, axis=2)
@@ -73,9 +86,13 @@ def _expand(mask: np.ndarray, f: int, shape: tuple[int, ...]) -> np.ndarray:
 
 
 def _route_mask(cells: np.ndarray, shape: tuple[int, ...], radius: int) -> np.ndarray:
+    """The cells within ``radius`` (per axis) of a route's cells: a dilation by the cube, done as one box
+    per route cell (a route has tens of cells; a dilation would pass over the whole grid)."""
     mask = np.zeros(shape, dtype=bool)
-    mask[tuple(cells.T)] = True
-    return ndimage.binary_dilation(mask, _CUBE, iterations=radius) if radius > 0 else mask
+    for x, y, z in np.asarray(cells, dtype=np.int64):
+        mask[max(0, x - radius):x + radius + 1, max(0, y - radius):y + radius + 1,
+             max(0, z - radius):z + radius + 1] = True
+    return mask
 
 
 def coarse_factor(shape: tuple[int, ...], top_size: int) -> int:
@@ -111,9 +128,16 @@ def find_seeds(pad: Padded, start: np.ndarray, goal: np.ndarray, params: SeedPar
         routes.append(res.path)
         weight = weight + params.penalty * _route_mask(res.path, dens.shape, 1) * weight
     paths = []
-    blocked_at = {f: dens >= 1.0 - 1e-9}
+    blocked_at = {f: dens >= 1.0 - 1e-9}  # the same as _full_blocks(occ, f)
+    # The top level's distance to the goal guides every finer search. A 26-connected distance is at most
+    # 1.128 times the straight one (direction ≈ (1, 2, 3)): divided by that it stays below the any-angle
+    # distance.
+    cpad = Padded(blocked)
+    off, step, _ = moves(cpad)
+    field = distance_field(cpad.flat, flat_index(cpad, cg), off, step)
+    field = field.reshape(tuple(cpad.shape + 2))[1:-1, 1:-1, 1:-1] / 1.13
     for route in routes:
-        path, n = _refine(pad, occ, start, goal, route, f, params.tube, params.h_weight, blocked_at)
+        path, n = _refine(occ, start, goal, route, f, params, blocked_at, field, params.tube)
         expanded += n
         if path is not None and not any(len(p) == len(path) and np.allclose(p, path) for p in paths):
             paths.append(path)
@@ -125,34 +149,59 @@ def find_seeds(pad: Padded, start: np.ndarray, goal: np.ndarray, params: SeedPar
     return Seeds(tuple(paths), f, expanded)
 
 
-def _refine(pad: Padded, occ: np.ndarray, start: np.ndarray, goal: np.ndarray, route: np.ndarray, f: int,
-            tube: int, eps: float, blocked_at: dict[int, np.ndarray]) -> tuple[np.ndarray | None, int]:
-    """A coarse route (cells at factor f) -> a level-0 path through its tube, via factor f/4, f/16, ..."""
+def _blocked(occ: np.ndarray, f: int, start: np.ndarray, goal: np.ndarray,
+             blocked_at: dict[int, np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The grid at factor f (a cell blocked when all its f³ cells are occupied; start's and goal's cells
+    free), and start and goal on it."""
+    if f == 1:
+        return occ, start, goal
+    if f not in blocked_at:
+        blocked_at[f] = _full_blocks(occ, f)
+    grid = blocked_at[f].copy()
+    s, g = start // f, goal // f
+    grid[tuple(s)] = grid[tuple(g)] = False
+    return grid, s, g
+
+
+def _refine(occ: np.ndarray, start: np.ndarray, goal: np.ndarray, route: np.ndarray, f: int,
+            params: SeedParams, blocked_at: dict[int, np.ndarray], field: np.ndarray,
+            tube: int) -> tuple[np.ndarray | None, int]:
+    """A coarse route (cells at factor f) -> a level-0 path through its tube, via factor f/4, f/16, ...;
+    every search guided by ``field``, the coarse level's distance to the goal."""
     expanded = 0
     cells, level_f = route, f
     while level_f > 1:
         finer = max(1, level_f // 4)
-        mask = _expand(_route_mask(cells, tuple(-(-s // level_f) for s in occ.shape), tube), level_f // finer,
-                       tuple(-(-s // finer) for s in occ.shape))
-        if finer > 1:
-            if finer not in blocked_at:
-                blocked_at[finer] = _fraction(occ, finer) >= 1.0 - 1e-9
-            grid = blocked_at[finer].copy()
-            s, g = start // finer, goal // finer
-            grid[tuple(s)] = grid[tuple(g)] = False
-            res = lazy_theta(grid, s, g, allowed=mask, h_weight=eps)
-        else:
-            res = lazy_theta(pad, start, goal, allowed=mask, h_weight=eps)
+        grid, s, g = _blocked(occ, finer, start, goal, blocked_at)
+        tube_cells = _route_mask(cells, blocked_at[level_f].shape, tube)
+        res = _tube_theta(grid, tube_cells, level_f // finer, s, g, params.h_weight, (field, f // finer))
         expanded += res.expanded
         if not res.reached:
             if tube < 4:
-                return _refine(pad, occ, start, goal, route, f, 2 * tube, eps, blocked_at)
+                return _refine(occ, start, goal, route, f, params, blocked_at, field, max(1, 2 * tube))
             return None, expanded
         # The any-angle path's legs, as the cells they pass at this level, are the next route.
         cells, level_f = _leg_cells(res.path), finer
         if finer == 1:
             return res.path.astype(float), expanded
     return None, expanded
+
+
+def _tube_theta(grid: np.ndarray, tube: np.ndarray, r: int, s: np.ndarray, g: np.ndarray, eps: float,
+                guide: tuple[np.ndarray, int]) -> ThetaResult:
+    """Lazy Theta* on ``grid`` from s to g through the cells under the coarse cells ``tube`` (a coarse
+    cell is r³ cells of ``grid``): the coarse level bounds the search. It runs on the box that holds the
+    tube (its arrays are the box's, not the grid's); ``guide`` = (the top level's distance to the goal,
+    a top cell in cells of ``grid``)."""
+    proj = [tube.any(axis=ax) for ax in ((1, 2), (0, 2), (0, 1))]
+    clo = np.array([int(np.argmax(p)) for p in proj])
+    chi = np.array([len(p) - int(np.argmax(p[::-1])) for p in proj])
+    lo = clo * r
+    hi = np.minimum(chi * r, grid.shape)
+    box = tuple(slice(a, b) for a, b in zip(lo, hi, strict=True))
+    allowed = _expand(tube[tuple(slice(a, b) for a, b in zip(clo, chi, strict=True))], r, tuple(hi - lo))
+    res = lazy_theta(grid[box] | ~allowed, s - lo, g - lo, h_weight=eps, guide=(*guide, lo))
+    return dataclasses.replace(res, path=res.path + lo) if res.reached else res
 
 
 def _leg_cells(path: np.ndarray) -> np.ndarray:

@@ -326,8 +326,7 @@ def plan_seeded(problem: PlanProblem, optimizer: Optimizer, *, rng: np.random.Ge
         return SwarmOutcome(line, 0, cells, (), 0, SwarmReport(0, c, c, 0, False))
     visited = np.zeros(pad.flat.size, dtype=bool)
     cost = PathCost(pad, g, weights, visited=visited)
-    seeds = find_seeds(pad, problem.start, problem.goal, SeedParams(top_size=params.top_size,
-                                                                      routes=params.routes))
+    seeds = find_seeds(pad, problem.start, problem.goal, SeedParams(routes=params.routes))
     if not seeds.paths:
         return SwarmOutcome(s[None], 0, seeds.expanded, (), 0, None)
     # Each seed pulled taut first: the classes are then compared on their merit, not on the zig-zags of
@@ -371,11 +370,12 @@ def plan_seeded(problem: PlanProblem, optimizer: Optimizer, *, rng: np.random.Ge
 
     res = optimizer.minimize(objective, corridor.bounds, rng=rng, max_evals=budget, x0=x0, callback=converged)
     path, swarm_cost = keep["path"], keep["f"]
-    taut = finish(pad, path)
-    taut_cost = float(cost(taut[None])[0])
-    tightened = taut_cost <= swarm_cost and path_is_free(pad, taut)
-    if tightened:
-        path = taut
+    tightened = False
+    if path is not seeds.paths[best]:  # a seed is already taut
+        taut = finish(pad, path)
+        tightened = float(cost(taut[None])[0]) <= swarm_cost and path_is_free(pad, taut)
+        if tightened:
+            path = taut
     report = SwarmReport(len(pts), float(seed_costs[best]), swarm_cost, int(res.nfev), tightened)
     expanded = seeds.expanded + int(visited.sum())
     return SwarmOutcome(path, int(res.nfev), expanded, (int(np.log2(seeds.coarse_factor)), 0), 0, report)

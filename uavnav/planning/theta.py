@@ -55,10 +55,14 @@ class ThetaResult:
 
 @njit(cache=True)
 def _lazy_theta(flat: np.ndarray, strides: np.ndarray, s: int, g: int, off: np.ndarray, dirs: np.ndarray,
-                step: np.ndarray, need: np.ndarray,
-                h_weight: float) -> tuple[np.ndarray, int, int, int, float]:
+                step: np.ndarray, need: np.ndarray, h_weight: float, guide: np.ndarray, r: int,
+                gsx: int, gsy: int, go: np.ndarray) -> tuple[np.ndarray, int, int, int, float]:
     n = flat.size
     sx, sy = strides[0], strides[1]
+    guided = guide.size > 0
+    # A node in guide cell c is at least r · (guide[c] − √3) from the goal (the half diagonals of its own
+    # cell and of the goal's): the heuristic is the larger of that and the straight line.
+    slack = np.sqrt(3.0)
     # np.empty and np.zeros leave untouched pages unallocated (a 256³ grid is 17 M nodes): a node's g and
     # parent are set when it is first seen. state: 0 unseen, 1 open, 2 closed.
     g_cost = np.empty(n)
@@ -111,7 +115,15 @@ def _lazy_theta(flat: np.ndarray, strides: np.ndarray, s: int, g: int, off: np.n
                 ex, ey, ez = ux + dirs[m, 0] - gx, uy + dirs[m, 1] - gy, uz + dirs[m, 2] - gz
                 if size == len(hk):
                     hk, hn = heap_grow(hk, hn)
-                f = gv + h_weight * np.sqrt(float(ex * ex + ey * ey + ez * ez))
+                h = np.sqrt(float(ex * ex + ey * ey + ez * ez))
+                if guided:
+                    vx = ux + dirs[m, 0] - 1 + go[0]
+                    vy = uy + dirs[m, 1] - 1 + go[1]
+                    vz = uz + dirs[m, 2] - 1 + go[2]
+                    hc = r * (guide[(vx // r) * gsx + (vy // r) * gsy + vz // r] - slack)
+                    if hc > h and hc < np.inf:
+                        h = hc
+                f = gv + h_weight * h
                 heap_push(hk, hn, size, f - TIE * gv, v)
                 size += 1
     if state[g] != 2:
@@ -120,21 +132,30 @@ def _lazy_theta(flat: np.ndarray, strides: np.ndarray, s: int, g: int, off: np.n
 
 
 def lazy_theta(occ: np.ndarray | Padded, start: np.ndarray, goal: np.ndarray,
-               allowed: np.ndarray | None = None, h_weight: float = 1.0) -> ThetaResult:
+               allowed: np.ndarray | None = None, h_weight: float = 1.0,
+               guide: tuple[np.ndarray, int, np.ndarray] | None = None) -> ThetaResult:
     """Lazy Theta* from ``start`` to ``goal`` (integer cells) on ``occ`` (True = occupied).
 
     ``allowed`` (bool, shaped like ``occ``), if given, restricts the search to those cells: the cells
     outside count as occupied for moves and for line of sight (a tube around a coarse route).
     ``h_weight`` > 1 inflates the heuristic (weighted A*'s ε): far fewer expansions, paths up to ε times
-    longer; the reference planner (``algorithm="theta"``) uses 1."""
+    longer; the reference planner (``algorithm="theta"``) uses 1. ``guide`` = (distances, r, offset): a
+    coarser grid's distance to the goal of every coarse cell (in coarse cells, no more than the straight
+    distance; a coarse cell = r³ cells of ``occ``, whose cell ``c`` lies in coarse cell
+    ``(c + offset) // r``; inf where unknown) raises the heuristic where the straight line to the goal is
+    blocked: the search goes round obstacles instead of behind them (the hierarchical planners' fine
+    searches)."""
     pad = padded(occ)
     off, step, need = moves(pad)
     flat = pad.flat
     if allowed is not None:
         flat = flat | ~np.pad(np.asarray(allowed, dtype=bool), 1, constant_values=False).ravel()
+    field, r, go = (np.zeros((0, 0, 0)), 1, np.zeros(3)) if guide is None else guide
+    field = np.ascontiguousarray(field, dtype=np.float64)
     nodes, expanded, generated, checks, length = _lazy_theta(
         flat, pad.strides, flat_index(pad, start), flat_index(pad, goal), off, DIRS, step, need,
-        float(h_weight))
+        float(h_weight), field.ravel(), int(r), field.shape[1] * field.shape[2], field.shape[2],
+        np.asarray(go, dtype=np.int64))
     if len(nodes) == 0:
         return ThetaResult(np.empty((0, 3), dtype=np.int64), False, expanded, float("inf"), generated, checks)
     return ThetaResult(unflat(pad, nodes), True, expanded, float(length), generated, checks)
