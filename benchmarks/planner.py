@@ -13,7 +13,8 @@ machine the CPU time is the steadier of the two).
 ``anyangle`` (default): the worlds of ``uavnav bench`` (seed i builds the scenario's world from its seed
 + i, start = the UAV start, goal = the static target, t = 0) for the kinds empty (map1), FIO (map2),
 FIO+FRO (map3), 20/25/30 % density (map5_density20/25/30) at 64³ and FIO+FRO at 256³ (map3 ×4). Every
-planner runs with ``plan()``'s defaults (length-oriented weights k1 = 1, k2 = 0.5/rad, k3 = 2). Each
+planner runs with ``plan()``'s defaults (length-oriented weights k1 = 1, k2 = 0.5/rad, k3 = 2), and beside
+them the plain numba Lazy Theta* and A* of ``benchmarks/planner_reference.py`` (the yardstick). Each
 returned path is re-checked by an independent test (slab test of every leg against the closed cube of
 every occupied cell near it). Length is given as a ratio to the shortest collision-free path known for
 that world: Lazy Theta*'s path pulled taut (many tightening passes), or any planner's path if shorter —
@@ -46,6 +47,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+from planner_reference import astar_plain, lazy_theta_plain  # noqa: E402 (this script's folder)
+
 from uavnav.bench.experiments import (  # noqa: E402
     EXPERIMENTS,
     SWARM,
@@ -61,6 +64,7 @@ ANYANGLE_KINDS = (("empty", "map1", 1), ("FIO", "map2", 1), ("FIO+FRO", "map3", 
                   ("20 %", "map5_density20", 1), ("25 %", "map5_density25", 1),
                   ("30 %", "map5_density30", 1), ("256³ FIO+FRO", "map3", 4))
 ANYANGLE_PLANNERS = ("hgso", "hiwo", "hbbo", "gso", "iwo", "bbo", "astar", "theta")
+PLAIN = {"plain theta": lazy_theta_plain, "plain astar": astar_plain}  # the yardstick, benchmarks/
 
 
 def independent_free(occ: np.ndarray, path: np.ndarray) -> bool:
@@ -130,6 +134,17 @@ def anyangle_world(kind: str, scenario: str, scale: int, seed: int) -> list[dict
                      "seed_cost": getattr(swarm, "seed_cost", float("nan")),
                      "swarm_cost": getattr(swarm, "swarm_cost", float("nan")),
                      "swarm_evals": getattr(swarm, "evaluations", float("nan")), "_path": res.path})
+    for name, search in PLAIN.items():
+        cpu0, t0 = time.process_time(), time.perf_counter()
+        path, expanded = search(occ, start, goal)
+        t, cpu = time.perf_counter() - t0, time.process_time() - cpu0
+        ok = path is not None
+        length = float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum()) if ok else float("inf")
+        rows.append({"kind": kind, "seed": seed, "algorithm": name, "reached": ok,
+                     "free": ok and independent_free(occ, path), "length": length, "time_s": t, "cpu_s": cpu,
+                     "cost": float("nan"), "evaluations": expanded, "seed_cost": float("nan"),
+                     "swarm_cost": float("nan"), "swarm_evals": float("nan"),
+                     "_path": path if ok else np.empty((0, 3))})
     theta = next(r for r in rows if r["algorithm"] == "theta")
     taut = tighten(occ, theta["_path"], passes=60) if theta["reached"] else None
     best = float(np.linalg.norm(np.diff(taut, axis=0), axis=1).sum()) if taut is not None and \
@@ -163,6 +178,8 @@ def _warm_up() -> None:
     for algo in ANYANGLE_PLANNERS:
         plan(occ, (1, 1, 1), (60, 2, 3), algorithm=algo, seed=0)
         plan(occ, (1, 1, 1), (20, 2, 3), algorithm=algo, seed=0)  # a free straight line
+    for search in PLAIN.values():
+        search(occ, (1, 1, 1), (60, 2, 3))
 
 
 def part_anyangle(args: argparse.Namespace, out: Path) -> None:
@@ -177,9 +194,9 @@ def part_anyangle(args: argparse.Namespace, out: Path) -> None:
     write_csv(out / "anyangle_runs.csv", rows)
     kinds = [k for k, _, _ in ANYANGLE_KINDS]
     print("\n### Length / any-angle reference (median, worst); median wall / CPU time; plan() defaults\n")
-    print("| planner | " + " | ".join(kinds) + " | success |")
-    print("|---|" + "---|" * (len(kinds) + 1))
-    for algo in ANYANGLE_PLANNERS:
+    print("| planner | " + " | ".join(kinds) + " | all 64³ | success |")
+    print("|---|" + "---|" * (len(kinds) + 2))
+    for algo in (*ANYANGLE_PLANNERS, *PLAIN):
         cells = []
         mine = [r for r in rows if r["algorithm"] == algo]
         for kind in kinds:
@@ -189,6 +206,9 @@ def part_anyangle(args: argparse.Namespace, out: Path) -> None:
             c_ms = 1e3 * float(np.median([r["cpu_s"] for r in rs]))
             ratio = f"{np.median(ratios):.3f} ({max(ratios):.3f})" if ratios else "–"
             cells.append(f"{ratio}, {t_ms:.1f} / {c_ms:.1f} ms")
+        small = [r for r in mine if r["kind"] != "256³ FIO+FRO"]
+        cells.append(f"{1e3 * np.median([r['time_s'] for r in small]):.1f} / "
+                     f"{1e3 * np.median([r['cpu_s'] for r in small]):.1f} ms")
         ok = np.mean([r["reached"] and r["free"] for r in mine])
         bad = sum(r["reached"] and not r["free"] for r in mine)
         print(f"| {algo} | " + " | ".join(cells) + f" | {ok:.0%}{f', {bad} NOT FREE' if bad else ''} |")

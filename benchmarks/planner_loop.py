@@ -4,9 +4,12 @@ planner settings (its algorithm, k1..k3, population and iterations), as the runn
     python benchmarks/planner_loop.py [--seeds 10] [--scenario search_and_capture]
 
 Seed i builds the scenario's world from its seed + i and plans from the UAV start to each target's
-cell; then a 3×3×3 block is dropped on the middle of the longest leg and ``replan`` repairs the path.
-Times are CPU time (the planner is single-threaded; steadier than wall time on a shared machine). Run
-it with ``PYTHONPATH`` pointing at another checkout to time that one the same way.
+cell; then a 3×3×3 block is dropped on the middle of the longest leg and ``replan`` repairs the path,
+called as the runner's repair calls it (``start`` and ``goal`` given: uavnav/runner/pathing.py). The free
+straight line: ``plan`` from the start to the end of the path's first leg (in line of sight), and
+``replan`` of a path the change left free. Times are CPU time (the planner is single-threaded; steadier
+than wall time on a shared machine), with the wall time's median beside it. Run it with ``PYTHONPATH``
+pointing at another checkout to time that one the same way.
 """
 
 from __future__ import annotations
@@ -40,7 +43,15 @@ def main() -> int:
     occ0[30, :50] = True
     plan(occ0, (1, 1, 1), (60, 2, 3), algorithm=algo, **params)  # compile / warm up before timing
     plan(occ0, (1, 1, 1), (20, 2, 3), algorithm=algo, **params)
-    plans, replans, ok = [], [], []
+    times: dict[str, list[tuple[float, float]]] = {k: [] for k in ("plan", "replan", "line", "unchanged")}
+    ok = []
+
+    def timed(kind: str, fn, *a, **kw):
+        t0, w0 = time.process_time(), time.perf_counter()
+        out = fn(*a, **kw)
+        times[kind].append((time.process_time() - t0, time.perf_counter() - w0))
+        return out
+
     for i in range(args.seeds):
         world = sc.build_world(sc.seed + i)
         occ = np.array(world.occupancy, dtype=bool)
@@ -49,22 +60,30 @@ def main() -> int:
             goal = tuple(int(v) for v in target.cell)
             if occ[goal] or occ[start] or goal == start:
                 continue
-            t0 = time.process_time()
-            res = plan(occ, start, goal, algorithm=algo, seed=i, **params)
-            plans.append(time.process_time() - t0)
+            res = timed("plan", plan, occ, start, goal, algorithm=algo, seed=i, **params)
             if not res.reached or len(res.path) < 2:
                 ok.append(False)
                 continue
             changed = block_on_longest_leg(occ, res.path, start, goal)
-            t0 = time.process_time()
-            rep = replan(changed, res.path, algorithm=algo, seed=i, **params)
-            replans.append(time.process_time() - t0)
+            rep = timed("replan", replan, changed, res.path, start=start, goal=goal, algorithm=algo, seed=i,
+                        **params)
             ok.append(bool(rep.reached and path_is_free(changed, rep.path)))
-    p, r = 1e3 * np.array(plans), 1e3 * np.array(replans)
-    print(f"{args.scenario} ({algo}, {len(plans)} plans, CPU time): plan median {np.median(p):.1f} ms "
-          f"(90 % {np.quantile(p, 0.9):.1f}, max {p.max():.1f}); replan after a new obstacle median "
-          f"{np.median(r):.2f} ms (90 % {np.quantile(r, 0.9):.2f}, max {r.max():.2f}); "
-          f"{np.mean(ok):.0%} reached and free")
+            leg_end = tuple(int(v) for v in np.round(res.path[1]))
+            if leg_end != start and path_is_free(occ, np.array([start, leg_end], dtype=float)):
+                timed("line", plan, occ, start, leg_end, algorithm=algo, seed=i, **params)
+            timed("unchanged", replan, occ, res.path, start=start, goal=goal, algorithm=algo, seed=i,
+                  **params)
+    labels = {"plan": "plan", "replan": "replan after a new obstacle on the path",
+              "line": "plan, free straight line", "unchanged": "replan, path still free"}
+    print(f"{args.scenario} ({algo}, {len(times['plan'])} plans; {np.mean(ok):.0%} of the repairs reached "
+          "and free)\n")
+    print("| call | n | CPU median [ms] | 90 % | max | wall median [ms] |")
+    print("|---|---|---|---|---|---|")
+    for kind, label in labels.items():
+        cpu = 1e3 * np.array([c for c, _ in times[kind]])
+        wall = 1e3 * np.array([w for _, w in times[kind]])
+        print(f"| {label} | {len(cpu)} | {np.median(cpu):.2f} | {np.quantile(cpu, 0.9):.2f} | "
+              f"{cpu.max():.2f} | {np.median(wall):.2f} |")
     return 0
 
 
