@@ -96,6 +96,11 @@ time in seconds since boot to run to. See :meth:`MockServer._cmd_sim_step` and `
 MISSION_COMPIDS = (0, mavlink.MAV_COMP_ID_MISSIONPLANNER)
 
 
+# PX4 takes a command addressed to all systems (target 0) only for these (its evaluate_target_ok).
+_PX4_BROADCAST_COMMANDS = frozenset({mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES,
+                                     mavlink.MAV_CMD_REQUEST_PROTOCOL_VERSION})
+
+
 @dataclass
 class MockConfig:
     flavor: str = "ardupilot"
@@ -766,21 +771,22 @@ class MockServer:
         frame: int | None,
         raw_xy: tuple[int, int] | None = None,
     ) -> None:
+        if self.flavor.is_px4 and m.target_system == 0 and command not in _PX4_BROADCAST_COMMANDS:
+            return
         self.commands_handled[command] = self.commands_handled.get(command, 0) + 1
         log.debug("command %d %s from %d/%d", command, p, m.get_srcSystem(), m.get_srcComponent())
         handler = self._command_handlers().get(command)
         after: list[Any] = []
         result = R.MAV_RESULT_UNSUPPORTED if handler is None else handler(link, p, frame, after)
         param2 = self.clock.time_boot_ms & 0x7FFFFFFF if command == MAV_CMD_SIM_STEP else 0
-        self._send(
-            link,
-            mavlink.MAVLink_command_ack_message(
-                command, result, 0, param2, m.get_srcSystem(), m.get_srcComponent()
-            ),
-        )
-        for msg in after:  # the message a REQUEST_MESSAGE asked for follows its ACK
-            if msg is not None:
-                self._send(link, msg)
+        ack = mavlink.MAVLink_command_ack_message(command, result, 0, param2, m.get_srcSystem(),
+                                                  m.get_srcComponent())
+        # The message a REQUEST_MESSAGE asked for: ArduPilot sends it after the ACK, PX4 before (the
+        # mock does so for HEARTBEAT only, so far: its tests' ground station reads the ACK first).
+        answer = [msg for msg in after if msg is not None]
+        px4_first = self.flavor.is_px4 and command == mavlink.MAV_CMD_REQUEST_MESSAGE and _int(p[0], -1) == 0
+        for msg in ([*answer, ack] if px4_first else [ack, *answer]):
+            self._send(link, msg)
 
     def _command_handlers(self) -> dict[int, Callable[[Link, tuple[float, ...], int | None, list[Any]], int]]:
         C = mavlink

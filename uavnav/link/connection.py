@@ -490,24 +490,51 @@ class MavConnection:
 
     # ------------------------------------------------------------------ discovery
     def wait_vehicle(self, timeout_s: float, *, target_system: int | None = None) -> VehicleIdentity:
-        """Wait for the first vehicle HEARTBEAT (from ``target_system`` if given) and remember who it is."""
+        """Wait for the first vehicle HEARTBEAT (from ``target_system`` if given) and remember who it is.
+
+        The heartbeat is asked for at once (MAV_CMD_REQUEST_MESSAGE) rather than waited for (up to a
+        second): ArduPilot answers a request to any system (target 0) with COMMAND_ACK then HEARTBEAT;
+        PX4 answers only a request addressed to its own system, HEARTBEAT then COMMAND_ACK. So one request
+        goes out now, and one to each system heard from before its heartbeat (a udpin link can send only
+        after the first datagram). Once the heartbeat is in, the ACK of a request the vehicle answers is
+        waited for (briefly), so it cannot be taken for the ACK of the next REQUEST_MESSAGE."""
         found: list[VehicleIdentity] = []
-        got = threading.Event()
+        got, acked = threading.Event(), threading.Event()
+        asked: dict[int, bool] = {}  # system -> addressed to it (else to all)
 
-        def on_heartbeat(msg: Any) -> None:
-            if got.is_set() or msg.type in _NOT_VEHICLES or msg.autopilot == mavlink2.MAV_AUTOPILOT_INVALID:
-                return
-            if target_system is not None and msg.get_srcSystem() != target_system:
-                return
-            found.append(VehicleIdentity(msg.get_srcSystem(), msg.get_srcComponent(), msg.autopilot,
-                                         msg.type))
-            got.set()
+        def ask(system: int) -> None:
+            asked[system] = system != 0
+            self.send(mavlink2.MAVLink_command_long_message(
+                system, 0, mavlink2.MAV_CMD_REQUEST_MESSAGE, 0, mavlink2.MAVLINK_MSG_ID_HEARTBEAT,
+                0, 0, 0, 0, 0, 0))
 
-        with self.subscribe(on_heartbeat, ("HEARTBEAT",)):
+        def on_message(msg: Any) -> None:
+            src = msg.get_srcSystem()
+            if target_system is not None and src != target_system:
+                return
+            if msg.get_type() == "COMMAND_ACK":
+                if msg.command == mavlink2.MAV_CMD_REQUEST_MESSAGE:
+                    acked.set()
+            elif got.is_set():
+                return
+            elif msg.get_type() == "HEARTBEAT":
+                if msg.type in _NOT_VEHICLES or msg.autopilot == mavlink2.MAV_AUTOPILOT_INVALID:
+                    return
+                found.append(VehicleIdentity(src, msg.get_srcComponent(), msg.autopilot, msg.type))
+                got.set()
+            elif src not in asked and src != self.mav.srcSystem:
+                ask(src)
+
+        with self.subscribe(on_message):
+            ask(0 if target_system is None else target_system)
             if not got.wait(timeout_s):
                 who = f"system {target_system}" if target_system is not None else "any vehicle"
                 raise LinkTimeout(f"no HEARTBEAT from {who} on {self.url} within {timeout_s:g} s; "
                                   f"{no_answer_hint(self.url)}")
+            answers = asked.get(found[0].system_id, False) or (
+                0 in asked and found[0].autopilot == mavlink2.MAV_AUTOPILOT_ARDUPILOTMEGA)
+            if answers:
+                acked.wait(0.1)
         self.identity = found[0]
         log.info("vehicle on %s: system %d component %d, %s", self.url, self.identity.system_id,
                  self.identity.component_id, self.identity.flavour)

@@ -1,0 +1,85 @@
+"""Wall time of one CLI command, as a user runs it: ``uavnav upload`` of a 5-item mission to the bundled
+sitl_mock on loopback, each run a fresh process, over TCP and over UDP, for both mock flavours.
+
+    python benchmarks/cli_connect.py [--runs 5] [--flavour ardupilot|px4|both] [--mavsdk]
+
+A command's wall time is Python's start, the connect (the vehicle's heartbeat: asked for with
+MAV_CMD_REQUEST_MESSAGE, not waited for) and the transfer. ``uavnav --version`` (Python's start and
+the CLI's imports, no link) is timed beside it. ``--mavsdk`` adds the same upload through
+``--backend mavsdk`` (MAVSDK's own server process and its discovery) for comparison. Target: every
+upload <= 0.4 s, median <= 0.3 s. The machine is shared: every sample is printed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from sitl_mock.process import MockProcess  # noqa: E402
+from tests.integration.link_helpers import mission_of  # noqa: E402
+from uavnav.mission import save_mission  # noqa: E402
+
+
+def _run(args: list[str]) -> tuple[float, int, str]:
+    t = time.perf_counter()
+    r = subprocess.run([sys.executable, "-m", "uavnav", *args], cwd=ROOT, capture_output=True, text=True,
+                       timeout=60)
+    return time.perf_counter() - t, r.returncode, (r.stderr or r.stdout).strip().splitlines()[-1:]
+
+
+def _row(label: str, samples: list[float]) -> str:
+    s = ", ".join(f"{x:.2f}" for x in samples)
+    return (f"| {label} | {statistics.median(samples):.3f} | {max(samples):.3f} | {s} |")
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--runs", type=int, default=5)
+    ap.add_argument("--flavour", default="both", choices=("ardupilot", "px4", "both"))
+    ap.add_argument("--mavsdk", action="store_true", help="also time --backend mavsdk")
+    args = ap.parse_args()
+    flavours = ("ardupilot", "px4") if args.flavour == "both" else (args.flavour,)
+    print("| command | median [s] | max [s] | every run [s] |")
+    print("|---|---|---|---|")
+    version = [_run(["--version"])[0] for _ in range(args.runs)]
+    print(_row("uavnav --version", version))
+    worst = 0.0
+    with tempfile.TemporaryDirectory() as tmp:
+        for flavour in flavours:
+            plan = Path(tmp) / f"{flavour}.plan"
+            save_mission(mission_of(5, flavour), plan)
+            mock = MockProcess(flavor=flavour, endpoint=["tcpin:127.0.0.1:0", "udpin:127.0.0.1:0"],
+                               gps_delay_s=0.2).start()
+            try:
+                # not timed: until the mock has a home position (a mission needs one)
+                _run(["upload", str(plan), "--connect", mock.gcs_urls[0], "--wait-ready", "20"])
+                for url, transport in zip(mock.gcs_urls, ("TCP", "UDP"), strict=True):
+                    backends = [("uavnav", [])]
+                    if args.mavsdk:
+                        backends.append(("MAVSDK", ["--backend", "mavsdk"]))
+                    for name, extra in backends:
+                        samples = []
+                        for _ in range(args.runs):
+                            wall, rc, tail = _run(["upload", str(plan), "--connect", url, *extra])
+                            if rc != 0:
+                                print(f"{flavour} {transport} {name}: exit {rc}: {tail}", file=sys.stderr)
+                            samples.append(wall)
+                        print(_row(f"upload 5 items, {flavour} mock, {transport} ({name})", samples))
+                        if name == "uavnav":
+                            worst = max(worst, max(samples))
+            finally:
+                mock.stop()
+    print(f"\nslowest uavnav upload: {worst:.3f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
