@@ -1,18 +1,20 @@
 """Wall time of one CLI command, as a user runs it: ``uavnav upload`` of a 5-item mission to the bundled
 sitl_mock on loopback, each run a fresh process, over TCP and over UDP, for both mock flavours.
 
-    python benchmarks/cli_connect.py [--runs 5] [--flavour ardupilot|px4|both] [--mavsdk]
+    python benchmarks/cli_connect.py [--runs 5] [--flavour ardupilot|px4|both] [--mavsdk] [--tree DIR]
 
 A command's wall time is Python's start, the connect (the vehicle's heartbeat: asked for with
 MAV_CMD_REQUEST_MESSAGE, not waited for) and the transfer. ``uavnav --version`` (Python's start and
 the CLI's imports, no link) is timed beside it. ``--mavsdk`` adds the same upload through
 ``--backend mavsdk`` (MAVSDK's own server process and its discovery) for comparison. Target: every
-upload <= 0.4 s, median <= 0.3 s. The machine is shared: every sample is printed.
+upload <= 0.4 s, median <= 0.3 s. ``--tree`` runs the uavnav of another checkout (e.g. an export of an
+earlier commit) against the same mock. The machine is shared: every sample is printed.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import subprocess
 import sys
@@ -28,10 +30,11 @@ from tests.integration.link_helpers import mission_of  # noqa: E402
 from uavnav.mission import save_mission  # noqa: E402
 
 
-def _run(args: list[str]) -> tuple[float, int, str]:
+def _run(args: list[str], tree: Path = ROOT) -> tuple[float, int, str]:
+    env = dict(os.environ, PYTHONPATH=str(tree))
     t = time.perf_counter()
-    r = subprocess.run([sys.executable, "-m", "uavnav", *args], cwd=ROOT, capture_output=True, text=True,
-                       timeout=60)
+    r = subprocess.run([sys.executable, "-m", "uavnav", *args], cwd=tree, capture_output=True, text=True,
+                       timeout=60, env=env)
     return time.perf_counter() - t, r.returncode, (r.stderr or r.stdout).strip().splitlines()[-1:]
 
 
@@ -45,11 +48,13 @@ def main() -> int:
     ap.add_argument("--runs", type=int, default=5)
     ap.add_argument("--flavour", default="both", choices=("ardupilot", "px4", "both"))
     ap.add_argument("--mavsdk", action="store_true", help="also time --backend mavsdk")
+    ap.add_argument("--tree", type=Path, default=ROOT, help="the checkout whose uavnav is run")
     args = ap.parse_args()
+    tree = args.tree.resolve()
     flavours = ("ardupilot", "px4") if args.flavour == "both" else (args.flavour,)
     print("| command | median [s] | max [s] | every run [s] |")
     print("|---|---|---|---|")
-    version = [_run(["--version"])[0] for _ in range(args.runs)]
+    version = [_run(["--version"], tree)[0] for _ in range(args.runs)]
     print(_row("uavnav --version", version))
     worst = 0.0
     with tempfile.TemporaryDirectory() as tmp:
@@ -68,7 +73,7 @@ def main() -> int:
                     for name, extra in backends:
                         samples = []
                         for _ in range(args.runs):
-                            wall, rc, tail = _run(["upload", str(plan), "--connect", url, *extra])
+                            wall, rc, tail = _run(["upload", str(plan), "--connect", url, *extra], tree)
                             if rc != 0:
                                 print(f"{flavour} {transport} {name}: exit {rc}: {tail}", file=sys.stderr)
                             samples.append(wall)

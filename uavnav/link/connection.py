@@ -183,6 +183,7 @@ class MavConnection:
         self._subs_lock = threading.Lock()
         self._subs: tuple[Subscription, ...] = ()
         self._stop = threading.Event()
+        self._close_hooks: list[Callable[[], None]] = []
         self._heartbeat_period_s = 1.0 / heartbeat_hz if heartbeat_hz > 0 else 0.0
         self._rx_thread = threading.Thread(target=self._receive_loop, name=f"mav-rx {url}", daemon=True)
         self._hb_thread = threading.Thread(target=self._heartbeat_loop, name=f"mav-hb {url}", daemon=True)
@@ -258,6 +259,8 @@ class MavConnection:
         if self._stop.is_set():
             return
         self._stop.set()
+        for hook in list(self._close_hooks):
+            hook()
         self.wake()
         for thread in (self._hb_thread, self._rx_thread):
             if thread.is_alive():
@@ -272,6 +275,12 @@ class MavConnection:
     @property
     def closed(self) -> bool:
         return self._stop.is_set()
+
+    def on_close(self, hook: Callable[[], None]) -> Callable[[], None]:
+        """Call ``hook`` when the connection closes (a waiter wakes then, not at its next poll); returns
+        the function that cancels it."""
+        self._close_hooks.append(hook)
+        return lambda: self._close_hooks.remove(hook) if hook in self._close_hooks else None
 
     def __enter__(self) -> MavConnection:
         return self
@@ -494,10 +503,11 @@ class MavConnection:
 
         The heartbeat is asked for at once (MAV_CMD_REQUEST_MESSAGE) rather than waited for (up to a
         second): ArduPilot answers a request to any system (target 0) with COMMAND_ACK then HEARTBEAT;
-        PX4 answers only a request addressed to its own system, HEARTBEAT then COMMAND_ACK. So one request
-        goes out now, and one to each system heard from before its heartbeat (a udpin link can send only
-        after the first datagram). Once the heartbeat is in, the ACK of a request the vehicle answers is
-        waited for (briefly), so it cannot be taken for the ACK of the next REQUEST_MESSAGE."""
+        PX4 answers only a request addressed to its own system, HEARTBEAT then COMMAND_ACK. So requests go
+        out now (to all systems and to system 1), and one to each system heard from before its heartbeat
+        (a udpin link can send only after the first datagram). Once the heartbeat is in, the ACK of a
+        request the vehicle answers is waited for (briefly), so it cannot be taken for the ACK of the next
+        REQUEST_MESSAGE."""
         found: list[VehicleIdentity] = []
         got, acked = threading.Event(), threading.Event()
         asked: dict[int, bool] = {}  # system -> addressed to it (else to all)
@@ -526,7 +536,9 @@ class MavConnection:
                 ask(src)
 
         with self.subscribe(on_message):
-            ask(0 if target_system is None else target_system)
+            # (system 1 too: the usual id, answered by PX4 before any message of it arrives)
+            for system in (0, 1) if target_system is None else (target_system,):
+                ask(system)
             if not got.wait(timeout_s):
                 who = f"system {target_system}" if target_system is not None else "any vehicle"
                 raise LinkTimeout(f"no HEARTBEAT from {who} on {self.url} within {timeout_s:g} s; "

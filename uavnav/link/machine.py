@@ -348,9 +348,15 @@ def drive(conn: Any, machine: Machine, *, clock: Clock = time.monotonic) -> Any:
                 finished.set()
         conn.wake()  # the receive thread picks up the first deadline now
         rx_errors = getattr(conn, "rx_errors", 0)
-        while not finished.wait(0.1):
-            if conn.closed:
-                raise LinkError(f"connection to {conn.url} closed during the transfer")
-            if getattr(conn, "rx_errors", 0) != rx_errors:  # the receive thread hit a transport error
-                raise LinkError(f"receive from {conn.url} failed during the transfer: {conn.rx_error}")
+        on_close = getattr(conn, "on_close", None)  # closing wakes this wait (a CLI command exits at once)
+        cancel = on_close(finished.set) if on_close is not None else None
+        try:
+            while not finished.wait(0.1) or not machine.done:
+                if conn.closed:
+                    raise LinkError(f"connection to {conn.url} closed during the transfer")
+                if getattr(conn, "rx_errors", 0) != rx_errors:  # the receive thread hit a transport error
+                    raise LinkError(f"receive from {conn.url} failed during the transfer: {conn.rx_error}")
+        finally:
+            if cancel is not None:
+                cancel()
     return machine.result()

@@ -19,9 +19,10 @@ class SlowPeer:
     streams); REQUEST_MESSAGE(HEARTBEAT) answered like ArduPilot (any target system; ACK, then
     HEARTBEAT) or PX4 (its own system only; HEARTBEAT, then ACK)."""
 
-    def __init__(self, autopilot: int) -> None:
-        self.conn = mavutil.mavlink_connection("udpin:127.0.0.1:0", source_system=1, source_component=1)
-        self.conn.mav = mav.MAVLink(self.conn, srcSystem=1, srcComponent=1)
+    def __init__(self, autopilot: int, sysid: int = 1) -> None:
+        self.conn = mavutil.mavlink_connection("udpin:127.0.0.1:0", source_system=sysid, source_component=1)
+        self.conn.mav = mav.MAVLink(self.conn, srcSystem=sysid, srcComponent=1)
+        self.sysid = sysid
         self.autopilot = autopilot
         self.requests: list[tuple[int, int]] = []
         self._stop = threading.Event()
@@ -44,7 +45,7 @@ class SlowPeer:
                     and msg.command == mav.MAV_CMD_REQUEST_MESSAGE and msg.param1 == 0:
                 self.requests.append((msg.target_system, msg.target_component))
                 px4 = self.autopilot == mav.MAV_AUTOPILOT_PX4
-                if msg.target_system == 1 or not px4:
+                if msg.target_system == self.sysid or not px4:
                     ack = (mav.MAV_CMD_REQUEST_MESSAGE, mav.MAV_RESULT_ACCEPTED, 0, 0, 255, 190)
                     if px4:
                         self._heartbeat()
@@ -67,20 +68,22 @@ class SlowPeer:
         self.conn.close()
 
 
-@pytest.mark.parametrize("autopilot", [mav.MAV_AUTOPILOT_ARDUPILOTMEGA, mav.MAV_AUTOPILOT_PX4],
-                         ids=["ardupilot", "px4"])
-def test_connect_asks_for_the_heartbeat_and_takes_its_ack(autopilot: int) -> None:
-    peer = SlowPeer(autopilot)
+@pytest.mark.parametrize(("autopilot", "sysid"), [(mav.MAV_AUTOPILOT_ARDUPILOTMEGA, 1),
+                                                  (mav.MAV_AUTOPILOT_PX4, 1), (mav.MAV_AUTOPILOT_PX4, 7)],
+                         ids=["ardupilot", "px4", "px4-system-7"])
+def test_connect_asks_for_the_heartbeat_and_takes_its_ack(autopilot: int, sysid: int) -> None:
+    peer = SlowPeer(autopilot, sysid)
     try:
         t0 = time.monotonic()
         with MavConnection.open(peer.url, timeout_s=5) as conn:
             took = time.monotonic() - t0
-            assert conn.identity is not None and conn.target_system == 1
+            assert conn.identity is not None and conn.target_system == sysid
         assert took < 0.5  # the peer's own heartbeat would have taken 30 s
-        # asked of every system (PX4 ignores that) and of system 1 once it was heard from
-        assert (0, 0) in peer.requests
-        if autopilot == mav.MAV_AUTOPILOT_PX4:
-            assert (1, 0) in peer.requests
+        # asked of every system (PX4 ignores that) and of system 1 at once; of any other system once
+        # it was heard from
+        assert {(0, 0), (1, 0)} <= set(peer.requests)
+        if sysid != 1:
+            assert (sysid, 0) in peer.requests
     finally:
         peer.close()
 
