@@ -21,7 +21,6 @@ by the paper's cost, :mod:`uavnav.planning.swarm`):
 from __future__ import annotations
 
 import dataclasses
-import itertools
 from dataclasses import dataclass
 
 import numpy as np
@@ -86,12 +85,19 @@ def _expand(mask: np.ndarray, f: int, shape: tuple[int, ...]) -> np.ndarray:
 
 
 def _route_mask(cells: np.ndarray, shape: tuple[int, ...], radius: int) -> np.ndarray:
-    """The cells within ``radius`` (per axis) of a route's cells: a dilation by the cube, done as one box
-    per route cell (a route has tens of cells; a dilation would pass over the whole grid)."""
+    """The cells within ``radius`` (per axis) of a route's cells: the dilation by a cube, done as
+    ``radius`` one-cell shifts per axis (the cube is separable)."""
     mask = np.zeros(shape, dtype=bool)
-    for x, y, z in np.asarray(cells, dtype=np.int64):
-        mask[max(0, x - radius):x + radius + 1, max(0, y - radius):y + radius + 1,
-             max(0, z - radius):z + radius + 1] = True
+    mask[tuple(np.asarray(cells, dtype=np.int64).T)] = True
+    for ax in range(3):
+        for _ in range(radius):
+            lo = [slice(None)] * 3
+            hi = [slice(None)] * 3
+            lo[ax], hi[ax] = slice(None, -1), slice(1, None)
+            grown = mask.copy()
+            grown[tuple(lo)] |= mask[tuple(hi)]
+            grown[tuple(hi)] |= mask[tuple(lo)]
+            mask = grown
     return mask
 
 
@@ -206,9 +212,17 @@ def _tube_theta(grid: np.ndarray, tube: np.ndarray, r: int, s: np.ndarray, g: np
 
 def _leg_cells(path: np.ndarray) -> np.ndarray:
     """The cells within half a cell of an integer polyline's legs (sampled every quarter cell)."""
-    pts = [path[:1].astype(float)]
-    for a, b in itertools.pairwise(path):
-        n = max(1, int(np.ceil(4 * np.linalg.norm(b - a))))
-        t = (np.arange(1, n + 1) / n)[:, None]
-        pts.append(a + t * (b - a))
-    return np.unique(np.floor(np.concatenate(pts) + 0.5).astype(np.int64), axis=0)
+    path = np.asarray(path, dtype=float)
+    if len(path) < 2:
+        return path.astype(np.int64)
+    a, d = path[:-1], np.diff(path, axis=0)
+    n = np.maximum(1, np.ceil(4 * np.linalg.norm(d, axis=1)).astype(np.int64))
+    leg = np.repeat(np.arange(len(n)), n)
+    t = (np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n) + 1) / np.repeat(n, n)
+    pts = np.concatenate([path[:1], a[leg] + t[:, None] * d[leg]])
+    cells = np.floor(pts + 0.5).astype(np.int64)
+    lo = cells.min(axis=0)
+    span = cells.max(axis=0) - lo + 1
+    key = np.unique(((cells[:, 0] - lo[0]) * span[1] + cells[:, 1] - lo[1]) * span[2] + cells[:, 2] - lo[2])
+    return np.stack([key // (span[1] * span[2]) + lo[0], key // span[2] % span[1] + lo[1],
+                     key % span[2] + lo[2]], axis=1)

@@ -14,8 +14,10 @@ from __future__ import annotations
 import itertools
 
 import numpy as np
+from numba import njit
 
 from uavnav.planning.traversal import Padded, padded, segments_blocked
+from uavnav.planning.voxel_kernels import segment_blocked
 
 
 def densify(path: np.ndarray, step: float = 1.0) -> np.ndarray:
@@ -53,45 +55,70 @@ def shortcut(occ: np.ndarray | Padded, path: np.ndarray, step: float = 1.0) -> n
 _ALPHAS = np.array([1.0, 0.75, 0.5, 0.3, 0.15, 0.05])
 
 
-def tighten(occ: np.ndarray | Padded, path: np.ndarray, passes: int = 4) -> np.ndarray:
-    """Move each interior vertex towards its neighbours' chord while both legs stay strictly free.
-
-    A vertex that reaches the chord is dropped. Only free paths should be passed in; a vertex whose
-    legs are blocked stays where it is.
-    """
-    occ = padded(occ)
-    pts = [p for p in np.asarray(path, dtype=float)]
+@njit(cache=True)
+def _tighten(flat: np.ndarray, strides: np.ndarray, shape: np.ndarray, path: np.ndarray, passes: int,
+             alphas: np.ndarray) -> np.ndarray:
+    pts = path.copy()
+    n = len(pts)
+    cand = np.empty(3)
     for _ in range(passes):
         moved = False
         i = 1
-        while i < len(pts) - 1:
+        while i < n - 1:
             a, v, b = pts[i - 1], pts[i], pts[i + 1]
-            ab = b - a
-            den = float(ab @ ab)
-            c = a + (min(max(float((v - a) @ ab) / den, 0.0), 1.0) if den > 0 else 0.0) * ab
-            off = c - v
-            if float(off @ off) < 1e-18:
-                del pts[i]
+            den = 0.0
+            dot = 0.0
+            for k in range(3):
+                den += (b[k] - a[k]) * (b[k] - a[k])
+                dot += (v[k] - a[k]) * (b[k] - a[k])
+            t = min(max(dot / den, 0.0), 1.0) if den > 0 else 0.0
+            off = 0.0
+            for k in range(3):
+                d = a[k] + t * (b[k] - a[k]) - v[k]
+                off += d * d
+            if off < 1e-18:  # already on the chord: drop the vertex
+                pts[i:n - 1] = pts[i + 1:n]
+                n -= 1
                 continue
-            cand = v + _ALPHAS[:, None] * (c - v)
-            n = len(cand)
-            blocked = segments_blocked(occ, np.concatenate([np.repeat(a[None], n, 0), cand]),
-                                       np.concatenate([cand, np.repeat(b[None], n, 0)]))
-            ok = ~(blocked[:n] | blocked[n:])
-            if ok.any():
-                k = int(np.argmax(ok))
-                if k == 0:
-                    del pts[i]
-                    moved = True
+            for j in range(len(alphas)):  # the first (largest) step whose two legs are free
+                for k in range(3):
+                    cand[k] = v[k] + alphas[j] * (a[k] + t * (b[k] - a[k]) - v[k])
+                if segment_blocked(flat, strides, shape, a, cand) or segment_blocked(flat, strides, shape,
+                                                                                      cand, b):
                     continue
-                step = cand[k] - v
-                if float(step @ step) > 1e-6:
-                    pts[i] = cand[k]
+                if j == 0:
+                    pts[i:n - 1] = pts[i + 1:n]
+                    n -= 1
+                    i -= 1
                     moved = True
+                else:
+                    step = 0.0
+                    for k in range(3):
+                        step += (cand[k] - v[k]) * (cand[k] - v[k])
+                    if step > 1e-6:
+                        for k in range(3):
+                            pts[i, k] = cand[k]
+                        moved = True
+                break
             i += 1
         if not moved:
             break
-    return np.array(pts)
+    return pts[:n].copy()
+
+
+def tighten(occ: np.ndarray | Padded, path: np.ndarray, passes: int = 4) -> np.ndarray:
+    """Move each interior vertex towards its neighbours' chord while both legs stay strictly free.
+
+    Per vertex the steps 1, 0.75, 0.5, 0.3, 0.15, 0.05 of the way to the chord are tried, largest
+    first; a vertex that can reach the chord is dropped. Up to ``passes`` passes, fewer once nothing
+    moves. Only free paths should be passed in; a vertex whose legs are blocked stays where it is
+    (compiled: :func:`_tighten`).
+    """
+    occ = padded(occ)
+    path = np.ascontiguousarray(path, dtype=np.float64).reshape(-1, 3)
+    if len(path) < 3:
+        return path.copy()
+    return _tighten(occ.flat, occ.strides, occ.shape, path, int(passes), _ALPHAS)
 
 
 def finish(occ: np.ndarray | Padded, path: np.ndarray) -> np.ndarray:
