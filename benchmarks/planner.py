@@ -8,7 +8,7 @@ Experiments 1 and 2, the length target, scaling and repair time.
 writes CSVs (one row per run, and the summaries) into ``--out`` and prints Markdown tables. Times are
 medians on a shared machine: compare them with Lazy Theta* and A* measured in the same run, not across
 machines. The any-angle table gives wall and CPU time (every planner is single-threaded; on a loaded
-machine the CPU time is the steadier of the two).
+machine the CPU time is the steadier of the two), each the fastest of ``--repeats`` calls (default 3).
 
 ``anyangle`` (default): the worlds of ``uavnav bench`` (seed i builds the scenario's world from its seed
 + i, start = the UAV start, goal = the static target, t = 0) for the kinds empty (map1), FIO (map2),
@@ -112,7 +112,20 @@ def block_on_longest_leg(occ: np.ndarray, path: np.ndarray, start: tuple[int, in
     return changed
 
 
-def anyangle_world(kind: str, scenario: str, scale: int, seed: int) -> list[dict[str, Any]]:
+def _best_of(repeats: int, fn, *args, **kwargs) -> tuple[Any, float, float]:
+    """``fn``'s result and its fastest wall and CPU time over ``repeats`` calls (the same result each time:
+    every planner is deterministic). On a shared machine the fastest run is the one least disturbed by
+    other jobs and by the order the planners run in."""
+    best_t = best_cpu = float("inf")
+    for _ in range(repeats):
+        cpu0, t0 = time.process_time(), time.perf_counter()
+        out = fn(*args, **kwargs)
+        best_t = min(best_t, time.perf_counter() - t0)
+        best_cpu = min(best_cpu, time.process_time() - cpu0)
+    return out, best_t, best_cpu
+
+
+def anyangle_world(kind: str, scenario: str, scale: int, seed: int, repeats: int = 1) -> list[dict[str, Any]]:
     """Every planner on one world, the reference length, and hGSO's replan after a new obstacle."""
     from uavnav.bench.experiments import load_task_world
     from uavnav.planning import plan, replan
@@ -122,22 +135,18 @@ def anyangle_world(kind: str, scenario: str, scale: int, seed: int) -> list[dict
     _, occ, start, goal = load_task_world(Task(scenario, "theta", seed, scale))
     rows = []
     for algo in ANYANGLE_PLANNERS:
-        cpu0 = time.process_time()
-        res = plan(occ, start, goal, algorithm=algo, seed=seed)
-        cpu = time.process_time() - cpu0
+        res, wall, cpu = _best_of(repeats, plan, occ, start, goal, algorithm=algo, seed=seed)
         free = independent_free(occ, res.path)
         swarm = getattr(res, "swarm", None)
         rows.append({"kind": kind, "seed": seed, "algorithm": algo, "reached": bool(res.reached),
-                     "free": free, "length": res.length, "time_s": res.elapsed_s, "cpu_s": cpu,
+                     "free": free, "length": res.length, "time_s": wall, "cpu_s": cpu,
                      "cost": res.cost,
                      "evaluations": res.evaluations,
                      "seed_cost": getattr(swarm, "seed_cost", float("nan")),
                      "swarm_cost": getattr(swarm, "swarm_cost", float("nan")),
                      "swarm_evals": getattr(swarm, "evaluations", float("nan")), "_path": res.path})
     for name, search in PLAIN.items():
-        cpu0, t0 = time.process_time(), time.perf_counter()
-        path, expanded = search(occ, start, goal)
-        t, cpu = time.perf_counter() - t0, time.process_time() - cpu0
+        (path, expanded), t, cpu = _best_of(repeats, search, occ, start, goal)
         ok = path is not None
         length = float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum()) if ok else float("inf")
         rows.append({"kind": kind, "seed": seed, "algorithm": name, "reached": ok,
@@ -157,10 +166,8 @@ def anyangle_world(kind: str, scenario: str, scale: int, seed: int) -> list[dict
     if hg["reached"] and len(hg["_path"]) > 1:
         path = hg["_path"]
         changed = block_on_longest_leg(occ, path, start, goal)
-        cpu0 = time.process_time()
-        rep = replan(changed, path, algorithm="hgso", seed=seed)
-        rep_cpu = time.process_time() - cpu0
-        rep_s, rep_ok = rep.elapsed_s, bool(rep.reached and independent_free(changed, rep.path))
+        rep, rep_s, rep_cpu = _best_of(repeats, replan, changed, path, algorithm="hgso", seed=seed)
+        rep_ok = bool(rep.reached and independent_free(changed, rep.path))
     for r in rows:
         r["ratio"] = r["length"] / best if r["reached"] and r["free"] else float("nan")
         r["replan_s"], r["replan_cpu_s"], r["replan_ok"] = (rep_s, rep_cpu, rep_ok) if r is hg else (
@@ -189,7 +196,7 @@ def part_anyangle(args: argparse.Namespace, out: Path) -> None:
     for kind, scenario, scale in ANYANGLE_KINDS:
         seeds = args.seeds if scale == 1 else max(1, args.seeds // 3)
         for seed in range(seeds):
-            rows += anyangle_world(kind, scenario, scale, seed)
+            rows += anyangle_world(kind, scenario, scale, seed, args.repeats)
         print(f"  {kind}: {seeds} worlds ({time.perf_counter() - t0:.0f} s)", file=sys.stderr, flush=True)
     write_csv(out / "anyangle_runs.csv", rows)
     kinds = [k for k, _, _ in ANYANGLE_KINDS]
@@ -363,6 +370,7 @@ def main() -> int:
     ap.add_argument("--seeds", type=int, default=10)
     ap.add_argument("--quick", action="store_true", help="3 seeds (1 on 256³)")
     ap.add_argument("--workers", type=int, default=1)
+    ap.add_argument("--repeats", type=int, default=3, help="anyangle: calls timed per planner, fastest kept")
     ap.add_argument("--parts", default="anyangle", help=f"comma-separated, of {', '.join(PARTS)}")
     ap.add_argument("--out", default="bench-out", help="directory for the CSVs (not committed)")
     args = ap.parse_args()

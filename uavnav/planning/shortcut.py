@@ -56,6 +56,16 @@ _ALPHAS = np.array([1.0, 0.75, 0.5, 0.3, 0.15, 0.05])
 
 
 @njit(cache=True)
+def _drop(pts: np.ndarray, i: int, n: int) -> int:
+    """Remove row i of the first n rows (element by element: numba compiles a slice assignment's
+    broadcasting and error messages, seconds of a cold start, docs/planning.md)."""
+    for r in range(i, n - 1):
+        for k in range(3):
+            pts[r, k] = pts[r + 1, k]
+    return n - 1
+
+
+@njit(cache=True)
 def _tighten(flat: np.ndarray, strides: np.ndarray, shape: np.ndarray, path: np.ndarray, passes: int,
              alphas: np.ndarray) -> np.ndarray:
     pts = path.copy()
@@ -77,8 +87,7 @@ def _tighten(flat: np.ndarray, strides: np.ndarray, shape: np.ndarray, path: np.
                 d = a[k] + t * (b[k] - a[k]) - v[k]
                 off += d * d
             if off < 1e-18:  # already on the chord: drop the vertex
-                pts[i:n - 1] = pts[i + 1:n]
-                n -= 1
+                n = _drop(pts, i, n)
                 continue
             for j in range(len(alphas)):  # the first (largest) step whose two legs are free
                 for k in range(3):
@@ -87,8 +96,7 @@ def _tighten(flat: np.ndarray, strides: np.ndarray, shape: np.ndarray, path: np.
                                                                                       cand, b):
                     continue
                 if j == 0:
-                    pts[i:n - 1] = pts[i + 1:n]
-                    n -= 1
+                    n = _drop(pts, i, n)
                     i -= 1
                     moved = True
                 else:
@@ -103,7 +111,11 @@ def _tighten(flat: np.ndarray, strides: np.ndarray, shape: np.ndarray, path: np.
             i += 1
         if not moved:
             break
-    return pts[:n].copy()
+    out = np.empty((n, 3))
+    for r in range(n):
+        for k in range(3):
+            out[r, k] = pts[r, k]
+    return out
 
 
 def tighten(occ: np.ndarray | Padded, path: np.ndarray, passes: int = 4) -> np.ndarray:
