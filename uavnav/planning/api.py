@@ -36,6 +36,7 @@ from __future__ import annotations
 import dataclasses
 import enum
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -54,8 +55,14 @@ if TYPE_CHECKING:
     from uavnav.planning.smoothing import SmoothPath
     from uavnav.world import Scenario, World
 
-ALGORITHMS = ("gso", "hgso", "iwo", "hiwo", "bbo", "hbbo", "astar", "theta")
-REFERENCES = ("astar", "theta")  # exact grid searches: no swarm, no parameters but the cost weights
+# The exact grid searches by name: (grid, start, goal) -> a result with path, reached, expanded and
+# generated. They take no parameters but the cost weights, and no swarm.
+EXACT_SEARCHES: dict[str, Callable[[Padded, np.ndarray, np.ndarray], Any]] = {
+    "astar": astar, "theta": lazy_theta}
+REFERENCES = tuple(EXACT_SEARCHES)
+# Every optimizer of the registry (uavnav.planning.optim.OPTIMIZERS) flat and hierarchical ("h" + name),
+# then the exact searches: ("gso", "hgso", "iwo", "hiwo", "bbo", "hbbo", "astar", "theta").
+ALGORITHMS = tuple(name for base in OPTIMIZERS for name in (base, "h" + base)) + REFERENCES
 
 
 class PlanStatus(enum.Enum):
@@ -172,12 +179,9 @@ def plan(occupancy: np.ndarray, start: Any, goal: Any, algorithm: str = "hgso", 
     levels: tuple[int, ...] = ()
     repaired = 0
     report = None
-    if algorithm == "astar":
-        res = astar(occ, problem.start, problem.goal)
-        path = res.path.astype(float) if res.reached else problem.start[None].astype(float)
-        expanded, evaluations = res.expanded, res.generated
-    elif algorithm == "theta":
-        res = lazy_theta(occ, problem.start, problem.goal)
+    search = EXACT_SEARCHES.get(algorithm)
+    if search is not None:
+        res = search(occ, problem.start, problem.goal)
         path = res.path.astype(float) if res.reached else problem.start[None].astype(float)
         expanded, evaluations = res.expanded, res.generated
     else:
