@@ -8,7 +8,7 @@
   ``astar`` (26-connected grid optimum) or ``theta`` (Lazy Theta*, any-angle). The names ``hgso``,
   ``hiwo``, ``hbbo`` are the same optimizers with ``hierarchical=True``.
 * ``hierarchical`` — swarm planners only: True runs the hierarchical planner (coarse seeds, the swarm,
-  tightening, :func:`~uavnav.planning.swarm.plan_seeded`), False the optimizer alone on the full grid.
+  tightening, :func:`~uavnav.planning.seeded.plan_seeded`), False the optimizer alone on the full grid.
   None (default): as the name says (``hgso`` hierarchical, ``gso`` flat).
 * ``seed`` — fixes every random choice: same input and seed, same result.
 * ``params`` — planner settings (fields of :class:`~uavnav.planning.swarm.SwarmParams`), cost weights

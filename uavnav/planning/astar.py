@@ -13,7 +13,7 @@ counts the nodes taken off the open list and expanded (each at most once).
 
 :func:`astar_weighted` is the same search with a per-cell cost factor ``w >= 1`` (a step costs its
 length times the mean factor of its two cells; the heuristic stays admissible) on an explicit free mask:
-the hierarchical planners' coarse route search (:mod:`uavnav.planning.seeds`).
+the hierarchical planners' coarse route search (:mod:`uavnav.planning.seeded`).
 """
 
 from __future__ import annotations

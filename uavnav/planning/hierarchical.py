@@ -1,7 +1,7 @@
 """The hierarchical wrapper: one meta-optimizer that drives *any* optimizer coarse to fine.
 
 It drives the level-by-level swarm planners (``SwarmParams.pyramid="soft"`` or ``"any"``; the default
-hierarchical planner since 2026-12-17 is :func:`uavnav.planning.swarm.plan_seeded`), and as
+hierarchical planner since 2026-12-17 is :func:`uavnav.planning.seeded.plan_seeded`), and as
 ``Hierarchical(GSO())`` etc. it joins the optimizer contract suite. The wrapper runs its inner
 optimizer over a coarse-to-fine sequence of *stages*; each stage gets an
 objective, bounds, a share of the evaluation budget and an initial population built from the previous

@@ -3,11 +3,12 @@
 Flat (``gso``/``iwo``/``bbo``): the optimizer places K waypoints relative to the straight start–goal
 line on the full-resolution grid, scored by :class:`~uavnav.planning.cost.PathCost`.
 
-Hierarchical (``hgso``/``hiwo``/``hbbo``, the default ``pyramid="routes"``, :func:`plan_seeded`):
+Hierarchical (``hgso``/``hiwo``/``hbbo``, the default ``pyramid="routes"``,
+:func:`uavnav.planning.seeded.plan_seeded`, the whole planner in one file):
 
 1. A free straight line is returned at once: it is the optimum of the paper's cost (shortest, no turn,
    nothing left), so no swarm is run (``evaluations = 0``).
-2. Deterministic seeds (:mod:`uavnav.planning.seeds`): an exact search on the coarse level finds routes
+2. Deterministic seeds: an exact search on the coarse level finds routes
    in up to three homotopy classes; each is refined to a strictly free level-0 path in a tube around it.
 3. The swarm decides: the seeds, resampled to the same number K of waypoints (K follows the hardest
    seed: the difficulty), and noisy copies of them are its first population in one box that holds them
@@ -38,13 +39,11 @@ from scipy import ndimage
 
 from uavnav.planning.cost import CostWeights, DensityCost, PathCost, density_pyramid, geodesic_to_goal
 from uavnav.planning.hierarchical import Hierarchical, Stage
-from uavnav.planning.optim.base import IterState, Optimizer, OptimizeResult
+from uavnav.planning.optim.base import Optimizer, OptimizeResult
 from uavnav.planning.problem import Corridor, PlanProblem
 from uavnav.planning.repair import repair_path
-from uavnav.planning.seeds import SeedParams, find_seeds
 from uavnav.planning.shortcut import finish
-from uavnav.planning.traversal import Padded, path_blocked, path_is_free, segments_blocked
-from uavnav.planning.voxel_kernels import crossings
+from uavnav.planning.traversal import Padded, path_blocked, path_is_free
 from uavnav.world.pyramid import build_pyramid
 
 _SIX = ndimage.generate_binary_structure(3, 1)
@@ -133,7 +132,7 @@ def top_level(levels: list[np.ndarray], start: np.ndarray, goal: np.ndarray,
     return 0
 
 
-def _full(start: np.ndarray, wps: np.ndarray, goal: np.ndarray) -> np.ndarray:
+def full_paths(start: np.ndarray, wps: np.ndarray, goal: np.ndarray) -> np.ndarray:
     """(P, K, 3) waypoints -> (P, K+2, 3) polylines."""
     p = len(wps)
     return np.concatenate([np.broadcast_to(start, (p, 1, 3)), wps, np.broadcast_to(goal, (p, 1, 3))], axis=1)
@@ -186,7 +185,7 @@ class _LevelRun:
         """Decode the level's best; fall back to the reference if that is free and the best is not;
         repair what is still blocked on this level; shortcut."""
         s, g = self._ends(lvl)
-        best = _full(s, self.corridor.decode(res.x[None]), g)[0]
+        best = full_paths(s, self.corridor.decode(res.x[None]), g)[0]
         if self._is_soft(lvl):
             self.path, self.path_level = drop_collinear(best, 0.25), lvl
             return
@@ -245,7 +244,7 @@ class _LevelRun:
         corridor = self.corridor
 
         def objective(x: np.ndarray) -> np.ndarray:
-            return cost(_full(s, corridor.decode(x), g))
+            return cost(full_paths(s, corridor.decode(x), g))
 
         stall = max(1, int(self.p.stall_fraction * budget)) if self.p.stall_fraction > 0 else None
         return Stage(objective, corridor.bounds, budget, x0, stall_evals=stall)
@@ -261,6 +260,8 @@ def plan_swarm(problem: PlanProblem, optimizer: Optimizer, *, hierarchical: bool
     occ = problem.occupancy
     soft = None
     if hierarchical and params.pyramid == "routes":
+        from uavnav.planning.seeded import plan_seeded  # (it builds on this module's types)
+
         return plan_seeded(problem, optimizer, rng=rng, weights=weights, params=params)
     if hierarchical and params.pyramid == "soft":
         # Small grids still get a coarse level or two: the top keeps >= 4 cells and a quarter of the grid.
@@ -291,94 +292,6 @@ def plan_swarm(problem: PlanProblem, optimizer: Optimizer, *, hierarchical: bool
             out = dataclasses.replace(again, evaluations=again.evaluations + evaluations,
                                       expanded_nodes=again.expanded_nodes + expanded)
     return out
-
-
-def _resample(path: np.ndarray, k: int) -> np.ndarray:
-    """K interior points on the polyline: its own interior vertices, plus points on its longest legs
-    (the same polyline) until there are K."""
-    pts = [p for p in np.asarray(path, dtype=float)]
-    while len(pts) - 2 < k:
-        legs = [np.linalg.norm(pts[i + 1] - pts[i]) for i in range(len(pts) - 1)]
-        i = int(np.argmax(legs))
-        pts.insert(i + 1, 0.5 * (pts[i] + pts[i + 1]))
-    return np.array(pts[1:-1])
-
-
-def _decimate(path: np.ndarray, k: int) -> np.ndarray:
-    """At most K interior vertices, evenly chosen (ends kept)."""
-    n = len(path) - 2
-    if n <= k:
-        return path
-    idx = np.unique(np.round(np.linspace(1, n, k)).astype(int))
-    return np.concatenate([path[:1], path[idx], path[-1:]])
-
-
-def plan_seeded(problem: PlanProblem, optimizer: Optimizer, *, rng: np.random.Generator,
-                weights: CostWeights, params: SwarmParams) -> SwarmOutcome:
-    """The hierarchical planner: free-line exit, coarse seeds, the swarm on the paper's cost, tightening
-    (module docs)."""
-    pad = problem.grid
-    s, g = problem.start.astype(float), problem.goal.astype(float)
-    if not segments_blocked(pad, s[None], g[None])[0]:
-        line = np.stack([s, g])
-        c = weights.k1 * float(np.linalg.norm(g - s))  # the paper's cost of a free line: its length
-        cells = len(crossings(s, g)) - 1  # the cells the check passed through
-        return SwarmOutcome(line, 0, cells, (), 0, SwarmReport(0, c, c, 0, False))
-    visited = np.zeros(pad.flat.size, dtype=bool)
-    cost = PathCost(pad, g, weights, visited=visited)
-    seeds = find_seeds(pad, problem.start, problem.goal, SeedParams(routes=params.routes))
-    if not seeds.paths:
-        return SwarmOutcome(s[None], 0, seeds.expanded, (), 0, None)
-    # Each seed pulled taut first: the classes are then compared on their merit, not on the zig-zags of
-    # a grid search.
-    seeds = dataclasses.replace(seeds, paths=tuple(finish(pad, p) for p in seeds.paths))
-    # The seeds themselves, scored exactly: the swarm has to beat the cheapest one.
-    seed_costs = np.array([float(cost(p[None])[0]) for p in seeds.paths])
-    best = int(np.argmin(seed_costs))
-    k = int(np.clip(max(len(p) - 2 for p in seeds.paths), 1, params.max_waypoints))
-    pts = np.stack([_resample(_decimate(p, k), k) for p in seeds.paths])
-    centre = pts[best]
-    half = np.abs(pts - centre).max(axis=0) + params.corridor_half_width
-    corridor = Corridor(centre, np.repeat(np.eye(3)[None], k, axis=0), half, tuple(problem.occupancy.shape))
-    lo, hi = corridor.bounds[:, 0], corridor.bounds[:, 1]
-    x_seeds = (pts - centre).reshape(len(pts), -1)
-    copies = max(1, 8 // len(pts))
-    noise = rng.normal(0.0, params.seed_noise, (len(pts) * copies, corridor.dim))
-    x0 = np.clip(np.concatenate([x_seeds, np.repeat(x_seeds, copies, axis=0) + noise]), lo, hi)
-    budget = int(min(params.max_evals, max(params.min_evals, params.evals_per_dim * corridor.dim * len(pts))))
-    keep = {"f": float(seed_costs[best]), "path": seeds.paths[best]}
-
-    def objective(x: np.ndarray) -> np.ndarray:
-        paths = _full(s, corridor.decode(x), g)
-        t = cost.terms(paths)
-        total = t["total"]
-        # The cheapest strictly free path so far (zero inside length is not yet the strict check).
-        cand = np.flatnonzero((t["collision"] == 0) & (t["left"] == 0) & (total < keep["f"]))
-        for i in cand[np.argsort(total[cand], kind="stable")]:
-            if path_is_free(pad, paths[i]):
-                keep["f"], keep["path"] = float(total[i]), paths[i].copy()
-                break
-        return total
-
-    stall = {"f": np.inf, "at": 0}
-    stall_evals = max(1, int(params.stall_fraction * budget))
-
-    def converged(state: IterState) -> bool:
-        if state.best_f < stall["f"] - 1e-6 * (abs(stall["f"]) + 1.0):
-            stall["f"], stall["at"] = state.best_f, state.nfev
-        return state.nfev - stall["at"] >= stall_evals
-
-    res = optimizer.minimize(objective, corridor.bounds, rng=rng, max_evals=budget, x0=x0, callback=converged)
-    path, swarm_cost = keep["path"], keep["f"]
-    tightened = False
-    if path is not seeds.paths[best]:  # a seed is already taut
-        taut = finish(pad, path)
-        tightened = float(cost(taut[None])[0]) <= swarm_cost and path_is_free(pad, taut)
-        if tightened:
-            path = taut
-    report = SwarmReport(len(pts), float(seed_costs[best]), swarm_cost, int(res.nfev), tightened)
-    expanded = seeds.expanded + int(visited.sum())
-    return SwarmOutcome(path, int(res.nfev), expanded, (int(np.log2(seeds.coarse_factor)), 0), 0, report)
 
 
 def widen_blocked(occ: Padded, path: np.ndarray) -> np.ndarray:

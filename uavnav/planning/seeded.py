@@ -1,21 +1,22 @@
-"""Seed routes for the hierarchical planners: an exact search on the coarse level, several homotopy
-classes, each refined to a collision-free level-0 path inside a tube around it.
+"""The hierarchical planner (``hgso``, ``hiwo``, ``hbbo``; ``SwarmParams.pyramid="routes"``) in one file:
+:func:`plan_seeded`. docs/planning.md ("Hierarchical planners") has the measured behaviour.
 
-This is the deterministic part of hGSO/hIWO/hBBO (the swarm then decides among and refines these seeds
-by the paper's cost, :mod:`uavnav.planning.swarm`):
-
-1. **Coarse level.** Level ``L`` of the pyramid (a coarse cell is ``f = 2^L`` fine cells per axis; the
+1. **Free straight line**: returned at once, the optimum of the paper's cost; no swarm runs.
+2. **Coarse level.** Level ``L`` of the pyramid (a coarse cell is ``f = 2^L`` fine cells per axis; the
    top keeps >= ``top_size`` cells per axis) stores the *occupied fraction* ``d`` of each coarse cell.
    A* on it (:func:`~uavnav.planning.astar.astar_weighted`) charges a step its length times
    ``1 + λ·d`` (mean of its two cells), so routes prefer sparse space without calling cluttered but
    passable space blocked; a coarse cell that is entirely occupied is blocked.
-2. **Homotopy classes.** After each route its cells (and their neighbours) cost ``1 + penalty`` times
+3. **Homotopy classes.** After each route its cells (and their neighbours) cost ``1 + penalty`` times
    more and the search is repeated: the next route goes round the other side of whatever the first
    passed, unless that is much longer (routes costing more than ``max_detour`` × the first are dropped).
-3. **Refinement.** Each route's coarse cells, dilated by ``tube`` coarse cells, become the cells a
-   Lazy Theta* (:mod:`uavnav.planning.theta`) may use on the next finer level kept (each level is 4×
-   finer than the last, down to level 0). On level 0 the result passes the strict check. If a tube
-   holds no path it is widened; the last resort is Lazy Theta* on the whole grid.
+4. **Refinement, bounded by the coarse corridor.** Each route's cells, dilated by ``tube`` cells, become
+   the cells a Lazy Theta* (:mod:`uavnav.planning.theta`) may use on the next finer level kept (each
+   level is 4× finer than the last, down to level 0), run on the box that holds them and guided by the
+   coarse level's distance to the goal (ε = ``h_weight``). On level 0 the result passes the strict
+   check. If a tube holds no path it is widened; the last resort is Lazy Theta* on the whole grid.
+5. **The swarm decides** among the seeds (pulled taut first) by the paper's exact cost, starting from
+   them; the cheapest strictly free path it evaluates is kept, and pulled taut if it changed.
 """
 
 from __future__ import annotations
@@ -26,9 +27,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from uavnav.planning.astar import astar_weighted
+from uavnav.planning.cost import CostWeights, PathCost
 from uavnav.planning.gridsearch import distance_field, flat_index, moves
+from uavnav.planning.optim.base import IterState, Optimizer
+from uavnav.planning.problem import Corridor, PlanProblem
+from uavnav.planning.shortcut import finish
+from uavnav.planning.swarm import SwarmOutcome, SwarmParams, SwarmReport, full_paths
 from uavnav.planning.theta import ThetaResult, lazy_theta
-from uavnav.planning.traversal import Padded
+from uavnav.planning.traversal import Padded, path_is_free, segments_blocked
+from uavnav.planning.voxel_kernels import crossings
 
 
 @dataclass(frozen=True)
@@ -226,3 +233,91 @@ def _leg_cells(path: np.ndarray) -> np.ndarray:
     key = np.unique(((cells[:, 0] - lo[0]) * span[1] + cells[:, 1] - lo[1]) * span[2] + cells[:, 2] - lo[2])
     return np.stack([key // (span[1] * span[2]) + lo[0], key // span[2] % span[1] + lo[1],
                      key % span[2] + lo[2]], axis=1)
+
+
+def _resample(path: np.ndarray, k: int) -> np.ndarray:
+    """K interior points on the polyline: its own interior vertices, plus points on its longest legs
+    (the same polyline) until there are K."""
+    pts = [p for p in np.asarray(path, dtype=float)]
+    while len(pts) - 2 < k:
+        legs = [np.linalg.norm(pts[i + 1] - pts[i]) for i in range(len(pts) - 1)]
+        i = int(np.argmax(legs))
+        pts.insert(i + 1, 0.5 * (pts[i] + pts[i + 1]))
+    return np.array(pts[1:-1])
+
+
+def _decimate(path: np.ndarray, k: int) -> np.ndarray:
+    """At most K interior vertices, evenly chosen (ends kept)."""
+    n = len(path) - 2
+    if n <= k:
+        return path
+    idx = np.unique(np.round(np.linspace(1, n, k)).astype(int))
+    return np.concatenate([path[:1], path[idx], path[-1:]])
+
+
+def plan_seeded(problem: PlanProblem, optimizer: Optimizer, *, rng: np.random.Generator,
+                weights: CostWeights, params: SwarmParams) -> SwarmOutcome:
+    """The hierarchical planner: free-line exit, coarse seeds, the swarm on the paper's cost, tightening
+    (module docs)."""
+    pad = problem.grid
+    s, g = problem.start.astype(float), problem.goal.astype(float)
+    if not segments_blocked(pad, s[None], g[None])[0]:
+        line = np.stack([s, g])
+        c = weights.k1 * float(np.linalg.norm(g - s))  # the paper's cost of a free line: its length
+        cells = len(crossings(s, g)) - 1  # the cells the check passed through
+        return SwarmOutcome(line, 0, cells, (), 0, SwarmReport(0, c, c, 0, False))
+    visited = np.zeros(pad.flat.size, dtype=bool)
+    cost = PathCost(pad, g, weights, visited=visited)
+    seeds = find_seeds(pad, problem.start, problem.goal, SeedParams(routes=params.routes))
+    if not seeds.paths:
+        return SwarmOutcome(s[None], 0, seeds.expanded, (), 0, None)
+    # Each seed pulled taut first: the classes are then compared on their merit, not on the zig-zags of
+    # a grid search.
+    seeds = dataclasses.replace(seeds, paths=tuple(finish(pad, p) for p in seeds.paths))
+    # The seeds themselves, scored exactly: the swarm has to beat the cheapest one.
+    seed_costs = np.array([float(cost(p[None])[0]) for p in seeds.paths])
+    best = int(np.argmin(seed_costs))
+    k = int(np.clip(max(len(p) - 2 for p in seeds.paths), 1, params.max_waypoints))
+    pts = np.stack([_resample(_decimate(p, k), k) for p in seeds.paths])
+    centre = pts[best]
+    half = np.abs(pts - centre).max(axis=0) + params.corridor_half_width
+    corridor = Corridor(centre, np.repeat(np.eye(3)[None], k, axis=0), half, tuple(problem.occupancy.shape))
+    lo, hi = corridor.bounds[:, 0], corridor.bounds[:, 1]
+    x_seeds = (pts - centre).reshape(len(pts), -1)
+    copies = max(1, 8 // len(pts))
+    noise = rng.normal(0.0, params.seed_noise, (len(pts) * copies, corridor.dim))
+    x0 = np.clip(np.concatenate([x_seeds, np.repeat(x_seeds, copies, axis=0) + noise]), lo, hi)
+    budget = int(min(params.max_evals, max(params.min_evals, params.evals_per_dim * corridor.dim * len(pts))))
+    keep = {"f": float(seed_costs[best]), "path": seeds.paths[best]}
+
+    def objective(x: np.ndarray) -> np.ndarray:
+        paths = full_paths(s, corridor.decode(x), g)
+        t = cost.terms(paths)
+        total = t["total"]
+        # The cheapest strictly free path so far (zero inside length is not yet the strict check).
+        cand = np.flatnonzero((t["collision"] == 0) & (t["left"] == 0) & (total < keep["f"]))
+        for i in cand[np.argsort(total[cand], kind="stable")]:
+            if path_is_free(pad, paths[i]):
+                keep["f"], keep["path"] = float(total[i]), paths[i].copy()
+                break
+        return total
+
+    stall = {"f": np.inf, "at": 0}
+    stall_evals = max(1, int(params.stall_fraction * budget))
+
+    def converged(state: IterState) -> bool:
+        if state.best_f < stall["f"] - 1e-6 * (abs(stall["f"]) + 1.0):
+            stall["f"], stall["at"] = state.best_f, state.nfev
+        return state.nfev - stall["at"] >= stall_evals
+
+    res = optimizer.minimize(objective, corridor.bounds, rng=rng, max_evals=budget, x0=x0, callback=converged)
+    path, swarm_cost = keep["path"], keep["f"]
+    tightened = False
+    if path is not seeds.paths[best]:  # a seed is already taut
+        taut = finish(pad, path)
+        tightened = float(cost(taut[None])[0]) <= swarm_cost and path_is_free(pad, taut)
+        if tightened:
+            path = taut
+    report = SwarmReport(len(pts), float(seed_costs[best]), swarm_cost, int(res.nfev), tightened)
+    expanded = seeds.expanded + int(visited.sum())
+    return SwarmOutcome(path, int(res.nfev), expanded, (int(np.log2(seeds.coarse_factor)), 0), 0, report)
