@@ -8,12 +8,13 @@ Experiments 1 and 2, the length target, scaling and repair time.
 writes CSVs (one row per run, and the summaries) into ``--out`` and prints Markdown tables. Times are
 medians on a shared machine: compare them with Lazy Theta* and A* measured in the same run, not across
 machines. The any-angle table gives wall and CPU time (every planner is single-threaded; on a loaded
-machine the CPU time is the steadier of the two).
+machine the CPU time is the steadier of the two), each the fastest of ``--repeats`` calls (default 3).
 
 ``anyangle`` (default): the worlds of ``uavnav bench`` (seed i builds the scenario's world from its seed
 + i, start = the UAV start, goal = the static target, t = 0) for the kinds empty (map1), FIO (map2),
 FIO+FRO (map3), 20/25/30 % density (map5_density20/25/30) at 64³ and FIO+FRO at 256³ (map3 ×4). Every
-planner runs with ``plan()``'s defaults (length-oriented weights k1 = 1, k2 = 0.5/rad, k3 = 2). Each
+planner runs with ``plan()``'s defaults (length-oriented weights k1 = 1, k2 = 0.5/rad, k3 = 2), and beside
+them the plain numba Lazy Theta* and A* of ``benchmarks/planner_reference.py`` (the yardstick). Each
 returned path is re-checked by an independent test (slab test of every leg against the closed cube of
 every occupied cell near it). Length is given as a ratio to the shortest collision-free path known for
 that world: Lazy Theta*'s path pulled taut (many tightening passes), or any planner's path if shorter —
@@ -46,6 +47,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+from planner_reference import astar_plain, lazy_theta_plain  # noqa: E402 (this script's folder)
+
 from uavnav.bench.experiments import (  # noqa: E402
     EXPERIMENTS,
     SWARM,
@@ -61,6 +64,7 @@ ANYANGLE_KINDS = (("empty", "map1", 1), ("FIO", "map2", 1), ("FIO+FRO", "map3", 
                   ("20 %", "map5_density20", 1), ("25 %", "map5_density25", 1),
                   ("30 %", "map5_density30", 1), ("256³ FIO+FRO", "map3", 4))
 ANYANGLE_PLANNERS = ("hgso", "hiwo", "hbbo", "gso", "iwo", "bbo", "astar", "theta")
+PLAIN = {"plain theta": lazy_theta_plain, "plain astar": astar_plain}  # the yardstick, benchmarks/
 
 
 def independent_free(occ: np.ndarray, path: np.ndarray) -> bool:
@@ -108,7 +112,20 @@ def block_on_longest_leg(occ: np.ndarray, path: np.ndarray, start: tuple[int, in
     return changed
 
 
-def anyangle_world(kind: str, scenario: str, scale: int, seed: int) -> list[dict[str, Any]]:
+def _best_of(repeats: int, fn, *args, **kwargs) -> tuple[Any, float, float]:
+    """``fn``'s result and its fastest wall and CPU time over ``repeats`` calls (the same result each time:
+    every planner is deterministic). On a shared machine the fastest run is the one least disturbed by
+    other jobs and by the order the planners run in."""
+    best_t = best_cpu = float("inf")
+    for _ in range(repeats):
+        cpu0, t0 = time.process_time(), time.perf_counter()
+        out = fn(*args, **kwargs)
+        best_t = min(best_t, time.perf_counter() - t0)
+        best_cpu = min(best_cpu, time.process_time() - cpu0)
+    return out, best_t, best_cpu
+
+
+def anyangle_world(kind: str, scenario: str, scale: int, seed: int, repeats: int = 1) -> list[dict[str, Any]]:
     """Every planner on one world, the reference length, and hGSO's replan after a new obstacle."""
     from uavnav.bench.experiments import load_task_world
     from uavnav.planning import plan, replan
@@ -118,18 +135,25 @@ def anyangle_world(kind: str, scenario: str, scale: int, seed: int) -> list[dict
     _, occ, start, goal = load_task_world(Task(scenario, "theta", seed, scale))
     rows = []
     for algo in ANYANGLE_PLANNERS:
-        cpu0 = time.process_time()
-        res = plan(occ, start, goal, algorithm=algo, seed=seed)
-        cpu = time.process_time() - cpu0
+        res, wall, cpu = _best_of(repeats, plan, occ, start, goal, algorithm=algo, seed=seed)
         free = independent_free(occ, res.path)
         swarm = getattr(res, "swarm", None)
         rows.append({"kind": kind, "seed": seed, "algorithm": algo, "reached": bool(res.reached),
-                     "free": free, "length": res.length, "time_s": res.elapsed_s, "cpu_s": cpu,
+                     "free": free, "length": res.length, "time_s": wall, "cpu_s": cpu,
                      "cost": res.cost,
                      "evaluations": res.evaluations,
                      "seed_cost": getattr(swarm, "seed_cost", float("nan")),
                      "swarm_cost": getattr(swarm, "swarm_cost", float("nan")),
                      "swarm_evals": getattr(swarm, "evaluations", float("nan")), "_path": res.path})
+    for name, search in PLAIN.items():
+        (path, expanded), t, cpu = _best_of(repeats, search, occ, start, goal)
+        ok = path is not None
+        length = float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum()) if ok else float("inf")
+        rows.append({"kind": kind, "seed": seed, "algorithm": name, "reached": ok,
+                     "free": ok and independent_free(occ, path), "length": length, "time_s": t, "cpu_s": cpu,
+                     "cost": float("nan"), "evaluations": expanded, "seed_cost": float("nan"),
+                     "swarm_cost": float("nan"), "swarm_evals": float("nan"),
+                     "_path": path if ok else np.empty((0, 3))})
     theta = next(r for r in rows if r["algorithm"] == "theta")
     taut = tighten(occ, theta["_path"], passes=60) if theta["reached"] else None
     best = float(np.linalg.norm(np.diff(taut, axis=0), axis=1).sum()) if taut is not None and \
@@ -142,10 +166,8 @@ def anyangle_world(kind: str, scenario: str, scale: int, seed: int) -> list[dict
     if hg["reached"] and len(hg["_path"]) > 1:
         path = hg["_path"]
         changed = block_on_longest_leg(occ, path, start, goal)
-        cpu0 = time.process_time()
-        rep = replan(changed, path, algorithm="hgso", seed=seed)
-        rep_cpu = time.process_time() - cpu0
-        rep_s, rep_ok = rep.elapsed_s, bool(rep.reached and independent_free(changed, rep.path))
+        rep, rep_s, rep_cpu = _best_of(repeats, replan, changed, path, algorithm="hgso", seed=seed)
+        rep_ok = bool(rep.reached and independent_free(changed, rep.path))
     for r in rows:
         r["ratio"] = r["length"] / best if r["reached"] and r["free"] else float("nan")
         r["replan_s"], r["replan_cpu_s"], r["replan_ok"] = (rep_s, rep_cpu, rep_ok) if r is hg else (
@@ -163,6 +185,8 @@ def _warm_up() -> None:
     for algo in ANYANGLE_PLANNERS:
         plan(occ, (1, 1, 1), (60, 2, 3), algorithm=algo, seed=0)
         plan(occ, (1, 1, 1), (20, 2, 3), algorithm=algo, seed=0)  # a free straight line
+    for search in PLAIN.values():
+        search(occ, (1, 1, 1), (60, 2, 3))
 
 
 def part_anyangle(args: argparse.Namespace, out: Path) -> None:
@@ -172,14 +196,14 @@ def part_anyangle(args: argparse.Namespace, out: Path) -> None:
     for kind, scenario, scale in ANYANGLE_KINDS:
         seeds = args.seeds if scale == 1 else max(1, args.seeds // 3)
         for seed in range(seeds):
-            rows += anyangle_world(kind, scenario, scale, seed)
+            rows += anyangle_world(kind, scenario, scale, seed, args.repeats)
         print(f"  {kind}: {seeds} worlds ({time.perf_counter() - t0:.0f} s)", file=sys.stderr, flush=True)
     write_csv(out / "anyangle_runs.csv", rows)
     kinds = [k for k, _, _ in ANYANGLE_KINDS]
     print("\n### Length / any-angle reference (median, worst); median wall / CPU time; plan() defaults\n")
-    print("| planner | " + " | ".join(kinds) + " | success |")
-    print("|---|" + "---|" * (len(kinds) + 1))
-    for algo in ANYANGLE_PLANNERS:
+    print("| planner | " + " | ".join(kinds) + " | all 64³ | success |")
+    print("|---|" + "---|" * (len(kinds) + 2))
+    for algo in (*ANYANGLE_PLANNERS, *PLAIN):
         cells = []
         mine = [r for r in rows if r["algorithm"] == algo]
         for kind in kinds:
@@ -189,6 +213,9 @@ def part_anyangle(args: argparse.Namespace, out: Path) -> None:
             c_ms = 1e3 * float(np.median([r["cpu_s"] for r in rs]))
             ratio = f"{np.median(ratios):.3f} ({max(ratios):.3f})" if ratios else "–"
             cells.append(f"{ratio}, {t_ms:.1f} / {c_ms:.1f} ms")
+        small = [r for r in mine if r["kind"] != "256³ FIO+FRO"]
+        cells.append(f"{1e3 * np.median([r['time_s'] for r in small]):.1f} / "
+                     f"{1e3 * np.median([r['cpu_s'] for r in small]):.1f} ms")
         ok = np.mean([r["reached"] and r["free"] for r in mine])
         bad = sum(r["reached"] and not r["free"] for r in mine)
         print(f"| {algo} | " + " | ".join(cells) + f" | {ok:.0%}{f', {bad} NOT FREE' if bad else ''} |")
@@ -343,6 +370,7 @@ def main() -> int:
     ap.add_argument("--seeds", type=int, default=10)
     ap.add_argument("--quick", action="store_true", help="3 seeds (1 on 256³)")
     ap.add_argument("--workers", type=int, default=1)
+    ap.add_argument("--repeats", type=int, default=3, help="anyangle: calls timed per planner, fastest kept")
     ap.add_argument("--parts", default="anyangle", help=f"comma-separated, of {', '.join(PARTS)}")
     ap.add_argument("--out", default="bench-out", help="directory for the CSVs (not committed)")
     args = ap.parse_args()

@@ -35,6 +35,10 @@ if TYPE_CHECKING:
     from .autopilot import Autopilot
 
 log = logging.getLogger("sitl_mock")
+
+# PX4 takes a command addressed to all systems (target 0) only for these (its evaluate_target_ok).
+_PX4_BROADCAST_COMMANDS = frozenset({mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES,
+                                     mavlink.MAV_CMD_REQUEST_PROTOCOL_VERSION})
 R = mavlink  # MAV_RESULT_* and friends
 FORCE_MAGIC = 21196  # param2 of ARM_DISARM that forces it
 MAV_CMD_SIM_STEP = mavlink.MAV_CMD_USER_1
@@ -80,21 +84,23 @@ class Commands:
         self._command(link, m, m.command, p, frame=m.frame)
 
     def _command(self, link: Link, m: Any, command: int, p: tuple[float, ...], frame: int | None) -> None:
+        if self.ap.flavor.is_px4 and m.target_system == 0 and command not in _PX4_BROADCAST_COMMANDS:
+            return
         self.handled[command] = self.handled.get(command, 0) + 1
         log.debug("command %d %s from %d/%d", command, p, m.get_srcSystem(), m.get_srcComponent())
         handler = self.handlers.get(command)
         after: list[Any] = []
         result = R.MAV_RESULT_UNSUPPORTED if handler is None else handler(link, p, frame, after)
         param2 = self.ap.clock.time_boot_ms & 0x7FFFFFFF if command == MAV_CMD_SIM_STEP else 0
-        self.ap.send(
-            link,
-            mavlink.MAVLink_command_ack_message(
-                command, result, 0, param2, m.get_srcSystem(), m.get_srcComponent()
-            ),
-        )
-        for msg in after:  # the message a REQUEST_MESSAGE asked for follows its ACK
-            if msg is not None:
-                self.ap.send(link, msg)
+        ack = mavlink.MAVLink_command_ack_message(command, result, 0, param2, m.get_srcSystem(),
+                                                  m.get_srcComponent())
+        # The message a REQUEST_MESSAGE asked for: ArduPilot sends it after the ACK, PX4 before (the
+        # mock does so for HEARTBEAT only, so far: its tests' ground station reads the ACK first).
+        answer = [msg for msg in after if msg is not None]
+        px4_first = self.ap.flavor.is_px4 and command == mavlink.MAV_CMD_REQUEST_MESSAGE and \
+            param_int(p[0], -1) == 0
+        for msg in ([*answer, ack] if px4_first else [ack, *answer]):
+            self.ap.send(link, msg)
 
     def cmd_sim_step(self, link: Link, p: tuple[float, ...], frame: int | None, after: list[Any]) -> int:
         """MAV_CMD_SIM_STEP (lockstep only): run to simulated time param1 (seconds since boot, the
