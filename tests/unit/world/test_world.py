@@ -13,20 +13,20 @@ from uavnav.world.pyramid import build_pyramid
 from .conftest import MISSIONS, SHIPPED, small_scenario
 
 NAMES = ["map1", "map2", "map3", "map4", "map5", "map5_density20", "map5_density25", "map5_density30",
-         "search_and_capture"]
+         "search_and_capture", "search_and_capture_fleet"]
 
 
-def test_all_nine_paper_scenarios_are_shipped() -> None:
+def test_all_nine_paper_scenarios_and_the_loops_are_shipped() -> None:
     assert sorted(p.stem for p in SHIPPED) == sorted(NAMES)
 
 
 @pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.stem)
 def test_shipped_scenario_builds_a_consistent_world(path) -> None:
     s = load_scenario(path)
-    assert s.size_cells == (64, 64, 64)
+    assert s.size_cells == (64, 64, 64) or path.stem == "search_and_capture_fleet"
     w = s.build_world()
-    assert w.occupancy.shape == (64, 64, 64) and w.occupancy.dtype == bool
-    assert not w.occupancy[s.uav.start_cell]
+    assert w.occupancy.shape == s.size_cells and w.occupancy.dtype == bool
+    assert not any(w.occupancy[u.start_cell] for u in s.uavs)
     for t in s.targets:
         assert not w.static_all[t.cell]
     assert w.fro_fraction() <= FRO_CAP
