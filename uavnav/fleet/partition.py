@@ -1,0 +1,156 @@
+"""Sharing the search out: which vehicle sweeps which chunks (uavnav.fleet.coverage), and the sweep
+waypoints of each vehicle's share.
+
+Partition (balanced boustrophedon stripes): the plan's columns (a lane's chunk, all layers) are put in
+the lawnmower's order (lane by lane, alternately west-east and east-west), each weighing the length of
+its chunks still to do; that sequence is cut into one contiguous piece per vehicle, each piece's work
+in proportion to the vehicle's speed, so that all finish together; the pieces go to the vehicles by
+their positions (scipy's ``linear_sum_assignment`` on the distance to each piece's nearest chunk).
+Contiguous in that order a piece is a band of whole lanes with ragged ends: few transits, and the
+map's shape enters through the work (a building's boxes hold no free cell, so no work). Calling
+:func:`partition` again with the vehicles still searching re-shares what is left (a vehicle lost,
+landed or chasing drops out; one back from a chase comes in).
+
+Sweep (:func:`sweep_waypoints`): per layer, the lanes of the share from the end nearest the vehicle,
+each lane's runs of chunks flown from its nearer end; the layers from the one nearest the vehicle's
+altitude upwards (or downwards). A fleet of one with every chunk to do and one layer flies exactly
+uavnav.runner.search's lawnmower.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Hashable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+from uavnav.fleet.coverage import CoverageMap, SweepPlan, chunks_to_do, sweep_plan
+from uavnav.fleet.layers import SearchLayers, search_layers, target_band_m
+from uavnav.world.grid import GridSpec
+from uavnav.world.targets import TargetSpec
+
+
+@dataclass(frozen=True)
+class Searcher:
+    """A vehicle taking part in the search: its id, where it is, how fast it sweeps."""
+
+    vehicle_id: Hashable
+    pos_enu_m: np.ndarray
+    speed_m_s: float = 1.0
+
+
+def column_order(plan: SweepPlan) -> list[tuple[int, int]]:
+    """The (lane, index) columns in the lawnmower's order."""
+    out = []
+    for j in range(len(plan.lane_y_m)):
+        idx = range(plan.n_along) if j % 2 == 0 else range(plan.n_along - 1, -1, -1)
+        out += [(j, i) for i in idx]
+    return out
+
+
+def _cut(work: np.ndarray, quotas: np.ndarray) -> list[np.ndarray]:
+    """Cut the column sequence into len(quotas) contiguous pieces with about those shares of the work:
+    column c goes to the piece its work's midpoint falls in."""
+    total = float(work.sum())
+    bounds = np.cumsum(quotas) / quotas.sum() * total
+    mid = np.cumsum(work) - work / 2.0
+    piece = np.minimum(np.searchsorted(bounds, mid, side="right"), len(quotas) - 1)
+    return [np.flatnonzero(piece == p) for p in range(len(quotas))]
+
+
+def partition(plan: SweepPlan, todo: np.ndarray, searchers: Sequence[Searcher]) -> dict[Hashable, np.ndarray]:
+    """vehicle id -> the indices (into ``plan.chunks``) of the chunks still to do that it sweeps (see
+    the module docstring). Every chunk to do goes to exactly one searcher; none when there is none."""
+    if not searchers:
+        return {}
+    cols = column_order(plan)
+    col_of = {c: n for n, c in enumerate(cols)}
+    chunk_col = np.array([col_of[plan.column(k)] for k in range(len(plan.chunks))])
+    length = np.array([c.length_m for c in plan.chunks])
+    work = np.bincount(chunk_col[todo], weights=length[todo], minlength=len(cols))
+    mids = np.array([(c.a_enu_m + c.b_enu_m) / 2.0 for c in plan.chunks])
+    speeds = np.array([max(s.speed_m_s, 1e-6) for s in searchers])
+    order = np.arange(len(searchers))            # searcher of piece p (first guess: as given)
+    for _ in range(3):                          # the quotas follow the assignment's speeds
+        pieces = _cut(work, speeds[order])
+        cost = np.zeros((len(searchers), len(pieces)))
+        for p, cols_p in enumerate(pieces):
+            mine = np.flatnonzero(todo & np.isin(chunk_col, cols_p))
+            for v, s in enumerate(searchers):
+                cost[v, p] = 0.0 if len(mine) == 0 else \
+                    float(np.linalg.norm(mids[mine] - np.asarray(s.pos_enu_m, float), axis=1).min())
+        rows, cols_ = linear_sum_assignment(cost)
+        new = np.empty_like(order)
+        new[cols_] = rows
+        if np.array_equal(new, order):
+            break
+        order = new
+    pieces = _cut(work, speeds[order])
+    return {searchers[int(order[p])].vehicle_id: np.flatnonzero(todo & np.isin(chunk_col, cols_p))
+            for p, cols_p in enumerate(pieces)}
+
+
+def sweep_waypoints(plan: SweepPlan, chunk_ids: np.ndarray, pos_enu_m: np.ndarray) -> np.ndarray:
+    """(N, 3) ENU lane end points in flying order over the given chunks (see the module docstring);
+    empty (0, 3) when there is nothing to sweep."""
+    ids = np.asarray(chunk_ids, dtype=int)
+    if len(ids) == 0:
+        return np.zeros((0, 3))
+    cur = np.asarray(pos_enu_m, dtype=float)
+    layers = sorted({plan.chunks[k].layer for k in ids})
+    alts = [plan.layers.alts_m[k] for k in layers]
+    if cur[2] > (min(alts) + max(alts)) / 2.0:
+        layers = layers[::-1]
+    pts: list[np.ndarray] = []
+    for layer in layers:
+        runs_by_lane: dict[int, list[tuple[np.ndarray, np.ndarray]]] = {}
+        for k in sorted((k for k in ids if plan.chunks[k].layer == layer), key=lambda k: plan.column(k)):
+            c = plan.chunks[k]
+            runs = runs_by_lane.setdefault(c.lane, [])
+            if runs and np.allclose(runs[-1][1], c.a_enu_m):
+                runs[-1] = (runs[-1][0], c.b_enu_m)        # a run of neighbouring chunks: one leg
+            else:
+                runs.append((c.a_enu_m, c.b_enu_m))
+        lanes = sorted(runs_by_lane)
+        def gap(j: int, cur: np.ndarray = cur) -> float:
+            r = runs_by_lane[j]
+            return min(float(np.linalg.norm(r[0][0] - cur)), float(np.linalg.norm(r[-1][1] - cur)))
+        if gap(lanes[-1]) < gap(lanes[0]):
+            lanes = lanes[::-1]
+        for j in lanes:
+            runs = runs_by_lane[j]
+            west, east = runs[0][0], runs[-1][1]
+            if abs(cur[0] - west[0]) <= abs(cur[0] - east[0]):
+                legs = runs
+            else:
+                legs = [(b, a) for a, b in reversed(runs)]
+            for a, b in legs:
+                pts += [a, b]
+            cur = pts[-1]
+    return np.array(pts, dtype=float)
+
+
+def layers_for(targets: tuple[TargetSpec, ...], grid: GridSpec, sensor_radius_m: float,
+               search_alt_m: float, clearance_m: float) -> SearchLayers:
+    """The search layers of a scenario: its targets' heights, searched from ``search_alt_m`` (the take-off
+    altitude) up to a layer ``clearance_m`` and a cell below the grid's top."""
+    top = (grid.size_cells[2] - 1) * grid.cell_size_m
+    return search_layers(target_band_m(targets, grid), sensor_radius_m, search_alt_m,
+                         top - clearance_m - grid.cell_size_m)
+
+
+def plan_sweeps(plan: SweepPlan, coverage: CoverageMap, known_occupied: np.ndarray | None,
+                searchers: Sequence[Searcher], *, since_s: float = -math.inf,
+                done_fraction: float = 0.95) -> dict[Hashable, np.ndarray]:
+    """vehicle id -> its sweep waypoints (N, 3) over its share of what is still to do: the coordinator's
+    one call (chunks_to_do, partition, sweep_waypoints). A vehicle with nothing left gets (0, 3)."""
+    todo = chunks_to_do(plan, coverage, known_occupied, since_s=since_s, done_fraction=done_fraction)
+    shares = partition(plan, todo, searchers)
+    return {s.vehicle_id: sweep_waypoints(plan, shares.get(s.vehicle_id, np.zeros(0, int)), s.pos_enu_m)
+            for s in searchers}
+
+
+__all__ = ["Searcher", "column_order", "layers_for", "partition", "plan_sweeps", "sweep_plan",
+           "sweep_waypoints"]
