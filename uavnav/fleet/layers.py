@@ -12,6 +12,7 @@ the lowest and highest altitude the vehicle may search at; the reach is then wha
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 
@@ -63,7 +64,7 @@ def _layout(lo: float, hi: float, n: int, min_alt_m: float, max_alt_m: float) ->
     b = hi - lo
     alts = [min(max(lo + (2 * k + 1) * b / (2 * n), min_alt_m), max_alt_m) for k in range(n)]
     need = max(alts[0] - lo, hi - alts[-1], 0.0)
-    for a, c in zip(alts, alts[1:], strict=False):
+    for a, c in itertools.pairwise(alts):
         need = max(need, (c - a) / 2.0)
     return alts, need
 
@@ -92,7 +93,8 @@ def search_layers(band_m: tuple[float, float], sensor_radius_m: float, min_alt_m
             best_cost = cost
             best = SearchLayers(tuple(alts), r, need, (lo, hi))
     if best is None:
-        raise ConfigError(f"the sensor radius {sensor_radius_m} m cannot reach the heights {lo:.1f}-{hi:.1f} m "
-                          f"from search altitudes {min_alt_m:.1f}-{max_alt_m:.1f} m", field="uav.sensor_radius_m",
+        raise ConfigError(f"the sensor radius {sensor_radius_m} m cannot reach the heights "
+                          f"{lo:.1f}-{hi:.1f} m from search altitudes {min_alt_m:.1f}-{max_alt_m:.1f} m",
+                          field="uav.sensor_radius_m",
                           expected="a radius larger than the distance from the search altitudes to the targets")
     return best

@@ -92,6 +92,11 @@ def partition(plan: SweepPlan, todo: np.ndarray, searchers: Sequence[Searcher]) 
             for p, cols_p in enumerate(pieces)}
 
 
+def _gap(runs: list[tuple[np.ndarray, np.ndarray]], p: np.ndarray) -> float:
+    """How far a lane's runs begin or end from ``p``."""
+    return min(float(np.linalg.norm(runs[0][0] - p)), float(np.linalg.norm(runs[-1][1] - p)))
+
+
 def sweep_waypoints(plan: SweepPlan, chunk_ids: np.ndarray, pos_enu_m: np.ndarray) -> np.ndarray:
     """(N, 3) ENU lane end points in flying order over the given chunks (see the module docstring);
     empty (0, 3) when there is nothing to sweep."""
@@ -114,10 +119,7 @@ def sweep_waypoints(plan: SweepPlan, chunk_ids: np.ndarray, pos_enu_m: np.ndarra
             else:
                 runs.append((c.a_enu_m, c.b_enu_m))
         lanes = sorted(runs_by_lane)
-        def gap(j: int, cur: np.ndarray = cur) -> float:
-            r = runs_by_lane[j]
-            return min(float(np.linalg.norm(r[0][0] - cur)), float(np.linalg.norm(r[-1][1] - cur)))
-        if gap(lanes[-1]) < gap(lanes[0]):
+        if _gap(runs_by_lane[lanes[-1]], cur) < _gap(runs_by_lane[lanes[0]], cur):
             lanes = lanes[::-1]
         for j in lanes:
             runs = runs_by_lane[j]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -58,15 +59,17 @@ def test_targets_out_of_reach_from_one_altitude_give_several_layers() -> None:
 
 
 def test_an_unreachable_band_is_refused_naming_the_sensor() -> None:
-    with pytest.raises(ConfigError, match="uav.sensor_radius_m"):
+    with pytest.raises(ConfigError, match=r"uav\.sensor_radius_m"):
         search_layers((0.0, 200.0), 20.0, 150.0, 150.0)   # one altitude allowed, 150 m from the ground
 
 
 def test_target_bands_by_kind() -> None:
     grid = GridSpec((10, 10, 20), 2.0, ORIGIN)
     ts = (TargetSpec("s", "static", (1, 1, 3)),
-          TargetSpec("w", "moving", (1, 1, 2), motion="waypoints", speed_m_s=1.0, waypoints_cells=((2, 2, 9),)),
-          TargetSpec("b", "moving", (1, 1, 4), motion="random_walk", speed_m_s=1.0, altitude_band_cells=(1, 6)))
+          TargetSpec("w", "moving", (1, 1, 2), motion="waypoints", speed_m_s=1.0,
+                     waypoints_cells=((2, 2, 9),)),
+          TargetSpec("b", "moving", (1, 1, 4), motion="random_walk", speed_m_s=1.0,
+                     altitude_band_cells=(1, 6)))
     assert target_band_m(ts, grid) == (2.0, 18.0)
     assert target_band_m(ts[:1], grid) == (6.0, 6.0)
     free = TargetSpec("f", "moving", (1, 1, 4), motion="random_walk", speed_m_s=1.0)
@@ -75,7 +78,8 @@ def test_target_bands_by_kind() -> None:
 
 
 @settings(max_examples=25, deadline=None)
-@given(nx=st.integers(6, 40), ny=st.integers(6, 40), nz=st.integers(4, 30), cell=st.sampled_from([1.0, 2.0, 3.0]),
+@given(nx=st.integers(6, 40), ny=st.integers(6, 40), nz=st.integers(4, 30),
+       cell=st.sampled_from([1.0, 2.0, 3.0]),
        radius=st.floats(8.0, 50.0), lo=st.floats(0.0, 1.0), hi=st.floats(0.0, 1.0),
        n=st.integers(1, 4), seed=st.integers(0, 2**16))
 def test_the_sweeps_of_any_fleet_reach_every_point_of_the_band(nx, ny, nz, cell, radius, lo, hi, n,
@@ -91,8 +95,8 @@ def test_the_sweeps_of_any_fleet_reach_every_point_of_the_band(nx, ny, nz, cell,
     searchers = [Searcher(i, rng.uniform(0, 1, 3) * grid.extent_m) for i in range(n)]
     sweeps = plan_sweeps(sweep_plan(grid, lay), CoverageMap(grid), None, searchers)
     half = cell / 2
-    pts = np.column_stack([rng.uniform(-half, nx * cell - half, 400), rng.uniform(-half, ny * cell - half, 400),
-                           rng.uniform(band[0], band[1], 400)])
+    pts = np.column_stack([rng.uniform(-half, nx * cell - half, 400),
+                           rng.uniform(-half, ny * cell - half, 400), rng.uniform(band[0], band[1], 400)])
     assert covered_by(pts, list(sweeps.values())).max() <= radius + 1e-6
 
 
@@ -127,7 +131,8 @@ def test_a_faster_vehicle_gets_more_work() -> None:
     grid = GridSpec((60, 60, 10), 2.0, ORIGIN)
     plan = sweep_plan(grid, search_layers((0.0, 0.0), 20.0, 5.0, 15.0))
     shares = partition(plan, np.ones(len(plan.chunks), bool),
-                       [Searcher("slow", np.zeros(3), 2.0), Searcher("fast", np.array([100.0, 100.0, 5.0]), 6.0)])
+                       [Searcher("slow", np.zeros(3), 2.0),
+                        Searcher("fast", np.array([100.0, 100.0, 5.0]), 6.0)])
     work = {k: sum(plan.chunks[c].length_m for c in v) for k, v in shares.items()}
     assert work["fast"] > 2.0 * work["slow"]
 
@@ -142,7 +147,7 @@ def test_shared_coverage_skips_what_another_sensor_saw_and_a_lost_vehicle_is_res
     a, b = Searcher("a", np.array([10.0, 10.0, 0.0])), Searcher("b", np.array([10.0, 180.0, 0.0]))
     sweeps = plan_sweeps(plan, cov, None, [a, b])
     wb = sweeps["b"]
-    for p, q in zip(wb[:-1], wb[1:], strict=True):
+    for p, q in itertools.pairwise(wb):
         for f in np.linspace(0, 1, max(2, int(np.linalg.norm(q - p) / 2.0))):
             cov.add_view(sensor, p + f * (q - p), 5.0)
     left = chunks_to_do(plan, cov)

@@ -92,7 +92,7 @@ def test_the_shipped_fleet_scenario_and_map5() -> None:
     assert len(kinds) >= 8 and {"static", "moving", "time_varying"} <= set(kinds)
     # some targets roam (nearly) the whole height
     top = s.grid.size_cells[2] - 1
-    assert any(t.kind == "moving" and t.altitude_band_cells is None or
+    assert any((t.kind == "moving" and t.altitude_band_cells is None) or
                (t.altitude_band_cells and t.altitude_band_cells[1] - t.altitude_band_cells[0] >= 0.8 * top)
                for t in s.targets)
     assert len(load_scenario("map5").uavs) == 1
