@@ -96,5 +96,5 @@ def search_layers(band_m: tuple[float, float], sensor_radius_m: float, min_alt_m
         raise ConfigError(f"the sensor radius {sensor_radius_m} m cannot reach the heights "
                           f"{lo:.1f}-{hi:.1f} m from search altitudes {min_alt_m:.1f}-{max_alt_m:.1f} m",
                           field="uav.sensor_radius_m",
-                          expected="a radius larger than the distance from the search altitudes to the targets")
+                          expected="a radius larger than the distance from the search altitudes to targets")
     return best
