@@ -15,7 +15,7 @@ from uavnav.tracking.prediction import (
     solve_intercept_cv,
 )
 from uavnav.tracking.tracker import Tracker
-from uavnav.tracking.types import Detection, TrackSnapshot, TrackStatus
+from uavnav.tracking.types import Detection, SensorScan, TrackSnapshot, TrackStatus
 
 __all__ = [
     "CVFilterFactory",
@@ -26,6 +26,7 @@ __all__ = [
     "Intercept",
     "MissAndCovarianceDeleter",
     "MofNInitiator",
+    "SensorScan",
     "TrackSnapshot",
     "TrackStatus",
     "Tracker",

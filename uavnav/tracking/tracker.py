@@ -8,6 +8,13 @@ and what is still left starts new tentative tracks.
 
 A scan in which a track's predicted position is outside the sensor's view is not a miss: ``in_view``
 (a predicate on ENU positions) tells the tracker what the sensor could have seen.
+
+Several sensors (a fleet's vehicles) feed one tracker through :meth:`Tracker.fuse` (centralised
+fusion): each :class:`SensorScan` carries its own sensor position, time and view, and the scans are
+taken in time order, one after the other (sequential updates: two sensors seeing one target at the
+same time update its one track twice). A scan leaves the tracks outside its view alone altogether
+(no miss, and for a tentative track no scan of its M-of-N window either), so one vehicle's looks
+elsewhere never count against another's tracks.
 """
 
 from __future__ import annotations
@@ -23,7 +30,7 @@ from uavnav.tracking.gating import ChiSquareGate, Gater
 from uavnav.tracking.initiation import Initiator, MofNInitiator
 from uavnav.tracking.models.filters import IMMFilterFactory
 from uavnav.tracking.track import TrackRecord
-from uavnav.tracking.types import Detection, TrackSnapshot, TrackStatus
+from uavnav.tracking.types import Detection, SensorScan, TrackSnapshot, TrackStatus
 
 InView = Callable[[np.ndarray], bool]
 
@@ -55,6 +62,19 @@ class Tracker:
     def step(self, time_s: float, detections: Sequence[Detection],
              in_view: InView | None = None) -> tuple[TrackSnapshot, ...]:
         """Process one scan taken at ``time_s``; return the live (not deleted) tracks."""
+        self._scan(time_s, detections, in_view, skip_out_of_view=False)
+        return self.tracks()
+
+    def fuse(self, scans: Sequence[SensorScan]) -> tuple[TrackSnapshot, ...]:
+        """Process the scans of several sensors in time order (see the module docstring); return the
+        live tracks."""
+        for sc in sorted(scans, key=lambda sc: sc.time_s):
+            self._scan(sc.time_s, sc.detections, None if sc.view_radius_m is None else sc.in_view,
+                       skip_out_of_view=True)
+        return self.tracks()
+
+    def _scan(self, time_s: float, detections: Sequence[Detection], in_view: InView | None, *,
+              skip_out_of_view: bool) -> None:
         if self.time_s is not None and time_s < self.time_s - 1e-9:
             raise TrackingError(f"scan at {time_s} s is older than the last scan at {self.time_s} s")
         for det in detections:
@@ -84,10 +104,13 @@ class Tracker:
         for tr in self._tracks:
             if tr.track_id in updated:
                 continue
+            pos, _, _ = tr.filter.estimate()
+            seen = in_view is None or in_view(pos)
+            if skip_out_of_view and not seen:
+                continue                        # another sensor's look elsewhere
             tr.scans += 1
             tr.history.append(False)
-            pos, _, _ = tr.filter.estimate()
-            if tr.status is TrackStatus.TENTATIVE or in_view is None or in_view(pos):
+            if tr.status is TrackStatus.TENTATIVE or seen:
                 tr.misses += 1
 
         for tr in self._tracks:
@@ -96,7 +119,6 @@ class Tracker:
         self._tracks = [t for t in self._tracks if t.status is not TrackStatus.DELETED]
         for j in np.flatnonzero(free):
             self._tracks.append(self.initiator.initiate(detections[int(j)]))
-        return self.tracks()
 
     @staticmethod
     def _record_hit(tr: TrackRecord, time_s: float) -> None:
