@@ -22,6 +22,7 @@ from __future__ import annotations
 import math
 from collections.abc import Hashable, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
@@ -30,6 +31,9 @@ from uavnav.fleet.coverage import CoverageMap, SweepPlan, chunks_to_do, sweep_pl
 from uavnav.fleet.layers import SearchLayers, search_layers, target_band_m
 from uavnav.world.grid import GridSpec
 from uavnav.world.targets import TargetSpec
+
+if TYPE_CHECKING:
+    from uavnav.world.scenario import Scenario
 
 
 @dataclass(frozen=True)
@@ -143,6 +147,15 @@ def layers_for(targets: tuple[TargetSpec, ...], grid: GridSpec, sensor_radius_m:
                          top - clearance_m - grid.cell_size_m)
 
 
+def scenario_sweep_plan(scenario: Scenario, *, overlap: float = 0.8) -> SweepPlan:
+    """The sweep plan of a scenario's fleet (one vehicle or several): its targets' heights, the smallest
+    sensor radius, searched from the highest take-off altitude, the largest safety margin below the top."""
+    uavs = scenario.uavs
+    layers = layers_for(scenario.targets, scenario.grid, min(u.sensor_radius_m for u in uavs),
+                        max(u.takeoff_alt_m for u in uavs), max(u.safety_margin_m for u in uavs))
+    return sweep_plan(scenario.grid, layers, overlap=overlap)
+
+
 def plan_sweeps(plan: SweepPlan, coverage: CoverageMap, known_occupied: np.ndarray | None,
                 searchers: Sequence[Searcher], *, since_s: float = -math.inf,
                 done_fraction: float = 0.95) -> dict[Hashable, np.ndarray]:
@@ -154,5 +167,5 @@ def plan_sweeps(plan: SweepPlan, coverage: CoverageMap, known_occupied: np.ndarr
             for s in searchers}
 
 
-__all__ = ["Searcher", "column_order", "layers_for", "partition", "plan_sweeps", "sweep_plan",
-           "sweep_waypoints"]
+__all__ = ["Searcher", "column_order", "layers_for", "partition", "plan_sweeps", "scenario_sweep_plan",
+           "sweep_plan", "sweep_waypoints"]

@@ -103,3 +103,13 @@ def test_without_history_the_assignment_is_the_brute_force_optimum(nv, nt, seed)
     assert sum(cost[r, c] for r, c in got) <= -best[1] + 1e-6
     a = assign(vs, ts, 0.0)
     assert len(a.pairs) == best[0] and len(set(a.pairs.values())) == len(a.pairs)
+
+
+def test_the_baseline_chases_the_nearest_confirmed_track_whoever_else_does() -> None:
+    from uavnav.fleet.baseline import nearest_track
+
+    tentative = TrackSnapshot(9, TrackStatus.TENTATIVE, 0.0, np.zeros(3), np.zeros(3), np.eye(3), 1, 0, 0.0)
+    ts = [track(1, (50, 0, 0)), track(2, (10, 0, 0)), tentative]
+    assert nearest_track(np.zeros(3), ts) == 2
+    assert nearest_track(np.array([45.0, 0, 0]), ts) == 1
+    assert nearest_track(np.zeros(3), [tentative]) is None

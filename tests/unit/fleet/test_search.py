@@ -13,7 +13,14 @@ from hypothesis import strategies as st
 from uavnav.errors import ConfigError
 from uavnav.fleet.coverage import CoverageMap, chunks_to_do, sweep_plan
 from uavnav.fleet.layers import search_layers, target_band_m
-from uavnav.fleet.partition import Searcher, layers_for, partition, plan_sweeps, sweep_waypoints
+from uavnav.fleet.partition import (
+    Searcher,
+    layers_for,
+    partition,
+    plan_sweeps,
+    scenario_sweep_plan,
+    sweep_waypoints,
+)
 from uavnav.geo import GeoOrigin
 from uavnav.runner.geometry import segments_distance_m
 from uavnav.runner.search import lawnmower
@@ -51,6 +58,7 @@ def test_targets_out_of_reach_from_one_altitude_give_several_layers() -> None:
     u = s.uav
     assert target_band_m(s.targets, s.grid) == (0.0, (s.grid.size_cells[2] - 1) * s.grid.cell_size_m)
     lay = layers_for(s.targets, s.grid, u.sensor_radius_m, u.takeoff_alt_m, u.safety_margin_m)
+    assert scenario_sweep_plan(s).layers == lay
     assert len(lay.alts_m) > 1 and np.all(np.diff(lay.alts_m) > 0)
     assert np.all(np.diff(lay.alts_m) <= 2 * lay.vertical_reach_m + 1e-9)
     w = plan_sweeps(sweep_plan(s.grid, lay), CoverageMap(s.grid), None,
@@ -174,3 +182,23 @@ def test_nothing_to_sweep_is_an_empty_sweep() -> None:
     plan = sweep_plan(grid, search_layers((0.0, 0.0), 12.0, 4.0, 10.0))
     assert sweep_waypoints(plan, np.zeros(0, int), np.zeros(3)).shape == (0, 3)
     assert partition(plan, np.ones(len(plan.chunks), bool), []) == {}
+
+
+def test_the_baseline_stripes_are_fixed_cover_everything_and_share_nothing() -> None:
+    from uavnav.fleet.baseline import fixed_stripes, stripe_sweeps
+
+    grid = GridSpec((64, 64, 20), 3.0, ORIGIN)
+    lay = search_layers((0.0, 50.0), 30.0, 10.0, 50.0)
+    plan = sweep_plan(grid, lay)
+    stripes = fixed_stripes(plan, ["a", "b", "c"])
+    got = np.sort(np.concatenate(list(stripes.values())))
+    np.testing.assert_array_equal(got, np.arange(len(plan.chunks)))
+    starts = {"a": np.zeros(3), "b": np.array([90.0, 90.0, 0.0]), "c": np.array([180.0, 180.0, 0.0])}
+    sweeps = stripe_sweeps(plan, starts)
+    moved = stripe_sweeps(plan, {k: p[::-1].copy() for k, p in starts.items()})
+    for k in starts:                                 # the same stripe wherever the vehicle is
+        assert {tuple(np.round(p, 6)) for p in sweeps[k]} == {tuple(np.round(p, 6)) for p in moved[k]}
+    rng = np.random.default_rng(0)
+    pts = np.column_stack([rng.uniform(-1.5, 190.5, 500), rng.uniform(-1.5, 190.5, 500),
+                           rng.uniform(0.0, 50.0, 500)])
+    assert covered_by(pts, list(sweeps.values())).max() <= 30.0 + 1e-6
