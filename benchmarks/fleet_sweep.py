@@ -55,14 +55,18 @@ def main() -> int:
     plan = scenario_sweep_plan(s)
     u = s.uav
     speed = min(v.speed_m_s for v in s.uavs)
-    starts_all = [s.grid.cell_to_enu(np.array(v.start_cell)) + [0, 0, u.takeoff_alt_m] for v in s.uavs]
+    starts_all = []
+    for v in s.uavs:                                  # above the start's ground point at take-off height
+        p = s.grid.cell_to_enu(np.array(v.start_cell))
+        p[2] = u.takeoff_alt_m
+        starts_all.append(p)
     print(f"{s.name}: layers at {', '.join(f'{h:.1f}' for h in plan.layers.alts_m)} m, swath half width "
           f"{plan.layers.half_width_m:.1f} m, {len(plan.chunks)} chunks")
     print("N  coordinated_s  efficiency  baseline_s  | vehicle 0 lost: coordinated_s  baseline")
     t1 = None
     sensor = SensorModel(min(v.sensor_radius_m for v in s.uavs))
     for n in (1, 2, 4):
-        starts = {i: starts_all[i % len(starts_all)] + [0.0, 0.0, 0.0] for i in range(n)}
+        starts = {i: starts_all[i % len(starts_all)].copy() for i in range(n)}
         cov = CoverageMap(s.grid)
         t0 = time.perf_counter()
         coord = plan_sweeps(plan, cov, None, [Searcher(i, p, speed) for i, p in starts.items()])
