@@ -114,7 +114,8 @@ def parse_vehicles(top: _Table, grid: GridSpec, fio: np.ndarray) -> tuple[UavSpe
         uav = parse_uav(u)
         if fl is not None:
             fl.done()
-        return uav, FleetSpec((uav,), min_sep, "uav")
+        # no list of its own: Scenario.uavs is then (Scenario.uav,), whatever replaces uav later
+        return uav, FleetSpec((), min_sep, "uav")
     assert fl is not None
     if u.has("start_cell"):
         raise u.error(u.f("start_cell"), "is given with fleet.count", "no start cell: the vehicles are "

@@ -60,8 +60,13 @@ def parse(text: str):
 
 
 def test_one_uav_is_a_fleet_of_one_as_before() -> None:
+    import dataclasses
+
     s = parse(ONE)
     assert s.uavs == (s.uav,)
+    moved = dataclasses.replace(s, uav=dataclasses.replace(s.uav, start_cell=(2, 2, 1)))
+    assert moved.uavs == (moved.uav,)           # code that replaces the one uav keeps working
+    moved.build_world()
     assert s.uav.start_cell == (1, 1, 1) and s.uav.speed_m_s == 6.0 and s.uav.flavour is None
     assert s.fleet.min_separation_m == 5.0
 
