@@ -202,3 +202,39 @@ def test_the_baseline_stripes_are_fixed_cover_everything_and_share_nothing() -> 
     pts = np.column_stack([rng.uniform(-1.5, 190.5, 500), rng.uniform(-1.5, 190.5, 500),
                            rng.uniform(0.0, 50.0, 500)])
     assert covered_by(pts, list(sweeps.values())).max() <= 30.0 + 1e-6
+
+
+def test_the_shared_search_re_shares_on_a_change_and_starts_a_new_round_when_done() -> None:
+    from uavnav.fleet.search import SharedSearch
+
+    grid = GridSpec((30, 30, 10), 2.0, ORIGIN)
+    sensor = SensorModel(14.0)
+    plan = sweep_plan(grid, search_layers((0.0, 0.0), 14.0, 5.0, 15.0))
+    ss = SharedSearch(grid, plan)
+    world = grid_world(grid)
+    a, b = Searcher("a", np.zeros(3)), Searcher("b", np.array([58.0, 58.0, 0.0]))
+    assert ss.needs_reshare(["a", "b"])
+    both = ss.sweeps(0.0, [a, b])
+    assert not ss.needs_reshare(["b", "a"]) and ss.needs_reshare(["b"])
+    # "a" flies its share; "b" is then alone with what is left
+    w = both["a"]
+    for p, q in itertools.pairwise(w):
+        for f in np.linspace(0, 1, 20):
+            ss.observe(sensor.sense(world, p + f * (q - p), np.random.default_rng(0)))
+    alone = ss.sweeps(10.0, [b])
+    assert 0 < len(alone["b"]) < len(plan.chunks) * 2 and ss.rounds == 1
+    # "b" flies that too: the round is done, the next one has everything to do again
+    for p, q in itertools.pairwise(alone["b"]):
+        for f in np.linspace(0, 1, 20):
+            ss.observe(sensor.sense(world, p + f * (q - p), np.random.default_rng(0)))
+    assert not ss.to_do().any()
+    again = ss.sweeps(20.0, [b])
+    assert ss.rounds == 2 and ss.to_do().all() and len(again["b"]) > len(alone["b"])
+
+
+
+def grid_world(grid: GridSpec):
+    """An empty world on the grid."""
+    from uavnav.world.scenario import Scenario, UavSpec
+
+    return Scenario(name="empty", grid=grid, uav=UavSpec((1, 1, 1))).build_world()
