@@ -3,9 +3,12 @@ waypoints of each vehicle's share.
 
 Partition (balanced boustrophedon stripes): the plan's columns (a lane's chunk, all layers) are put in
 the lawnmower's order (lane by lane, alternately west-east and east-west), each weighing the length of
-its chunks still to do; that sequence is cut into one contiguous piece per vehicle, each piece's work
-in proportion to the vehicle's speed, so that all finish together; the pieces go to the vehicles by
-their positions (scipy's ``linear_sum_assignment`` on the distance to each piece's nearest chunk).
+its chunks still to do; that sequence is cut into one contiguous piece per vehicle, and the pieces go
+to the vehicles by their positions (scipy's ``linear_sum_assignment`` on the time to each piece's
+nearest chunk). Each piece's work is the vehicle's speed times (T − its overhead), so that all finish
+together at T; the overhead (transit to the piece, turns between lanes, climbs between layers) is what
+the previous cut's sweeps took beyond their lanes. Cut, assignment and sweeps are iterated eight times
+and the cut whose slowest vehicle finishes first is kept.
 Contiguous in that order a piece is a band of whole lanes with ragged ends: few transits, and the
 map's shape enters through the work (a building's boxes hold no free cell, so no work). Calling
 :func:`partition` again with the vehicles still searching re-shares what is left (a vehicle lost,
@@ -76,24 +79,44 @@ def partition(plan: SweepPlan, todo: np.ndarray, searchers: Sequence[Searcher]) 
     work = np.bincount(chunk_col[todo], weights=length[todo], minlength=len(cols))
     mids = np.array([(c.a_enu_m + c.b_enu_m) / 2.0 for c in plan.chunks])
     speeds = np.array([max(s.speed_m_s, 1e-6) for s in searchers])
-    order = np.arange(len(searchers))            # searcher of piece p (first guess: as given)
-    for _ in range(3):                          # the quotas follow the assignment's speeds
-        pieces = _cut(work, speeds[order])
-        cost = np.zeros((len(searchers), len(pieces)))
-        for p, cols_p in enumerate(pieces):
-            mine = np.flatnonzero(todo & np.isin(chunk_col, cols_p))
-            for v, s in enumerate(searchers):
-                cost[v, p] = 0.0 if len(mine) == 0 else \
-                    float(np.linalg.norm(mids[mine] - np.asarray(s.pos_enu_m, float), axis=1).min())
-        rows, cols_ = linear_sum_assignment(cost)
-        new = np.empty_like(order)
-        new[cols_] = rows
-        if np.array_equal(new, order):
-            break
-        order = new
-    pieces = _cut(work, speeds[order])
+    pos = np.array([np.asarray(s.pos_enu_m, dtype=float) for s in searchers])
+    n = len(searchers)
+    order = np.arange(n)                         # searcher of piece p (first guess: as given)
+    overhead_s = np.zeros(n)                     # piece p's time beyond its lanes: transit, turns, climbs
+    best: tuple[float, list[np.ndarray], np.ndarray] | None = None
+    for _ in range(8):
+        pieces = _cut(work, _quotas(float(work.sum()), speeds[order], overhead_s))
+        chunks_of = [np.flatnonzero(todo & np.isin(chunk_col, c)) for c in pieces]
+        gap = np.zeros((n, n))                   # searcher v -> nearest chunk of piece p
+        for p, mine in enumerate(chunks_of):
+            if len(mine):
+                gap[:, p] = np.linalg.norm(mids[mine][None] - pos[:, None], axis=-1).min(axis=1)
+        rows, cols_ = linear_sum_assignment(gap / speeds[:, None])
+        order = np.empty_like(order)
+        order[cols_] = rows
+        # the time each piece takes its searcher, flown as sweep_waypoints flies it
+        finish = np.array([_route_m(pos[order[p]], sweep_waypoints(plan, chunks_of[p], pos[order[p]]))
+                           / speeds[order[p]] for p in range(n)])
+        if best is None or finish.max() < best[0] - 1e-9:
+            best = (float(finish.max()), pieces, order.copy())
+        overhead_s = finish - np.array([work[c].sum() for c in pieces]) / speeds[order]
+    assert best is not None
+    _, pieces, order = best
     return {searchers[int(order[p])].vehicle_id: np.flatnonzero(todo & np.isin(chunk_col, cols_p))
             for p, cols_p in enumerate(pieces)}
+
+
+def _route_m(start: np.ndarray, sweep: np.ndarray) -> float:
+    """Length of the flight from ``start`` through the sweep's points."""
+    pts = np.vstack([start, sweep]) if len(sweep) else start[None]
+    return float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
+
+
+def _quotas(total_m: float, speeds: np.ndarray, overhead_s: np.ndarray) -> np.ndarray:
+    """Each piece's share of the work so that all finish together: speed · (T − overhead), T making the
+    shares add up (a vehicle too far away for any share gets almost none)."""
+    t = (total_m + float(speeds @ overhead_s)) / float(speeds.sum())
+    return np.maximum(speeds * (t - overhead_s), 1e-6 * max(total_m, 1.0))
 
 
 def _gap(runs: list[tuple[np.ndarray, np.ndarray]], p: np.ndarray) -> float:

@@ -122,15 +122,33 @@ def test_the_partition_gives_every_chunk_to_do_to_exactly_one_vehicle(n, seed, s
     assert sorted(got) == list(np.flatnonzero(todo))
 
 
-def test_equal_vehicles_get_about_equal_work_and_the_nearest_piece() -> None:
+def route_s(start: np.ndarray, sweep: np.ndarray, speed: float) -> float:
+    pts = np.vstack([start, sweep])
+    return float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum()) / speed
+
+
+def test_vehicles_finish_together_and_beat_fixed_stripes_from_one_pad() -> None:
+    from uavnav.fleet.baseline import stripe_sweeps
+
+    grid = GridSpec((128, 128, 32), 3.0, ORIGIN)
+    plan = sweep_plan(grid, search_layers((3.0, 93.0), 45.0, 15.0, 90.0))
+    pad = {i: np.array([12.0 + 9 * (i % 2), 12.0 + 9 * (i // 2), 15.0]) for i in range(4)}
+    sweeps = plan_sweeps(plan, CoverageMap(grid), None, [Searcher(i, p, 8.0) for i, p in pad.items()])
+    t = [route_s(pad[i], sweeps[i], 8.0) for i in pad]
+    assert max(t) <= 1.2 * min(t)
+    base = stripe_sweeps(plan, pad)
+    assert max(t) < max(route_s(pad[i], base[i], 8.0) for i in pad)
+    one = route_s(pad[0], plan_sweeps(plan, CoverageMap(grid), None, [Searcher(0, pad[0], 8.0)])[0], 8.0)
+    assert one / (4 * max(t)) >= 0.8                 # scaling efficiency T1 / (N · TN) of the sweep
+
+
+def test_each_vehicle_gets_the_share_near_it() -> None:
     grid = GridSpec((128, 128, 32), 3.0, ORIGIN)
     plan = sweep_plan(grid, search_layers((3.0, 93.0), 45.0, 15.0, 90.0))
     todo = np.ones(len(plan.chunks), bool)
     far_north = Searcher("n", np.array([190.0, 380.0, 20.0]))
     south = [Searcher(i, np.array([12.0 + 9 * i, 12.0, 0.0])) for i in range(3)]
     shares = partition(plan, todo, [*south, far_north])
-    work = {k: sum(plan.chunks[c].length_m for c in v) for k, v in shares.items()}
-    assert max(work.values()) <= 1.25 * min(work.values())
     north_y = np.mean([plan.chunks[c].a_enu_m[1] for c in shares["n"]])
     assert all(north_y > np.mean([plan.chunks[c].a_enu_m[1] for c in shares[i]]) for i in range(3))
 
