@@ -43,6 +43,9 @@ def summary(world: World) -> dict[str, Any]:
         "origin": {"lat_deg": g.origin.lat_deg, "lon_deg": g.origin.lon_deg, "alt_m": g.origin.alt_m},
         "uav": {"start_cell": list(s.uav.start_cell), "speed_m_s": s.uav.speed_m_s,
                 "sensor_radius_m": s.uav.sensor_radius_m, "capture_radius_m": s.uav.capture_radius_m},
+        "vehicles": [{"start_cell": list(u.start_cell), "flavour": u.flavour, "speed_m_s": u.speed_m_s,
+                      "sensor_radius_m": u.sensor_radius_m} for u in s.uavs],
+        "min_separation_m": s.fleet.min_separation_m,
         "planner": {"algorithm": s.planner.algorithm, "params": s.planner.params,
                     "k1": s.planner.k1, "k2": s.planner.k2, "k3": s.planner.k3},
         "obstacles": {

@@ -140,3 +140,14 @@ speed_m_s = 5.5
 """
     with pytest.raises(ConfigError, match=r"targets\[1\].speed_m_s.*below the UAV's 5.0"):
         parse(text)
+
+
+def test_show_json_lists_every_vehicle(capsys) -> None:
+    import json
+
+    from uavnav.cli import main
+
+    assert main(["show", "search_and_capture_fleet", "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert [v["flavour"] for v in info["vehicles"]] == ["ardupilot", "ardupilot", "px4", "px4"]
+    assert info["min_separation_m"] == 5.0 and info["uav"]["start_cell"] == [4, 4, 1]
