@@ -4,13 +4,15 @@ waypoints of each vehicle's share.
 Partition (balanced boustrophedon stripes): the plan's columns (a lane's chunk, all layers) are put in
 the lawnmower's order (lane by lane, alternately west-east and east-west), each weighing the length of
 its chunks still to do; that sequence is cut into one contiguous piece per vehicle, and the pieces go
-to the vehicles by their positions (scipy's ``linear_sum_assignment`` on the time to each piece's
-nearest chunk). Each piece's work is the vehicle's speed times (T − its overhead), so that all finish
-together at T; the overhead (transit to the piece, turns between lanes, climbs between layers) is what
-the previous cut's sweeps took beyond their lanes. Cut, assignment and sweeps are iterated eight times
-and the cut whose slowest vehicle finishes first is kept.
-Contiguous in that order a piece is a band of whole lanes with ragged ends: few transits, and the
-map's shape enters through the work (a building's boxes hold no free cell, so no work). Calling
+to the vehicles by their positions (scipy's ``linear_sum_assignment`` on the time from each vehicle to
+where its sweep of each piece would begin: least total transit, and, at equal speeds and heights,
+transit legs that do not cross). Each piece's work is the vehicle's speed times (T - its overhead), so
+that all finish together at T; the overhead (transit to the piece, turns between lanes, climbs between
+layers) is what the previous cut's sweeps took beyond their lanes. Cut, assignment and sweeps are
+iterated eight times and the cut whose slowest vehicle finishes first is kept.
+
+Contiguous in that order a piece is a band of whole lanes with ragged ends: few transits. The map's
+shape enters through the work (a building's boxes hold no free cell, so no work). Calling
 :func:`partition` again with the vehicles still searching re-shares what is left (a vehicle lost,
 landed or chasing drops out; one back from a chase comes in).
 
@@ -77,7 +79,6 @@ def partition(plan: SweepPlan, todo: np.ndarray, searchers: Sequence[Searcher]) 
     chunk_col = np.array([col_of[plan.column(k)] for k in range(len(plan.chunks))])
     length = np.array([c.length_m for c in plan.chunks])
     work = np.bincount(chunk_col[todo], weights=length[todo], minlength=len(cols))
-    mids = np.array([(c.a_enu_m + c.b_enu_m) / 2.0 for c in plan.chunks])
     speeds = np.array([max(s.speed_m_s, 1e-6) for s in searchers])
     pos = np.array([np.asarray(s.pos_enu_m, dtype=float) for s in searchers])
     n = len(searchers)
@@ -87,10 +88,11 @@ def partition(plan: SweepPlan, todo: np.ndarray, searchers: Sequence[Searcher]) 
     for _ in range(8):
         pieces = _cut(work, _quotas(float(work.sum()), speeds[order], overhead_s))
         chunks_of = [np.flatnonzero(todo & np.isin(chunk_col, c)) for c in pieces]
-        gap = np.zeros((n, n))                   # searcher v -> nearest chunk of piece p
+        gap = np.zeros((n, n))                   # searcher v -> where its sweep of piece p begins
         for p, mine in enumerate(chunks_of):
-            if len(mine):
-                gap[:, p] = np.linalg.norm(mids[mine][None] - pos[:, None], axis=-1).min(axis=1)
+            for v in range(n):
+                if len(mine):
+                    gap[v, p] = float(np.linalg.norm(sweep_waypoints(plan, mine, pos[v])[0] - pos[v]))
         rows, cols_ = linear_sum_assignment(gap / speeds[:, None])
         order = np.empty_like(order)
         order[cols_] = rows
