@@ -256,3 +256,17 @@ def grid_world(grid: GridSpec):
     from uavnav.world.scenario import Scenario, UavSpec
 
     return Scenario(name="empty", grid=grid, uav=UavSpec((1, 1, 1))).build_world()
+
+
+def test_a_fleet_of_one_on_map5_passes_within_reach_of_every_place_t2_goes() -> None:
+    s = load_scenario("map5")
+    world = s.build_world()
+    t2 = next(t for t in world.targets if t.kind == "moving")
+    places = np.array([t2.position_enu_m(float(t)) for t in range(0, 600, 2)])
+    assert places[:, 2].max() > 12.0 + 24.0           # above what a 12 m sweep with 24 m reaches
+    u = s.uav
+    sweep = plan_sweeps(scenario_sweep_plan(s), CoverageMap(s.grid), None,
+                        [Searcher(0, s.grid.cell_to_enu(u.start_cell))])[0]
+    assert covered_by(places, [sweep]).max() <= u.sensor_radius_m
+    one_layer = lawnmower(s.grid, u.takeoff_alt_m, u.sensor_radius_m)
+    assert covered_by(places, [one_layer]).max() > u.sensor_radius_m

@@ -151,3 +151,14 @@ def test_show_json_lists_every_vehicle(capsys) -> None:
     info = json.loads(capsys.readouterr().out)
     assert [v["flavour"] for v in info["vehicles"]] == ["ardupilot", "ardupilot", "px4", "px4"]
     assert info["min_separation_m"] == 5.0 and info["uav"]["start_cell"] == [4, 4, 1]
+
+
+def test_the_cli_refuses_bad_fleet_input_with_one_line_and_exit_2(tmp_path, capsys) -> None:
+    from uavnav.cli import main
+
+    path = tmp_path / "bad.toml"
+    path.write_text(LIST.replace("[4, 1, 1]", "[2, 1, 1]"), encoding="utf-8")
+    assert main(["show", str(path), "--json"]) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and "uav[1].start_cell" in err and str(path) in err
+    assert len(err.strip().splitlines()) == 1
