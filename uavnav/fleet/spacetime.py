@@ -11,7 +11,7 @@ exact; nothing is sampled.
 from __future__ import annotations
 
 import math
-from collections.abc import Hashable, Mapping
+from collections.abc import Hashable, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -149,4 +149,19 @@ def departure_delay_s(plan: Trajectory, others: Mapping[Hashable, Trajectory], m
     for k in range(int(max_delay_s / step_s) + 1):
         if check_plan(plan.shifted(k * step_s), others, min_sep_m, t0) is None:
             return k * step_s
+    return None
+
+
+def clear_altitude_m(path_enu_m: np.ndarray, speed_m_s: float, t0_s: float,
+                     others: Mapping[Hashable, Trajectory], min_sep_m: float,
+                     alts_m: Sequence[float]) -> float | None:
+    """The first of ``alts_m`` (e.g. the vehicle's own layer, then the others) at which the path, flown
+    level at that altitude from ``t0_s``, is clear of the others' plans; None if none is. The climb
+    to it is the caller's (straight up where it stands)."""
+    p = np.asarray(path_enu_m, dtype=float).reshape(-1, 3)
+    for alt in alts_m:
+        level = p.copy()
+        level[:, 2] = alt
+        if check_plan(timed_path(level, speed_m_s, t0_s), others, min_sep_m) is None:
+            return float(alt)
     return None

@@ -25,6 +25,7 @@ from uavnav.fleet.referee import closest_pair
 from uavnav.fleet.spacetime import (
     Trajectory,
     check_plan,
+    clear_altitude_m,
     closest_approach,
     departure_delay_s,
     first_conflict,
@@ -90,6 +91,9 @@ def test_crossing_paths_conflict_unless_one_waits_or_flies_another_layer() -> No
     assert check_plan(a.shifted(delay), {"b": b}, 5.0, 0.0) is None
     up = timed_path(np.array([[50, -50, 26], [50, 50, 26]]), 10.0)
     assert check_plan(a, {"b": up}, 5.0) is None
+    # the same crossing resolved by a layer: the first of the candidate altitudes that is clear
+    assert clear_altitude_m(a.pos_enu_m, 10.0, 0.0, {"b": b}, 5.0, [20.0, 23.0, 25.0, 30.0]) == 25.0
+    assert clear_altitude_m(a.pos_enu_m, 10.0, 0.0, {"b": b}, 5.0, [20.0, 22.0]) is None
 
 
 def test_trajectory_input_is_checked() -> None:
