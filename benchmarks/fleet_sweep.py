@@ -8,6 +8,11 @@ Per N: the fleet's time (its slowest vehicle's transit to its first lane and swe
 efficiency T1 / (N · TN), and with ``--lose-at f``: vehicle 0 lost at f of the coordinated sweep's
 time, the rest re-shared from the shared coverage (what every sensor saw on the way, sensed every
 ``--sense-m`` metres), against the baseline, whose lost stripe stays unswept.
+
+Last, one vehicle's layers beside the runner's own (uavnav.runner.search.search_layers_m, every layer's
+lawnmower flown once): the lane length, and how far the farthest of 3,000 random points of the area and
+the targets' heights is from the nearest lane (the sensor reaches R; the margin below R is what the
+lanes' overlap leaves for seeing a target on several scans).
 """
 
 from __future__ import annotations
@@ -24,6 +29,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from uavnav.fleet.baseline import stripe_sweeps
 from uavnav.fleet.coverage import CoverageMap, chunks_to_do
 from uavnav.fleet.partition import Searcher, plan_sweeps, scenario_sweep_plan
+from uavnav.runner.geometry import segments_distance_m
+from uavnav.runner.search import lawnmower, search_layers_m, target_heights_m
 from uavnav.world import load_scenario
 from uavnav.world.sensing import SensorModel
 
@@ -90,7 +97,36 @@ def main() -> int:
             lost = f"{t_loss + t_rest:13.0f}  stripe 0 never swept ({left.sum()} chunks left at the loss)"
         eff = t1 / (n * tn)
         print(f"{n}  {tn:13.0f}  {eff:10.2f}  {tb:10.0f}  | {lost}   (partition {plan_ms:.0f} ms)")
+    compare_with_runner(s, plan, starts_all[0])
     return 0
+
+
+def farthest_m(points: np.ndarray, sweeps: list[np.ndarray]) -> float:
+    """The largest distance from a point to the nearest lane (a leg between two lane points)."""
+    d = np.full(len(points), np.inf)
+    for w in sweeps:
+        for a in range(0, len(w) - 1, 2):
+            d = np.minimum(d, segments_distance_m(w[a:a + 2], points))
+    return float(d.max())
+
+
+def compare_with_runner(s, plan, start: np.ndarray) -> None:
+    u, g = s.uav, s.grid
+    band = target_heights_m(s.targets, g)
+    top = (g.size_cells[2] - 1) * g.cell_size_m - u.safety_margin_m
+    runner = [lawnmower(g, h, u.sensor_radius_m) for h in search_layers_m(u.takeoff_alt_m, u.sensor_radius_m,
+                                                                           band, top)]
+    fleet = plan_sweeps(plan, CoverageMap(g), None, [Searcher(0, start)])[0]
+    rng = np.random.default_rng(0)
+    half = g.cell_size_m / 2
+    pts = np.column_stack([rng.uniform(-half, g.extent_m[0] - half, 3000),
+                           rng.uniform(-half, g.extent_m[1] - half, 3000), rng.uniform(*band, 3000)])
+    print(f"one vehicle, targets at {band[0]:.0f}-{band[1]:.0f} m, sensor {u.sensor_radius_m:.0f} m:")
+    print(f"  runner layers {', '.join(f'{w[0, 2]:.1f}' for w in runner)} m: lanes "
+          f"{sum(length_m(w) for w in runner):.0f} m, farthest point {farthest_m(pts, runner):.1f} m")
+    alts = ", ".join(f"{h:.1f}" for h in plan.layers.alts_m)
+    print(f"  fleet layers  {alts} m: sweep {length_m(fleet):.0f} m (with the climbs), farthest point "
+          f"{farthest_m(pts, [fleet]):.1f} m")
 
 
 if __name__ == "__main__":

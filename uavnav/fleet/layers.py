@@ -17,6 +17,7 @@ import math
 from dataclasses import dataclass
 
 from uavnav.errors import ConfigError
+from uavnav.runner.search import target_heights_m
 from uavnav.world.grid import GridSpec
 from uavnav.world.targets import TargetSpec
 
@@ -41,22 +42,11 @@ class SearchLayers:
 
 
 def target_band_m(targets: tuple[TargetSpec, ...], grid: GridSpec) -> tuple[float, float]:
-    """(lowest, highest) height any target can be at: a static or time-varying target's cells, a
-    waypoint track's cells, a moving target's ``altitude_band_cells``, else (unbounded walks and
-    constant-velocity targets reflect off the grid's faces) the grid's whole height. No targets: the
-    ground."""
-    s = grid.cell_size_m
-    top = (grid.size_cells[2] - 1) * s
-    lo, hi = math.inf, -math.inf
-    for t in targets:
-        if t.kind == "moving" and t.motion != "waypoints":
-            a, b = (0.0, top) if t.altitude_band_cells is None else \
-                (t.altitude_band_cells[0] * s, t.altitude_band_cells[1] * s)
-        else:
-            z = t.places_cells()[:, 2] * s
-            a, b = float(z.min()), float(z.max())
-        lo, hi = min(lo, a), max(hi, b)
-    return (0.0, 0.0) if lo > hi else (float(lo), float(hi))
+    """(lowest, highest) height any target can be at: a static or time-varying target's cells (and
+    jumps), a waypoint track's cells, a moving target's ``altitude_band_cells``, else (unbounded walks
+    and constant-velocity targets reflect off the grid's faces) the grid's whole height; no targets: the
+    ground. The runner's own search uses the same (uavnav.runner.search.target_heights_m)."""
+    return target_heights_m(targets, grid)
 
 
 def _layout(lo: float, hi: float, n: int, min_alt_m: float, max_alt_m: float) -> tuple[list[float], float]:
