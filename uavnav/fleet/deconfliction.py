@@ -8,7 +8,8 @@ the run-time check that brakes (or holds) before two vehicles come too near.
   in steps of ``gap_s``, until its climb or descent is clear in space and time of those scheduled
   before it (uavnav.fleet.spacetime).
 - **Run time.** A vehicle must stop now when going on for one more step and braking then would bring
-  it nearer than the separation to another vehicle doing the same. Braking is the runner's model
+  it nearer than the separation to another vehicle that brakes now or after one more step (it runs
+  the same check; whichever of the two comes nearer). Braking is the runner's model
   (uavnav.runner.kinematics): speed v held for the lag τ, then a constant deceleration a to rest,
   d = v·τ + v² / (2a). If every vehicle runs this check each step (no longer than ``step_s``) and
   stops when it says so, the stops themselves keep the separation: the check one step earlier cleared
@@ -148,15 +149,18 @@ def separation_check(pos_enu_m: np.ndarray, vel_enu_m_s: np.ndarray,
                      at_rest_m_s: float = 0.2) -> SeparationCheck:
     """Brake or hold now? ``others``: id -> (position, velocity). Going on means flying one more
     ``step_s`` at ``next_vel`` (default: the velocity now; for a vehicle at rest the one it would set off
-    with) and braking then; the others are taken to do the same (see the module docstring). Two
+    with) and braking then; each other vehicle is taken to brake now or after one more step, whichever
+    comes nearer (see the module docstring). Two
     vehicles already nearer than the separation may go on only if that takes them no nearer."""
     nv = np.asarray(vel_enu_m_s if next_vel_enu_m_s is None else next_vel_enu_m_s, dtype=float)
     here = np.asarray(pos_enu_m, dtype=float)
     mine = braking_trajectory(here, nv, model, go_on_s=step_s)
     closest, who, breach = np.inf, None, False
     for k, (p, v) in others.items():
-        theirs = braking_trajectory(p, v, model, go_on_s=step_s)
-        d, _ = closest_approach(mine, theirs)
+        # the other brakes now or after one more step (it runs the same check): whichever comes nearer
+        # (braking now is the nearer for one following the other, going on for one head-on)
+        d = min(closest_approach(mine, braking_trajectory(p, v, model, go_on_s=go))[0]
+                for go in (0.0, step_s))
         # already inside the separation (a start on the pad, a vehicle that overshot): only moving
         # apart is allowed
         now = float(np.linalg.norm(here - np.asarray(p, dtype=float)))

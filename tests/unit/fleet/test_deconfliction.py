@@ -166,6 +166,11 @@ def test_the_run_time_check_brakes_before_a_head_on_breach_and_not_otherwise() -
     h = separation_check(np.zeros(3), np.zeros(3), {"b": (np.array([8.0, 0, 0]), np.zeros(3))}, m, 5.0,
                          0.5, next_vel_enu_m_s=v)
     assert h.action is Action.HOLD
+    # following 8 m behind at the same speed: if the one ahead brakes now, one more step closes 4 m
+    f = separation_check(np.zeros(3), v, {"b": (np.array([8.0, 0, 0]), v)}, m, 5.0, 0.5)
+    assert f.action is Action.BRAKE
+    assert separation_check(np.zeros(3), v, {"b": (np.array([12.0, 0, 0]), v)}, m, 5.0, 0.5).action \
+        is Action.CONTINUE
     # parallel, 10 m apart: go on
     p = separation_check(np.zeros(3), v, {"b": (np.array([0, 10.0, 0]), v)}, m, 5.0, 0.5)
     assert p.action is Action.CONTINUE
