@@ -152,3 +152,13 @@ def chunks_to_do(plan: SweepPlan, coverage: CoverageMap, known_occupied: np.ndar
         if n:
             out[k] = int((seen[c.box] & f).sum()) < done_fraction * n
     return out
+
+
+NEVER_S = -1e9       # "never seen" as a time: older than any, and arithmetic still works
+
+
+def chunk_seen_s(plan: SweepPlan, coverage: CoverageMap) -> np.ndarray:
+    """(len(chunks),) when each chunk's box was seen: the median over its cells (``NEVER_S`` if most were
+    never seen)."""
+    t = np.where(np.isfinite(coverage.last_seen_s), coverage.last_seen_s, NEVER_S)
+    return np.array([float(np.median(t[c.box])) if t[c.box].size else NEVER_S for c in plan.chunks])

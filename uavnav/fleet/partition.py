@@ -32,7 +32,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from uavnav.fleet.coverage import CoverageMap, SweepPlan, chunks_to_do, sweep_plan
+from uavnav.fleet.coverage import NEVER_S, CoverageMap, SweepPlan, chunks_to_do, sweep_plan
 from uavnav.fleet.layers import SearchLayers, search_layers, target_band_m
 from uavnav.world.grid import GridSpec
 from uavnav.world.targets import TargetSpec
@@ -126,9 +126,23 @@ def _gap(runs: list[tuple[np.ndarray, np.ndarray]], p: np.ndarray) -> float:
     return min(float(np.linalg.norm(runs[0][0] - p)), float(np.linalg.norm(runs[-1][1] - p)))
 
 
-def sweep_waypoints(plan: SweepPlan, chunk_ids: np.ndarray, pos_enu_m: np.ndarray) -> np.ndarray:
+def _older_first(keys: list[int], seen_s: dict[int, float], tie_s: float) -> list[int] | None:
+    """``keys`` (in their order) reversed if the last was seen longer ago than the first by more than
+    ``tie_s``, as they are if the first was; None when it is a tie or either end is mostly unseen (the
+    first round: the nearest end first)."""
+    a, b = seen_s[keys[0]], seen_s[keys[-1]]
+    if abs(a - b) <= tie_s or min(a, b) <= NEVER_S / 2:
+        return None
+    return keys if a < b else keys[::-1]
+
+
+def sweep_waypoints(plan: SweepPlan, chunk_ids: np.ndarray, pos_enu_m: np.ndarray,
+                    seen_s: np.ndarray | None = None, *, tie_s: float = 30.0) -> np.ndarray:
     """(N, 3) ENU lane end points in flying order over the given chunks (see the module docstring);
-    empty (0, 3) when there is nothing to sweep."""
+    empty (0, 3) when there is nothing to sweep. ``seen_s`` (per chunk, when it was last seen: see
+    :func:`~uavnav.fleet.coverage.chunk_seen_s`): start with the end of the share, and the layer, seen
+    longest ago when that is more than ``tie_s`` older than the other (a repeat sweep looks first where
+    a moving target has had longest to come), else with the nearest."""
     ids = np.asarray(chunk_ids, dtype=int)
     if len(ids) == 0:
         return np.zeros((0, 3))
@@ -137,6 +151,10 @@ def sweep_waypoints(plan: SweepPlan, chunk_ids: np.ndarray, pos_enu_m: np.ndarra
     alts = [plan.layers.alts_m[k] for k in layers]
     if cur[2] > (min(alts) + max(alts)) / 2.0:
         layers = layers[::-1]
+    if seen_s is not None and len(layers) > 1:
+        by_layer = {la: float(np.median([seen_s[k] for k in ids if plan.chunks[k].layer == la]))
+                    for la in layers}
+        layers = _older_first(sorted(layers), by_layer, tie_s) or layers
     pts: list[np.ndarray] = []
     for layer in layers:
         runs_by_lane: dict[int, list[tuple[np.ndarray, np.ndarray]]] = {}
@@ -148,7 +166,14 @@ def sweep_waypoints(plan: SweepPlan, chunk_ids: np.ndarray, pos_enu_m: np.ndarra
             else:
                 runs.append((c.a_enu_m, c.b_enu_m))
         lanes = sorted(runs_by_lane)
-        if _gap(runs_by_lane[lanes[-1]], cur) < _gap(runs_by_lane[lanes[0]], cur):
+        older = None
+        if seen_s is not None and len(lanes) > 1:
+            by_lane = {j: float(np.median([seen_s[k] for k in ids if plan.chunks[k].layer == layer
+                                           and plan.chunks[k].lane == j])) for j in lanes}
+            older = _older_first(lanes, by_lane, tie_s)
+        if older is not None:
+            lanes = older
+        elif _gap(runs_by_lane[lanes[-1]], cur) < _gap(runs_by_lane[lanes[0]], cur):
             lanes = lanes[::-1]
         for j in lanes:
             runs = runs_by_lane[j]

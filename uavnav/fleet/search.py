@@ -3,8 +3,9 @@ sweeps under way, and who searches what.
 
 A round is one coverage of the whole target band: a chunk is done once seen since the round began.
 When every chunk is done the next round begins (moving and time-varying targets may be where the last
-one looked): everything is to do again. The shares are made anew (uavnav.fleet.partition) whenever the
-set of searching vehicles changes (:meth:`SharedSearch.needs_reshare`) or a new round begins.
+one looked): everything is to do again, and each vehicle starts its share at the end seen longest ago
+(a moving target has had longest to come there). The shares are made anew (uavnav.fleet.partition)
+whenever the set of searching vehicles changes (:meth:`SharedSearch.needs_reshare`) or a new round begins.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from collections.abc import Hashable, Sequence
 
 import numpy as np
 
-from uavnav.fleet.coverage import CoverageMap, SweepPlan, chunks_to_do
+from uavnav.fleet.coverage import CoverageMap, SweepPlan, chunk_seen_s, chunks_to_do
 from uavnav.fleet.partition import Searcher, partition, sweep_waypoints
 from uavnav.world.grid import GridSpec
 from uavnav.world.sensing import Observation
@@ -55,5 +56,6 @@ class SharedSearch:
             todo = self.to_do(known_occupied)
         self.searching = frozenset(s.vehicle_id for s in searchers)
         shares = partition(self.plan, todo, searchers)
+        seen = chunk_seen_s(self.plan, self.coverage)
         return {s.vehicle_id: sweep_waypoints(self.plan, shares.get(s.vehicle_id, np.zeros(0, int)),
-                                              s.pos_enu_m) for s in searchers}
+                                              s.pos_enu_m, seen) for s in searchers}

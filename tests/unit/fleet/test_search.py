@@ -270,3 +270,24 @@ def test_a_fleet_of_one_on_map5_passes_within_reach_of_every_place_t2_goes() -> 
     assert covered_by(places, [sweep]).max() <= u.sensor_radius_m
     one_layer = lawnmower(s.grid, u.takeoff_alt_m, u.sensor_radius_m)
     assert covered_by(places, [one_layer]).max() > u.sensor_radius_m
+
+
+def test_a_repeat_sweep_starts_where_it_looked_longest_ago() -> None:
+    from uavnav.fleet.coverage import chunk_seen_s
+
+    grid = GridSpec((60, 60, 10), 2.0, ORIGIN)
+    plan = sweep_plan(grid, search_layers((0.0, 0.0), 14.0, 5.0, 15.0))
+    cov = CoverageMap(grid)
+    south = np.zeros(grid.size_cells, bool)
+    south[:, :30] = True
+    cov.last_seen_s[south] = 10.0                  # the south seen long ago, the north just now
+    cov.last_seen_s[~south] = 100.0
+    seen = chunk_seen_s(plan, cov)
+    here = np.array([60.0, 115.0, 5.0])             # in the north
+    ids = np.arange(len(plan.chunks))
+    stale = sweep_waypoints(plan, ids, here, seen)
+    near = sweep_waypoints(plan, ids, here)
+    assert stale[0][1] < 60.0 < near[0][1]          # south first, where the nearest rule starts north
+    # first round (mostly never seen): the nearest end, as without ages
+    fresh = chunk_seen_s(plan, CoverageMap(grid))
+    np.testing.assert_allclose(sweep_waypoints(plan, ids, here, fresh), near)
