@@ -30,6 +30,7 @@ class SharedSearch:
         self.done_fraction = done_fraction
         self.round_start_s = -math.inf
         self.rounds = 1
+        self.early_start_s: float | None = None      # when vehicles began the next round early
         self.searching: frozenset[Hashable] = frozenset()
 
     def observe(self, obs: Observation) -> None:
@@ -48,14 +49,24 @@ class SharedSearch:
     def sweeps(self, t_s: float, searchers: Sequence[Searcher],
                known_occupied: np.ndarray | None = None) -> dict[Hashable, np.ndarray]:
         """vehicle id -> its sweep waypoints (N, 3) over its share of the round; a new round first when
-        this one is done."""
+        this one is done. Vehicles left without a share while others finish the round start the next
+        round early, on what this round has done (stalest first); the next round then counts from when
+        they started."""
         todo = self.to_do(known_occupied)
         if not todo.any():
-            self.round_start_s = float(t_s)
+            self.round_start_s = float(t_s) if self.early_start_s is None else self.early_start_s
+            self.early_start_s = None
             self.rounds += 1
             todo = self.to_do(known_occupied)
         self.searching = frozenset(s.vehicle_id for s in searchers)
         shares = partition(self.plan, todo, searchers)
+        idle = [s for s in searchers if len(shares.get(s.vehicle_id, ())) == 0]
+        if idle and len(idle) < len(searchers):
+            if self.early_start_s is None:
+                self.early_start_s = float(t_s)
+            ahead = chunks_to_do(self.plan, self.coverage, known_occupied, since_s=self.early_start_s,
+                                 done_fraction=self.done_fraction) & ~todo
+            shares.update(partition(self.plan, ahead, idle))
         seen = chunk_seen_s(self.plan, self.coverage)
         return {s.vehicle_id: sweep_waypoints(self.plan, shares.get(s.vehicle_id, np.zeros(0, int)),
                                               s.pos_enu_m, seen) for s in searchers}
