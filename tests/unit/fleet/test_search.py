@@ -291,3 +291,21 @@ def test_a_repeat_sweep_starts_where_it_looked_longest_ago() -> None:
     # first round (mostly never seen): the nearest end, as without ages
     fresh = chunk_seen_s(plan, CoverageMap(grid))
     np.testing.assert_allclose(sweep_waypoints(plan, ids, here, fresh), near)
+
+
+def test_a_vehicle_without_a_share_starts_the_next_round_early() -> None:
+    from uavnav.fleet.search import SharedSearch
+
+    grid = GridSpec((40, 40, 10), 2.0, ORIGIN)
+    plan = sweep_plan(grid, search_layers((0.0, 0.0), 14.0, 5.0, 15.0))
+    ss = SharedSearch(grid, plan)
+    ss.coverage.last_seen_s[:] = 50.0
+    last = plan.chunks[0]
+    ss.coverage.last_seen_s[last.box] = -np.inf               # one chunk of the round left
+    a, b = Searcher("a", last.a_enu_m.copy()), Searcher("b", np.array([70.0, 70.0, 5.0]))
+    got = ss.sweeps(60.0, [a, b])
+    assert len(got["a"]) == 2 and len(got["b"]) > 2            # b sweeps ahead instead of waiting
+    assert ss.early_start_s == 60.0 and ss.rounds == 1
+    ss.coverage.last_seen_s[last.box] = 70.0                   # a finishes the round
+    ss.sweeps(71.0, [a, b])
+    assert ss.rounds == 2 and ss.round_start_s == 60.0 and ss.early_start_s is None
