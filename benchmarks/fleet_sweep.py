@@ -114,8 +114,9 @@ def compare_with_runner(s, plan, start: np.ndarray) -> None:
     u, g = s.uav, s.grid
     band = target_heights_m(s.targets, g)
     top = (g.size_cells[2] - 1) * g.cell_size_m - u.safety_margin_m
-    runner = [lawnmower(g, h, u.sensor_radius_m) for h in search_layers_m(u.takeoff_alt_m, u.sensor_radius_m,
-                                                                           band, top)]
+    alts = search_layers_m(u.takeoff_alt_m, u.sensor_radius_m, band, top)
+    # as runner.search_phase flies them: the lowest layer's lanes spaced for the ground
+    runner = [lawnmower(g, h, u.sensor_radius_m, ground=k == 0) for k, h in enumerate(alts)]
     fleet = plan_sweeps(plan, CoverageMap(g), None, [Searcher(0, start)])[0]
     rng = np.random.default_rng(0)
     half = g.cell_size_m / 2
