@@ -154,6 +154,7 @@ def run_coordinated(scenario, n: int, seed: int, dt_s: float) -> dict:
     tracker = Tracker.default(max(scenario.uav.sensor_noise_sigma_m, 0.5))
     prev = None
     idle: set[int] = set()
+    sweep: dict[int, list[np.ndarray]] = {i: [] for i in range(n)}     # each vehicle's sweep still to fly
     while sim.world.time_s < scenario.time_budget_s and len(sim.captured) < len(sim.world.targets):
         sim.world.step(dt_s, sim.pos[0])
         scans = []
@@ -166,18 +167,25 @@ def run_coordinated(scenario, n: int, seed: int, dt_s: float) -> dict:
             drop_near(tracker, p, 3 * sim.cap_r)
         t = sim.world.time_s
         vs = [FleetVehicle(i, sim.pos[i], sim.speed) for i in range(n)]
+        for i in range(n):
+            while sweep[i] and np.linalg.norm(sweep[i][0] - sim.pos[i]) < PASS_M:
+                sweep[i].pop(0)
         # a vehicle that has just finished its share asks for a new one, once (an empty share waits
         # for the next change: another finishing, a chase, the next round)
-        done = {i for i in range(n) if not sim.route[i] and (prev is None or i not in prev.pairs)}
+        done = {i for i in range(n) if not sweep[i] and (prev is None or i not in prev.pairs)}
         step = coordinate(t, vs, chaseable(tracker.tracks(), scenario.grid), search, prev,
                           force_reshare=bool(done - idle))
         idle = done
         prev = step.assignment
-        for i, k in step.assignment.pairs.items():
-            x = next(x for x in tracker.tracks() if x.track_id == k)
-            sim.route[i] = [aim(sim.pos[i], sim.speed, x, scenario.grid)]
         for i, w in step.sweeps.items():
-            sim.route[i] = [p.copy() for p in w]
+            sweep[i] = [p.copy() for p in w]
+        for i in range(n):
+            k = step.assignment.pairs.get(i)
+            if k is None:
+                sim.route[i] = sweep[i]             # on with its sweep (after a chase: where it left it)
+            else:
+                x = next(x for x in tracker.tracks() if x.track_id == k)
+                sim.route[i] = [aim(sim.pos[i], sim.speed, x, scenario.grid)]
         sim.move()
     return sim.result(scenario.time_budget_s)
 

@@ -5,7 +5,9 @@
 
 A vehicle takes part while ``available`` (airborne, its link alive, not landing); one that is lost,
 lands or refuses drops out of both the assignment and the search, and what it was sweeping is shared
-out among the others at once.
+out among the others at once. A vehicle off chasing keeps its share for ``chase_grace_s`` (most chases
+end sooner, and re-cutting every share for each chase sends every vehicle to a new piece); chasing
+longer, its share goes to the others, and it gets one again when it is back.
 """
 
 from __future__ import annotations
@@ -34,12 +36,14 @@ class FleetVehicle:
 
 @dataclass(frozen=True)
 class FleetStep:
-    """What the step decided: the assignment, the vehicles searching, and new sweeps (only for the
-    searching vehicles, only when the search was re-shared; empty: everyone flies on as before)."""
+    """What the step decided: the assignment, the vehicles searching now, the vehicles the search is
+    shared among (those searching and those off on a chase shorter than the grace), and new sweeps for
+    the latter (only when the search was re-shared; empty: everyone flies on with the sweep it has)."""
 
     assignment: Assignment
     searching: tuple[Hashable, ...]
     sweeps: Mapping[Hashable, np.ndarray] = field(default_factory=lambda: MappingProxyType({}))
+    sharing: tuple[Hashable, ...] = ()
 
     @property
     def reshared(self) -> bool:
@@ -49,15 +53,17 @@ class FleetStep:
 def coordinate(t_s: float, vehicles: Sequence[FleetVehicle], tracks: Sequence[TrackSnapshot],
                search: SharedSearch, previous: Assignment | None = None, *,
                policy: AssignmentPolicy | None = None, known_occupied: np.ndarray | None = None,
-               force_reshare: bool = False) -> FleetStep:
+               force_reshare: bool = False, chase_grace_s: float = 20.0) -> FleetStep:
     """One step (see the module docstring). ``tracks``: the ones worth chasing; ``force_reshare``: make
-    new sweeps even if the searching set is the same (a vehicle finished its share, the map changed)."""
+    new sweeps even if the sharing set is the same (a vehicle finished its share, the map changed)."""
     up = [v for v in vehicles if v.available]
     a = assign([Chaser(v.vehicle_id, v.pos_enu_m, v.speed_m_s) for v in up], tracks, t_s, previous, policy)
-    searching = [v for v in up if v.vehicle_id not in a.pairs]
-    ids = tuple(v.vehicle_id for v in searching)
+    searching = tuple(v.vehicle_id for v in up if v.vehicle_id not in a.pairs)
+    sharing = [v for v in up if v.vehicle_id not in a.pairs
+               or t_s - a.since_s.get(v.vehicle_id, t_s) < chase_grace_s]
+    ids = tuple(v.vehicle_id for v in sharing)
     if not (force_reshare or search.needs_reshare(ids)):
-        return FleetStep(a, ids)
-    sweeps = search.sweeps(t_s, [Searcher(v.vehicle_id, v.pos_enu_m, v.speed_m_s) for v in searching],
+        return FleetStep(a, searching, sharing=ids)
+    sweeps = search.sweeps(t_s, [Searcher(v.vehicle_id, v.pos_enu_m, v.speed_m_s) for v in sharing],
                            known_occupied)
-    return FleetStep(a, ids, MappingProxyType(dict(sweeps)))
+    return FleetStep(a, searching, MappingProxyType(dict(sweeps)), ids)

@@ -31,16 +31,19 @@ def test_a_step_assigns_shares_and_re_shares_only_on_a_change() -> None:
     assert first.reshared and set(first.sweeps) == {"a", "b", "c"} and dict(first.assignment.pairs) == {}
     same = coordinate(1.0, fleet(), [], search, first.assignment)
     assert not same.reshared                              # nothing changed: everyone flies on
-    # a track near "b": b chases it, a and c share b's part of the search
-    chase = coordinate(2.0, fleet(), [track(7, (50.0, 15.0, 5.0))], search, same.assignment)
-    assert dict(chase.assignment.pairs) == {"b": 7}
-    assert chase.reshared and set(chase.sweeps) == {"a", "c"} and chase.searching == ("a", "c")
+    # a track near "b": b chases it; for the grace it keeps its share (nothing re-cut)
+    near_b = [track(7, (50.0, 15.0, 5.0))]
+    chase = coordinate(2.0, fleet(), near_b, search, same.assignment, chase_grace_s=20.0)
+    assert dict(chase.assignment.pairs) == {"b": 7} and chase.searching == ("a", "c")
+    assert not chase.reshared and chase.sharing == ("a", "b", "c")
+    # chasing longer than the grace: a and c share b's part of the search
+    longer = coordinate(30.0, fleet(), near_b, search, chase.assignment, chase_grace_s=20.0)
+    assert longer.reshared and set(longer.sweeps) == {"a", "c"} and longer.sharing == ("a", "c")
     # "c" is lost: a alone searches, b still chases
-    lost = coordinate(3.0, fleet((True, True, False)), [track(7, (50.0, 15.0, 5.0))], search,
-                      chase.assignment)
+    lost = coordinate(31.0, fleet((True, True, False)), near_b, search, longer.assignment)
     assert dict(lost.assignment.pairs) == {"b": 7} and set(lost.sweeps) == {"a"}
     # the track is caught: b is back in the search
-    back = coordinate(4.0, fleet((True, True, False)), [], search, lost.assignment)
+    back = coordinate(32.0, fleet((True, True, False)), [], search, lost.assignment)
     assert dict(back.assignment.pairs) == {} and set(back.sweeps) == {"a", "b"}
-    assert coordinate(5.0, fleet((True, True, False)), [], search, back.assignment,
+    assert coordinate(33.0, fleet((True, True, False)), [], search, back.assignment,
                       force_reshare=True).reshared
