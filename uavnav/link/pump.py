@@ -12,6 +12,10 @@ thread takes everything that arrived meanwhile.
 Record format on the stream: ``!4sHH`` (source IPv4 address, port, length) + the datagram. The child
 runs as a plain script (``python -I -S pump.py UDP_FD STREAM_FD``, standard library only, so it starts
 in milliseconds) and exits when the stream's other end closes — also when the parent dies.
+
+The parent owns shutdown: the child runs in a session of its own (so a terminal's Ctrl-C, sent to the
+whole foreground process group, does not reach it) and ignores SIGINT besides. Otherwise Ctrl-C of
+``uavnav run`` killed the pump first, and the RTL that the interrupt commands found no receiver.
 """
 
 from __future__ import annotations
@@ -19,6 +23,7 @@ from __future__ import annotations
 import contextlib
 import os
 import select
+import signal
 import socket
 import struct
 import subprocess
@@ -73,7 +78,8 @@ class PumpedUdp:
         try:
             self._proc = subprocess.Popen(
                 [sys.executable, "-I", "-S", os.path.abspath(__file__), str(udp_fd), str(child.fileno())],
-                pass_fds=(udp_fd, child.fileno()), stdin=subprocess.DEVNULL, close_fds=True)
+                pass_fds=(udp_fd, child.fileno()), stdin=subprocess.DEVNULL, close_fds=True,
+                start_new_session=True)
         finally:
             child.close()
         self._buf = bytearray()
@@ -140,4 +146,5 @@ class PumpedUdp:
 
 
 if __name__ == "__main__":
+    signal.signal(signal.SIGINT, signal.SIG_IGN)   # the parent stops us by closing the stream
     serve(int(sys.argv[1]), int(sys.argv[2]))
