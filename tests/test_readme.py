@@ -1,6 +1,6 @@
 """The README is the contract with users and with CI.
 
-- Its Quick start has the two commands, and CI runs the test command exactly.
+- Its Quick start has the two commands, and CI runs both in one venv, the test command exactly.
 - Every ```python block of README.md and docs/*.md runs as written, from a directory that is not the
   repository (so no example leans on relative paths), the blocks of one page in order in one namespace
   (a page may build on its earlier blocks). Examples that need a vehicle start the bundled mock
@@ -35,6 +35,15 @@ def test_quick_start_has_exactly_two_commands() -> None:
 def test_ci_runs_the_readme_test_command_exactly() -> None:
     ci_lines = (ROOT / ".ci" / "run").read_text().splitlines()
     assert _quick_start_commands()[1] in ci_lines
+
+
+def test_ci_runs_the_quick_starts_first_command_before_the_test_command() -> None:
+    """Both commands in one venv, in that order: what a user does, and what once broke (issue 29)."""
+    ci_lines = (ROOT / ".ci" / "run").read_text().splitlines()
+    demo = _quick_start_commands()[0].split("&&")[1].split(" --out-dir")[0].strip()   # "uavnav demo"
+    first = next(i for i, line in enumerate(ci_lines)
+                 if re.match(r"pip install (-q )?\. && ", line) and demo in line)
+    assert first < ci_lines.index(_quick_start_commands()[1])
 
 
 def python_blocks(page: Path) -> list[tuple[int, str]]:
