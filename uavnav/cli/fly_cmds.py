@@ -25,7 +25,7 @@ _ENDS_ON_GROUND = (mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH, mavlink.MAV_CMD_NAV_LAN
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``uavnav fly`` to the ``uavnav`` parser."""
-    from uavnav.cli.mission_cmds import _link_args, _positive
+    from uavnav.cli.mission_cmds import _link_args, _positive, home_distance_arg
 
     p = sub.add_parser("fly", help="fly a mission: upload FILE (optional), arm, AUTO, follow it to the end",
                        description="Upload FILE (verified) if given, wait until the vehicle is ready to arm, "
@@ -40,6 +40,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="give up after this many wall seconds of flight and command --on-abort (900)")
     p.add_argument("--on-abort", choices=ABORT_ACTIONS, default="rtl",
                    help="what the vehicle is told on Ctrl-C, SIGTERM or --max-time (default rtl)")
+    home_distance_arg(p, "refuse to fly")
     p.set_defaults(func=cmd_fly)
 
 
@@ -81,6 +82,7 @@ def cmd_fly(args: argparse.Namespace) -> int:
     from uavnav.cli.mission_cmds import _config
     from uavnav.link.vehicle import Vehicle
     from uavnav.mission import HomePosition, convert_flavour, load_mission
+    from uavnav.mission.home_check import check_home_distance
 
     mission = None
     if args.file:
@@ -99,6 +101,9 @@ def cmd_fly(args: argparse.Namespace) -> int:
     started = False
     try:
         if mission is not None:
+            # before anything is sent: a mission from another continent is refused, not uploaded
+            check_home_distance(mission, vehicle.home(timeout_s=args.wait_ready), args.max_home_distance_m,
+                                args.file)
             report = vehicle.upload_mission(mission, verify=True, wait_ready_s=args.wait_ready)
             say(f"uploaded {mission_summary(mission)} (verified)")
             # what the vehicle holds, as it numbers it (the read-back just compared equal)
@@ -111,6 +116,8 @@ def cmd_fly(args: argparse.Namespace) -> int:
         last_seq = held.items[-1].seq
         ends_on_ground = held.items[-1].command in _ENDS_ON_GROUND
         vehicle.wait_ready(args.wait_ready)
+        check_home_distance(held, vehicle.home(), args.max_home_distance_m,
+                            args.file or "the vehicle's mission")
         # from the first item: after a flown mission the vehicle's current item is its last one, and
         # ArduCopter refuses AUTO on the ground unless the current item is a takeoff
         vehicle.set_current(held.nav_items[0].seq)

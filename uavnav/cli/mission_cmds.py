@@ -63,6 +63,15 @@ def _link_args(p: argparse.ArgumentParser, *, backend: bool = True) -> None:
     p.add_argument("--json", action="store_true", help="print the result as one JSON object on stdout")
 
 
+def home_distance_arg(p: argparse.ArgumentParser, verb: str) -> None:
+    """``--max-home-distance-m``, shared by fly, run and upload."""
+    from uavnav.mission.home_check import DEFAULT_MAX_HOME_DISTANCE_M, OPTION
+
+    p.add_argument(OPTION, type=_positive, default=DEFAULT_MAX_HOME_DISTANCE_M, metavar="M",
+                   help=f"{verb} a mission whose first position is farther than M metres from the "
+                        f"vehicle's home (default {DEFAULT_MAX_HOME_DISTANCE_M:g}; inf: no check)")
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     """Add this area's subcommands to the ``uavnav`` parser."""
     p = sub.add_parser("upload", help="upload a .plan or .waypoints mission to a vehicle and verify it",
@@ -84,6 +93,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="if the vehicle has no home yet, keep trying for S seconds (default 30)")
     p.add_argument("--skip-unchanged", action="store_true",
                    help="skip a list the vehicle's plan id shows it already holds (same process only)")
+    home_distance_arg(p, "warn about")
     p.set_defaults(func=cmd_upload)
 
     p = sub.add_parser("download", help="download the vehicle's mission into a .plan or .waypoints file",
@@ -205,6 +215,7 @@ def cmd_upload(args: argparse.Namespace) -> int:
                 kw.update(wait_ready_s=args.wait_ready, skip_unchanged=args.skip_unchanged,
                           read_back=args.read_back)
             report = target.upload_mission(mission, **kw)
+            warnings = _home_warnings(target, mission, args)
         elapsed = time.monotonic() - t0
     except UavnavError as exc:
         return _failure(args, exc)
@@ -225,9 +236,30 @@ def cmd_upload(args: argparse.Namespace) -> int:
                  "home_slot": _home_slot(report.flavour, counts),
                  "flavour": report.flavour, "rounds": report.rounds, "elapsed_s": round(elapsed, 3),
                  "opaque_ids": {MISSION_TYPE_NAMES[t]: i for t, i in report.opaque_ids.items()},
-                 "skipped": [MISSION_TYPE_NAMES[t] for t in report.skipped]},
+                 "skipped": [MISSION_TYPE_NAMES[t] for t in report.skipped], "warnings": warnings},
           f"uploaded {what} to {args.connect} ({report.flavour}), {check}, in {elapsed:.2f} s")
     return 0
+
+
+def _home_warnings(target: Any, mission: Any, args: argparse.Namespace) -> list[str]:
+    """A mission that starts far from the vehicle's home (when it has reported one): warned about on
+    stderr, not refused (``fly`` and ``run`` refuse it)."""
+    from uavnav.errors import LinkTimeout
+    from uavnav.mission.home_check import OPTION, far_from_home
+
+    if not hasattr(target, "home"):                     # MAVSDK's MissionRaw backend: no telemetry here
+        return []
+    try:    # a vehicle with a home answers the telemetry thread's request at once; one without, never
+        home = target.home(timeout_s=1.0)
+    except LinkTimeout:
+        return []
+    text = None if home is None else far_from_home(mission, home, args.max_home_distance_m, args.file)
+    if text is None:
+        return []
+    text += f"; `uavnav fly` will refuse it (more than {OPTION} {args.max_home_distance_m:g})"
+    if not getattr(args, "quiet", False):
+        print(f"uavnav upload: warning: {text}", file=sys.stderr)
+    return [text]
 
 
 def _counts(mission: Any, types: list[int]) -> dict[str, int]:

@@ -64,6 +64,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="pymavlink URL of an external vehicle (e.g. udpin:127.0.0.1:14550, tcp:HOST:5760)")
     p.add_argument("--replay", type=Path, metavar="REPORT",
                    help="run the run of a report.json again (its scenario, seed and options) and compare")
+    from uavnav.cli.mission_cmds import home_distance_arg
+
+    home_distance_arg(p, "with --connect, refuse to fly a scenario")
     _common(p)
     p.set_defaults(func=cmd_run)
     d = sub.add_parser("demo", help="search and capture three targets on the bundled SITL mock",
@@ -110,6 +113,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     from uavnav.runner.session import run_session
 
     scenario, opts, original = _inputs(args)
+    if args.connect is not None:
+        _check_home(args, scenario)
     quiet = getattr(args, "quiet", False)
     lockstep = args.connect is None and not args.free_run
     if original is not None and original.get("vehicle", {}).get("clock") != "lockstep":
@@ -139,6 +144,27 @@ def cmd_run(args: argparse.Namespace) -> int:
         else:
             print(f"replay of {args.replay}: the same run (status, targets, totals, events)")
     return code
+
+
+def _check_home(args: argparse.Namespace, scenario: Any) -> None:
+    """Before the loop takes the vehicle: is the scenario's start where the vehicle's home is? (A short
+    connection of its own: the loop's link is the runner's.)"""
+    from uavnav.link.vehicle import Vehicle
+    from uavnav.mission.home_check import OPTION, distance_text, ground_distance_m
+    from uavnav.runner.session import mock_home
+
+    if not math.isfinite(args.max_home_distance_m) or args.connect.startswith("tcpin:"):
+        return       # tcpin: the vehicle connects once; the loop must have that connection
+    lat, lon, _alt = mock_home(scenario)
+    with Vehicle.connect(args.connect, timeout_s=30.0, request_capabilities=False) as v:
+        home = v.home(timeout_s=120.0)
+    dist_m = ground_distance_m(home.lat_deg, home.lon_deg, lat, lon)
+    if dist_m > args.max_home_distance_m:
+        raise ConfigError(f"the scenario's start is {distance_text(dist_m)} from the vehicle's home "
+                          f"({home.lat_deg:.6f}, {home.lon_deg:.6f})", source=scenario.name,
+                          expected=f"a vehicle within {OPTION} {args.max_home_distance_m:g} of "
+                                   f"({lat:.6f}, {lon:.6f}): start it there (--home), or pass a larger "
+                                   f"{OPTION}")
 
 
 def _terminate(signum: int, frame: object) -> None:
