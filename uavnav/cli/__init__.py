@@ -15,6 +15,7 @@ import sys
 from collections.abc import Sequence
 
 from uavnav import __version__
+from uavnav.cli.json_out import print_json_error
 
 # Every command, in the order of `uavnav --help`: (name, module that registers it, its one-line help).
 # Only the module of the command being run is imported (the others pull in numpy, scipy, pymavlink...),
@@ -39,7 +40,13 @@ EXIT_OK, EXIT_FAILURE, EXIT_BAD_INPUT = 0, 1, 2
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # argparse's own usage errors are bad input too: exit 2
         self.print_usage(sys.stderr)
+        if "--json" in _ARGV:
+            print_json_error(self.prog.removeprefix("uavnav ").split(" ")[0], f"{self.prog}: {message}",
+                             "UsageError", EXIT_BAD_INPUT)
         self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message}\n")
+
+
+_ARGV: list[str] = []   # what main() parses (also when called with a list, as the tests do)
 
 
 def _command_in(argv: Sequence[str]) -> str | None:
@@ -81,6 +88,7 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
+    _ARGV[:] = argv
     parser = build_parser(argv)
     args = parser.parse_args(argv)
     import logging  # not before: `--version` / `--help` end inside parse_args, and logging is ~30 modules
@@ -97,15 +105,21 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return EXIT_BAD_INPUT
+    # --json: one JSON document on stdout whatever happens; the commands print their own on success
+    as_json = bool(getattr(args, "json", False))
     try:
         return int(args.func(args))
     except UavnavError as exc:
         if args.verbose >= 2:
             logging.exception("uavnav error")
         print(f"uavnav {args.command}: error: {exc}", file=sys.stderr)
+        if as_json:
+            print_json_error(args.command, str(exc), type(exc).__name__, exc.exit_code)
         return exc.exit_code
     except KeyboardInterrupt:
         print(f"uavnav {args.command}: interrupted", file=sys.stderr)
+        if as_json:
+            print_json_error(args.command, "interrupted", "KeyboardInterrupt", 130)
         return 130
     except BrokenPipeError:
         # `uavnav show --json | head`: the reader left; not our failure, and no traceback at exit.
@@ -117,6 +131,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         # a path the user gave that cannot be made or written (--out-dir /proc/x, a read-only --out)
         if args.verbose >= 2:
             logging.exception("uavnav error")
-        print(f"uavnav {args.command}: error: {exc.filename}: {exc.strerror or exc} (expected a path this "
-              "user can write)", file=sys.stderr)
+        text = f"{exc.filename}: {exc.strerror or exc} (expected a path this user can write)"
+        print(f"uavnav {args.command}: error: {text}", file=sys.stderr)
+        if as_json:
+            print_json_error(args.command, text, type(exc).__name__, EXIT_BAD_INPUT)
         return EXIT_BAD_INPUT

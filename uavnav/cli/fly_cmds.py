@@ -129,15 +129,17 @@ def cmd_fly(args: argparse.Namespace) -> int:
         if how != "completed":
             stop.append(_abort(vehicle, args.on_abort))
             say(f"uavnav fly: mission {how}; {stop[-1]}")
-            return 1
+            return _done(args, 1, how, vehicle, items=len(held.nav_items), abort=stop[-1])
         say("mission completed" + (", landed and disarmed" if ends_on_ground else ""))
-        return 0
+        return _done(args, 0, "completed", vehicle, items=len(held.nav_items),
+                     landed=ends_on_ground and not vehicle.armed)
     except KeyboardInterrupt:
         if started:
-            say(f"uavnav fly: interrupted; {_abort(vehicle, args.on_abort)}")
+            stop.append(_abort(vehicle, args.on_abort))
+            say(f"uavnav fly: interrupted; {stop[-1]}")
         else:
             say("uavnav fly: interrupted before the mission started; nothing commanded")
-        return 130
+        return _done(args, 130, "interrupted", vehicle, abort=stop[-1] if stop else None)
     except LinkTimeout as exc:
         if started:
             raise LinkTimeout(f"{exc}; {_abort(vehicle, args.on_abort)}") from exc
@@ -147,11 +149,22 @@ def cmd_fly(args: argparse.Namespace) -> int:
         vehicle.close()
 
 
+def _done(args: argparse.Namespace, code: int, outcome: str, vehicle: Any, **extra: Any) -> int:
+    """The exit code; with --json, the one JSON document of the flight on stdout."""
+    if args.json:
+        import json
+
+        print(json.dumps({"ok": code == 0, "command": "fly", "connect": args.connect, "file": args.file,
+                          "outcome": outcome, "exit_code": code, "flavour": str(vehicle.flavour),
+                          **extra}, sort_keys=True))
+    return code
+
+
 class _bar:
     """A one-line progress bar on stderr (item n of N, height); nothing without a terminal or with -q."""
 
     def __init__(self, args: argparse.Namespace, last_seq: int) -> None:
-        self.enabled = not args.quiet and sys.stderr.isatty()
+        self.enabled = not args.quiet and not args.json and sys.stderr.isatty()
         self.last_seq = last_seq
 
     def __enter__(self) -> Callable[[int, int, Any], None] | None:

@@ -183,12 +183,10 @@ def _failure(args: argparse.Namespace, exc: UavnavError) -> int:
     """With --json, errors are JSON on stdout too (and the exit code still says what kind)."""
     if not args.json:
         raise exc
-    payload = {"ok": False, "command": args.command, "error": str(exc), "error_type": type(exc).__name__,
-               "exit_code": exc.exit_code}
-    for name in ("result", "seq"):
-        if hasattr(exc, name):
-            payload[name] = getattr(exc, name)
-    print(json.dumps(payload, sort_keys=True))
+    from uavnav.cli.json_out import print_json_error
+
+    extra = {name: getattr(exc, name) for name in ("result", "seq") if hasattr(exc, name)}
+    print_json_error(args.command, str(exc), type(exc).__name__, exc.exit_code, **extra)
     return exc.exit_code
 
 

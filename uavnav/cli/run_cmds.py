@@ -138,11 +138,12 @@ def cmd_run(args: argparse.Namespace) -> int:
     elif not quiet:
         _summary(rep, args.out_dir)
     if diff is not None:
+        verdict = sys.stderr if args.json else sys.stdout   # --json: stdout holds the report alone
         if diff:
-            print(f"replay of {args.replay}: differs in {', '.join(diff)}")
+            print(f"replay of {args.replay}: differs in {', '.join(diff)}", file=verdict)
             code = max(code, 1)
         else:
-            print(f"replay of {args.replay}: the same run (status, targets, totals, events)")
+            print(f"replay of {args.replay}: the same run (status, targets, totals, events)", file=verdict)
     return code
 
 

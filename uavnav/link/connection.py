@@ -39,6 +39,16 @@ from uavnav.link.urls import no_answer_hint, pymavlink_url
 from uavnav.mission.mission import Flavour
 
 log = logging.getLogger(__name__)
+_pymavlink_log = logging.getLogger("pymavlink")
+
+
+def _pymavlink_print(*args: Any, **_kw: Any) -> None:
+    _pymavlink_log.warning(" ".join(str(a) for a in args))
+
+
+# pymavlink prints connection retries ("[Errno 111] Connection refused sleeping") and socket resets on
+# stdout, which is the user's data channel (`--json`, `download --out -`): they go to the log (stderr)
+mavutil.print = _pymavlink_print  # type: ignore[attr-defined]
 
 MAV = mavlink2
 """The MAVLink 2 dialect module (ardupilotmega includes common): message classes and enums."""
