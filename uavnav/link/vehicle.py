@@ -22,6 +22,7 @@ asks again after a link drop or a reboot of the vehicle.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
 import threading
@@ -214,6 +215,7 @@ class Telemetry:
         self.mission_state: int | None = None
         self.reached: list[int] = []
         self.statustexts: deque[StatusText] = deque(maxlen=200)
+        self._text_chunk: tuple[tuple[int, int], int] | None = None   # (component, id), chunk of the last
         self.events: deque[VehicleEvent] = deque(maxlen=max_events)
         self._listeners: list[Callable[[VehicleEvent], None]] = []
         self._sub = conn.subscribe(self._on_message, self.TYPES)
@@ -286,6 +288,23 @@ class Telemetry:
             except Exception:
                 log.exception("telemetry listener raised")
 
+    def _join_statustext(self, msg: Any, now: float) -> StatusText:
+        """Store a STATUSTEXT, a long text's later chunks (MAVLink 2 ``chunk_seq`` > 0) joined to its
+        start: PX4 splits "Arming denied: Resolve system health failures first" into 50 characters and
+        "t" (both with ``id`` 0 on the first long text, so the chunk number alone links them), and ends a
+        text it also sends as an event with a tab. Both kept the reason to "t\\t" (issue 29)."""
+        text = str(msg.text).split("\0", 1)[0]
+        chunk = int(getattr(msg, "chunk_seq", 0) or 0)
+        key = (msg.get_srcComponent(), int(getattr(msg, "id", 0) or 0))
+        last = self.statustexts[-1] if self.statustexts else None
+        if chunk > 0 and last is not None and self._text_chunk == (key, chunk - 1):
+            self.statustexts.pop()
+            text = last.text + text
+        self._text_chunk = (key, chunk)
+        st = StatusText(int(msg.severity), text.rstrip("\t"), now)
+        self.statustexts.append(st)
+        return st
+
     def _on_message(self, msg: Any) -> None:
         if msg.get_srcSystem() != self._identity.system_id:
             return
@@ -346,8 +365,7 @@ class Telemetry:
                     self.reached.append(int(msg.seq))
                     self._event("item_reached", int(msg.seq), now)
             elif mtype == "STATUSTEXT":
-                st = StatusText(int(msg.severity), str(msg.text).rstrip("\0"), now)
-                self.statustexts.append(st)
+                st = self._join_statustext(msg, now)
                 self._event("statustext", st, now)
             self._cond.notify_all()
 
@@ -690,7 +708,13 @@ class Vehicle:
             self._refused(command, result, what, since)
 
     def _refused(self, command: int, result: int, what: str | None, since: float) -> None:
-        time.sleep(0.05)  # the explanation follows the ACK
+        # the explanation follows the ACK: the real PX4 at speed 1 sent it up to ~0.3 s later
+        def explained(t: Telemetry) -> bool:
+            return any(st.received_s >= since for st in t.statustexts)
+
+        with contextlib.suppress(LinkTimeout):
+            self.telemetry.wait_for(explained, 0.5, "a STATUSTEXT")
+        time.sleep(0.05)  # and a long text's next chunk
         texts = [s.text for s in list(self.telemetry.statustexts) if s.received_s >= since]
         why = f": {texts[-1]}" if texts else ""
         raise CommandRejected(command, result, f"vehicle refused {what or f'command {command}'}: "
