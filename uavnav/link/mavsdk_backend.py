@@ -189,11 +189,11 @@ class MavsdkMissions:
                        mission_types: Sequence[int] | None = None) -> PlanUploadReport:
         """Upload a Mission (converted to the vehicle's flavour) and, unless ``verify=False``, read it back
         with MAVSDK and compare it as the pymavlink path does."""
-        from uavnav.mission import compare_missions, convert_flavour
+        from uavnav.mission import compare_missions
+        from uavnav.mission.mission import for_vehicle
 
         t0 = time.monotonic()
-        if mission.flavour is not self.flavour:
-            mission = convert_flavour(mission, self.flavour)
+        mission = for_vehicle(mission, self.flavour)
         if mission_types is None:
             mission_types = [MISSION_TYPE_MISSION] + [t for t in (MISSION_TYPE_FENCE, MISSION_TYPE_RALLY)
                                                       if mission.items_of(t)]

@@ -20,7 +20,7 @@ from uavnav.link.connection import MAV
 from uavnav.link.wire import MISSION_TYPE_NAMES, ProgressCallback, px4_plan_id
 from uavnav.mission.compare import compare_missions
 from uavnav.mission.items import MISSION_TYPE_FENCE, MISSION_TYPE_MISSION, MISSION_TYPE_RALLY, MissionItem
-from uavnav.mission.mission import Flavour, HomePosition, Mission, convert_flavour
+from uavnav.mission.mission import Flavour, HomePosition, Mission, for_vehicle
 
 log = logging.getLogger(__name__)
 
@@ -74,10 +74,10 @@ class PlanTransfer:
         self._held: dict[int, tuple[str, int]] = {}  # mission_type -> (fingerprint, opaque_id) we uploaded
 
     def _for_vehicle(self, mission: Mission) -> Mission:
-        if mission.flavour is self.flavour:
-            return mission
-        log.info("converting a %s plan to %s numbering", mission.flavour, self.flavour)
-        return convert_flavour(mission, self.flavour, default_home=self._home())
+        if mission.flavour is not self.flavour:
+            log.info("converting a %s plan to %s numbering", mission.flavour, self.flavour)
+        return for_vehicle(mission, self.flavour,
+                           default_home=None if mission.flavour is self.flavour else self._home())
 
     def upload_mission(self, mission: Mission, *, verify: bool = True, progress: PlanProgress | None = None,
                        wait_ready_s: float = 0.0, skip_unchanged: bool = False,

@@ -20,12 +20,14 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from uavnav.errors import MissionError
 from uavnav.mission.items import (
+    GLOBAL_FRAMES,
     MISSION_TYPE_FENCE,
     MISSION_TYPE_MISSION,
     MISSION_TYPE_RALLY,
     MissionItem,
     canonical_frame,
     deg_to_e7,
+    has_position,
 )
 from uavnav.mission.validate import check_wire_types
 
@@ -243,7 +245,7 @@ def convert_flavour(mission: Mission, flavour: Flavour | str, *,
                     default_home: HomePosition | None = None) -> Mission:
     """The same mission under another flavour's numbering: adds or drops ArduPilot's seq-0 home slot,
     shifting every seq and every DO_JUMP target by one. Adding the slot needs a home (``mission.home``,
-    else ``default_home``)."""
+    else ``default_home``). For upload, :func:`for_vehicle`."""
     flavour = Flavour(flavour)
     if flavour is mission.flavour:
         return mission
@@ -259,6 +261,26 @@ def convert_flavour(mission: Mission, flavour: Flavour | str, *,
             home = HomePosition(h.lat_deg, h.lon_deg, h.z)
         items = tuple(_shift(it, -1) for it in mission.items[1:])
     return replace(mission, items=items, flavour=flavour, home=home)
+
+
+def for_vehicle(mission: Mission, flavour: Flavour | str, *,
+                default_home: HomePosition | None = None) -> Mission:
+    """``mission`` as a vehicle of ``flavour`` takes it: its numbering (:func:`convert_flavour`) and, for
+    PX4, every item without a position in MAV_FRAME_MISSION. ArduPilot stores DO_CHANGE_SPEED, RTL, ...
+    with frame 0 and answers them so in a download; PX4 takes them only in MAV_FRAME_MISSION and answers
+    MAV_MISSION_UNSUPPORTED otherwise, so an ArduPilot download could not go to a PX4."""
+    flavour = Flavour(flavour)
+    converted = convert_flavour(mission, flavour, default_home=default_home)
+    if flavour.reserves_home:
+        return converted
+    items = tuple(_px4_frame(it) for it in converted.items)
+    return converted if items == converted.items else replace(converted, items=items)
+
+
+def _px4_frame(item: MissionItem) -> MissionItem:
+    if not has_position(item.command) and item.frame in GLOBAL_FRAMES:
+        return replace(item, frame=mavlink.MAV_FRAME_MISSION)
+    return item
 
 
 def _shift(item: MissionItem, by: int) -> MissionItem:
