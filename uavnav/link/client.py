@@ -86,6 +86,11 @@ class MissionClient:
         return {**ids, "config": self.config, "rtt": self.rtt, "send_many": self._send_many}
 
     @property
+    def link_name(self) -> str:
+        """The vehicle's link, as errors name it (its URL)."""
+        return str(self._kw()["link_name"])
+
+    @property
     def target_system(self) -> int:
         """The vehicle's MAVLink system id."""
         return int(self._kw()["target_system"])
@@ -149,7 +154,8 @@ class MissionClient:
                         len(items), error)
 
     def download_items(self, mission_type: int = MISSION_TYPE_MISSION, *,
-                       progress: ProgressCallback | None = None, attempts: int = 3) -> DownloadResult:
+                       progress: ProgressCallback | None = None, attempts: int = 3,
+                       expect_count: int | None = None) -> DownloadResult:
         """All items of ``mission_type`` as the vehicle holds them (ArduPilot: seq 0 is its home).
 
         When a download times out it is started again; from a vehicle that serves any seq (ArduPilot) it
@@ -157,17 +163,20 @@ class MissionClient:
         PX4 aborts a download on a request that is neither the next seq nor the last one again, so from
         it (and any other) a download starts again at seq 0, at once when the vehicle says it aborted.
         It gives up after ``attempts`` consecutive rounds that got no further than the best one before
-        (rounds the vehicle aborted after answering excepted), or after ``10 * attempts`` rounds.
+        (rounds the vehicle said it aborted after answering excepted), or after ``10 * attempts`` rounds.
+        ``expect_count``: a read-back; a MISSION_COUNT other than this ends the download at once (the
+        result has that ``count`` and no items).
         """
         assert self._send is not None
         resume: DownloadResult | None = None
-        best, idle_rounds, rounds, pace_s = -1, 0, 0, 0.0
+        best, idle_rounds, stuck_rounds, rounds, pace_s = -1, 0, 0, 0, 0.0
         window, copies = self.download_window, 1
         while True:
             rounds += 1
             machine = DownloadMachine(self._send, mission_type=mission_type, progress=progress,
                                       windowed=self.windowed_downloads, pace_s=pace_s, resume=resume,
-                                      window=window, copies=copies, **self._kw())
+                                      window=window, copies=copies, expect_count=expect_count,
+                                      **self._kw())
             try:
                 return self._run(machine)
             except LinkTimeout as exc:
@@ -192,8 +201,13 @@ class MissionClient:
                     # slow down: let late copies arrive before the next
                     pace_s = min(self.config.item_timeout_s, max(2 * pace_s, 0.02))
                 idle_rounds = 0 if reached > best or answered else idle_rounds + 1
+                # the very seq the best round ended at, and no word of an abort: a vehicle that stops
+                # there (a lossy link ends its rounds here and there). Two more such rounds and it ends,
+                # about 9 s in all, whatever the count it announced
+                stuck_rounds = stuck_rounds + 1 if reached == best and not getattr(exc, "aborted", False) \
+                    else 0
                 best = max(best, reached)
-                if idle_rounds >= attempts or rounds >= 10 * attempts:
+                if idle_rounds >= attempts or stuck_rounds >= 2 or rounds >= 10 * attempts:
                     raise
                 if self.windowed_downloads and partial is not None:
                     resume = partial

@@ -58,9 +58,12 @@ class DownloadMachine(Machine):
     def __init__(self, send: Any, *, mission_type: int = MISSION_TYPE_MISSION,
                  progress: ProgressCallback | None = None, count_only: bool = False,
                  resume: DownloadResult | None = None, windowed: bool = True, pace_s: float = 0.0,
-                 window: int | None = None, copies: int = 1, **kw: Any) -> None:
+                 window: int | None = None, copies: int = 1, expect_count: int | None = None,
+                 **kw: Any) -> None:
         super().__init__(send, **kw)
         self.mission_type = mission_type
+        # a read-back: a MISSION_COUNT other than this already fails the verify; the items are not fetched
+        self.expect_count = expect_count
         self.progress = progress
         self.count_only = count_only
         self.state = "idle"
@@ -157,7 +160,7 @@ class DownloadMachine(Machine):
                 self.items = list(self.resume.items)
             if self.progress:
                 self.progress(len(self.items), self.count)
-            if self.count_only:
+            if self.count_only or (self.expect_count is not None and self.count != self.expect_count):
                 # tell the vehicle we are done so it does not wait for requests (spec: cancel)
                 self._send(self._ack_message(OPERATION_CANCELLED))
                 self._finish(self._result_value())

@@ -130,7 +130,8 @@ class PlanTransfer:
                         progress(f"verify {name}", len(items), len(items))
                     break
                 try:
-                    got = self.client.download_items(mtype, progress=_phase(progress, f"verify {name}"))
+                    got = self.client.download_items(mtype, progress=_phase(progress, f"verify {name}"),
+                                                     expect_count=len(items))
                 except MissionRejected as exc:
                     if not ack_missing:
                         raise
@@ -138,7 +139,9 @@ class PlanTransfer:
                     # it refuses a download meanwhile; upload again
                     diffs = [f"read-back refused ({exc})"]
                 else:
-                    diffs = compare_missions(items, list(got.items), self.flavour, mission_type=mtype)
+                    diffs = ([f"the vehicle reports {got.count} items, {len(items)} were sent"]
+                             if got.count != len(items) else
+                             compare_missions(items, list(got.items), self.flavour, mission_type=mtype))
                 if not diffs:
                     ids.setdefault(mtype, got.opaque_id)
                     break
@@ -146,7 +149,8 @@ class PlanTransfer:
                 if round_no == rounds:
                     what = "after a lost final ACK " if ack_missing else ""
                     raise MissionVerifyError(
-                        f"the {name} read back {what}from system {self.client.target_system} "
+                        f"the {name} read back {what}from system {self.client.target_system} on "
+                        f"{self.client.link_name} "
                         f"differs from the one sent ({len(diffs)} differences: {shown})", diffs)
                 log.warning("%s read-back differs (%s); uploading again", name, shown)
             self._held[mtype] = (fp, ids.get(mtype, 0))
