@@ -58,10 +58,17 @@ def _abort(vehicle: Any, action: str) -> str:
     return f"commanded {action.upper()}"
 
 
+REPLACED_AFTER_S = 1.5   # a count unlike ours for this long is no MISSION_CURRENT sent before the upload
+NO_MISSION_TOTAL = (0, 65535)   # MISSION_CURRENT.total: 0 not supported, UINT16_MAX no mission
+
+
 def _follow(vehicle: Any, last_seq: int, ends_on_ground: bool, max_time_s: float,
-            show: Callable[[int, int, Any], None] | None) -> str:
-    """Wait until the mission is done; returns how it ended ("completed" or why not)."""
+            show: Callable[[int, int, Any], None] | None, n_items: int) -> str:
+    """Wait until the mission is done; returns how it ended ("completed" or why not). ``n_items``: the
+    mission's items (without ArduPilot's home slot), what MISSION_CURRENT.total reports while the
+    vehicle holds it: another count means another ground station replaced it."""
     t0 = time.monotonic()
+    other_since: float | None = None
     while time.monotonic() - t0 < max_time_s:
         p = vehicle.mission_progress()
         tel = vehicle.telemetry
@@ -69,6 +76,13 @@ def _follow(vehicle: Any, last_seq: int, ends_on_ground: bool, max_time_s: float
             show(max(p.current_seq, 0), last_seq, tel.position)
         if vehicle.conn.closed:
             return "the link closed"
+        if p.total is not None and p.total not in NO_MISSION_TOTAL and p.total != n_items:
+            other_since = other_since or time.monotonic()
+            if time.monotonic() - other_since >= REPLACED_AFTER_S:
+                return (f"replaced: the vehicle now holds {p.total} mission items, not the {n_items} "
+                        "flown (another ground station uploaded a mission?)")
+        else:
+            other_since = None
         done = (p.last_reached_seq is not None and p.last_reached_seq >= last_seq) or \
             p.state == mavlink.MISSION_STATE_COMPLETE
         if done and (not ends_on_ground or not vehicle.armed):
@@ -125,7 +139,11 @@ def cmd_fly(args: argparse.Namespace) -> int:
         started = True
         say(f"flying {mission_summary(held)} on {args.connect}")
         with _bar(args, last_seq) as show:
-            how = _follow(vehicle, last_seq, ends_on_ground, args.max_time, show)
+            how = _follow(vehicle, last_seq, ends_on_ground, args.max_time, show, len(held.nav_items))
+        if how.startswith("replaced"):
+            # not ours to fight over: the vehicle flies what the other station sent
+            say(f"uavnav fly: mission {how}; nothing commanded: take control if that is not intended")
+            return _done(args, 1, "replaced", vehicle, items=len(held.nav_items), error=how)
         if how != "completed":
             stop.append(_abort(vehicle, args.on_abort))
             say(f"uavnav fly: mission {how}; {stop[-1]}")
