@@ -499,6 +499,19 @@ class MavConnection:
                     log.exception("handler for %s raised", mtype)
 
     # ------------------------------------------------------------------ discovery
+    def _signing_hint(self) -> str | None:
+        """Why a signed link heard nothing although frames came: a key mismatch is not a missing vehicle."""
+        v = self._reader.verifier
+        if v is None:
+            return None
+        if v.bad_signature:
+            return (f"{v.bad_signature} frames came signed with another key: a signing key mismatch "
+                    "(is --signing-key the one set up on the vehicle?)")
+        if v.unsigned_refused:
+            return (f"{v.unsigned_refused} frames came unsigned and were refused: the vehicle does not sign "
+                    "(set signing up on it, or connect without --signing-key)")
+        return None
+
     def wait_vehicle(self, timeout_s: float, *, target_system: int | None = None) -> VehicleIdentity:
         """Wait for the first vehicle HEARTBEAT (from ``target_system`` if given) and remember who it is."""
         found: list[VehicleIdentity] = []
@@ -517,7 +530,7 @@ class MavConnection:
             if not got.wait(timeout_s):
                 who = f"system {target_system}" if target_system is not None else "any vehicle"
                 raise LinkTimeout(f"no HEARTBEAT from {who} on {self.url} within {timeout_s:g} s; "
-                                  f"{no_answer_hint(self.url)}")
+                                  f"{self._signing_hint() or no_answer_hint(self.url)}")
         self.identity = found[0]
         log.info("vehicle on %s: system %d component %d, %s", self.url, self.identity.system_id,
                  self.identity.component_id, self.identity.flavour)

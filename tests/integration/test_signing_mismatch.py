@@ -1,0 +1,24 @@
+"""A signing key mismatch is named as such, not reported as a missing vehicle (issue 29)."""
+
+from __future__ import annotations
+
+import pytest
+
+from sitl_mock.process import MockProcess
+from uavnav.errors import LinkTimeout
+from uavnav.link.vehicle import Vehicle
+
+pytestmark = pytest.mark.integration
+
+
+@pytest.mark.parametrize(("vehicle_key", "our_key", "needle"), [
+    ("the vehicle's passphrase", "another passphrase", "signed with another key: a signing key mismatch"),
+    (None, "a passphrase", "came unsigned and were refused: the vehicle does not sign"),
+])
+def test_a_key_mismatch_is_named(vehicle_key: str | None, our_key: str, needle: str) -> None:
+    m = MockProcess(flavor="ardupilot", speedup=10, signing_key=vehicle_key).start()
+    try:
+        with pytest.raises(LinkTimeout, match=needle):
+            Vehicle.connect(m.gcs_url, timeout_s=1.5, signing_key=our_key)
+    finally:
+        m.stop()
