@@ -47,7 +47,8 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--flavour", "--flavor", choices=("ardupilot", "px4"), default="ardupilot",
                    help="autopilot flavour of the bundled mock (default ardupilot)")
     p.add_argument("--record", type=Path, metavar="FILE",
-                   help="ask the bundled mock for its record of the true flight (JSON lines)")
+                   help="ask the bundled mock for its record of the true flight (JSON lines; a relative "
+                        "FILE is in the working directory; not with --connect)")
     p.add_argument("--no-live", action="store_true", help="no live progress view")
     p.add_argument("--no-picture", action="store_true", help="do not draw trajectory.png (saves seconds)")
     p.add_argument("--json", action="store_true", help="print report.json to stdout")
@@ -89,6 +90,10 @@ def _inputs(args: argparse.Namespace) -> tuple[Any, Any, dict[str, Any] | None]:
 
     check_output_dir(args.out_dir, "--out-dir")
     check_output_file(args.record, "--record")
+    if args.record is not None and args.connect is not None:
+        raise ConfigError("is the bundled mock's record of the true flight", source="<args>",
+                          field="--record",
+                          expected="no --record with --connect (an external vehicle keeps its own logs)")
     if not (math.isfinite(args.speedup) and 0 < args.speedup <= MAX_SPEEDUP):
         raise ConfigError(f"{args.speedup}", source="<args>", field="--speedup",
                           expected=f"a number in (0, {MAX_SPEEDUP:g}]")
@@ -120,13 +125,15 @@ def cmd_run(args: argparse.Namespace) -> int:
     if original is not None and original.get("vehicle", {}).get("clock") != "lockstep":
         print(f"uavnav run: warning: {args.replay} is not of a lockstep run; the replay is in lockstep and "
               "need not come out the same", file=sys.stderr)
+    # the mock runs in a directory of its own: a relative --record is the user's working directory's
+    record = args.record.resolve() if args.record is not None else None
     # SIGTERM stops the run as Ctrl-C does: the loop makes the vehicle safe and the report is written
     previous = signal.signal(signal.SIGTERM, _terminate)
     try:
         with LiveView(f"uavnav run {scenario.name}", budget_s=scenario.time_budget_s,
                       enabled=not (args.no_live or quiet or args.json)) as view:
             outcome = run_session(scenario, connect=args.connect, speedup=args.speedup, options=opts,
-                                  out_dir=args.out_dir, progress=view, record=args.record, lockstep=lockstep,
+                                  out_dir=args.out_dir, progress=view, record=record, lockstep=lockstep,
                                   picture=not args.no_picture)
     finally:
         signal.signal(signal.SIGTERM, previous)
@@ -136,7 +143,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(rep, indent=2))
     elif not quiet:
-        _summary(rep, args.out_dir)
+        _summary(rep, args.out_dir, args.record)
     if diff is not None:
         verdict = sys.stderr if args.json else sys.stdout   # --json: stdout holds the report alone
         if diff:
@@ -178,7 +185,8 @@ def _fmt(x: Any, nd: int = 1, unit: str = "") -> str:
     return f"{x:.{nd}f}{unit}"
 
 
-def summary_lines(rep: dict[str, Any], out_dir: Path) -> tuple[list[list[str]], list[str]]:
+def summary_lines(rep: dict[str, Any], out_dir: Path, record: Path | None = None
+                  ) -> tuple[list[list[str]], list[str]]:
     """The console summary: (rows of the targets table with its header first, the lines after it)."""
     rows = [["target", "kind", "captured", "time [s]", "capture distance [m]", "tracker error [m]"]]
     for g in rep.get("targets", []):
@@ -206,15 +214,16 @@ def summary_lines(rep: dict[str, Any], out_dir: Path) -> tuple[list[list[str]], 
         lines.append(f"world time {_fmt(rep['sim_time_s'])} s in {_fmt(rep['wall_time_s'])} s of wall time "
                      f"({_fmt(rep.get('speedup'))}x)")
     files = [f for f in (rep.get("files") or {}).values() if f]
-    lines.append(f"outputs in {out_dir}/" + (f": {', '.join(files)}" if files else ""))
+    lines.append(f"outputs in {out_dir}/" + (f": {', '.join(files)}" if files else "")
+                 + (f"; the mock's record of the flight in {record}" if record is not None else ""))
     return rows, lines
 
 
-def _summary(rep: dict[str, Any], out_dir: Path) -> None:
+def _summary(rep: dict[str, Any], out_dir: Path, record: Path | None = None) -> None:
     from rich.console import Console
     from rich.table import Table
 
-    rows, lines = summary_lines(rep, out_dir)
+    rows, lines = summary_lines(rep, out_dir, record)
     con = Console()
     if con.is_terminal:
         t = Table(title=lines[0])
