@@ -219,21 +219,23 @@ def summary_lines(rep: dict[str, Any], out_dir: Path, record: Path | None = None
     return rows, lines
 
 
-def _summary(rep: dict[str, Any], out_dir: Path, record: Path | None = None) -> None:
+def _summary(rep: dict[str, Any], out_dir: Path, record: Path | None = None, console: Any = None) -> None:
     from rich.console import Console
     from rich.table import Table
+    from rich.text import Text
 
     rows, lines = summary_lines(rep, out_dir, record)
-    con = Console()
+    con = console or Console()
     if con.is_terminal:
-        t = Table(title=lines[0])
+        t = Table(title=Text(lines[0]))
         for i, col in enumerate(rows[0]):
-            t.add_column(col, justify="right" if i >= 3 else "left", no_wrap=True)
+            # Text: "[s]" and "[m]" are rich markup (strike-through, ...) and vanished as such
+            t.add_column(Text(col), justify="right" if i >= 3 else "left", no_wrap=True)
         for r in rows[1:]:
-            t.add_row(*r)
+            t.add_row(*map(Text, r))
         con.print(t)
         for line in lines[1:]:
-            con.print(line, soft_wrap=True, highlight=False)
+            con.print(line, soft_wrap=True, highlight=False, markup=False)
         return
     # piped: plain aligned text, one line per item, never wrapped mid-value
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]

@@ -1,6 +1,8 @@
 """The live progress view of a run (rich), drawn on stderr so that stdout stays clean for ``--json``.
 
-Every value is padded to a fixed width, so the table does not change width between frames.
+Every value is padded to one width, so the table does not change width between frames; that width is
+what the terminal leaves beside the labels (read at each frame: a resized terminal is followed), between
+``MIN_VALUE_WIDTH`` and ``MAX_VALUE_WIDTH``.
 """
 
 from __future__ import annotations
@@ -15,7 +17,11 @@ from rich.table import Table
 
 from uavnav.runner.state import Progress
 
-VALUE_WIDTH = 62
+MIN_VALUE_WIDTH, MAX_VALUE_WIDTH = 40, 140
+LABELS = ("world time", "phase", "mission item", "UAV (ENU)", "captured", "tracks", "replans / uploads",
+          "last event", "status")
+LABEL_WIDTH = max(map(len, LABELS))
+FRAME_WIDTH = 7   # the table's borders and the cells' padding, two columns
 
 
 class LiveView:
@@ -61,13 +67,18 @@ class LiveView:
             return None
         return max(p.budget_s - p.time_s, 0.0) * dw / dt
 
+    def value_width(self) -> int:
+        """The value column's width in the console's current width."""
+        return max(MIN_VALUE_WIDTH, min(MAX_VALUE_WIDTH, self.console.width - LABEL_WIDTH - FRAME_WIDTH))
+
     def _table(self, p: Progress | None, now: float = 0.0) -> Table:
-        t = Table(title=self.title, show_header=False, width=VALUE_WIDTH + 22)
-        t.add_column("what", style="bold", width=18, no_wrap=True)
-        t.add_column("value", width=VALUE_WIDTH, no_wrap=True)
+        width = self.value_width()
+        t = Table(title=self.title, show_header=False)
+        t.add_column("what", style="bold", width=LABEL_WIDTH, no_wrap=True)
+        t.add_column("value", width=width, no_wrap=True)
 
         def row(name: str, value: str) -> None:
-            t.add_row(name, value[:VALUE_WIDTH].ljust(VALUE_WIDTH))
+            t.add_row(name, value[:width].ljust(width))
 
         if p is None:
             row("status", "connecting ...")
