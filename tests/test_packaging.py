@@ -110,3 +110,13 @@ def test_version_starts_about_as_fast_as_python_itself() -> None:
     bare = best([sys.executable, "-c", "pass"])
     ours = best([sys.executable, "-m", "uavnav", "--version"])
     assert ours < bare + 0.5, (ours, bare)
+
+
+def test_the_test_install_has_no_gui_stack_for_mavproxy() -> None:
+    """MAVProxy 1.8.75 made VTK and OpenCV (~850 MB) hard requirements; the `test` extra keeps a MAVProxy
+    that declares none (docs/install.md) and adds what it imports undeclared."""
+    from importlib.metadata import requires, version
+
+    declared = " ".join(requires("MAVProxy") or []).lower()
+    assert "vtk" not in declared and "opencv" not in declared, f"MAVProxy {version('MAVProxy')}: {declared}"
+    assert version("future")
