@@ -1,6 +1,8 @@
 """The README is the contract with users and with CI.
 
 - Its Quick start has the two commands, and CI runs both in one venv, the test command exactly.
+- The Walkthrough's commands print what its comments say they print (a comment line ``# TEXT`` right
+  after a command is a line of its output; ``...`` stands for anything).
 - Every ```python block of README.md and docs/*.md runs as written, from a directory that is not the
   repository (so no example leans on relative paths), the blocks of one page in order in one namespace
   (a page may build on its earlier blocks). Examples that need a vehicle start the bundled mock
@@ -44,6 +46,45 @@ def test_ci_runs_the_quick_starts_first_command_before_the_test_command() -> Non
     first = next(i for i, line in enumerate(ci_lines)
                  if re.match(r"pip install (-q )?\. && ", line) and demo in line)
     assert first < ci_lines.index(_quick_start_commands()[1])
+
+
+def walkthrough_examples() -> list[tuple[str, list[str]]]:
+    """(command, the output lines its comments show) for each Walkthrough command followed by some."""
+    text = (ROOT / "README.md").read_text()
+    section = text.split("## Walkthrough", 1)[1].split("\n## ", 1)[0]
+    examples: list[tuple[str, list[str]]] = []
+    for block in re.findall(r"```bash\n(.*?)```", section, flags=re.S):
+        for line in block.splitlines():
+            if line.startswith("# ") and examples and examples[-1][0]:
+                examples[-1][1].append(line[2:])
+            else:
+                examples.append((line.split("  #")[0].strip(), []))
+    return [(cmd, out) for cmd, out in examples if out]
+
+
+def test_the_walkthrough_shows_what_the_program_prints(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                                       monkeypatch: pytest.MonkeyPatch) -> None:
+    import shlex
+
+    from sitl_mock.process import MockProcess
+    from uavnav.cli import main
+
+    examples = walkthrough_examples()
+    assert [cmd.split()[1] for cmd, _ in examples] == ["plan", "upload", "fly"]
+    monkeypatch.chdir(tmp_path)
+    mock = MockProcess(speedup=100, gps_delay_s=0.2, endpoint="tcpin:127.0.0.1:0").start()
+    try:
+        for cmd, shown in examples:
+            argv = shlex.split(cmd.replace("tcp:127.0.0.1:5760", mock.gcs_url))[1:]
+            assert main(argv) == 0, cmd
+            out = capsys.readouterr()
+            printed = [line.rstrip() for line in (out.out + out.err).splitlines()]
+            for want in shown:
+                pattern = ".*".join(map(re.escape, want.replace("tcp:127.0.0.1:5760", mock.gcs_url)
+                                        .split("...")))
+                assert any(re.fullmatch(pattern, line) for line in printed), (cmd, want, printed)
+    finally:
+        mock.stop()
 
 
 def python_blocks(page: Path) -> list[tuple[int, str]]:

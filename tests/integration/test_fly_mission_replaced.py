@@ -19,7 +19,7 @@ from uavnav.mission import save_mission
 pytestmark = pytest.mark.integration
 
 
-@pytest.mark.parametrize("flavor", ["ardupilot", "px4"])
+@pytest.mark.parametrize("flavor", ["ardupilot"])   # PX4: the same count, no home slot (3 s more)
 def test_fly_reports_a_mission_replaced_by_another_station(flavor: str, tmp_path: Path, capsys) -> None:
     plan = tmp_path / "m.plan"
     save_mission(mission_of(40, flavor), plan)

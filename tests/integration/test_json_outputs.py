@@ -39,7 +39,7 @@ def plan(tmp_path: Path) -> Path:
 def test_a_closed_tcp_port_gives_one_json_error(command: str, plan: Path, tmp_path: Path, capsys) -> None:
     args = {"upload": [str(plan)], "download": ["--out", str(tmp_path / "d.plan")], "clear": [],
             "fly": [str(plan)]}[command]
-    code = main([command, *args, "--connect", f"tcp:127.0.0.1:{_closed_port()}", "--connect-timeout", "1.5",
+    code = main([command, *args, "--connect", f"tcp:127.0.0.1:{_closed_port()}", "--connect-timeout", "0.5",
                  "--json"])
     doc = _one_document(capsys)
     assert code == 1 and doc["ok"] is False and doc["exit_code"] == 1 and doc["command"] == command

@@ -19,6 +19,6 @@ def test_a_key_mismatch_is_named(vehicle_key: str | None, our_key: str, needle: 
     m = MockProcess(flavor="ardupilot", speedup=10, signing_key=vehicle_key).start()
     try:
         with pytest.raises(LinkTimeout, match=needle):
-            Vehicle.connect(m.gcs_url, timeout_s=1.5, signing_key=our_key)
+            Vehicle.connect(m.gcs_url, timeout_s=1.0, signing_key=our_key)
     finally:
         m.stop()

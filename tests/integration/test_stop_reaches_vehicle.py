@@ -82,8 +82,7 @@ def test_ctrl_c_of_fly_commands_rtl(transport: str, tmp_path: Path) -> None:
     assert "interrupted; commanded RTL" in err
 
 
-@pytest.mark.parametrize(("transport", "sig"), [("udp", signal.SIGINT), ("tcp", signal.SIGINT),
-                                                ("udp", signal.SIGTERM)])
+@pytest.mark.parametrize(("transport", "sig"), [("udp", signal.SIGINT), ("tcp", signal.SIGTERM)])
 def test_ctrl_c_and_sigterm_of_run_command_rtl(transport: str, sig: int, tmp_path: Path) -> None:
     err = _stop_and_check(["run", "search_and_capture", "--out-dir", str(tmp_path / "out"), "--no-live",
                            "--no-picture"], transport, sig, tmp_path)

@@ -9,7 +9,10 @@ import sys
 import textwrap
 from pathlib import Path
 
+import numba.core.config
 import pytest
+
+from uavnav import user_cache
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -22,38 +25,46 @@ KERNEL = textwrap.dedent("""
 """)
 
 
-def _run(tmp_path: Path, env_extra: dict[str, str], *, numba_first: bool = False) -> None:
+def test_kernels_compiled_in_a_fresh_process_are_cached_under_xdg_cache_home(tmp_path: Path) -> None:
     pkg = tmp_path / "pkg"
     pkg.mkdir()
     (pkg / "kernel_mod.py").write_text(KERNEL)
     env = {k: v for k, v in os.environ.items()
            if k not in ("NUMBA_CACHE_DIR", "UAVNAV_CACHE_DIR", "XDG_CACHE_HOME")}
-    env.update(env_extra, HOME=str(tmp_path / "home"))
-    code = ("import numba\n" if numba_first else "") + (
-        "import sys; sys.path.insert(0, sys.argv[1])\n"
-        "import uavnav, kernel_mod\nassert kernel_mod.twice(21) == 42\n")
+    env.update(XDG_CACHE_HOME=str(tmp_path / "xdg"), HOME=str(tmp_path / "home"))
+    code = ("import sys; sys.path.insert(0, sys.argv[1])\n"
+            "import uavnav, kernel_mod\nassert kernel_mod.twice(21) == 42\n")
     subprocess.run([sys.executable, "-c", code, str(pkg)], cwd=REPO, env=env, check=True, timeout=120)
     assert not list(pkg.rglob("*.nbi")), "numba wrote its cache beside the source"
-
-
-@pytest.mark.parametrize("numba_first", [False, True], ids=["uavnav-first", "numba-first"])
-def test_kernels_are_cached_under_xdg_cache_home(tmp_path: Path, numba_first: bool) -> None:
-    _run(tmp_path, {"XDG_CACHE_HOME": str(tmp_path / "xdg")}, numba_first=numba_first)
     assert list((tmp_path / "xdg" / "uavnav" / "numba").rglob("kernel_mod.twice-*.nbi"))
 
 
-def test_an_override_and_the_users_own_numba_cache_dir_win(tmp_path: Path) -> None:
-    _run(tmp_path, {"UAVNAV_CACHE_DIR": str(tmp_path / "mine"), "XDG_CACHE_HOME": str(tmp_path / "xdg")})
-    assert list((tmp_path / "mine" / "numba").rglob("*.nbi")) and not (tmp_path / "xdg").exists()
-    (tmp_path / "pkg").rename(tmp_path / "pkg1")
-    _run(tmp_path, {"NUMBA_CACHE_DIR": str(tmp_path / "numba_own"), "UAVNAV_CACHE_DIR": str(tmp_path / "m2")})
-    assert list((tmp_path / "numba_own").rglob("*.nbi")) and not (tmp_path / "m2").exists()
+@pytest.fixture
+def clean_env(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> pytest.MonkeyPatch:
+    for name in ("NUMBA_CACHE_DIR", "UAVNAV_CACHE_DIR", "XDG_CACHE_HOME"):
+        monkeypatch.delenv(name, raising=False)
+    monkeypatch.setenv("HOME", str(tmp_path / "home"))
+    monkeypatch.setattr(numba.core.config, "CACHE_DIR", numba.core.config.CACHE_DIR)   # restored after
+    return monkeypatch
 
 
-def test_without_a_writable_cache_home_the_cache_goes_to_a_temp_dir_not_beside_the_source(
-        tmp_path: Path) -> None:
+def test_numba_imported_first_is_pointed_there_too(clean_env: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    clean_env.setenv("UAVNAV_CACHE_DIR", str(tmp_path / "mine"))
+    assert user_cache.configure() == tmp_path / "mine" / "numba"
+    assert numba.core.config.CACHE_DIR == os.environ["NUMBA_CACHE_DIR"] == str(tmp_path / "mine" / "numba")
+
+
+def test_the_users_own_numba_cache_dir_wins(clean_env: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    clean_env.setenv("NUMBA_CACHE_DIR", str(tmp_path / "own"))
+    clean_env.setenv("UAVNAV_CACHE_DIR", str(tmp_path / "mine"))
+    assert user_cache.configure() is None and os.environ["NUMBA_CACHE_DIR"] == str(tmp_path / "own")
+
+
+def test_without_a_writable_cache_home_a_temp_dir_not_the_source(clean_env: pytest.MonkeyPatch,
+                                                                  tmp_path: Path) -> None:
     blocker = tmp_path / "a-file"        # a directory cannot be made under a file (not even by root)
     blocker.write_text("")
-    (tmp_path / "tmp").mkdir()
-    _run(tmp_path, {"XDG_CACHE_HOME": str(blocker), "TMPDIR": str(tmp_path / "tmp")})
-    assert list((tmp_path / "tmp").glob("uavnav-cache-*/**/*.nbi"))
+    clean_env.setenv("XDG_CACHE_HOME", str(blocker))
+    clean_env.setattr(user_cache.tempfile, "gettempdir", lambda: str(tmp_path / "tmp"))
+    got = user_cache.configure()
+    assert got is not None and got.parent == tmp_path / "tmp" and got.is_dir()
