@@ -29,3 +29,10 @@ def test_a_relative_record_lands_in_the_working_directory(tmp_path: Path, capsys
 def test_record_is_refused_with_connect(tmp_path: Path, capsys) -> None:
     code = main(["run", "map1", "--connect", "udpout:127.0.0.1:9", "--record", str(tmp_path / "r.jsonl")])
     assert code == 2 and "--record" in capsys.readouterr().err
+
+
+def test_speedup_without_free_run_is_not_ignored_silently(capsys) -> None:
+    assert main(["run", "no-such-scenario", "--speedup", "50"]) == 2      # warned before the input is read
+    assert "warning: --speedup sets the free-running mock's rate" in capsys.readouterr().err
+    assert main(["run", "no-such-scenario", "--speedup", "50", "--free-run"]) == 2
+    assert "warning" not in capsys.readouterr().err

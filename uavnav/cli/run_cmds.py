@@ -35,7 +35,7 @@ def _common(p: argparse.ArgumentParser) -> None:
                    help="run the bundled mock free-running at --speedup (as a SITL does, e.g. to watch it "
                         "from a ground station) instead of in lockstep with the loop; the run then "
                         "depends on the machine's load")
-    p.add_argument("--speedup", type=float, default=DEFAULT_SPEEDUP, metavar="K",
+    p.add_argument("--speedup", type=float, default=None, metavar="K",
                    help="with --free-run: simulated seconds per wall second of the bundled mock "
                         f"(default {DEFAULT_SPEEDUP:g})")
     p.add_argument("--seed", type=int, help="world seed (default: the scenario's)")
@@ -88,6 +88,9 @@ def _inputs(args: argparse.Namespace) -> tuple[Any, Any, dict[str, Any] | None]:
     from uavnav.runner.replay import load_replay
     from uavnav.world.scenario import load_scenario, resolve_scenario_path
 
+    given_speedup = args.speedup is not None
+    if not given_speedup:
+        args.speedup = DEFAULT_SPEEDUP
     check_output_dir(args.out_dir, "--out-dir")
     check_output_file(args.record, "--record")
     if args.record is not None and args.connect is not None:
@@ -97,6 +100,10 @@ def _inputs(args: argparse.Namespace) -> tuple[Any, Any, dict[str, Any] | None]:
     if not (math.isfinite(args.speedup) and 0 < args.speedup <= MAX_SPEEDUP):
         raise ConfigError(f"{args.speedup}", source="<args>", field="--speedup",
                           expected=f"a number in (0, {MAX_SPEEDUP:g}]")
+    if given_speedup and args.connect is None and not args.free_run and args.replay is None:
+        print("uavnav run: warning: --speedup sets the free-running mock's rate and is unused in "
+              "lockstep (the default: the run goes as fast as it computes); add --free-run",
+              file=sys.stderr)
     if args.replay is not None:
         if args.scenario or args.seed is not None or args.algo or args.connect:
             raise ConfigError("--replay takes the scenario, seed and options from the report",
