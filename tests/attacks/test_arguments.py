@@ -171,6 +171,12 @@ PROBES: list[Probe] = [
     _args("show_time_nan", ["show", "map1", "--time", "nan"], "--time"),
     _args("show_time_negative", ["show", "map1", "--time", "-1"], "--time"),
     _args("run_speedup_1e9", ["run", "map1", "--speedup", "1e9"], "--speedup"),
+    # a negative seed is the argument's fault, not the scenario file's (issue 29)
+    # refused before connecting: the port is closed, a connect would say so instead
+    _args("download_out_kml", ["download", "--connect", "tcp:127.0.0.1:9", "--out", "x.kml"], "x.kml",
+          "unknown mission file suffix '.kml'"),
+    _args("run_seed_negative", ["run", "map1", "--seed", "-1"], "<args>: --seed", "integer >= 0"),
+    _args("plan_seed_negative", ["plan", "map1", "--seed", "-1"], "<args>: --seed", "integer >= 0"),
 ]
 
 assert len({p.name for p in PROBES}) == len(PROBES), "probe names must be unique"

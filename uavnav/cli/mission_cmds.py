@@ -298,6 +298,10 @@ def cmd_download(args: argparse.Namespace) -> int:
     to_stdout = args.out == "-"
     try:
         out = Path(args.out) if to_stdout else check_output_file(args.out, "--out")
+        if not to_stdout:
+            from uavnav.mission.formats import mission_format
+
+            mission_format(out)          # an unknown suffix before connecting, not after the download
         types = _types(args.mission_type)
         table = to_stdout and sys.stdout.isatty()
         if to_stdout and args.json:

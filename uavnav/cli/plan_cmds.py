@@ -7,6 +7,7 @@ import json
 from pathlib import Path
 from typing import Any
 
+from uavnav.cli.checks import check_seed
 from uavnav.errors import ConfigError
 from uavnav.planning.api import ALGORITHMS, ScenarioPlan
 
@@ -130,6 +131,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
     from uavnav.world.scenario import load_scenario, resolve_scenario_path
 
     _check_outputs(args)
+    check_seed(args.seed)
     params = _checked_args(args)
     scenario = load_scenario(resolve_scenario_path(args.scenario))
     world = scenario.build_world(args.seed)

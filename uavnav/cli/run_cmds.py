@@ -20,6 +20,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from uavnav.cli.checks import check_seed
 from uavnav.errors import ConfigError
 
 DEMO_SCENARIO = "search_and_capture"
@@ -93,6 +94,7 @@ def _inputs(args: argparse.Namespace) -> tuple[Any, Any, dict[str, Any] | None]:
         args.speedup = DEFAULT_SPEEDUP
     check_output_dir(args.out_dir, "--out-dir")
     check_output_file(args.record, "--record")
+    check_seed(args.seed)
     if args.record is not None and args.connect is not None:
         raise ConfigError("is the bundled mock's record of the true flight", source="<args>",
                           field="--record",

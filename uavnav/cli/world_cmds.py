@@ -7,6 +7,7 @@ import json
 import math
 from typing import Any
 
+from uavnav.cli.checks import check_seed
 from uavnav.errors import ConfigError
 from uavnav.world.scenario import load_scenario, resolve_scenario_path
 from uavnav.world.state import World
@@ -61,10 +62,9 @@ def cmd_show(args: argparse.Namespace) -> int:
     from uavnav.output_paths import check_output_file
 
     check_output_file(args.out, "--out")
+    check_seed(args.seed)
     if not math.isfinite(args.time_s) or args.time_s < 0:
         raise ConfigError(f"{args.time_s!r}", source="<args>", field="--time", expected="a time >= 0 s")
-    if args.seed is not None and args.seed < 0:
-        raise ConfigError(f"{args.seed}", source="<args>", field="--seed", expected="an integer >= 0")
     scenario = load_scenario(resolve_scenario_path(args.scenario))
     if args.time_s > scenario.time_budget_s:
         raise ConfigError(f"{args.time_s} s is beyond the scenario's time budget", source="<args>",

@@ -44,6 +44,12 @@ def load_mission(path: str | Path, *, flavour: Flavour | str | None = None,
                     allow_implausible=allow_implausible)
 
 
+def mission_format(path: str | Path) -> str:
+    """``"plan"`` or ``"wpl"`` for ``path``'s suffix; MissionFileError (exit 2) for any other. Callers
+    that write a mission check it before any work (a download before it connects)."""
+    return _kind(Path(path))
+
+
 def save_mission(mission: Mission, path: str | Path) -> None:
     """Write ``mission`` in the format its suffix names."""
     path = Path(path)
@@ -53,4 +59,5 @@ def save_mission(mission: Mission, path: str | Path) -> None:
         write_wpl(mission, path)
 
 
-__all__ = ["load_mission", "read_plan", "read_wpl", "save_mission", "write_plan", "write_wpl"]
+__all__ = ["load_mission", "mission_format", "read_plan", "read_wpl", "save_mission", "write_plan",
+           "write_wpl"]
