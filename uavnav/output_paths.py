@@ -97,3 +97,13 @@ def check_output_dir(path: str | Path | None, flag: str) -> Path | None:
 
 
 __all__ = ["check_output_dir", "check_output_file"]
+
+
+def check_picture_file(path: str | Path | None, flag: str) -> Path | None:
+    """``path`` (None passes) as a PNG picture to write: its name ends in ``.png`` (the pictures are
+    PNG; ``w.jpg`` got PNG bytes), or it is /dev/null; then as :func:`check_output_file`."""
+    if path is not None and str(path) != os.devnull and Path(path).suffix.lower() != ".png":
+        kind = Path(path).suffix or "suffix-less"
+        raise _fail(flag, path, f"names a {kind} file, but the picture is a PNG",
+                    "a file name ending in .png")
+    return check_output_file(path, flag)

@@ -172,6 +172,9 @@ PROBES: list[Probe] = [
     _args("show_time_negative", ["show", "map1", "--time", "-1"], "--time"),
     _args("run_speedup_1e9", ["run", "map1", "--speedup", "1e9"], "--speedup"),
     # a negative seed is the argument's fault, not the scenario file's (issue 29)
+    # the pictures are PNG: another suffix is refused, not filled with PNG bytes (issue 29)
+    _args("show_out_jpg", ["show", "map1", "--out", "w.jpg"], "--out", "w.jpg", "ending in .png"),
+    _args("plan_png_jpg", ["plan", "map1", "--png", "w.jpg"], "--png", "ending in .png"),
     # refused before connecting: the port is closed, a connect would say so instead
     _args("download_out_kml", ["download", "--connect", "tcp:127.0.0.1:9", "--out", "x.kml"], "x.kml",
           "unknown mission file suffix '.kml'"),

@@ -59,11 +59,11 @@ def parse_params(items: list[str]) -> dict[str, Any]:
 def _checked_args(args: argparse.Namespace) -> dict[str, Any]:
     """Before any work: the output paths can be written, the --param values are in range
     (docs/limits.md); returns the checked parameters."""
-    from uavnav.output_paths import check_output_file
+    from uavnav.output_paths import check_output_file, check_picture_file
     from uavnav.planner_limits import check_planner_params
 
     check_output_file(args.out, "--out")
-    check_output_file(args.png, "--png")
+    check_picture_file(args.png, "--png")
     check_output_file(args.mission, "--mission")
     return check_planner_params(parse_params(args.param), source="<args>", prefix="--param")
 

@@ -59,9 +59,9 @@ def summary(world: World) -> dict[str, Any]:
 
 
 def cmd_show(args: argparse.Namespace) -> int:
-    from uavnav.output_paths import check_output_file
+    from uavnav.output_paths import check_picture_file
 
-    check_output_file(args.out, "--out")
+    check_picture_file(args.out, "--out")
     check_seed(args.seed)
     if not math.isfinite(args.time_s) or args.time_s < 0:
         raise ConfigError(f"{args.time_s!r}", source="<args>", field="--time", expected="a time >= 0 s")
