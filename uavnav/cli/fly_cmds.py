@@ -138,7 +138,7 @@ def cmd_fly(args: argparse.Namespace) -> int:
         vehicle.start_mission()
         started = True
         say(f"flying {mission_summary(held)} on {args.connect}")
-        with _bar(args, last_seq) as show:
+        with _bar(args, held.nav_items[0].seq, len(held.nav_items)) as show:
             how = _follow(vehicle, last_seq, ends_on_ground, args.max_time, show, len(held.nav_items))
         if how.startswith("replaced"):
             # not ours to fight over: the vehicle flies what the other station sent
@@ -178,12 +178,18 @@ def _done(args: argparse.Namespace, code: int, outcome: str, vehicle: Any, **ext
     return code
 
 
+def item_number(seq: int, first_seq: int, n_items: int) -> int:
+    """Which of the ``n_items`` mission items (1-based) seq is: PX4 numbers them from 0, ArduPilot from 1
+    (seq 0 is its home), and "item 102 of 101" is what seq of last seq read on PX4."""
+    return max(0, min(n_items, seq - first_seq + 1))
+
+
 class _bar:
     """A one-line progress bar on stderr (item n of N, height); nothing without a terminal or with -q."""
 
-    def __init__(self, args: argparse.Namespace, last_seq: int) -> None:
+    def __init__(self, args: argparse.Namespace, first_seq: int, n_items: int) -> None:
         self.enabled = not args.quiet and not args.json and sys.stderr.isatty()
-        self.last_seq = last_seq
+        self.first_seq, self.n_items = first_seq, n_items
 
     def __enter__(self) -> Callable[[int, int, Any], None] | None:
         if not self.enabled:
@@ -195,12 +201,12 @@ class _bar:
                                   BarColumn(), TextColumn("{task.fields[alt]}"), TimeElapsedColumn(),
                                   console=Console(stderr=True))
         self._progress.__enter__()
-        task = self._progress.add_task("fly", total=self.last_seq, alt="")
+        task = self._progress.add_task("fly", total=self.n_items, alt="")
 
         def show(seq: int, last: int, position: Any) -> None:
             alt = "" if position is None or not math.isfinite(position.rel_alt_m) \
                 else f"{position.rel_alt_m:5.1f} m above home"
-            self._progress.update(task, completed=seq, alt=alt)
+            self._progress.update(task, completed=item_number(seq, self.first_seq, self.n_items), alt=alt)
         return show
 
     def __exit__(self, *exc: object) -> None:

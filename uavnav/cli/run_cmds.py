@@ -204,8 +204,11 @@ def summary_lines(rep: dict[str, Any], out_dir: Path, record: Path | None = None
             err = math.dist(g["true_position_enu_m"], g["estimated_position_enu_m"])
         rows.append([g["id"], g["kind"], "yes" if g["captured"] else "no", _fmt(g["capture_time_s"]),
                      _fmt(g["capture_distance_m"], 2), _fmt(err, 2)])
-    lines = [f"{rep.get('scenario')}: {rep['status']} (seed {rep.get('seed')}, {rep.get('algorithm')}, "
-             f"{rep.get('vehicle', {}).get('clock')} clock)", rep["message"]]
+    clock = (rep.get("vehicle") or {}).get("clock")
+    known = [f"seed {rep['seed']}" if rep.get("seed") is not None else None, rep.get("algorithm"),
+             f"{clock} clock" if clock else None]          # a run that never got going has none of them
+    detail = ", ".join(k for k in known if k)
+    lines = [f"{rep.get('scenario')}: {rep['status']}" + (f" ({detail})" if detail else ""), rep["message"]]
     tot = rep.get("totals") or {}
     if tot:
         margin = tot["safety_margin_m"]

@@ -26,3 +26,12 @@ def test_the_terminal_table_keeps_its_units_and_brackets() -> None:
     text = con.export_text()
     assert "time [s]" in text and "capture distance [m]" in text and "tracker error [m]" in text
     assert "[at t = 5 s]" in text
+
+
+def test_a_run_that_never_got_going_prints_no_none() -> None:
+    from uavnav.cli.run_cmds import summary_lines
+
+    rep = {"scenario": "map5", "status": "link_lost", "seed": None, "algorithm": None, "vehicle": {},
+           "message": "no HEARTBEAT from any vehicle", "targets": []}
+    _rows, lines = summary_lines(rep, Path("out"))
+    assert lines[0] == "map5: link_lost" and "None" not in "\n".join(lines)
