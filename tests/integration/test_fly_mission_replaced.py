@@ -50,3 +50,32 @@ def test_fly_reports_a_mission_replaced_by_another_station(flavor: str, tmp_path
     n = 39 if flavor == "ardupilot" else 40
     assert code == 1 and took < 30, (took, err)
     assert f"holds {19 if flavor == 'ardupilot' else 20} mission items, not the {n} flown" in err
+
+
+def test_fly_ends_in_a_verdict_when_the_vehicle_falls_silent(tmp_path: Path, capsys) -> None:
+    """The vehicle vanishes mid-flight (its process killed): fly says the link is lost within seconds and
+    that the abort command failed, instead of waiting out --max-time."""
+    plan = tmp_path / "m.plan"
+    save_mission(mission_of(40, "ardupilot"), plan)
+    m = MockProcess(flavor="ardupilot", speedup=10, gps_delay_s=0.2).start()
+
+    def kill_when_flying() -> None:
+        with Vehicle.connect(m.gcs_url, timeout_s=10) as watcher:
+            watcher.telemetry.wait_for(lambda t: t.armed and (t.current_seq or 0) >= 2, 30.0,
+                                       "the vehicle flying fly's mission")
+        assert m.proc is not None
+        m.proc.kill()
+
+    killer = threading.Thread(target=kill_when_flying)
+    try:
+        killer.start()
+        t0 = time.monotonic()
+        code = main(["fly", str(plan), "--connect", m.gcs_url, "--wait-ready", "20", "--max-time", "120",
+                     "--timeout", "0.3"])
+        took = time.monotonic() - t0
+        killer.join(10)
+    finally:
+        m.stop()
+    err = capsys.readouterr().err
+    assert code == 1 and took < 20, (took, err)
+    assert "lost: no HEARTBEAT from the vehicle for" in err and "commanding RTL FAILED" in err, err

@@ -58,6 +58,9 @@ def _abort(vehicle: Any, action: str) -> str:
     return f"commanded {action.upper()}"
 
 
+# no HEARTBEAT for this long: the link is lost (ArduPilot's own GCS failsafe waits 5 s too); the flight
+# ends in a verdict, not in a wait for --max-time (a TCP reset once left fly silent for 6 minutes)
+LINK_LOST_S = 5.0
 REPLACED_AFTER_S = 1.5   # a count unlike ours for this long is no MISSION_CURRENT sent before the upload
 NO_MISSION_TOTAL = (0, 65535)   # MISSION_CURRENT.total: 0 not supported, UINT16_MAX no mission
 
@@ -76,6 +79,9 @@ def _follow(vehicle: Any, last_seq: int, ends_on_ground: bool, max_time_s: float
             show(max(p.current_seq, 0), last_seq, tel.position)
         if vehicle.conn.closed:
             return "the link closed"
+        heard = tel.last_heartbeat_s
+        if heard is not None and time.monotonic() - heard > LINK_LOST_S:
+            return f"lost: no HEARTBEAT from the vehicle for {time.monotonic() - heard:.0f} s"
         if p.total is not None and p.total not in NO_MISSION_TOTAL and p.total != n_items:
             other_since = other_since or time.monotonic()
             if time.monotonic() - other_since >= REPLACED_AFTER_S:
