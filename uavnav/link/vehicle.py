@@ -771,7 +771,25 @@ class Vehicle:
             # the verdicts are on their way when they were asked for
             return t.sys_status_seen and (t.ekf_flags is not None or not ekf_asked)
 
-        self.telemetry.wait_for(ready, timeout_s, "a GPS fix, a home position and the pre-arm checks")
+        try:
+            self.telemetry.wait_for(ready, timeout_s, "a GPS fix, a home position and the pre-arm checks")
+        except LinkTimeout as exc:
+            raise LinkTimeout(f"{exc}: {self._not_ready_why()}") from None
+
+    def _not_ready_why(self) -> str:
+        """What ``wait_ready`` still waits for, and the vehicle's own last warning: a vehicle that refuses
+        to arm ("Preflight Fail: vertical velocity unstable") is not a lost link."""
+        t = self.telemetry
+        with t._cond:
+            missing = [why for bad, why in (
+                (t.gps_fix_type < 3, f"no 3D GPS fix (fix type {t.gps_fix_type})"),
+                (t.home is None, "no home position"),
+                (t.prearm_ok is False, "its pre-arm checks fail"),
+                (t.position_estimate_ok is False, "no EKF position estimate"),
+                (not t.sys_status_seen, "no SYS_STATUS")) if bad]
+            warnings = [st.text for st in t.statustexts if st.severity <= MAV.MAV_SEVERITY_WARNING]
+        said = f'; it last said "{warnings[-1]}"' if warnings else ""
+        return (", ".join(missing) or "its first telemetry round unanswered") + said
 
     def takeoff(self, alt_m: float, *, wait: bool = True, timeout_s: float = 60.0,
                 tolerance_m: float = 0.5) -> None:
