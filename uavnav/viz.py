@@ -46,6 +46,7 @@ NAMES = {
     "fio": "building (fixed obstacle, FIO)",
     "fill": "random block (density fill)",
     "fro": "random obstacle (appears in flight, FRO)",
+    "fro_present": "random obstacle (FRO, there from the start)",
     "dynamic": "moving obstacle",
     "static": "static target",
     "moving": "moving target",
@@ -95,6 +96,15 @@ def _obstacle_layers(world: World, t: float, show_fro: bool, show_fill: bool,
     if show_fro and world.fro:
         layers.append(("fro", [c.cube for c in world.fro if show_future_fro or c.appear_s <= t], 0.3))
     return layers
+
+
+def _layer_name(world: World, kind: str, t: float, show_future_fro: bool) -> str:
+    """The legend's name of a layer: FRO cubes "appear in flight" only if some shown one appears after
+    t = 0 (the legend called cubes that were there from the start so)."""
+    if kind != "fro":
+        return NAMES[kind]
+    shown = [c for c in world.fro if show_future_fro or c.appear_s <= t]
+    return NAMES["fro"] if any(c.appear_s > 0 for c in shown) else NAMES["fro_present"]
 
 
 def _add_cuboids(ax: Any, cuboids: Sequence[CuboidSpec], cell_size_m: float, colour: str, alpha: float,
@@ -195,7 +205,7 @@ def draw_world(ax: Any, world: World, *, t_s: float | None = None, uav_pos_enu_m
     cs = world.cell_size_m
     for kind, cuboids, alpha in _obstacle_layers(world, t, show_fro, show_fill, show_future_fro):
         _add_cuboids(ax, cuboids, cs, COLOURS[kind], alpha, edge="dimgrey" if kind == "fio" else None,
-                     label=NAMES[kind])
+                     label=_layer_name(world, kind, t, show_future_fro))
     if world.dynamic:
         d = world.dynamic_positions_enu_m(t)
         ax.scatter(d[:, 0], d[:, 1], d[:, 2], c=COLOURS["dynamic"], s=14, depthshade=False,

@@ -44,3 +44,14 @@ def test_figure_has_a_3d_and_a_top_down_panel_and_an_outside_legend(tmp_path) ->
         assert len(drawn) == 2 and all(np.isnan(line.get_xdata()).sum() == 1 for line in drawn)  # cut
     finally:
         viz.plt.close(fig)
+
+
+def test_the_legend_says_appears_in_flight_only_of_cubes_that_do() -> None:
+    w = load_scenario(resolve_scenario_path("map5")).build_world()      # some FRO there at t = 0, some later
+    for future, name in ((False, viz.NAMES["fro_present"]), (True, viz.NAMES["fro"])):
+        fig = viz.world_figure(w, show_future_fro=future)
+        try:
+            labels = [t.get_text() for t in fig.legends[0].get_texts()]
+        finally:
+            viz.plt.close(fig)
+        assert name in labels and not {viz.NAMES["fro"], viz.NAMES["fro_present"]} - {name} & set(labels)
