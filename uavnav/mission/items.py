@@ -8,6 +8,7 @@ the file formats and the link read and write them.
 from __future__ import annotations
 
 import math
+import struct
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -51,6 +52,26 @@ class MissionItem:
 
     def params(self) -> tuple[float, float, float, float]:
         return (self.param1, self.param2, self.param3, self.param4)
+
+
+def wire_float(x: float) -> float:
+    """``x`` as a file shows it: a value that is exactly a float32 (all a vehicle sends: params and z are
+    float32 on the wire) becomes its shortest decimal that is the same float32 (27.60999870300293 ->
+    27.61); any other value is kept. The vehicle receives the same bits either way."""
+    try:
+        f32 = _F32.unpack(_F32.pack(x))[0]
+    except (OverflowError, struct.error):
+        return x
+    if f32 != x or not math.isfinite(x):
+        return x
+    for digits in range(1, 10):          # 9 significant digits always identify a float32
+        short = float(f"{x:.{digits}g}")
+        if _F32.unpack(_F32.pack(short))[0] == f32:
+            return short
+    return x
+
+
+_F32 = struct.Struct("<f")
 
 
 def deg_to_e7(deg: float) -> int:

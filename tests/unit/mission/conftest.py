@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import struct
 
 import numpy as np
 import pytest
@@ -37,10 +38,18 @@ def path_enu_m() -> np.ndarray:
     return np.array([[0.0, 0.0, 10.0], [50.0, 20.0, 15.0], [100.0, 80.0, 20.5], [140.0, 60.0, 12.0]])
 
 
+def _f32(x: float) -> bytes | float:
+    try:
+        return struct.pack("<f", x)
+    except OverflowError:
+        return x
+
+
 def same_item(a: MissionItem, b: MissionItem, *, compare_current: bool = True) -> bool:
-    """Field-by-field equality with NaN == NaN and frames compared in their plain form."""
+    """Field-by-field equality with NaN == NaN, frames compared in their plain form and the float fields
+    as the wire carries them (float32: the files write a float32 as its shortest decimal)."""
     def eq(x: float, y: float) -> bool:
-        return (math.isnan(x) and math.isnan(y)) or x == y
+        return (math.isnan(x) and math.isnan(y)) or x == y or _f32(x) == _f32(y)
     return (a.seq == b.seq and canonical_frame(a.frame) == canonical_frame(b.frame)
             and a.command == b.command and (not compare_current or a.current == b.current)
             and a.autocontinue == b.autocontinue

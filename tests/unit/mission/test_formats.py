@@ -6,6 +6,7 @@ import dataclasses
 import json
 import math
 import re
+import struct
 from pathlib import Path
 
 import pytest
@@ -165,7 +166,11 @@ def test_plan_round_trip_is_exact(tmp_path, mission):
 def test_wpl_round_trip_is_exact(tmp_path, mission):
     save_mission(mission, tmp_path / "rt.waypoints")
     back = load_mission(tmp_path / "rt.waypoints", flavour=mission.flavour, allow_implausible=True)
-    assert back.home == mission.home
+    # home is line 0's item: its altitude is a float32 on the wire, as every z
+    assert (back.home is None) == (mission.home is None)
+    if mission.home is not None:
+        assert (back.home.lat_deg, back.home.lon_deg) == (mission.home.lat_deg, mission.home.lon_deg)
+        assert struct.pack("<f", back.home.alt_m) == struct.pack("<f", mission.home.alt_m)
     assert_same_items(back.items, mission.items)
 
 

@@ -57,3 +57,19 @@ def test_convert_to_ardupilot_needs_a_home():
     with pytest.raises(MissionError, match="home"):
         convert_flavour(px4, Flavour.ARDUPILOT)
     assert convert_flavour(px4, Flavour.ARDUPILOT, default_home=HomePosition(0, 0)).items[0].x == 0
+
+
+def test_wire_floats_are_written_as_their_shortest_float32_decimal(tmp_path) -> None:
+    """What a vehicle sends is float32: 27.61 arrives as 27.610000610351562 and the files say 27.61; an
+    ArduCopter altitude read back as 27.60999870300293 (a float32 of its own arithmetic) is written as
+    27.609999, the same float32 (issue 29)."""
+    import struct
+
+    from uavnav.mission.items import wire_float
+
+    f32 = struct.unpack("<f", struct.pack("<f", 27.61))[0]
+    assert f32 == 27.610000610351562 and wire_float(f32) == 27.61
+    assert wire_float(27.60999870300293) == 27.609999
+    assert wire_float(0.1) == 0.1 and wire_float(1e300) == 1e300       # not float32-exact: kept
+    for x in (f32, 27.60999870300293, 1.5, -3.4e38, 1e-40, 16777216.0, 0.30000001192092896):
+        assert struct.pack("<f", wire_float(x)) == struct.pack("<f", x)

@@ -40,6 +40,7 @@ from uavnav.mission.items import (
     canonical_frame,
     deg_to_e7,
     has_position,
+    wire_float,
 )
 from uavnav.mission.mission import (
     FenceCircle,
@@ -70,7 +71,7 @@ _ALTITUDE_MODE = {mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT: 1, mavlink.MAV_FRAME_GL
 
 
 def _null(x: float) -> float | None:
-    return None if math.isnan(x) else x
+    return None if math.isnan(x) else wire_float(x)
 
 
 def _home_of(mission: Mission) -> HomePosition:

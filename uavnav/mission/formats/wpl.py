@@ -22,7 +22,7 @@ from pathlib import Path
 from pymavlink.dialects.v20 import common as mavlink
 
 from uavnav.errors import MissionError, MissionFileError
-from uavnav.mission.items import MissionItem, canonical_frame, deg_to_e7
+from uavnav.mission.items import MissionItem, canonical_frame, deg_to_e7, wire_float
 from uavnav.mission.mission import Flavour, HomePosition, Mission, convert_flavour
 from uavnav.mission.validate import MAX_ITEMS, validate_items
 from uavnav.safe_parse import read_bounded
@@ -47,7 +47,7 @@ def _e7_text(v: int) -> str:
 def _num_text(x: float) -> str:
     if math.isnan(x):
         return "NaN"
-    return repr(float(x))
+    return repr(wire_float(float(x)))
 
 
 def mission_to_wpl_text(mission: Mission) -> str:
