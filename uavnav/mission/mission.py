@@ -266,9 +266,10 @@ def convert_flavour(mission: Mission, flavour: Flavour | str, *,
 def for_vehicle(mission: Mission, flavour: Flavour | str, *,
                 default_home: HomePosition | None = None) -> Mission:
     """``mission`` as a vehicle of ``flavour`` takes it: its numbering (:func:`convert_flavour`) and, for
-    PX4, every item without a position in MAV_FRAME_MISSION. ArduPilot stores DO_CHANGE_SPEED, RTL, ...
-    with frame 0 and answers them so in a download; PX4 takes them only in MAV_FRAME_MISSION and answers
-    MAV_MISSION_UNSUPPORTED otherwise, so an ArduPilot download could not go to a PX4."""
+    PX4, every item that carries no location (its command none, its x / y 0) in MAV_FRAME_MISSION.
+    ArduPilot stores DO_CHANGE_SPEED, RTL, ... with frame 0 and answers them so in a download; PX4 takes
+    them only in MAV_FRAME_MISSION and answers MAV_MISSION_UNSUPPORTED otherwise, so an ArduPilot
+    download could not go to a PX4."""
     flavour = Flavour(flavour)
     converted = convert_flavour(mission, flavour, default_home=default_home)
     if flavour.reserves_home:
@@ -278,7 +279,8 @@ def for_vehicle(mission: Mission, flavour: Flavour | str, *,
 
 
 def _px4_frame(item: MissionItem) -> MissionItem:
-    if not has_position(item.command) and item.frame in GLOBAL_FRAMES:
+    # no location in x / y either: DO_SET_ROI (201) keeps its global frame when it carries one
+    if not has_position(item.command) and item.frame in GLOBAL_FRAMES and item.x == item.y == 0:
         return replace(item, frame=mavlink.MAV_FRAME_MISSION)
     return item
 

@@ -29,3 +29,11 @@ def test_towards_ardupilot_only_the_numbering_changes() -> None:
     px4 = _as_ardupilot_answers(mission_of(8, "px4"))
     m = for_vehicle(px4, "ardupilot")
     assert m.items[0].seq == 0 and [it.frame for it in m.items[1:]] == [it.frame for it in px4.items]
+
+
+def test_a_deprecated_roi_with_a_location_keeps_its_global_frame() -> None:
+    from uavnav.mission import Mission, MissionItem
+
+    roi = MissionItem(seq=0, frame=mav.MAV_FRAME_GLOBAL_RELATIVE_ALT, command=mav.MAV_CMD_DO_SET_ROI,
+                      param1=3, x=473987420, y=85468940, z=6.5)
+    assert for_vehicle(Mission(items=(roi,), flavour="px4"), "px4").items == (roi,)
