@@ -162,11 +162,30 @@ def draw_paths(ax: Any, paths: PathsArg, *, kind: str = "path", colours: Sequenc
         coords = (pts[:, 0], pts[:, 1]) if top_down else (pts[:, 0], pts[:, 1], pts[:, 2])
         ax.plot(*coords, label=name if label else None, **style)
         ends = pts[np.isfinite(pts).all(axis=1)]
+        if top_down and kind == "path" and len(ends) > 1:
+            _height_labels(ax, ends, style["color"])
         if len(ends) > 1 and mark_ends:
             for point, marker in ((ends[0], "o"), (ends[-1], "s")):
                 xyz = point[:2] if top_down else point
                 ax.plot(*[[v] for v in xyz], marker=marker, ms=5, ls="", color=style["color"], mec="k",
                         mew=0.5, zorder=6)
+
+
+MAX_HEIGHT_LABELS = 40   # buildings labelled with their height in the top-down view (more: clutter)
+PATH_HEIGHT_LABELS = 6   # heights written along a path in the top-down view
+
+
+def _height_labels(ax: Any, pts: np.ndarray, colour: str) -> None:
+    """The path's height above the ground at a few points spread along it (the top-down view has none)."""
+    step = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+    along = np.concatenate([[0.0], np.cumsum(step)])
+    if along[-1] <= 0:
+        return
+    for s in np.linspace(0.0, along[-1], PATH_HEIGHT_LABELS):
+        i = int(min(np.searchsorted(along, s), len(pts) - 1))
+        ax.annotate(f"{pts[i, 2]:.0f} m", (pts[i, 0], pts[i, 1]), xytext=(4, 3), textcoords="offset points",
+                    fontsize=7, color=colour, zorder=7, gid="height",
+                    bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.75})
 
 
 def draw_points(ax: Any, points: Mapping[str, np.ndarray] | None, *, top_down: bool = False,
@@ -250,7 +269,8 @@ def _draw_targets(ax: Any, world: World, t: float, *, top_down: bool) -> None:
 def draw_world_top(ax: Any, world: World, *, t_s: float | None = None, show_fro: bool = True,
                    show_fill: bool = True, show_future_fro: bool = False) -> None:
     """The world from above on a 2D axes (east right, north up): obstacle footprints (darker where
-    taller), moving obstacles, targets and the UAV start, at time ``t_s``."""
+    taller; buildings labelled with their height), moving obstacles, targets and the UAV start, at time
+    ``t_s``. Paths drawn on it (:func:`draw_paths`) carry their heights in metres at a few points."""
     t = world.time_s if t_s is None else t_s
     cs = world.cell_size_m
     top = float(world.grid.extent_m[2])
@@ -264,6 +284,12 @@ def draw_world_top(ax: Any, world: World, *, t_s: float | None = None, show_fro:
         ax.add_collection(PolyCollection(rects, facecolors=COLOURS[kind], alpha=alpha,
                                          edgecolors="dimgrey" if kind == "fio" else "none", linewidths=0.4,
                                          zorder=1))
+        if kind == "fio" and len(rects) <= MAX_HEIGHT_LABELS:
+            # a roof's height, so a path drawn across it reads as over it (with the path's own heights)
+            for rect, h in zip(rects, heights, strict=True):
+                cx, cy = rect.mean(axis=0)
+                ax.text(cx, cy, f"{h:.0f} m", ha="center", va="center", fontsize=6, color="white",
+                        zorder=2, gid="height")
     if world.dynamic:
         d = world.dynamic_positions_enu_m(t)
         ax.scatter(d[:, 0], d[:, 1], c=COLOURS["dynamic"], s=12, zorder=3)

@@ -55,3 +55,17 @@ def test_the_legend_says_appears_in_flight_only_of_cubes_that_do() -> None:
         finally:
             viz.plt.close(fig)
         assert name in labels and not {viz.NAMES["fro"], viz.NAMES["fro_present"]} - {name} & set(labels)
+
+
+def test_the_top_down_view_says_how_high_roofs_and_paths_are() -> None:
+    w = load_scenario(resolve_scenario_path("map5")).build_world()
+    path = np.array([[10.0, 10, 5], [60, 60, 35], [100, 100, 20]])
+    fig = viz.world_figure(w, paths={"flown": path})
+    try:
+        _ax3d, top = fig.axes
+        heights = [t.get_text() for t in top.texts if t.get_gid() == "height"]
+    finally:
+        viz.plt.close(fig)
+    roofs = {f"{(c.min_cell[2] + c.size_cells[2]) * w.cell_size_m:.0f} m" for c in w.fio}
+    assert roofs <= set(heights)                       # every building's height
+    assert "5 m" in heights and "20 m" in heights       # the path's, at its ends
