@@ -73,12 +73,12 @@ def _stop_and_check(argv: list[str], transport: str, sig: int, tmp_path: Path, *
     return err
 
 
-@pytest.mark.parametrize("transport", ["udp", "tcp"])
-def test_ctrl_c_of_fly_commands_rtl(transport: str, tmp_path: Path) -> None:
+@pytest.mark.parametrize(("transport", "sig"), [("udp", signal.SIGINT), ("tcp", signal.SIGTERM)])
+def test_ctrl_c_and_sigterm_of_fly_command_rtl(transport: str, sig: int, tmp_path: Path) -> None:
     plan = tmp_path / "m.plan"
     save_mission(mission_of(40, "ardupilot"), plan)
     err = _stop_and_check(["fly", str(plan), "--wait-ready", "20", "--max-time", "120"], transport,
-                          signal.SIGINT, tmp_path)
+                          sig, tmp_path)
     assert "interrupted; commanded RTL" in err
 
 
