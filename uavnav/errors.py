@@ -13,6 +13,9 @@ class UavnavError(Exception):
     exit_code = 1
 
 
+WHOLE_FILE = "<file>"
+
+
 class ConfigError(UavnavError):
     """Bad input: a scenario, a mission file or an argument that is not what was expected.
 
@@ -27,7 +30,9 @@ class ConfigError(UavnavError):
         self.source = source
         self.field = field
         self.expected = expected
-        where = ": ".join(p for p in (source, field) if p)
+        # field "<file>" is the file as a whole: the message names the file alone ("x.plan: no such
+        # file", not "x.plan: <file>: no such file")
+        where = ": ".join(p for p in (source, field) if p and p != WHOLE_FILE)
         text = f"{where}: {message}" if where else message
         if expected:
             text += f" (expected {expected})"

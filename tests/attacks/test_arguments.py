@@ -98,7 +98,7 @@ _DL = ["download", "--connect", "udpout:127.0.0.1:9", "--connect-timeout", "1"]
 
 PROBES: list[Probe] = [
     # scenario files: unbounded work and allocations
-    _scenario("targets_1e6", _targets(1_000_000), "<file>", "1,048,576 bytes", heavy=True),
+    _scenario("targets_1e6", _targets(1_000_000), "1,048,576 bytes", heavy=True),
     _scenario("targets_257", _targets(256), "targets", "at most 256"),
     _scenario("time_budget_1e300", _sub("time_budget_s = 600.0", "time_budget_s = 1e300"), "time_budget_s"),
     _scenario("time_budget_inf", _sub("time_budget_s = 600.0", "time_budget_s = inf"), "time_budget_s"),
@@ -175,6 +175,9 @@ PROBES: list[Probe] = [
     # the pictures are PNG: another suffix is refused, not filled with PNG bytes (issue 29)
     _args("show_out_jpg", ["show", "map1", "--out", "w.jpg"], "--out", "w.jpg", "ending in .png"),
     _args("plan_png_jpg", ["plan", "map1", "--png", "w.jpg"], "--png", "ending in .png"),
+    # a file that is not there: named alone, without a "<file>" placeholder after it (issue 29)
+    _args("fly_missing_file", ["fly", "missing.plan", "--connect", "tcp:127.0.0.1:9"],
+          "missing.plan: cannot be read"),
     # refused before connecting: the port is closed, a connect would say so instead
     _args("download_out_kml", ["download", "--connect", "tcp:127.0.0.1:9", "--out", "x.kml"], "x.kml",
           "unknown mission file suffix '.kml'"),
@@ -191,7 +194,7 @@ def test_bad_argument_exits_2_with_one_line_naming_it(probe, tmp_path, capsys) -
     err = capsys.readouterr().err
     assert rc == 2, err
     lines = err.strip().splitlines()
-    assert len(lines) == 1 and "Traceback" not in err, err
+    assert len(lines) == 1 and "Traceback" not in err and "<file>" not in err, err
     for fragment in probe.fragments:
         assert fragment in lines[0], (fragment, lines[0])
 

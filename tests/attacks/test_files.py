@@ -171,7 +171,7 @@ BAD_FILES: list[BadFile] = [
     _raw("wpl_13_columns.waypoints", "QGC WPL 110\n" + HOME + "\t1\n", "line 2", "columns"),
     _raw("wpl_header.waypoints", "QGC WPL 100\n" + HOME + "\n", "line 1", "header"),
     _raw("wpl_empty.waypoints", "", "line 1", "header"),
-    _raw("wpl_binary.waypoints", b"QGC WPL 110\n\xff\xfe\x00garbage\n", "<file>", "UTF-8"),
+    _raw("wpl_binary.waypoints", b"QGC WPL 110\n\xff\xfe\x00garbage\n", "wpl_binary.waypoints: ", "UTF-8"),
     _raw("wpl_jump_out.waypoints", "QGC WPL 110\n" + "\n".join(
         [*ROWS[:4], "4\t0\t2\t177\t99\t1\t0\t0\t0\t0\t0\t1"]) + "\n", "line 6 (seq 4) PARAM1", "DO_JUMP"),
     _raw("wpl_jump_nan.waypoints", "QGC WPL 110\n" + "\n".join(
@@ -179,7 +179,7 @@ BAD_FILES: list[BadFile] = [
     BadFile("wpl_65536_items.waypoints", _many_rows(65_536), ("line 65537", "65,535"), heavy=True),
     BadFile("wpl_70000_items.waypoints", _many_rows(70_000), ("line 65537", "65,535"), heavy=True),
     BadFile("wpl_250000_items.waypoints", _many_rows(250_000), ("line 65537", "65,535"), heavy=True),
-    BadFile("wpl_huge.waypoints", _sparse(40 * 1024**2), ("<file>", "33,554,432 bytes")),
+    BadFile("wpl_huge.waypoints", _sparse(40 * 1024**2), ("wpl_huge.waypoints: is", "33,554,432 bytes")),
     # .plan: wire types
     _plan("command_70000", _set("mission.items[1].command", 70000), "mission.items[1].command"),
     _plan("command_m1", _set("mission.items[0].command", -1), "mission.items[0].command"),
@@ -231,8 +231,8 @@ BAD_FILES: list[BadFile] = [
     _plan("jump_target", _set("mission.items[3]", {"type": "SimpleItem", "autoContinue": True, "command": 177,
                                                    "doJumpId": 4, "frame": 2,
                                                    "params": [99, 1, 0, 0, 0, 0, 0]}), "mission.items[3]"),
-    BadFile("plan_huge.plan", _sparse(80 * 1024**2), ("<file>", "67,108,864 bytes")),
-    _raw("plan_binary.plan", b"\xff\xfe{}", "<file>", "UTF-8"),
+    BadFile("plan_huge.plan", _sparse(80 * 1024**2), ("plan_huge.plan: is", "67,108,864 bytes")),
+    _raw("plan_binary.plan", b"\xff\xfe{}", "plan_binary.plan: ", "UTF-8"),
 ]
 
 
