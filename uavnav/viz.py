@@ -89,13 +89,25 @@ def _footprints(cuboids: Sequence[CuboidSpec], cell_size_m: float) -> np.ndarray
 
 def _obstacle_layers(world: World, t: float, show_fro: bool, show_fill: bool,
                      show_future_fro: bool) -> list[tuple[str, Sequence[CuboidSpec], float]]:
-    """(kind, cuboids, 3D alpha), bottom layer first."""
+    """(kind, cuboids, 3D alpha), bottom layer first. The small cubes' alpha falls as they fill more of
+    the world, so that a line of sight crosses about as much of them at 30 % density as at 5 %: at a
+    fixed alpha the 3D view of map5_density30 was fog, its buildings hidden."""
     layers: list[tuple[str, Sequence[CuboidSpec], float]] = [("fio", world.fio, 0.22)]
+    cells = float(np.prod(world.grid.shape))
     if show_fill and world.fill_blocks:
-        layers.append(("fill", world.fill_blocks, 0.2))
+        layers.append(("fill", world.fill_blocks, _thinned(0.2, world.fill_blocks, cells)))
     if show_fro and world.fro:
-        layers.append(("fro", [c.cube for c in world.fro if show_future_fro or c.appear_s <= t], 0.3))
+        cubes = [c.cube for c in world.fro if show_future_fro or c.appear_s <= t]
+        layers.append(("fro", cubes, _thinned(0.3, cubes, cells)))
     return layers
+
+
+FOG_FREE_FRACTION = 0.05   # up to this share of the cells, small cubes get their full alpha
+
+
+def _thinned(alpha: float, cuboids: Sequence[CuboidSpec], cells: float) -> float:
+    filled = sum(float(np.prod(c.size_cells)) for c in cuboids) / max(cells, 1.0)
+    return alpha * min(1.0, max(FOG_FREE_FRACTION / max(filled, 1e-9), 0.25))
 
 
 def _layer_name(world: World, kind: str, t: float, show_future_fro: bool) -> str:

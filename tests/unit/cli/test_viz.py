@@ -69,3 +69,12 @@ def test_the_top_down_view_says_how_high_roofs_and_paths_are() -> None:
     roofs = {f"{(c.min_cell[2] + c.size_cells[2]) * w.cell_size_m:.0f} m" for c in w.fio}
     assert roofs <= set(heights)                       # every building's height
     assert "5 m" in heights and "20 m" in heights       # the path's, at its ends
+
+
+def test_dense_worlds_are_drawn_thinner_so_buildings_show() -> None:
+    sparse = load_scenario(resolve_scenario_path("map5")).build_world()
+    dense = load_scenario(resolve_scenario_path("map5_density30")).build_world()
+    alpha = {(name, kind): a for name, w in (("sparse", sparse), ("dense", dense))
+             for kind, _cubes, a in viz._obstacle_layers(w, 0.0, True, True, False)}
+    assert alpha["sparse", "fro"] == 0.3                  # a few percent of the cells: as before
+    assert alpha["dense", "fill"] <= 0.2 / 4 + 1e-9       # a quarter of the cells: a quarter or less
