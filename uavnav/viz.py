@@ -46,6 +46,7 @@ NAMES = {
     "fio": "building (fixed obstacle, FIO)",
     "fill": "random block (density fill)",
     "fro": "random obstacle (appears in flight, FRO)",
+    "fro_present": "random obstacle (FRO, there from the start)",
     "dynamic": "moving obstacle",
     "static": "static target",
     "moving": "moving target",
@@ -88,13 +89,34 @@ def _footprints(cuboids: Sequence[CuboidSpec], cell_size_m: float) -> np.ndarray
 
 def _obstacle_layers(world: World, t: float, show_fro: bool, show_fill: bool,
                      show_future_fro: bool) -> list[tuple[str, Sequence[CuboidSpec], float]]:
-    """(kind, cuboids, 3D alpha), bottom layer first."""
+    """(kind, cuboids, 3D alpha), bottom layer first. The small cubes' alpha falls as they fill more of
+    the world, so that a line of sight crosses about as much of them at 30 % density as at 5 %: at a
+    fixed alpha the 3D view of map5_density30 was fog, its buildings hidden."""
     layers: list[tuple[str, Sequence[CuboidSpec], float]] = [("fio", world.fio, 0.22)]
+    cells = float(np.prod(world.grid.shape))
     if show_fill and world.fill_blocks:
-        layers.append(("fill", world.fill_blocks, 0.2))
+        layers.append(("fill", world.fill_blocks, _thinned(0.2, world.fill_blocks, cells)))
     if show_fro and world.fro:
-        layers.append(("fro", [c.cube for c in world.fro if show_future_fro or c.appear_s <= t], 0.3))
+        cubes = [c.cube for c in world.fro if show_future_fro or c.appear_s <= t]
+        layers.append(("fro", cubes, _thinned(0.3, cubes, cells)))
     return layers
+
+
+FOG_FREE_FRACTION = 0.05   # up to this share of the cells, small cubes get their full alpha
+
+
+def _thinned(alpha: float, cuboids: Sequence[CuboidSpec], cells: float) -> float:
+    filled = sum(float(np.prod(c.size_cells)) for c in cuboids) / max(cells, 1.0)
+    return alpha * min(1.0, max(FOG_FREE_FRACTION / max(filled, 1e-9), 0.25))
+
+
+def _layer_name(world: World, kind: str, t: float, show_future_fro: bool) -> str:
+    """The legend's name of a layer: FRO cubes "appear in flight" only if some shown one appears after
+    t = 0 (the legend called cubes that were there from the start so)."""
+    if kind != "fro":
+        return NAMES[kind]
+    shown = [c for c in world.fro if show_future_fro or c.appear_s <= t]
+    return NAMES["fro"] if any(c.appear_s > 0 for c in shown) else NAMES["fro_present"]
 
 
 def _add_cuboids(ax: Any, cuboids: Sequence[CuboidSpec], cell_size_m: float, colour: str, alpha: float,
@@ -152,11 +174,30 @@ def draw_paths(ax: Any, paths: PathsArg, *, kind: str = "path", colours: Sequenc
         coords = (pts[:, 0], pts[:, 1]) if top_down else (pts[:, 0], pts[:, 1], pts[:, 2])
         ax.plot(*coords, label=name if label else None, **style)
         ends = pts[np.isfinite(pts).all(axis=1)]
+        if top_down and kind == "path" and len(ends) > 1:
+            _height_labels(ax, ends, style["color"])
         if len(ends) > 1 and mark_ends:
             for point, marker in ((ends[0], "o"), (ends[-1], "s")):
                 xyz = point[:2] if top_down else point
                 ax.plot(*[[v] for v in xyz], marker=marker, ms=5, ls="", color=style["color"], mec="k",
                         mew=0.5, zorder=6)
+
+
+MAX_HEIGHT_LABELS = 40   # buildings labelled with their height in the top-down view (more: clutter)
+PATH_HEIGHT_LABELS = 6   # heights written along a path in the top-down view
+
+
+def _height_labels(ax: Any, pts: np.ndarray, colour: str) -> None:
+    """The path's height above the ground at a few points spread along it (the top-down view has none)."""
+    step = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+    along = np.concatenate([[0.0], np.cumsum(step)])
+    if along[-1] <= 0:
+        return
+    for s in np.linspace(0.0, along[-1], PATH_HEIGHT_LABELS):
+        i = int(min(np.searchsorted(along, s), len(pts) - 1))
+        ax.annotate(f"{pts[i, 2]:.0f} m", (pts[i, 0], pts[i, 1]), xytext=(4, 3), textcoords="offset points",
+                    fontsize=7, color=colour, zorder=7, gid="height",
+                    bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.75})
 
 
 def draw_points(ax: Any, points: Mapping[str, np.ndarray] | None, *, top_down: bool = False,
@@ -195,7 +236,7 @@ def draw_world(ax: Any, world: World, *, t_s: float | None = None, uav_pos_enu_m
     cs = world.cell_size_m
     for kind, cuboids, alpha in _obstacle_layers(world, t, show_fro, show_fill, show_future_fro):
         _add_cuboids(ax, cuboids, cs, COLOURS[kind], alpha, edge="dimgrey" if kind == "fio" else None,
-                     label=NAMES[kind])
+                     label=_layer_name(world, kind, t, show_future_fro))
     if world.dynamic:
         d = world.dynamic_positions_enu_m(t)
         ax.scatter(d[:, 0], d[:, 1], d[:, 2], c=COLOURS["dynamic"], s=14, depthshade=False,
@@ -240,7 +281,8 @@ def _draw_targets(ax: Any, world: World, t: float, *, top_down: bool) -> None:
 def draw_world_top(ax: Any, world: World, *, t_s: float | None = None, show_fro: bool = True,
                    show_fill: bool = True, show_future_fro: bool = False) -> None:
     """The world from above on a 2D axes (east right, north up): obstacle footprints (darker where
-    taller), moving obstacles, targets and the UAV start, at time ``t_s``."""
+    taller; buildings labelled with their height), moving obstacles, targets and the UAV start, at time
+    ``t_s``. Paths drawn on it (:func:`draw_paths`) carry their heights in metres at a few points."""
     t = world.time_s if t_s is None else t_s
     cs = world.cell_size_m
     top = float(world.grid.extent_m[2])
@@ -254,6 +296,12 @@ def draw_world_top(ax: Any, world: World, *, t_s: float | None = None, show_fro:
         ax.add_collection(PolyCollection(rects, facecolors=COLOURS[kind], alpha=alpha,
                                          edgecolors="dimgrey" if kind == "fio" else "none", linewidths=0.4,
                                          zorder=1))
+        if kind == "fio" and len(rects) <= MAX_HEIGHT_LABELS:
+            # a roof's height, so a path drawn across it reads as over it (with the path's own heights)
+            for rect, h in zip(rects, heights, strict=True):
+                cx, cy = rect.mean(axis=0)
+                ax.text(cx, cy, f"{h:.0f} m", ha="center", va="center", fontsize=6, color="white",
+                        zorder=2, gid="height")
     if world.dynamic:
         d = world.dynamic_positions_enu_m(t)
         ax.scatter(d[:, 0], d[:, 1], c=COLOURS["dynamic"], s=12, zorder=3)

@@ -7,6 +7,7 @@ import json
 from pathlib import Path
 from typing import Any
 
+from uavnav.cli.checks import check_seed
 from uavnav.errors import ConfigError
 from uavnav.planning.api import ALGORITHMS, ScenarioPlan
 
@@ -58,11 +59,11 @@ def parse_params(items: list[str]) -> dict[str, Any]:
 def _checked_args(args: argparse.Namespace) -> dict[str, Any]:
     """Before any work: the output paths can be written, the --param values are in range
     (docs/limits.md); returns the checked parameters."""
-    from uavnav.output_paths import check_output_file
+    from uavnav.output_paths import check_output_file, check_picture_file
     from uavnav.planner_limits import check_planner_params
 
     check_output_file(args.out, "--out")
-    check_output_file(args.png, "--png")
+    check_picture_file(args.png, "--png")
     check_output_file(args.mission, "--mission")
     return check_planner_params(parse_params(args.param), source="<args>", prefix="--param")
 
@@ -130,6 +131,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
     from uavnav.world.scenario import load_scenario, resolve_scenario_path
 
     _check_outputs(args)
+    check_seed(args.seed)
     params = _checked_args(args)
     scenario = load_scenario(resolve_scenario_path(args.scenario))
     world = scenario.build_world(args.seed)

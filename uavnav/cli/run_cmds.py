@@ -20,6 +20,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from uavnav.cli.checks import check_seed
 from uavnav.errors import ConfigError
 
 DEMO_SCENARIO = "search_and_capture"
@@ -35,7 +36,7 @@ def _common(p: argparse.ArgumentParser) -> None:
                    help="run the bundled mock free-running at --speedup (as a SITL does, e.g. to watch it "
                         "from a ground station) instead of in lockstep with the loop; the run then "
                         "depends on the machine's load")
-    p.add_argument("--speedup", type=float, default=DEFAULT_SPEEDUP, metavar="K",
+    p.add_argument("--speedup", type=float, default=None, metavar="K",
                    help="with --free-run: simulated seconds per wall second of the bundled mock "
                         f"(default {DEFAULT_SPEEDUP:g})")
     p.add_argument("--seed", type=int, help="world seed (default: the scenario's)")
@@ -47,7 +48,8 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--flavour", "--flavor", choices=("ardupilot", "px4"), default="ardupilot",
                    help="autopilot flavour of the bundled mock (default ardupilot)")
     p.add_argument("--record", type=Path, metavar="FILE",
-                   help="ask the bundled mock for its record of the true flight (JSON lines)")
+                   help="ask the bundled mock for its record of the true flight (JSON lines; a relative "
+                        "FILE is in the working directory; not with --connect)")
     p.add_argument("--no-live", action="store_true", help="no live progress view")
     p.add_argument("--no-picture", action="store_true", help="do not draw trajectory.png (saves seconds)")
     p.add_argument("--json", action="store_true", help="print report.json to stdout")
@@ -64,6 +66,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="pymavlink URL of an external vehicle (e.g. udpin:127.0.0.1:14550, tcp:HOST:5760)")
     p.add_argument("--replay", type=Path, metavar="REPORT",
                    help="run the run of a report.json again (its scenario, seed and options) and compare")
+    from uavnav.cli.mission_cmds import home_distance_arg
+
+    home_distance_arg(p, "with --connect, refuse to fly a scenario")
     _common(p)
     p.set_defaults(func=cmd_run)
     d = sub.add_parser("demo", help="search and capture three targets on the bundled SITL mock",
@@ -84,11 +89,23 @@ def _inputs(args: argparse.Namespace) -> tuple[Any, Any, dict[str, Any] | None]:
     from uavnav.runner.replay import load_replay
     from uavnav.world.scenario import load_scenario, resolve_scenario_path
 
+    given_speedup = args.speedup is not None
+    if not given_speedup:
+        args.speedup = DEFAULT_SPEEDUP
     check_output_dir(args.out_dir, "--out-dir")
     check_output_file(args.record, "--record")
+    check_seed(args.seed)
+    if args.record is not None and args.connect is not None:
+        raise ConfigError("is the bundled mock's record of the true flight", source="<args>",
+                          field="--record",
+                          expected="no --record with --connect (an external vehicle keeps its own logs)")
     if not (math.isfinite(args.speedup) and 0 < args.speedup <= MAX_SPEEDUP):
         raise ConfigError(f"{args.speedup}", source="<args>", field="--speedup",
                           expected=f"a number in (0, {MAX_SPEEDUP:g}]")
+    if given_speedup and args.connect is None and not args.free_run and args.replay is None:
+        print("uavnav run: warning: --speedup sets the free-running mock's rate and is unused in "
+              "lockstep (the default: the run goes as fast as it computes); add --free-run",
+              file=sys.stderr)
     if args.replay is not None:
         if args.scenario or args.seed is not None or args.algo or args.connect:
             raise ConfigError("--replay takes the scenario, seed and options from the report",
@@ -110,18 +127,22 @@ def cmd_run(args: argparse.Namespace) -> int:
     from uavnav.runner.session import run_session
 
     scenario, opts, original = _inputs(args)
+    if args.connect is not None:
+        _check_home(args, scenario)
     quiet = getattr(args, "quiet", False)
     lockstep = args.connect is None and not args.free_run
     if original is not None and original.get("vehicle", {}).get("clock") != "lockstep":
         print(f"uavnav run: warning: {args.replay} is not of a lockstep run; the replay is in lockstep and "
               "need not come out the same", file=sys.stderr)
+    # the mock runs in a directory of its own: a relative --record is the user's working directory's
+    record = args.record.resolve() if args.record is not None else None
     # SIGTERM stops the run as Ctrl-C does: the loop makes the vehicle safe and the report is written
     previous = signal.signal(signal.SIGTERM, _terminate)
     try:
         with LiveView(f"uavnav run {scenario.name}", budget_s=scenario.time_budget_s,
                       enabled=not (args.no_live or quiet or args.json)) as view:
             outcome = run_session(scenario, connect=args.connect, speedup=args.speedup, options=opts,
-                                  out_dir=args.out_dir, progress=view, record=args.record, lockstep=lockstep,
+                                  out_dir=args.out_dir, progress=view, record=record, lockstep=lockstep,
                                   picture=not args.no_picture)
     finally:
         signal.signal(signal.SIGTERM, previous)
@@ -131,14 +152,36 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(rep, indent=2))
     elif not quiet:
-        _summary(rep, args.out_dir)
+        _summary(rep, args.out_dir, args.record)
     if diff is not None:
+        verdict = sys.stderr if args.json else sys.stdout   # --json: stdout holds the report alone
         if diff:
-            print(f"replay of {args.replay}: differs in {', '.join(diff)}")
+            print(f"replay of {args.replay}: differs in {', '.join(diff)}", file=verdict)
             code = max(code, 1)
         else:
-            print(f"replay of {args.replay}: the same run (status, targets, totals, events)")
+            print(f"replay of {args.replay}: the same run (status, targets, totals, events)", file=verdict)
     return code
+
+
+def _check_home(args: argparse.Namespace, scenario: Any) -> None:
+    """Before the loop takes the vehicle: is the scenario's start where the vehicle's home is? (A short
+    connection of its own: the loop's link is the runner's.)"""
+    from uavnav.link.vehicle import Vehicle
+    from uavnav.mission.home_check import OPTION, distance_text, ground_distance_m
+    from uavnav.runner.session import mock_home
+
+    if not math.isfinite(args.max_home_distance_m) or args.connect.startswith("tcpin:"):
+        return       # tcpin: the vehicle connects once; the loop must have that connection
+    lat, lon, _alt = mock_home(scenario)
+    with Vehicle.connect(args.connect, timeout_s=30.0, request_capabilities=False) as v:
+        home = v.home(timeout_s=120.0)
+    dist_m = ground_distance_m(home.lat_deg, home.lon_deg, lat, lon)
+    if dist_m > args.max_home_distance_m:
+        raise ConfigError(f"the scenario's start is {distance_text(dist_m)} from the vehicle's home "
+                          f"({home.lat_deg:.6f}, {home.lon_deg:.6f})", source=scenario.name,
+                          expected=f"a vehicle within {OPTION} {args.max_home_distance_m:g} of "
+                                   f"({lat:.6f}, {lon:.6f}): start it there (--home), or pass a larger "
+                                   f"{OPTION}")
 
 
 def _terminate(signum: int, frame: object) -> None:
@@ -151,7 +194,8 @@ def _fmt(x: Any, nd: int = 1, unit: str = "") -> str:
     return f"{x:.{nd}f}{unit}"
 
 
-def summary_lines(rep: dict[str, Any], out_dir: Path) -> tuple[list[list[str]], list[str]]:
+def summary_lines(rep: dict[str, Any], out_dir: Path, record: Path | None = None
+                  ) -> tuple[list[list[str]], list[str]]:
     """The console summary: (rows of the targets table with its header first, the lines after it)."""
     rows = [["target", "kind", "captured", "time [s]", "capture distance [m]", "tracker error [m]"]]
     for g in rep.get("targets", []):
@@ -160,8 +204,11 @@ def summary_lines(rep: dict[str, Any], out_dir: Path) -> tuple[list[list[str]], 
             err = math.dist(g["true_position_enu_m"], g["estimated_position_enu_m"])
         rows.append([g["id"], g["kind"], "yes" if g["captured"] else "no", _fmt(g["capture_time_s"]),
                      _fmt(g["capture_distance_m"], 2), _fmt(err, 2)])
-    lines = [f"{rep.get('scenario')}: {rep['status']} (seed {rep.get('seed')}, {rep.get('algorithm')}, "
-             f"{rep.get('vehicle', {}).get('clock')} clock)", rep["message"]]
+    clock = (rep.get("vehicle") or {}).get("clock")
+    known = [f"seed {rep['seed']}" if rep.get("seed") is not None else None, rep.get("algorithm"),
+             f"{clock} clock" if clock else None]          # a run that never got going has none of them
+    detail = ", ".join(k for k in known if k)
+    lines = [f"{rep.get('scenario')}: {rep['status']}" + (f" ({detail})" if detail else ""), rep["message"]]
     tot = rep.get("totals") or {}
     if tot:
         margin = tot["safety_margin_m"]
@@ -179,25 +226,28 @@ def summary_lines(rep: dict[str, Any], out_dir: Path) -> tuple[list[list[str]], 
         lines.append(f"world time {_fmt(rep['sim_time_s'])} s in {_fmt(rep['wall_time_s'])} s of wall time "
                      f"({_fmt(rep.get('speedup'))}x)")
     files = [f for f in (rep.get("files") or {}).values() if f]
-    lines.append(f"outputs in {out_dir}/" + (f": {', '.join(files)}" if files else ""))
+    lines.append(f"outputs in {out_dir}/" + (f": {', '.join(files)}" if files else "")
+                 + (f"; the mock's record of the flight in {record}" if record is not None else ""))
     return rows, lines
 
 
-def _summary(rep: dict[str, Any], out_dir: Path) -> None:
+def _summary(rep: dict[str, Any], out_dir: Path, record: Path | None = None, console: Any = None) -> None:
     from rich.console import Console
     from rich.table import Table
+    from rich.text import Text
 
-    rows, lines = summary_lines(rep, out_dir)
-    con = Console()
+    rows, lines = summary_lines(rep, out_dir, record)
+    con = console or Console()
     if con.is_terminal:
-        t = Table(title=lines[0])
+        t = Table(title=Text(lines[0]))
         for i, col in enumerate(rows[0]):
-            t.add_column(col, justify="right" if i >= 3 else "left", no_wrap=True)
+            # Text: "[s]" and "[m]" are rich markup (strike-through, ...) and vanished as such
+            t.add_column(Text(col), justify="right" if i >= 3 else "left", no_wrap=True)
         for r in rows[1:]:
-            t.add_row(*r)
+            t.add_row(*map(Text, r))
         con.print(t)
         for line in lines[1:]:
-            con.print(line, soft_wrap=True, highlight=False)
+            con.print(line, soft_wrap=True, highlight=False, markup=False)
         return
     # piped: plain aligned text, one line per item, never wrapped mid-value
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]

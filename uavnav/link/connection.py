@@ -39,6 +39,16 @@ from uavnav.link.urls import no_answer_hint, pymavlink_url
 from uavnav.mission.mission import Flavour
 
 log = logging.getLogger(__name__)
+_pymavlink_log = logging.getLogger("pymavlink")
+
+
+def _pymavlink_print(*args: Any, **_kw: Any) -> None:
+    _pymavlink_log.warning(" ".join(str(a) for a in args))
+
+
+# pymavlink prints connection retries ("[Errno 111] Connection refused sleeping") and socket resets on
+# stdout, which is the user's data channel (`--json`, `download --out -`): they go to the log (stderr)
+mavutil.print = _pymavlink_print  # type: ignore[attr-defined]
 
 MAV = mavlink2
 """The MAVLink 2 dialect module (ardupilotmega includes common): message classes and enums."""
@@ -498,6 +508,19 @@ class MavConnection:
                     log.exception("handler for %s raised", mtype)
 
     # ------------------------------------------------------------------ discovery
+    def _signing_hint(self) -> str | None:
+        """Why a signed link heard nothing although frames came: a key mismatch is not a missing vehicle."""
+        v = self._reader.verifier
+        if v is None:
+            return None
+        if v.bad_signature:
+            return (f"{v.bad_signature} frames came signed with another key: a signing key mismatch "
+                    "(is --signing-key the one set up on the vehicle?)")
+        if v.unsigned_refused:
+            return (f"{v.unsigned_refused} frames came unsigned and were refused: the vehicle does not sign "
+                    "(set signing up on it, or connect without --signing-key)")
+        return None
+
     def wait_vehicle(self, timeout_s: float, *, target_system: int | None = None) -> VehicleIdentity:
         """Wait for the first vehicle HEARTBEAT (from ``target_system`` if given) and remember who it is.
 
@@ -542,7 +565,7 @@ class MavConnection:
             if not got.wait(timeout_s):
                 who = f"system {target_system}" if target_system is not None else "any vehicle"
                 raise LinkTimeout(f"no HEARTBEAT from {who} on {self.url} within {timeout_s:g} s; "
-                                  f"{no_answer_hint(self.url)}")
+                                  f"{self._signing_hint() or no_answer_hint(self.url)}")
             answers = asked.get(found[0].system_id, False) or (
                 0 in asked and found[0].autopilot == mavlink2.MAV_AUTOPILOT_ARDUPILOTMEGA)
             if answers:

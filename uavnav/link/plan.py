@@ -20,7 +20,7 @@ from uavnav.link.connection import MAV
 from uavnav.link.wire import MISSION_TYPE_NAMES, ProgressCallback, px4_plan_id
 from uavnav.mission.compare import compare_missions
 from uavnav.mission.items import MISSION_TYPE_FENCE, MISSION_TYPE_MISSION, MISSION_TYPE_RALLY, MissionItem
-from uavnav.mission.mission import Flavour, HomePosition, Mission, convert_flavour
+from uavnav.mission.mission import Flavour, HomePosition, Mission, for_vehicle
 
 log = logging.getLogger(__name__)
 
@@ -74,10 +74,10 @@ class PlanTransfer:
         self._held: dict[int, tuple[str, int]] = {}  # mission_type -> (fingerprint, opaque_id) we uploaded
 
     def _for_vehicle(self, mission: Mission) -> Mission:
-        if mission.flavour is self.flavour:
-            return mission
-        log.info("converting a %s plan to %s numbering", mission.flavour, self.flavour)
-        return convert_flavour(mission, self.flavour, default_home=self._home())
+        if mission.flavour is not self.flavour:
+            log.info("converting a %s plan to %s numbering", mission.flavour, self.flavour)
+        return for_vehicle(mission, self.flavour,
+                           default_home=None if mission.flavour is self.flavour else self._home())
 
     def upload_mission(self, mission: Mission, *, verify: bool = True, progress: PlanProgress | None = None,
                        wait_ready_s: float = 0.0, skip_unchanged: bool = False,
@@ -130,7 +130,8 @@ class PlanTransfer:
                         progress(f"verify {name}", len(items), len(items))
                     break
                 try:
-                    got = self.client.download_items(mtype, progress=_phase(progress, f"verify {name}"))
+                    got = self.client.download_items(mtype, progress=_phase(progress, f"verify {name}"),
+                                                     expect_count=len(items))
                 except MissionRejected as exc:
                     if not ack_missing:
                         raise
@@ -138,7 +139,9 @@ class PlanTransfer:
                     # it refuses a download meanwhile; upload again
                     diffs = [f"read-back refused ({exc})"]
                 else:
-                    diffs = compare_missions(items, list(got.items), self.flavour, mission_type=mtype)
+                    diffs = ([f"the vehicle reports {got.count} items, {len(items)} were sent"]
+                             if got.count != len(items) else
+                             compare_missions(items, list(got.items), self.flavour, mission_type=mtype))
                 if not diffs:
                     ids.setdefault(mtype, got.opaque_id)
                     break
@@ -146,7 +149,8 @@ class PlanTransfer:
                 if round_no == rounds:
                     what = "after a lost final ACK " if ack_missing else ""
                     raise MissionVerifyError(
-                        f"the {name} read back {what}from system {self.client.target_system} "
+                        f"the {name} read back {what}from system {self.client.target_system} on "
+                        f"{self.client.link_name} "
                         f"differs from the one sent ({len(diffs)} differences: {shown})", diffs)
                 log.warning("%s read-back differs (%s); uploading again", name, shown)
             self._held[mtype] = (fp, ids.get(mtype, 0))

@@ -23,6 +23,7 @@ asks again after a link drop or a reboot of the vehicle.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
 import time
@@ -264,7 +265,13 @@ class Vehicle:
             self._refused(command, result, what, since)
 
     def _refused(self, command: int, result: int, what: str | None, since: float) -> None:
-        time.sleep(0.05)  # the explanation follows the ACK
+        # the explanation follows the ACK: the real PX4 at speed 1 sent it up to ~0.3 s later
+        def explained(t: Telemetry) -> bool:
+            return any(st.received_s >= since for st in t.statustexts)
+
+        with contextlib.suppress(LinkTimeout):
+            self.telemetry.wait_for(explained, 0.5, "a STATUSTEXT")
+        time.sleep(0.05)  # and a long text's next chunk
         texts = [s.text for s in list(self.telemetry.statustexts) if s.received_s >= since]
         why = f": {texts[-1]}" if texts else ""
         raise CommandRejected(command, result, f"vehicle refused {what or f'command {command}'}: "
@@ -321,7 +328,24 @@ class Vehicle:
             # the verdicts are on their way when they were asked for
             return t.sys_status_seen and (t.ekf_flags is not None or not ekf_asked)
 
-        self.telemetry.wait_for(ready, timeout_s, "a GPS fix, a home position and the pre-arm checks")
+        try:
+            self.telemetry.wait_for(ready, timeout_s, "a GPS fix, a home position and the pre-arm checks")
+        except LinkTimeout as exc:
+            raise LinkTimeout(f"{exc}: {self._not_ready_why()}") from None
+
+    def _not_ready_why(self) -> str:
+        """What ``wait_ready`` still waits for, and the vehicle's own last warning: a vehicle that refuses
+        to arm ("Preflight Fail: vertical velocity unstable") is not a lost link."""
+        t = self.telemetry
+        missing = [why for bad, why in (
+            (t.gps_fix_type < 3, f"no 3D GPS fix (fix type {t.gps_fix_type})"),
+            (t.home is None, "no home position"),
+            (t.prearm_ok is False, "its pre-arm checks fail"),
+            (t.position_estimate_ok is False, "no EKF position estimate"),
+            (not t.sys_status_seen, "no SYS_STATUS")) if bad]
+        warnings = [st.text for st in t.recent_statustexts() if st.severity <= MAV.MAV_SEVERITY_WARNING]
+        said = f'; it last said "{warnings[-1]}"' if warnings else ""
+        return (", ".join(missing) or "its first telemetry round unanswered") + said
 
     def takeoff(self, alt_m: float, *, wait: bool = True, timeout_s: float = 60.0,
                 tolerance_m: float = 0.5) -> None:

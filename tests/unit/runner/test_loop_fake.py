@@ -4,6 +4,7 @@ judges captures from the vehicle's reports, and stops at the time budget."""
 from __future__ import annotations
 
 import dataclasses
+import itertools
 
 import numpy as np
 import pytest
@@ -200,7 +201,7 @@ def test_a_target_roaming_a_tall_grid_is_searched_for_in_layers_a_sensor_radius_
     # map5's sensor (24 m) and height (0-126 m): layers 24 m apart from the take-off altitude, up and down
     layers = search_layers_m(12.0, 24.0, (0.0, 126.0), 124.0)
     assert layers == [12.0, 36.0, 60.0, 84.0, 108.0]
-    assert all(b - a == 24.0 for a, b in zip(layers, layers[1:]))
+    assert all(b - a == 24.0 for a, b in itertools.pairwise(layers))
 
 
 def test_a_target_beside_an_obstacle_is_approached_along_a_planned_path_not_directly() -> None:
