@@ -84,7 +84,9 @@ class Commands:
         self._command(link, m, m.command, p, frame=m.frame)
 
     def _command(self, link: Link, m: Any, command: int, p: tuple[float, ...], frame: int | None) -> None:
-        if self.ap.flavor.is_px4 and m.target_system == 0 and command not in _PX4_BROADCAST_COMMANDS:
+        # (SIM_STEP is the mock's own: a broadcast one steps and answers on every vehicle)
+        if self.ap.flavor.is_px4 and m.target_system == 0 and command not in _PX4_BROADCAST_COMMANDS \
+                and command != MAV_CMD_SIM_STEP:
             return
         self.handled[command] = self.handled.get(command, 0) + 1
         log.debug("command %d %s from %d/%d", command, p, m.get_srcSystem(), m.get_srcComponent())
