@@ -30,7 +30,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from uavnav.errors import LinkError, MissionError, UavnavError
+from uavnav.errors import CommandRejected, LinkError, MissionError, UavnavError
 from uavnav.mission import HomePosition, MissionBuilder, MissionEnd
 from uavnav.runner.context import RunContext
 from uavnav.runner.fence import plan_fence
@@ -98,6 +98,9 @@ class SearchAndCapture:
         except KeyboardInterrupt:
             status, message = RunStatus.INTERRUPTED, f"interrupted at t = {s.t:.1f} s"
             s.event("interrupted", message)
+        except CommandRejected as exc:        # the vehicle answered: a refusal, not a lost link
+            status, message = RunStatus.ERROR, f"the vehicle refused: {exc}"
+            s.event("refused", message)
         except LinkError as exc:
             status, message = RunStatus.LINK_LOST, f"link to the vehicle lost: {exc}"
             s.event("link", message)

@@ -132,6 +132,7 @@ class Scenario:
 
 
 
+MAX_REACH_CELLS = 256    # a sensor radius or a margin at most this many cells (the work of a sensing step)
 MAX_CELLS = 256**3       # 16 M cells: a bool grid of 16 MB plus its pyramid and the known map
 MAX_SCENARIO_BYTES = 1024 * 1024  # the shipped scenarios are < 10 kB; 1,000 targets fit in ~200 kB
 
@@ -358,6 +359,14 @@ def validate(s: Scenario) -> None:
         raise err("uav", "differs from the fleet's first vehicle", "Scenario.uav == Scenario.fleet.uavs[0]")
     for i, u in enumerate(s.uavs):
         check_cell(s.fleet.start_field(i), u.start_cell)
+        # the work a run does grows with these reaches in cells (the sensor's sphere is sensed cell by
+        # cell, the margin is a dilation): bounded, so a tiny cell fails here, not as a MemoryError
+        fld = s.fleet.start_field(i).rsplit(".", 1)[0]
+        for name, reach_m, most in (("sensor_radius_m", u.sensor_radius_m, MAX_REACH_CELLS),
+                                    ("safety_margin_m", u.safety_margin_m, MAX_REACH_CELLS)):
+            if reach_m / grid.cell_size_m > most:
+                raise err(f"{fld}.{name}", f"is {reach_m:g} m, {reach_m / grid.cell_size_m:.3g} cells of "
+                          f"{grid.cell_size_m:g} m", f"at most {most} cells (a larger grid.cell_size_m)")
     check_fleet(s.fleet, grid, err)
     slowest = min(s.uavs, key=lambda u: u.speed_m_s)
     seen: set[str] = set()

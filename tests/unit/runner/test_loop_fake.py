@@ -9,7 +9,7 @@ import itertools
 import numpy as np
 import pytest
 
-from uavnav.errors import MissionError
+from uavnav.errors import CommandRejected, MissionError
 from uavnav.geo import GeoOrigin
 from uavnav.mission import mission_from_path
 from uavnav.runner.loop import RunOptions, SearchAndCapture
@@ -64,6 +64,20 @@ def test_a_dead_link_ends_the_run_as_link_lost() -> None:
     res = SearchAndCapture(sc, _vehicle(sc, die_at_s=20.0), RunOptions()).run()
     assert res.status == "link_lost"
     assert "link" in res.message
+
+
+class _Refuses(FakeVehicle):
+    def arm_and_takeoff(self, alt_m: float) -> None:
+        raise CommandRejected(400, 4, "vehicle refused arming: MAV_RESULT_FAILED: Preflight Fail: "
+                                      "vertical velocity unstable")
+
+
+def test_a_refused_arm_is_reported_as_a_refusal_with_the_vehicles_reason_not_a_lost_link() -> None:
+    sc = small_scenario([{"id": "s", "kind": "static", "cell": [28, 28, 2]}])
+    res = SearchAndCapture(sc, _vehicle(sc, _Refuses), RunOptions()).run()
+    assert res.status == "error"
+    assert "refused" in res.message and "vertical velocity unstable" in res.message
+    assert "link" not in res.message.split(";")[0]
 
 
 def _report_of(run: SearchAndCapture, pos, vel, t_s: float = 5.0) -> Telemetry:

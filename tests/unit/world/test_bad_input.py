@@ -54,6 +54,8 @@ CASES = {
                         "targets[1].altitude_band_cells", "in [0, 63]"),
     "missing_field": (_edit("cell_size_m = 2.0\n", ""), "grid.cell_size_m", "a number"),
     "not_toml": (BASE + "\n[grid\n", "<syntax>", "TOML"),
+    "cell_too_small_for_the_sensor": (_edit("cell_size_m = 2.0", "cell_size_m = 1e-300"),
+                                      "uav.sensor_radius_m", "at most 256 cells"),
     "grid_too_big": (_edit("size_cells = [64, 64, 64]", "size_cells = [1024, 1024, 512]"), "grid.size_cells",
                      "at most"),
     "float_for_integer": (_edit("count = 8", "count = 8.5") if "count = 8" in BASE else
