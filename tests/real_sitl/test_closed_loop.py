@@ -66,4 +66,4 @@ def test_the_loop_captures_a_target_keeps_the_margin_and_lands(real_firmware: st
     assert tot["min_known_obstacle_distance_m"] >= sc.uav.safety_margin_m, tot["min_known_obstacle_at"]
     assert tot["min_obstacle_distance_m"] >= sc.uav.safety_margin_m, tot["min_obstacle_at"]
     # the run ends with RTL: the vehicle flies home, lands and disarms
-    assert ap.call(_landed, ap.url, 90.0), "the vehicle did not land and disarm after RTL"
+    assert ap.call(_landed, ap.url, 90.0), ("the vehicle did not land and disarm after RTL", rep["message"])

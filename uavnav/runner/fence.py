@@ -41,9 +41,14 @@ class FencePlan:
     def params(self, flavour: str) -> list[tuple[str, float, bool]]:
         """(name, value, integer) to set, in order; the one that enables the fence last."""
         if flavour == "px4":
-            return [("GF_MAX_VER_DIST", self.ceiling_m, False), ("GF_ACTION", 2, True)]
-        return [("FENCE_TYPE", 1 | 4, True), ("FENCE_ALT_MAX", self.ceiling_m, False),
+            return [ceiling_param(flavour, self.ceiling_m), ("GF_ACTION", 2, True)]
+        return [("FENCE_TYPE", 1 | 4, True), ceiling_param(flavour, self.ceiling_m),
                 ("FENCE_ACTION", 4, True), ("FENCE_ENABLE", 1, True)]
+
+
+def ceiling_param(flavour: str, ceiling_m: float) -> tuple[str, float, bool]:
+    """The parameter that sets the fence's ceiling above home."""
+    return ("GF_MAX_VER_DIST" if flavour == "px4" else "FENCE_ALT_MAX", float(ceiling_m), False)
 
 
 def _rect(origin: GeoOrigin, lo_enu_m: np.ndarray, hi_enu_m: np.ndarray, inclusion: bool) -> FencePolygon:
@@ -54,10 +59,13 @@ def _rect(origin: GeoOrigin, lo_enu_m: np.ndarray, hi_enu_m: np.ndarray, inclusi
 
 
 def plan_fence(grid: GridSpec, origin: GeoOrigin, obstacles: tuple[CuboidSpec, ...] | list[CuboidSpec],
-               *, max_alt_m: float, margin_m: float) -> FencePlan:
+               *, max_alt_m: float, margin_m: float, rtl_alt_m: float = 0.0) -> FencePlan:
     """The fence for a run flying at most ``max_alt_m`` over ``grid``: see the module docstring.
     ``obstacles`` are the known ones (e.g. the scenario's FIO); each excluded footprint is grown by
-    ``margin_m`` (the vehicle keeps that margin already, so the fence is never nearer than the loop)."""
+    ``margin_m`` (the vehicle keeps that margin already, so the fence is never nearer than the loop).
+    The vehicle's own RTL altitude ``rtl_alt_m`` is flown too (a failsafe's return): the ceiling is above
+    it, and an obstacle it may overfly there is not fenced off."""
+    max_alt_m = max(max_alt_m, rtl_alt_m)
     s = grid.cell_size_m
     top_m = (grid.size_cells[2] - 0.5) * s
     lo = np.array([-0.5 * s - GRID_SLACK_M] * 2)
@@ -71,5 +79,5 @@ def plan_fence(grid: GridSpec, origin: GeoOrigin, obstacles: tuple[CuboidSpec, .
         c_lo = (np.array(c.min_cell[:2], dtype=float) - 0.5) * s - margin_m
         c_hi = (np.array(c.min_cell[:2], dtype=float) + np.array(c.size_cells[:2]) - 0.5) * s + margin_m
         polygons.append(_rect(origin, c_lo, c_hi, inclusion=False))
-    ceiling = min(max_alt_m + margin_m + GRID_SLACK_M, top_m + GRID_SLACK_M)
+    ceiling = max(min(max_alt_m + margin_m + GRID_SLACK_M, top_m + GRID_SLACK_M), rtl_alt_m + GRID_SLACK_M)
     return FencePlan(tuple(polygons), float(ceiling), len(polygons) - 1)

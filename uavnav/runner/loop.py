@@ -70,6 +70,7 @@ class SearchAndCapture:
         self.pursuit = PursuitPhase(self.ctx, self.state, self.flight, self.search)
         self.watchdog = Watchdog(self.ctx, self.state, self.flight)
         self.progress = progress
+        self._fence_ceiling_m: float | None = None     # the fence's ceiling once the vehicle took it
         self._wall0 = time.perf_counter()
 
     # the collaborators, for the session and the tests
@@ -150,9 +151,7 @@ class SearchAndCapture:
         the lowest altitude that is, set on the vehicle first; none: hold. -> (action, note)."""
         ctx, s = self.ctx, self.state
         px4 = self.opt.flavour == "px4"
-        name, unit = ("RTL_RETURN_ALT", 1.0) if px4 else ("RTL_ALT", 100.0)
-        got = self.vehicle.param(name)
-        rtl_alt = got / unit if got is not None else (30.0 if px4 else 15.0)
+        name, unit, rtl_alt = self._rtl_alt()
         pos = s.pos.copy()
         home = ctx.grid.cell_to_enu(ctx.uav.start_cell)
         top = (ctx.grid.size_cells[2] - 1) * ctx.grid.cell_size_m - ctx.margins.clear_m
@@ -163,17 +162,38 @@ class SearchAndCapture:
                 continue
             if alt == first:
                 return "rtl", ""
+            self._fence_off("the way home at a higher altitude may pass over an obstacle fenced off")
             refused = self.vehicle.set_params([(name, alt * unit, False),
                                                ("RTL_CONE_ANG" if px4 else "RTL_CONE_SLOPE", 0.0, False)])
             if any(r.startswith(name) for r in refused):
                 break
             s.event("rtl", f"the way home at {first:.0f} m is not clear; RTL at {alt:.0f} m")
             return "rtl", f" at {alt:.0f} m, where the way home keeps the margin"
+        self._fence_off("the planned way home may pass over an obstacle fenced off")
         planned = self._fly_home(home)
         if planned is not None:
             return "planned", planned
         s.event("rtl", "no straight way home keeps the margin, nor a planned one; holding instead")
         return "hold", " (no way home keeps the margin, so instead of returning)"
+
+    def _fence_off(self, why: str) -> None:
+        """The run's end flies a way home of its own, checked against the known map; the fence's
+        exclusion polygons stand for every altitude (ArduCopter stopped over one at 24 m: "Polygon fence
+        breached"), so the fence goes off first."""
+        if self._fence_ceiling_m is None:
+            return
+        px4 = self.opt.flavour == "px4"
+        self.vehicle.set_params([("GF_ACTION", 0, True) if px4 else ("FENCE_ENABLE", 0, True)])
+        self._fence_ceiling_m = None
+        self.state.event("fence", f"fence off: {why}")
+
+    def _rtl_alt(self) -> tuple[str, float, float]:
+        """(parameter, its unit per metre, value in metres) of the vehicle's RTL altitude; the
+        firmware's default when it does not answer."""
+        px4 = self.opt.flavour == "px4"
+        name, unit = ("RTL_RETURN_ALT", 1.0) if px4 else ("RTL_ALT", 100.0)
+        got = self.vehicle.param(name)
+        return name, unit, got / unit if got is not None else (60.0 if px4 else 15.0)
 
     def _fly_home(self, home: np.ndarray) -> str | None:
         """A planned way to above home, flown as a mission that ends in the vehicle's RTL (straight down
@@ -256,7 +276,7 @@ class SearchAndCapture:
         heights = target_heights_m(ctx.scenario.targets, ctx.grid)
         max_alt = max(*self.search.layers_m, heights[1], ctx.uav.takeoff_alt_m) + self.opt.ceiling_margin_m
         plan = plan_fence(ctx.grid, s.origin, ctx.world.fio, max_alt_m=max_alt,
-                          margin_m=ctx.uav.safety_margin_m)
+                          margin_m=ctx.uav.safety_margin_m, rtl_alt_m=self._rtl_alt()[2])
         home = HomePosition(s.home.lat_deg, s.home.lon_deg, s.home.alt_m)
         b = MissionBuilder(home, flavour=self.opt.flavour).geofence(plan.polygons)
         fence = b.build()
@@ -265,6 +285,8 @@ class SearchAndCapture:
         except MissionError as exc:
             s.event("fence", f"no fence on the vehicle ({exc}); flying without")
             return
+        if not refused:
+            self._fence_ceiling_m = plan.ceiling_m
         what = f"fence up and verified: the grid, {plan.excluded} obstacle(s) fenced off, ceiling " \
                f"{plan.ceiling_m:.0f} m"
         s.event("fence", what + (f"; not enforced, the vehicle did not take {', '.join(refused)}"

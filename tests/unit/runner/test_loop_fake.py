@@ -44,6 +44,10 @@ def test_captures_a_static_and_a_moving_target_and_reports_them() -> None:
         assert any(abs(t - cap.time_s) < 1e-9 and np.allclose(p, cap.uav_pos_enu_m)
                    for t, p in res.referee.flown)
     assert v.mode == "RTL"
+    # the fence went up after take-off: the grid fenced in (the 28.5 m block is not fenced off: the
+    # drifting target may take the search over it) and enabled
+    assert len(v.fence) == 4 and v.params["FENCE_ENABLE"] == 1 and v.params["FENCE_ALT_MAX"] > 28.5
+    assert any(e[1] == "fence" and "0 obstacle(s) fenced off" in e[2] for e in res.events)
     rep = build_report(res, scenario_name=sc.name, source=sc.source, seed=sc.seed, algorithm="hgso",
                        vehicle={"url": "fake"})
     assert rep["exit_code"] == 0 and rep["totals"]["captured"] == 2
