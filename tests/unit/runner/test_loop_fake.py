@@ -45,9 +45,10 @@ def test_captures_a_static_and_a_moving_target_and_reports_them() -> None:
                    for t, p in res.referee.flown)
     assert v.mode == "RTL"
     # the fence went up after take-off: the grid fenced in (the 28.5 m block is not fenced off: the
-    # drifting target may take the search over it) and enabled
-    assert len(v.fence) == 4 and v.params["FENCE_ENABLE"] == 1 and v.params["FENCE_ALT_MAX"] > 28.5
-    assert any(e[1] == "fence" and "0 obstacle(s) fenced off" in e[2] for e in res.events)
+    # drifting target may take the search over it) and enabled (off again for a way home of its own)
+    assert len(v.fence) == 4 and "FENCE_ENABLE" in v.params and v.params["FENCE_ALT_MAX"] > 28.5
+    assert any(e[1] == "fence" and "0 obstacle(s) fenced off" in e[2] and "enforced" in e[2]
+               for e in res.events)
     rep = build_report(res, scenario_name=sc.name, source=sc.source, seed=sc.seed, algorithm="hgso",
                        vehicle={"url": "fake"})
     assert rep["exit_code"] == 0 and rep["totals"]["captured"] == 2
