@@ -54,7 +54,8 @@ class RunContext:
                               goal_shift_m=max(0.8 * uav.capture_radius_m, world.grid.cell_size_m))
         monitor = SafetyMonitor(known, world.grid, uav.safety_margin_m, buffer_m=opt.monitor_buffer_m,
                                 accel_m_s2=opt.brake_a_m_s2, speed_m_s=uav.speed_m_s,
-                                accept_m=opt.corner_radius_m, min_alt_m=opt.min_goal_alt_m)
+                                accept_m=opt.corner_radius_m, min_alt_m=opt.min_goal_alt_m,
+                                corner_share=0.5 if opt.flavour == "px4" else 0.0)
         return cls(scenario, opt, vehicle, seed, world, world.grid, uav, known, margins,
                    SensorModel.from_uav(uav), np.random.default_rng([seed, 1]),
                    Tracker.default(max(uav.sensor_noise_sigma_m, 0.05)), referee, planner, monitor)

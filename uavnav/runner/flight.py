@@ -454,18 +454,26 @@ class Flight:
                                     f"{self._start_verdict().describe()}")
 
     def flying_mission_unsafe(self, new_cells: np.ndarray | None) -> bool:
-        """Newly learnt cells near the mission being flown: is its predicted track from here still
-        clear? (A cube learnt inside a mission's clearance, beside a corner it swings: the replan test's
-        reach is the margin, the swing's is not.)"""
+        """Is the mission being flown still clear, its track predicted from where the vehicle is now?
+        Judged when cells are learnt near it (a cube learnt inside a mission's clearance, beside a
+        corner it swings: the replan test's reach is the margin, the swing's is not), and once every
+        ``monitor_recheck_s`` anyway: a vehicle off its line swings differently from what was
+        predicted when it was on it (the PX4 flavour flew into a cube learnt 3.5 s before its check
+        said so)."""
         f, opt = self.s.flight, self.ctx.opt
-        if not opt.monitor or new_cells is None or len(new_cells) == 0 or f.flown_enu_m is None or \
-                f.guided_enu_m is not None or f.pending_start or f.mission_refused:
+        if not opt.monitor or f.flown_enu_m is None or f.guided_enu_m is not None or f.pending_start or \
+                f.mission_refused:
             return False
-        ahead = path_ahead(f.flown_enu_m, self.s.pos)
-        centres = self.ctx.grid.cell_to_enu(new_cells)
-        reach = self.ctx.monitor.reach_m(opt.tracking_allowance_m + opt.corner_radius_m)
-        if not bool((segments_distance_m(ahead, centres) <= reach).any()):
-            return False
+        due = self.s.t - f.rechecked_s >= opt.monitor_recheck_s
+        if not due:
+            if new_cells is None or len(new_cells) == 0:
+                return False
+            ahead = path_ahead(f.flown_enu_m, self.s.pos)
+            centres = self.ctx.grid.cell_to_enu(new_cells)
+            reach = self.ctx.monitor.reach_m(opt.tracking_allowance_m + opt.corner_radius_m)
+            if not bool((segments_distance_m(ahead, centres) <= reach).any()):
+                return False
+        f.rechecked_s = self.s.t
         verdict = self._start_verdict(ahead_only=True)
         if verdict.ok:
             return False

@@ -134,6 +134,7 @@ class RunOptions:
     rest_speed_m_s: float = 0.3             # slower than this it stops where it is
     fence: bool = True                      # a geofence on the autopilot too (runner.fence)
     monitor: bool = True                    # judge every command by its predicted track (runner.safety)
+    monitor_recheck_s: float = 1.0          # the mission being flown is judged again at least this often
     monitor_buffer_m: float = 0.25          # ... which keeps the safety margin plus this (what the
                                             # track model does not know)
     handover_min_speed_m_s: float = 0.5     # slower than this a replan brakes instead of handing over

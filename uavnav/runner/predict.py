@@ -15,7 +15,8 @@ multicopter position controller shares, with the run's own braking deceleration 
   up to 90 % of that, and the change along it gets the rest (a controller that holds the vehicle on
   its line brakes late when it also has to turn: the widest overshoot, which is the one to check);
 * a waypoint is passed once the vehicle is within its acceptance radius, at whatever speed it has
-  then (the swing into the next leg is what the model is for); a held waypoint once it is at rest.
+  then (the swing into the next leg is what the model is for); a held waypoint once it is at rest;
+  PX4 does not slow to a stop at a waypoint but to the speed its corner allows (``corner_share``).
 
 It is not the vehicle: ArduCopter's S-curves and PX4's jerk-limited trajectories corner more
 smoothly than this (they slow sooner), so on the corners that matter it errs wide, which is the side
@@ -45,6 +46,9 @@ class Dynamics:
     accept_m: float = 1.0
     climb_m_s: float = 2.5          # ArduCopter WPNAV_SPEED_UP; PX4 MPC_Z_VEL_MAX_UP is 3
     descent_m_s: float = 1.5        # both firmwares' default (WPNAV_SPEED_DN, MPC_Z_VEL_MAX_DN)
+    corner_share: float = 0.0       # PX4: passes a waypoint at √(share · a · r · tan(α/2)), α the corner's
+                                    # angle, r the acceptance radius (TrajMath, MPC_XY_TRAJ_P = 0.5);
+                                    # 0: it slows to a stop on each (the widest swing is then at r)
 
 
 def predict_track(pos_enu_m: np.ndarray, vel_enu_m_s: np.ndarray, waypoints_enu_m: np.ndarray,
@@ -79,7 +83,8 @@ def predict_track(pos_enu_m: np.ndarray, vel_enu_m_s: np.ndarray, waypoints_enu_
         along = min(max(sum((p[i] - origin[i]) * u[i] for i in range(3)), 0.0), length)
         left = math.sqrt(sum((w[i] - p[i]) ** 2 for i in range(3)))
         if length > 1e-6:
-            sp = min(dyn.speed_m_s, math.sqrt(2.0 * a * max(length - along, 0.0)))
+            end = 0.0 if last or held[k] else _corner_speed(origin, w, wps[k + 1], dyn)
+            sp = min(dyn.speed_m_s, math.sqrt(2.0 * a * max(length - along, 0.0) + end * end))
             want = [u[i] * sp + CROSS_TRACK_GAIN_1_S * (origin[i] + u[i] * along - p[i]) for i in range(3)]
         else:
             sp = min(dyn.speed_m_s, math.sqrt(2.0 * a * left))
@@ -115,3 +120,19 @@ def predict_track(pos_enu_m: np.ndarray, vel_enu_m_s: np.ndarray, waypoints_enu_
         elif dist <= dyn.accept_m:
             origin, k = [float(x) for x in w], k + 1
     return np.array(out, dtype=float)
+
+
+def _corner_speed(origin: list[float], w: np.ndarray, nxt: np.ndarray, dyn: Dynamics) -> float:
+    """The speed a PX4-like vehicle passes waypoint ``w`` with, turning from origin→w onto w→nxt."""
+    if dyn.corner_share <= 0.0:
+        return 0.0
+    a_v = [origin[i] - w[i] for i in range(3)]
+    b_v = [nxt[i] - w[i] for i in range(3)]
+    na, nb = math.sqrt(sum(x * x for x in a_v)), math.sqrt(sum(x * x for x in b_v))
+    if na < 1e-3 or nb < 1e-3:
+        return 0.0
+    alpha = math.acos(max(-1.0, min(1.0, sum(a_v[i] * b_v[i] for i in range(3)) / (na * nb))))
+    if alpha >= math.pi - 1e-3:
+        return dyn.speed_m_s
+    return min(math.sqrt(dyn.corner_share * dyn.accel_m_s2 * dyn.accept_m * math.tan(alpha / 2.0)),
+               dyn.speed_m_s)

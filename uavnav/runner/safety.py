@@ -47,15 +47,18 @@ class SafetyMonitor:
     """Judges commands against the known map (see the module docstring)."""
 
     def __init__(self, known: KnownMap, grid: GridSpec, safety_margin_m: float, *, buffer_m: float,
-                 accel_m_s2: float, speed_m_s: float, accept_m: float, min_alt_m: float) -> None:
+                 accel_m_s2: float, speed_m_s: float, accept_m: float, min_alt_m: float,
+                 corner_share: float = 0.0) -> None:
         self.known, self.grid = known, grid
         self.need_m = safety_margin_m + buffer_m
         self.accel_m_s2, self.speed_m_s, self.accept_m = accel_m_s2, speed_m_s, accept_m
         self.min_alt_m = min_alt_m
+        self.corner_share = corner_share
         self.refused = 0          # commands replaced or held back
 
     def dynamics(self, lag_s: float) -> Dynamics:
-        return Dynamics(self.accel_m_s2, self.speed_m_s, lag_s, self.accept_m)
+        return Dynamics(self.accel_m_s2, self.speed_m_s, lag_s, self.accept_m,
+                        corner_share=self.corner_share)
 
     def judge_track(self, track_enu_m: np.ndarray) -> Verdict:
         """The predicted track against the known map (see the module docstring)."""

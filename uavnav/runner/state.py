@@ -137,6 +137,7 @@ class FlightState:
     flown_holds: np.ndarray | None = None   # ... and whether it holds at each point after the first
     takeoff_alt_m: float = 0.0      # ... its takeoff item's altitude (where its first leg begins)
     pending_start: bool = False     # uploaded, to start once the monitor clears it (flight.try_start)
+    rechecked_s: float = -np.inf    # when the flying mission was last judged (flying_mission_unsafe)
     mission_refused: bool = False   # uploaded, never cleared: the phase plans again
     refused_event_s: float = -np.inf       # last "monitor" event (one in a while, not one per step)
 
