@@ -77,11 +77,14 @@ class SearchPhase:
         s.event("search", f"sweeping {len(rest)} lane points ({path.length_m:.0f} m)")
 
     def _hold_and_retry(self) -> None:
-        """The safety monitor refused the sweep (runner.safety): hold where it stops, try again later."""
+        """The safety monitor refused the sweep (runner.safety): hold where it stops, try again later
+        from the lane point after the next, as after a sweep with no path (the same sweep from the same
+        place would be refused again: map5 on the PX4 flavour held 57 times in one run)."""
         s, sw = self.s, self.s.search
         s.flight.mission_refused = False
         sw.active = False
         sw.retry_s = s.t + self.ctx.opt.search_retry_s
+        sw.next += 1
 
     def pass_lanes(self) -> None:
         """Count the lane points the UAV has passed."""
