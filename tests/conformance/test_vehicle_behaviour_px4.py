@@ -124,15 +124,16 @@ def _flight(url: str) -> dict[str, Any]:
                  MissionItem(seq=1, frame=rel, command=wp, x=lat, y=lon, z=10.0)]
         v.upload_mission(Mission(items=items, flavour=Flavour.PX4))
         # PX4's commander denies MISSION_START ("No valid mission") until its navigator has checked the
-        # new mission, which at speed-up 10 can come after the upload's ACK: asked again for 3 s
-        deadline = time.monotonic() + 3.0
+        # new mission, which at speed-up 10 can come after the upload's ACK: asked again for up to 10 s
+        # (3 s were not always enough with another SITL beside it on the 2 cores)
+        deadline = time.monotonic() + 10.0
         while True:
             out["mission_start"] = v.command_result(M.MAV_CMD_MISSION_START, 0, 0)
             if out["mission_start"] != M.MAV_RESULT_DENIED or time.monotonic() > deadline:
                 break
             time.sleep(0.2)
         mission_mode, _ = mode_number(Flavour.PX4, "AUTO.MISSION")
-        v.telemetry.wait_for(lambda t: t.custom_mode == mission_mode, 3.0, "AUTO.MISSION")
+        v.telemetry.wait_for(lambda t: t.custom_mode == mission_mode, 10.0, "AUTO.MISSION")
         v.wait_item_reached(0, timeout_s=60.0)
         out["rtl"] = v.command_result(M.MAV_CMD_NAV_RETURN_TO_LAUNCH)
         rtl_mode, _ = mode_number(Flavour.PX4, "AUTO.RTL")
